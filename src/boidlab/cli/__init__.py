@@ -1,0 +1,1 @@
+"""The ``boidlab`` command-line program."""

@@ -1,0 +1,248 @@
+"""``boidlab``: train, evaluate and reproduce the paper's experiments.
+
+A mistake in what was asked for (a bad value, a missing file) is reported as
+one sentence on stderr with exit code 2 and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+from datetime import datetime
+from pathlib import Path
+
+from boidlab import __version__
+from boidlab.core.errors import BoidlabError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports errors as one line, like every other boidlab error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _common_follow(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--leader", help="leader flight path: circle, random or line (default random)")
+    p.add_argument("--leader-speed", type=float, help="leader speed, units per step (default 2)")
+    p.add_argument("--crash-radius", type=float, help="crash radius, world units (default 30)")
+    p.add_argument("--max-speed", type=float, help="largest bird speed, units per step (3)")
+    p.add_argument(
+        "--predict-others",
+        help="place the others at their 'current' positions or 'extrapolate' them one step",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set any configuration field, e.g. --set reward.crash=-50 (repeatable)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``boidlab`` program."""
+    parser = _Parser(
+        prog="boidlab",
+        description="Learn flocking behaviour with Q-learning; reproduce the paper's results.",
+    )
+    parser.add_argument("--version", action="version", version=f"boidlab {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    train = sub.add_parser("train", help="train a Q-learning policy")
+    train_sub = train.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    tf = train_sub.add_parser("follow", help="learn to follow a leader")
+    tf.add_argument("--features", default="follow-v2", help="follow-v1 or follow-v2")
+    tf.add_argument("--episodes", type=int, default=40, help="training episodes (40)")
+    tf.add_argument("--steps", type=int, default=400, help="steps per episode (400)")
+    tf.add_argument("--seed", type=int, default=0, help="root seed (0)")
+    tf.add_argument("--gamma", type=float, help="discount factor (0.75)")
+    tf.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
+    tf.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tf.add_argument("--out", help="output folder (default runs/train-follow-<features>-seed<S>)")
+    _common_follow(tf)
+
+    ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
+    ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    ef = ev_sub.add_parser("follow", help="follow a leader")
+    ef.add_argument("--policy", default="q", help="q, rules or random (default q)")
+    ef.add_argument("--weights", help="weights.json of a q policy")
+    ef.add_argument("--features", help="feature set the weights must have been trained for")
+    ef.add_argument("--steps", type=int, default=5000, help="evaluation steps (5000)")
+    ef.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
+    ef.add_argument("--seed", type=int, default=0, help="seed of the leader's flight (0)")
+    ef.add_argument("--trajectory", help="write the run to this .npz file")
+    ef.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _common_follow(ef)
+
+    rp = sub.add_parser("reproduce", help="run the paper's experiments into one report")
+    rp.add_argument("experiments", nargs="*", help="follow (default: every experiment)")
+    rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
+    rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")
+    rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
+    rp.add_argument("--workers", type=int, help="processes to use (default: all cores)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bars")
+    return parser
+
+
+def _follow_config(args: argparse.Namespace, **train: object):  # noqa: ANN202
+    from boidlab.cli.overrides import apply_overrides
+    from boidlab.experiments.follow import FollowConfig
+
+    config = FollowConfig(**{k: v for k, v in train.items() if v is not None})
+    world, leader, q = config.world, config.leader, config.q
+    if args.crash_radius is not None:
+        world = replace(world, crash_radius=args.crash_radius)
+    if args.max_speed is not None:
+        world = replace(world, max_speed=args.max_speed)
+    if args.predict_others is not None:
+        world = replace(world, predict_others=args.predict_others)
+    if args.leader is not None:
+        leader = replace(leader, path=args.leader)
+    if args.leader_speed is not None:
+        leader = replace(leader, speed=args.leader_speed)
+    for name in ("gamma", "epsilon", "eta0"):
+        if getattr(args, name, None) is not None and args.command == "train":
+            q = replace(q, **{name: getattr(args, name)})
+    config = replace(config, world=world, leader=leader, q=q)
+    return apply_overrides(config, args.overrides)
+
+
+def _train_follow(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from boidlab.experiments.follow import train_follow
+    from boidlab.storage.atomic import ensure_writable_folder, write_text
+    from boidlab.storage.weights import save_weights
+    from boidlab.viz.plots import plot_single_curve
+
+    if args.steps is not None and args.steps <= 0:
+        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
+    if args.episodes is not None and args.episodes <= 0:
+        raise BoidlabError(f"--episodes must be a whole number greater than 0, got {args.episodes}")
+    config = _follow_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
+    out = ensure_writable_folder(args.out or f"runs/train-follow-{config.features}-seed{args.seed}")
+    with tqdm(total=config.episodes, desc="training", unit="episode", disable=args.quiet) as bar:
+
+        def progress(_episode: int, reward: float) -> None:
+            bar.set_postfix(reward=f"{reward:.0f}")
+            bar.update()
+
+        result = train_follow(config, args.seed, progress)
+    save_weights(out / "weights.json", result.weights_file(config, args.seed))
+    rows = ["episode,total_reward,mean_abs_td_error"]
+    rows += [
+        f"{e + 1},{r:.6g},{td:.6g}"
+        for e, (r, td) in enumerate(zip(result.episode_rewards, result.episode_td_errors))
+    ]
+    write_text(out / "learning_curve.csv", "\n".join(rows) + "\n")
+    plot_single_curve(out / "learning_curve.png", result.episode_rewards, result.episode_td_errors)
+    names = result.policy.feature_set.feature_names
+    weights = ", ".join(f"{n}={w:.4g}" for n, w in zip(names, result.policy.weights_))
+    print(f"trained {config.features} over {config.episodes} episodes: {weights}")
+    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
+    return 0
+
+
+def _eval_follow(args: argparse.Namespace) -> int:
+    from boidlab.core.config import require_choice, require_probability
+    from boidlab.experiments.follow import evaluate_follow, make_policy
+    from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS
+    from boidlab.policies import POLICY_NAMES
+    from boidlab.storage.trajectory import save_trajectory
+    from boidlab.storage.weights import load_weights
+
+    require_choice("eval", "policy", args.policy, POLICY_NAMES)
+    require_probability("eval", epsilon=args.epsilon)
+    if args.steps <= 0:
+        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
+    if args.features is not None:
+        from boidlab.features import get_feature_set
+
+        get_feature_set(args.features)
+    config = _follow_config(args)
+    weights = None
+    if args.policy == "q":
+        if args.weights is None:
+            raise BoidlabError(
+                "the q policy needs --weights FILE (train one with: boidlab train follow)"
+            )
+        weights = load_weights(args.weights, features=args.features, task="follow")
+        config = replace(config, features=weights.feature_set.name)
+    elif args.weights is not None:
+        raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
+    if args.trajectory is not None and not args.trajectory.endswith(".npz"):
+        raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
+    policy = make_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
+    totals = {
+        m: float(episode.metrics[m].sum() if m in COUNT_METRICS else episode.metrics[m].mean())
+        for m in FOLLOW_METRICS
+    }
+    if args.trajectory:
+        save_trajectory(args.trajectory, episode, episode.final.roles == 0)
+    if args.json:
+        print(json.dumps({"policy": args.policy, "steps": args.steps, "metrics": totals}))
+    else:
+        print(f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
+              f"seed {args.seed}")
+        for m, v in totals.items():
+            value = f"{v:.0f}" if m in COUNT_METRICS else f"{v:.2f}"
+            print(f"  {m:<20} {value:>10}   {FOLLOW_METRICS[m]}")
+        if args.trajectory:
+            print(f"wrote {args.trajectory}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from boidlab.experiments.parallel import default_workers
+    from boidlab.experiments.reproduce import reproduce
+
+    workers = args.workers if args.workers is not None else default_workers()
+    if workers < 1:
+        raise BoidlabError(f"--workers must be at least 1, got {workers}")
+    out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
+    command = "boidlab reproduce " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["reproduce"] else (
+        "boidlab reproduce"
+    )
+    reproduce(
+        args.experiments,
+        out,
+        seeds=args.seeds,
+        full=args.full,
+        workers=workers,
+        progress=not args.quiet,
+        command=command.strip(),
+    )
+    print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the program; return its exit code."""
+    args = build_parser().parse_args(argv)
+    handlers = {
+        ("train", "follow"): _train_follow,
+        ("eval", "follow"): _eval_follow,
+    }
+    try:
+        if args.command == "reproduce":
+            return _reproduce(args)
+        return handlers[(args.command, args.experiment)](args)
+    except BoidlabError as exc:
+        print(f"boidlab: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("boidlab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

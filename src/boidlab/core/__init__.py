@@ -1,0 +1,1 @@
+"""World state, geometry, actions and leader paths: everything the physics needs."""

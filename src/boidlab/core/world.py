@@ -1,0 +1,152 @@
+"""The flock as arrays, and the synchronous step that moves it.
+
+Every bird decides from the same snapshot of the world, then all birds move at
+once (:func:`integrate`); nothing is updated bird by bird.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import IntEnum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
+from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.geometry import heading_vectors, wrap_degrees
+
+PREDICTIONS = ("current", "extrapolate")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The world and the birds' physical limits."""
+
+    width: float = doc("Width of the area the leader flies in, world units.", 1000.0)
+    height: float = doc("Height of the area the leader flies in, world units.", 600.0)
+    max_speed: float = doc("Upper bound of a bird's speed, world units per step.", 3.0)
+    crash_radius: float = doc(
+        "Distance below which two birds are too close (training and features).", 30.0
+    )
+    predict_others: str = doc(
+        "How a bird places the others when it scores a move: 'current' takes their "
+        "positions as they are, 'extrapolate' moves them one step along their velocity "
+        "(they move in the same synchronous step).",
+        "extrapolate",
+    )
+
+    def __post_init__(self) -> None:
+        require_positive(
+            "world",
+            width=self.width,
+            height=self.height,
+            max_speed=self.max_speed,
+            crash_radius=self.crash_radius,
+        )
+        require_choice("world", "predict_others", self.predict_others, PREDICTIONS)
+
+
+class Role(IntEnum):
+    """What controls a bird."""
+
+    LEADER = 0
+    LEARNER = 1
+    FOLLOWER = 2
+    RULES = 3
+    RANDOM = 4
+
+
+@dataclass(frozen=True)
+class FlockState:
+    """The whole flock at one instant (structure of arrays).
+
+    positions: (N, 2) float, world units (x east, y south).
+    headings: (N,) float, degrees in [0, 360), north 0, east 90.
+    speeds: (N,) float, world units per step, in [0, max_speed].
+    roles: (N,) int8, values of :class:`Role`.
+    """
+
+    positions: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    speeds: NDArray[np.float64]
+    roles: NDArray[np.int8]
+
+    @property
+    def n(self) -> int:
+        """Number of birds."""
+        return int(self.headings.shape[0])
+
+    @property
+    def velocities(self) -> NDArray[np.float64]:
+        """(N, 2) displacement of each bird in one step at its current heading and speed."""
+        return self.speeds[:, None] * heading_vectors(self.headings)
+
+    @property
+    def is_leader(self) -> NDArray[np.bool_]:
+        """(N,) bool, True for leader birds."""
+        return self.roles == Role.LEADER
+
+    def copy(self) -> FlockState:
+        """A deep copy (arrays are not shared)."""
+        return replace(
+            self,
+            positions=self.positions.copy(),
+            headings=self.headings.copy(),
+            speeds=self.speeds.copy(),
+            roles=self.roles.copy(),
+        )
+
+
+def make_state(
+    positions: ArrayLike, headings: ArrayLike, speeds: ArrayLike, roles: ArrayLike
+) -> FlockState:
+    """A FlockState from array-likes, with shapes checked and headings wrapped."""
+    pos = np.array(positions, dtype=np.float64).reshape(-1, 2)
+    n = pos.shape[0]
+    head = wrap_degrees(np.array(headings, dtype=np.float64).reshape(n))
+    spd = np.array(speeds, dtype=np.float64).reshape(n)
+    rol = np.array(roles, dtype=np.int8).reshape(n)
+    return FlockState(pos, head, spd, rol)
+
+
+def integrate(
+    state: FlockState, turns: ArrayLike, speed_changes: ArrayLike, max_speed: float
+) -> FlockState:
+    """Apply every bird's turn and speed change, then move all birds at once.
+
+    turns: (N,) degrees; speed_changes: (N,) units per step. The new speed is
+    clamped to [0, max_speed]; each bird moves by its new speed along its new
+    heading. Returns a new state; ``state`` is unchanged.
+    """
+    headings = wrap_degrees(state.headings + np.asarray(turns, dtype=np.float64))
+    speeds = np.clip(state.speeds + np.asarray(speed_changes, dtype=np.float64), 0.0, max_speed)
+    positions = state.positions + speeds[:, None] * heading_vectors(headings)
+    return FlockState(positions, headings, speeds, state.roles)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Where each deciding bird would be after each of the 91 actions.
+
+    positions: (M, 91, 2); headings: (M, 91) degrees; speeds: (M, 91).
+    """
+
+    positions: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    speeds: NDArray[np.float64]
+
+
+def candidate_moves(state: FlockState, birds: NDArray[np.intp], max_speed: float) -> Candidates:
+    """The outcome of every action for every bird in ``birds`` (M,), in one array op."""
+    headings = wrap_degrees(state.headings[birds, None] + ACTION_TURNS[None, :])
+    speeds = np.clip(state.speeds[birds, None] + ACTION_SPEED_CHANGES[None, :], 0.0, max_speed)
+    positions = state.positions[birds, None, :] + speeds[..., None] * heading_vectors(headings)
+    return Candidates(positions, headings, speeds)
+
+
+def predicted_positions(state: FlockState, how: str) -> NDArray[np.float64]:
+    """(N, 2) where a deciding bird assumes the others will be after this step."""
+    if how == "current":
+        return state.positions
+    return state.positions + state.velocities

@@ -1,0 +1,1 @@
+"""Experiments of the paper: configurations, training, evaluation and reproduction."""

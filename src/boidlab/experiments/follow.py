@@ -1,0 +1,217 @@
+"""Follow the leader (Section 5.2.1): one follower, one leader; train, evaluate."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.seeding import Purpose, Streams, episode_streams
+from boidlab.features import FEATURE_SETS, get_feature_set
+from boidlab.metrics.follow import FOLLOW_METRICS, FollowMetricsConfig, follow_step_metrics
+from boidlab.policies import (
+    POLICY_NAMES,
+    FollowerRulesConfig,
+    FollowerRulesPolicy,
+    LinearQPolicy,
+    Policy,
+    QConfig,
+    RandomPolicy,
+)
+from boidlab.rewards.follow import FollowReward
+from boidlab.storage.weights import WeightsFile
+
+LEADER = 0
+FOLLOWER = 1
+_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
+
+
+@dataclass(frozen=True)
+class FollowConfig:
+    """Everything that defines a follow-the-leader run."""
+
+    features: str = doc("Feature set of the learner: follow-v1 or follow-v2.", "follow-v2")
+    episodes: int = doc("Training episodes.", 30)
+    steps: int = doc("Steps per training episode.", 400)
+    start_distance: float = doc(
+        "Largest distance from the leader at which the follower starts (the smallest "
+        "is the crash radius).",
+        100.0,
+    )
+    start_spread: float = doc(
+        "The follower starts behind the leader, within this many degrees either side "
+        "of the leader's wake (180 places it anywhere around the leader).",
+        180.0,
+    )
+    world: WorldConfig = doc("The world.", WorldConfig())
+    leader: LeaderConfig = doc("The leader's flight.", LeaderConfig())
+    q: QConfig = doc("The linear Q-learner.", QConfig())
+    reward: FollowReward = doc("The follow reward.", FollowReward())
+    metrics: FollowMetricsConfig = doc("Distances of the follow metrics.", FollowMetricsConfig())
+    rules: FollowerRulesConfig = doc("The rule-based follower.", FollowerRulesConfig())
+
+    def __post_init__(self) -> None:
+        require_choice("follow", "features", self.features, _follow_feature_names())
+        require_positive("follow", episodes=self.episodes, steps=self.steps)
+        require_positive("follow", start_distance=self.start_distance)
+        if not 0.0 <= self.start_spread <= 180.0:
+            raise ConfigError(
+                f"follow.start_spread must be between 0 and 180 degrees, got {self.start_spread!r}"
+            )
+        for name in ("episodes", "steps"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"follow.{name} must be a whole number")
+        if self.start_distance <= self.world.crash_radius:
+            raise ConfigError(
+                f"follow.start_distance ({self.start_distance}) must exceed the crash radius "
+                f"({self.world.crash_radius})"
+            )
+
+
+def _follow_feature_names() -> list[str]:
+    return [name for name, fs in FEATURE_SETS.items() if fs.task == "follow"]
+
+
+class FollowTask:
+    """Reward and metrics of following: every non-leader bird against the leader."""
+
+    metric_names = tuple(FOLLOW_METRICS)
+
+    def __init__(self, config: FollowConfig) -> None:
+        self.config = config
+
+    def reward(
+        self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        d_before = distances(before.positions[birds], before.positions[LEADER])
+        d_after = distances(after.positions[birds], after.positions[LEADER])
+        return self.config.reward(d_before, d_after, self.config.world.crash_radius)
+
+    def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
+        followers = np.flatnonzero(after.roles != Role.LEADER)
+        values = follow_step_metrics(
+            distances(before.positions[followers], before.positions[LEADER]),
+            distances(after.positions[followers], after.positions[LEADER]),
+            after.headings[followers],
+            after.headings[LEADER],
+            self.config.metrics,
+        )
+        # With several followers, counts add up and angles average.
+        return {
+            k: float(v.sum() if k in ("good_follows", "ideal_distance", "crashes") else v.mean())
+            for k, v in values.items()
+        }
+
+
+def start_state(
+    config: FollowConfig, streams: Streams, role: Role
+) -> tuple[FlockState, LeaderPath]:
+    """The leader at its path's start and one follower behind it, within ``start_distance``."""
+    path = make_leader_path(config.leader, config.world)
+    leader_pos, leader_heading = path.start(streams.leader)
+    rng = streams.init
+    bearing = leader_heading + 180.0 + rng.uniform(-config.start_spread, config.start_spread)
+    gap = rng.uniform(config.world.crash_radius, config.start_distance)
+    follower_pos = leader_pos + gap * heading_vectors(bearing)
+    follower_heading = leader_heading + rng.uniform(-45.0, 45.0)
+    state = make_state(
+        [leader_pos, follower_pos],
+        [leader_heading, follower_heading],
+        [config.leader.speed, config.leader.speed],
+        [Role.LEADER, role],
+    )
+    return state, path
+
+
+def run_follow_episode(
+    config: FollowConfig, policy: Policy, streams: Streams, steps: int, *, record: bool = False
+) -> Episode:
+    """One episode of ``policy`` following the leader."""
+    role = _ROLES.get(policy.name, Role.FOLLOWER)
+    state, path = start_state(config, streams, role)
+    team = Team(np.array([FOLLOWER]), policy)
+    return run_episode(
+        state, path, LEADER, [team], FollowTask(config), config.world, steps, streams, record=record
+    )
+
+
+@dataclass
+class TrainResult:
+    """A trained follower: its policy and learning curve (one row per episode)."""
+
+    policy: LinearQPolicy
+    episode_rewards: NDArray[np.float64]
+    episode_td_errors: NDArray[np.float64]
+
+    def weights_file(self, config: FollowConfig, seed: int) -> WeightsFile:
+        """The policy as a weights file, with the configuration that trained it."""
+        from boidlab.core.config import to_dict
+
+        return WeightsFile(
+            feature_set=self.policy.feature_set,
+            weights=self.policy.weights_.copy(),
+            n_updates=self.policy.n_updates_,
+            seed=seed,
+            config={"experiment": "follow", **to_dict(config)},
+        )
+
+
+def train_follow(
+    config: FollowConfig,
+    seed: int,
+    progress: Callable[[int, float], None] | None = None,
+) -> TrainResult:
+    """Q-learn a follower over ``config.episodes`` episodes; ``progress(e, reward)`` per episode."""
+    policy = LinearQPolicy(
+        get_feature_set(config.features),
+        epsilon=config.q.epsilon,
+        config=config.q,
+        learning=True,
+    )
+    rewards = np.empty(config.episodes)
+    td = np.empty(config.episodes)
+    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
+        policy.reset_td_stats()
+        episode = run_follow_episode(config, policy, streams, config.steps)
+        rewards[e] = episode.total_reward
+        td[e] = policy.mean_abs_td
+        if progress is not None:
+            progress(e, episode.total_reward)
+    policy.learning = False
+    return TrainResult(policy, rewards, td)
+
+
+def make_policy(
+    name: str,
+    config: FollowConfig,
+    *,
+    weights: WeightsFile | None = None,
+    epsilon: float = 0.0,
+) -> Policy:
+    """The follower policy called ``name`` (q needs weights)."""
+    require_choice("eval", "policy", name, POLICY_NAMES)
+    if name == "rules":
+        return FollowerRulesPolicy(config.rules)
+    if name == "random":
+        return RandomPolicy()
+    if weights is None:
+        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
+    return LinearQPolicy(
+        weights.feature_set, weights.weights, epsilon=epsilon, n_updates=weights.n_updates
+    )
+
+
+def evaluate_follow(
+    config: FollowConfig, policy: Policy, seed: int, steps: int, *, record: bool = False
+) -> Episode:
+    """One evaluation episode of ``steps`` steps; the seed fixes the leader's flight."""
+    (streams,) = episode_streams(seed, Purpose.EVAL, 1)
+    return run_follow_episode(config, policy, streams, steps, record=record)

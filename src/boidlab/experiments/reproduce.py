@@ -1,0 +1,96 @@
+"""``boidlab reproduce``: every experiment of the paper into one run folder and one report."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boidlab import __version__
+from boidlab.core.errors import BoidlabError
+from boidlab.experiments.follow_reproduce import reproduce_follow
+from boidlab.storage.atomic import ensure_writable_folder, write_text
+
+Reproduction = Callable[..., tuple[dict[str, Any], str]]
+
+EXPERIMENTS: dict[str, Reproduction] = {"follow": reproduce_follow}
+"""Experiments in report order; later issues add flock and maze."""
+
+
+def reproduce(
+    names: Sequence[str],
+    out: str | os.PathLike[str],
+    *,
+    seeds: int = 5,
+    full: bool = False,
+    workers: int = 1,
+    progress: bool = True,
+    command: str = "boidlab reproduce",
+) -> dict[str, Any]:
+    """Run the named experiments (all when empty) into ``out``; return their results.
+
+    Writes ``out/<experiment>/`` (results.json, figures, weights), and at the
+    top ``out/results.json`` (the experiment's object, or ``{"experiments":
+    {...}}`` for several) and ``out/report.md``.
+    """
+    chosen = list(names) or list(EXPERIMENTS)
+    for name in chosen:
+        if name not in EXPERIMENTS:
+            raise BoidlabError(
+                f"unknown experiment {name!r}; valid names are {', '.join(EXPERIMENTS)}"
+            )
+    if seeds < 1:
+        raise BoidlabError(f"--seeds must be at least 1, got {seeds}")
+    folder = ensure_writable_folder(out)
+    seed_list = list(range(seeds))
+    results: dict[str, Any] = {}
+    sections: list[str] = []
+    started = time.perf_counter()
+    for name in chosen:
+        t0 = time.perf_counter()
+        result, section = EXPERIMENTS[name](
+            folder / name, seed_list, full=full, workers=workers, progress=progress
+        )
+        result["wall_time_s"] = round(time.perf_counter() - t0, 2)
+        write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
+        results[name] = result
+        sections.append(section)
+    total = time.perf_counter() - started
+    top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
+    write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
+    write_text(folder / "report.md", _report(sections, results, command, full, workers, total))
+    return top
+
+
+def _report(
+    sections: list[str],
+    results: dict[str, Any],
+    command: str,
+    full: bool,
+    workers: int,
+    total: float,
+) -> str:
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    timings = ", ".join(f"{k} {v['wall_time_s']:.0f} s" for k, v in results.items())
+    head = [
+        "# boidlab: reproduction of the paper's experiments",
+        "",
+        f"Produced by `{command}` ({'paper scale' if full else 'default, small scale'}) "
+        f"on {stamp} with boidlab {__version__}, Python {platform.python_version()}, "
+        f"NumPy {np.__version__}, on {os.cpu_count()} cores with {workers} worker(s); "
+        f"wall time {total:.0f} s ({timings}).",
+        "",
+        "Every number is a mean over seeds with its 95% interval (Student's t) in "
+        "brackets; the paper reports single runs. A winner is named only where the two "
+        "intervals do not overlap. `results.json` beside this file holds every value "
+        "and each seed's.",
+        "",
+    ]
+    return "\n".join(head + sections) + "\n"

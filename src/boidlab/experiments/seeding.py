@@ -1,0 +1,34 @@
+"""Seeds: one root per run, independent child streams for each purpose."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+
+class Purpose(IntEnum):
+    """Separate streams, so that evaluating never replays a training episode."""
+
+    TRAIN = 0
+    EVAL = 1
+
+
+class Streams:
+    """The three generators of one episode: start state, leader path, policies.
+
+    Keeping the leader's stream apart means every policy evaluated with the same
+    seed meets the same leader flight.
+    """
+
+    def __init__(self, seed_sequence: np.random.SeedSequence) -> None:
+        init, leader, policy = seed_sequence.spawn(3)
+        self.init = np.random.default_rng(init)
+        self.leader = np.random.default_rng(leader)
+        self.policy = np.random.default_rng(policy)
+
+
+def episode_streams(seed: int, purpose: Purpose, n_episodes: int) -> list[Streams]:
+    """Streams for ``n_episodes`` episodes of a run with root ``seed``."""
+    root = np.random.SeedSequence(entropy=seed, spawn_key=(int(purpose),))
+    return [Streams(ss) for ss in root.spawn(n_episodes)]

@@ -1,0 +1,84 @@
+"""What a deciding bird senses, and the named feature sets built on it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.world import (
+    Candidates,
+    FlockState,
+    Role,
+    WorldConfig,
+    candidate_moves,
+    predicted_positions,
+)
+
+MIN_DISTANCE = 1.0
+"""Distances below this (about a bird's body) are clamped before taking 1 / distance."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The world as every bird sees it at the start of a step.
+
+    state: the flock before the step. predicted: (N, 2) where a deciding bird
+    assumes each other bird will be once the step is done (see
+    ``WorldConfig.predict_others``). leader: index of the leader bird.
+    """
+
+    state: FlockState
+    predicted: NDArray[np.float64]
+    leader: int
+    world: WorldConfig
+
+    @classmethod
+    def of(cls, state: FlockState, world: WorldConfig) -> Snapshot:
+        """The snapshot of ``state``; the leader is the first bird with the leader role."""
+        leaders = np.flatnonzero(state.roles == Role.LEADER)
+        if leaders.size == 0:
+            raise ValueError("the flock has no leader")
+        return cls(state, predicted_positions(state, world.predict_others), int(leaders[0]), world)
+
+
+FeatureFunction = Callable[[Snapshot, NDArray[np.intp], Candidates], NDArray[np.float64]]
+
+
+@dataclass(frozen=True)
+class FeatureSet:
+    """A named feature extractor phi(s, a) for all deciding birds and all 91 actions.
+
+    ``feature_set(snapshot, birds)`` returns (M, 91, F) float for the M birds
+    in ``birds``; feature ``k`` is named ``feature_names[k]``. ``task`` names
+    the experiment the set was made for (follow, flock, maze), so that weights
+    trained for one task are not used for another.
+    """
+
+    name: str
+    task: str
+    feature_names: tuple[str, ...]
+    compute: FeatureFunction
+    description: str
+
+    @property
+    def n_features(self) -> int:
+        """F, the length of phi(s, a)."""
+        return len(self.feature_names)
+
+    def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+        candidates = candidate_moves(snapshot.state, birds, snapshot.world.max_speed)
+        return self.compute(snapshot, birds, candidates)
+
+
+def inverse_distance(d: NDArray[np.float64], unit: float) -> NDArray[np.float64]:
+    """``unit`` / distance, with distances clamped to at least MIN_DISTANCE.
+
+    Inverse distances are expressed in units of the crash radius (``unit``):
+    R / d is 1 / d times a constant, so it spans the same linear Q-functions,
+    but it is near 1 where it matters, so that one step size suits every
+    feature (with raw 1 / d, about 0.03, its weight learns 30 times slower).
+    """
+    return unit / np.maximum(d, MIN_DISTANCE)

@@ -1,0 +1,164 @@
+"""Q-learning with a linear function approximator (Section 4.2.1).
+
+Q(s, a; w) = w . phi(s, a). After each transition (s, a, r, s') the weights
+move by equation (7)::
+
+    w <- w - eta_t [Q(s, a; w) - (r + gamma max_a' Q(s', a'; w))] phi(s, a)
+
+with eta_t = eta0 / sqrt(t), t the number of updates so far (NOTES.md: the
+text's "0.1 sqrt(t)" is a misprint). Actions are epsilon-greedy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from boidlab.core.actions import N_ACTIONS, decode
+from boidlab.core.config import doc, require_positive, require_probability
+from boidlab.features.base import FeatureSet, Snapshot
+from boidlab.policies.base import Controls, Policy
+
+
+@dataclass(frozen=True)
+class QConfig:
+    """Settings of the linear Q-learner."""
+
+    gamma: float = doc("Discount factor gamma (Section 4.2.1: 0.75).", 0.75)
+    eta0: float = doc("Step size scale: eta_t = eta0 / sqrt(t), t = updates so far.", 0.1)
+    epsilon: float = doc("Exploration rate while training (epsilon-greedy).", 0.2)
+
+    def __post_init__(self) -> None:
+        require_probability("q", gamma=self.gamma, epsilon=self.epsilon)
+        require_positive("q", eta0=self.eta0)
+
+
+def greedy_actions(q_values: NDArray[np.float64]) -> NDArray[np.intp]:
+    """argmax over the last axis of (M, 91) Q-values; ties go to the lowest index."""
+    return np.argmax(q_values, axis=-1)
+
+
+def epsilon_greedy(
+    q_values: NDArray[np.float64], epsilon: float, rng: np.random.Generator
+) -> NDArray[np.intp]:
+    """Greedy actions, each replaced by a uniform one with probability ``epsilon``.
+
+    Draws exactly 2 M numbers from ``rng`` whatever ``epsilon`` is, so runs at
+    different epsilons consume the generator alike.
+    """
+    m = q_values.shape[0]
+    explore = rng.random(m) < epsilon
+    uniform = rng.integers(0, N_ACTIONS, size=m)
+    return np.where(explore, uniform, greedy_actions(q_values))
+
+
+def td_update(
+    weights: NDArray[np.float64],
+    phi_sa: NDArray[np.float64],
+    rewards: NDArray[np.float64],
+    next_values: NDArray[np.float64],
+    gamma: float,
+    step_sizes: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Equation (7) for M transitions that share the weights.
+
+    weights: (F,); phi_sa: (M, F) features of the actions taken; rewards: (M,);
+    next_values: (M,) max_a' Q(s', a'); step_sizes: (M,) eta for each transition.
+    All TD errors are taken with the same weights (the birds moved at once).
+    Returns the new weights (F,) and the TD errors Q(s, a) - target (M,).
+    """
+    td = phi_sa @ weights - (rewards + gamma * next_values)
+    return weights - (step_sizes * td) @ phi_sa, td
+
+
+class LinearQPolicy(Policy):
+    """Epsilon-greedy over w . phi(s, a); learns online when ``learning`` is True.
+
+    What training learns carries a trailing underscore: ``weights_`` (F,) and
+    ``n_updates_``. Several birds may share one learner: their transitions of a
+    step are applied together, counting one update each.
+    """
+
+    name = "q"
+
+    def __init__(
+        self,
+        feature_set: FeatureSet,
+        weights: ArrayLike | None = None,
+        *,
+        epsilon: float = 0.0,
+        config: QConfig | None = None,
+        learning: bool = False,
+        n_updates: int = 0,
+    ) -> None:
+        self.feature_set = feature_set
+        self.config = config or QConfig()
+        self.epsilon = epsilon
+        self.learning = learning
+        f = feature_set.n_features
+        self.weights_ = np.zeros(f) if weights is None else np.array(weights, dtype=np.float64)
+        if self.weights_.shape != (f,):
+            raise ValueError(f"{feature_set.name} has {f} features, got weights {weights!r}")
+        self.n_updates_ = int(n_updates)
+        self._pending_phi: NDArray[np.float64] | None = None
+        self._pending_rewards: NDArray[np.float64] | None = None
+        self.reset_td_stats()
+
+    def q_values(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+        """(M, 91) Q-values of every action for every bird."""
+        return self.feature_set(snapshot, birds) @ self.weights_
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        phi = self.feature_set(snapshot, birds)  # (M, 91, F)
+        q = phi @ self.weights_
+        if self.learning and self._pending_rewards is not None:
+            self._learn(q.max(axis=1))
+            q = phi @ self.weights_
+        actions = epsilon_greedy(q, self.epsilon, rng)
+        if self.learning:
+            self._pending_phi = phi[np.arange(birds.shape[0]), actions]
+        turns, speed_changes = decode(actions)
+        return Controls(turns, speed_changes, actions)
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        if self.learning:
+            self._pending_rewards = np.asarray(rewards, dtype=np.float64)
+
+    def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
+        if self.learning and self._pending_rewards is not None:
+            self._learn(self.q_values(snapshot, birds).max(axis=1))
+        self._pending_phi = None
+        self._pending_rewards = None
+
+    def _learn(self, next_values: NDArray[np.float64]) -> None:
+        assert self._pending_phi is not None and self._pending_rewards is not None
+        m = next_values.shape[0]
+        t = self.n_updates_ + 1 + np.arange(m)
+        steps = self.config.eta0 / np.sqrt(t)
+        self.weights_, td = td_update(
+            self.weights_,
+            self._pending_phi,
+            self._pending_rewards,
+            next_values,
+            self.config.gamma,
+            steps,
+        )
+        self.n_updates_ += m
+        self._td_abs_sum += float(np.abs(td).sum())
+        self._td_count += m
+        self._pending_phi = None
+        self._pending_rewards = None
+
+    def reset_td_stats(self) -> None:
+        """Forget the TD errors collected so far (call at the start of an episode)."""
+        self._td_abs_sum = 0.0
+        self._td_count = 0
+
+    @property
+    def mean_abs_td(self) -> float:
+        """Mean |TD error| since the last :meth:`reset_td_stats` (nan if none)."""
+        return self._td_abs_sum / self._td_count if self._td_count else float("nan")

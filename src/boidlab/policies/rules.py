@@ -1,0 +1,101 @@
+"""A Reynolds-style follower: the hand-coded baseline of Section 5.2.1.
+
+Its desired velocity is a weighted sum of three of Reynolds' steering urges,
+aimed at the leader: *alignment* (the leader's velocity), *seek* (towards
+where the leader will be, in proportion to the gap beyond the following
+distance, and away from it when closer; Reynolds' "arrival") and *separation*
+(away from the leader inside the crash radius). It turns towards the desired
+velocity and changes speed towards its length. Its turn and speed change are
+limited exactly as the learner's actions are (45 degrees and 0.3 units per
+step, speed in [0, max_speed]), and it senses what the learner senses: the
+leader's (predicted) position, heading and speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
+from boidlab.core.config import doc, require_positive
+from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
+from boidlab.features.base import MIN_DISTANCE, Snapshot
+from boidlab.policies.base import Controls, Policy
+
+
+@dataclass(frozen=True)
+class FollowerRulesConfig:
+    """Parameters of the rule-based follower."""
+
+    follow_distance: float = doc(
+        "Distance to the leader the follower tries to hold, world units: the middle of "
+        "the paper's ideal band of 28 to 40.",
+        34.0,
+    )
+    seek_gain: float = doc(
+        "Seek (and, inside the following distance, back off): velocity towards the "
+        "leader per world unit of gap beyond the following distance.",
+        0.1,
+    )
+    align_weight: float = doc(
+        "Alignment: weight of the leader's velocity in the desired velocity (1 matches it).",
+        1.0,
+    )
+    separation_weight: float = doc(
+        "Separation: speed away from the leader at zero distance, falling linearly to 0 "
+        "at the crash radius, world units per step.",
+        3.0,
+    )
+
+    def __post_init__(self) -> None:
+        require_positive(
+            "rules",
+            follow_distance=self.follow_distance,
+            seek_gain=self.seek_gain,
+            align_weight=self.align_weight,
+            separation_weight=self.separation_weight,
+        )
+
+
+def limited_controls(
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    desired_headings: NDArray[np.float64],
+    desired_speeds: NDArray[np.float64],
+) -> Controls:
+    """Turn and speed change towards the desired ones, within the learner's limits."""
+    turns = np.clip(signed_turn(headings, desired_headings), -MAX_TURN, MAX_TURN)
+    speed_changes = np.clip(desired_speeds - speeds, -MAX_SPEED_CHANGE, MAX_SPEED_CHANGE)
+    return Controls(turns, speed_changes)
+
+
+class FollowerRulesPolicy(Policy):
+    """Reynolds-style leader following with the learner's action limits."""
+
+    name = "rules"
+
+    def __init__(self, config: FollowerRulesConfig | None = None) -> None:
+        self.config = config or FollowerRulesConfig()
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        cfg = self.config
+        state, world = snapshot.state, snapshot.world
+        leader = snapshot.leader
+        to_leader = snapshot.predicted[leader] - state.positions[birds]  # (M, 2)
+        gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
+        towards = to_leader / gap[:, None]
+        depth = np.clip((world.crash_radius - gap) / world.crash_radius, 0.0, 1.0)
+        leader_velocity = state.speeds[leader] * heading_vectors(state.headings[leader])
+        desired = (
+            cfg.align_weight * leader_velocity[None, :]
+            + (cfg.seek_gain * (gap - cfg.follow_distance))[:, None] * towards
+            - (cfg.separation_weight * depth)[:, None] * towards
+        )
+        desired_speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
+        return limited_controls(
+            state.headings[birds], state.speeds[birds], vector_headings(desired), desired_speed
+        )

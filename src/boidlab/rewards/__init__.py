@@ -1,0 +1,5 @@
+"""Rewards: local signals computed from the world before and after a step."""
+
+from boidlab.rewards.follow import FollowReward
+
+__all__ = ["FollowReward"]

@@ -1,0 +1,1 @@
+"""Files boidlab writes and reads: atomic writes, weights, trajectories."""

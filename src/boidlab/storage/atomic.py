@@ -1,0 +1,55 @@
+"""Write files whole or not at all: to a temporary file beside the target, then rename."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from boidlab.core.errors import BoidlabError
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path in the target's folder; rename it onto ``path`` on success.
+
+    If the body raises, the temporary file is removed and ``path`` is untouched.
+    A folder that cannot be written is a BoidlabError naming it.
+    """
+    target = Path(path)
+    folder = target.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise BoidlabError(f"cannot write to folder {str(folder)!r}: {exc.strerror}") from None
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def ensure_writable_folder(path: str | os.PathLike[str]) -> Path:
+    """Create ``path`` if needed and check a file can be written there; BoidlabError if not."""
+    folder = Path(path)
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise BoidlabError(f"output folder {str(folder)!r} exists and is not a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise BoidlabError(f"cannot write to output folder {str(folder)!r}: {exc.strerror}") from None
+    return folder

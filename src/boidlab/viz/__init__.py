@@ -1,0 +1,1 @@
+"""Figures for reports (matplotlib, no display needed)."""

@@ -1,0 +1,92 @@
+"""Report figures, drawn with matplotlib's Agg backend and written atomically."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.storage.atomic import atomic_path
+
+
+def _pyplot():  # noqa: ANN202 - matplotlib's module
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | os.PathLike[str]) -> None:  # noqa: ANN001
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    _pyplot().close(fig)
+
+
+def plot_learning_curves(
+    path: str | os.PathLike[str],
+    curves: Mapping[str, NDArray[np.float64]],
+    title: str = "Learning curves",
+    ylabel: str = "total reward per episode",
+) -> None:
+    """One line per label: the mean over seeds, with a band from the lowest to the highest.
+
+    curves: label -> (K seeds, E episodes).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, values in curves.items():
+        v = np.atleast_2d(values)
+        x = np.arange(1, v.shape[1] + 1)
+        mean = v.mean(axis=0)
+        (line,) = ax.plot(x, mean, label=f"{label} (mean of {v.shape[0]} seeds)")
+        ax.fill_between(x, v.min(axis=0), v.max(axis=0), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
+def plot_single_curve(
+    path: str | os.PathLike[str], rewards: NDArray[np.float64], td: NDArray[np.float64]
+) -> None:
+    """A training run's total reward and mean |TD error| per episode, one above the other."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    x = np.arange(1, len(rewards) + 1)
+    top.plot(x, rewards)
+    top.set_ylabel("total reward")
+    bottom.plot(x, td, color="tab:red")
+    bottom.set_ylabel("mean |TD error|")
+    bottom.set_xlabel("episode")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    top.set_title("Training")
+    _save(fig, path)
+
+
+def plot_time_series(
+    path: str | os.PathLike[str],
+    series: Mapping[str, NDArray[np.float64]],
+    ylabel: str,
+    title: str,
+    band: tuple[float, float] | None = None,
+) -> None:
+    """Per-step values of one quantity for several policies; ``band`` shades a range."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    if band is not None:
+        ax.axhspan(*band, color="tab:green", alpha=0.15, label="ideal band")
+    for label, values in series.items():
+        ax.plot(np.arange(1, len(values) + 1), values, label=label, lw=1)
+    ax.set_xlabel("step")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    _save(fig, path)
