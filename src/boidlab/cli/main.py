@@ -60,8 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     train_sub = train.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     tf = train_sub.add_parser("follow", help="learn to follow a leader")
     tf.add_argument("--features", default="follow-v2", help="follow-v1 or follow-v2")
-    tf.add_argument("--episodes", type=int, default=40, help="training episodes (40)")
-    tf.add_argument("--steps", type=int, default=400, help="steps per episode (400)")
+    tf.add_argument("--episodes", type=int, help="training episodes (40)")
+    tf.add_argument("--steps", type=int, help="steps per episode (400)")
     tf.add_argument("--seed", type=int, default=0, help="root seed (0)")
     tf.add_argument("--gamma", type=float, help="discount factor (0.75)")
     tf.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _follow_config(args: argparse.Namespace, **train: object):  # noqa: ANN202
+def _follow_config(args: argparse.Namespace, **train: object):
     from boidlab.cli.overrides import apply_overrides
     from boidlab.experiments.follow import FollowConfig
 
@@ -140,12 +140,14 @@ def _train_follow(args: argparse.Namespace) -> int:
     rows = ["episode,total_reward,mean_abs_td_error"]
     rows += [
         f"{e + 1},{r:.6g},{td:.6g}"
-        for e, (r, td) in enumerate(zip(result.episode_rewards, result.episode_td_errors))
+        for e, (r, td) in enumerate(
+            zip(result.episode_rewards, result.episode_td_errors, strict=True)
+        )
     ]
     write_text(out / "learning_curve.csv", "\n".join(rows) + "\n")
     plot_single_curve(out / "learning_curve.png", result.episode_rewards, result.episode_td_errors)
     names = result.policy.feature_set.feature_names
-    weights = ", ".join(f"{n}={w:.4g}" for n, w in zip(names, result.policy.weights_))
+    weights = ", ".join(f"{n}={w:.4g}" for n, w in zip(names, result.policy.weights_, strict=True))
     print(f"trained {config.features} over {config.episodes} episodes: {weights}")
     print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
     return 0
@@ -191,8 +193,10 @@ def _eval_follow(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"policy": args.policy, "steps": args.steps, "metrics": totals}))
     else:
-        print(f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
-              f"seed {args.seed}")
+        print(
+            f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
+            f"seed {args.seed}"
+        )
         for m, v in totals.items():
             value = f"{v:.0f}" if m in COUNT_METRICS else f"{v:.2f}"
             print(f"  {m:<20} {value:>10}   {FOLLOW_METRICS[m]}")
@@ -209,8 +213,10 @@ def _reproduce(args: argparse.Namespace) -> int:
     if workers < 1:
         raise BoidlabError(f"--workers must be at least 1, got {workers}")
     out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
-    command = "boidlab reproduce " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["reproduce"] else (
-        "boidlab reproduce"
+    command = (
+        "boidlab reproduce " + " ".join(sys.argv[2:])
+        if sys.argv[1:2] == ["reproduce"]
+        else ("boidlab reproduce")
     )
     reproduce(
         args.experiments,
@@ -227,7 +233,10 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the program; return its exit code."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed
+        return int(exc.code or 0)
     handlers = {
         ("train", "follow"): _train_follow,
         ("eval", "follow"): _eval_follow,

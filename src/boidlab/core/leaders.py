@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boidlab.core.errors import ConfigError
 from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import signed_turn, vector_headings
 from boidlab.core.world import WorldConfig
 

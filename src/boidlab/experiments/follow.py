@@ -39,7 +39,7 @@ class FollowConfig:
     """Everything that defines a follow-the-leader run."""
 
     features: str = doc("Feature set of the learner: follow-v1 or follow-v2.", "follow-v2")
-    episodes: int = doc("Training episodes.", 30)
+    episodes: int = doc("Training episodes.", 40)
     steps: int = doc("Steps per training episode.", 400)
     start_distance: float = doc(
         "Largest distance from the leader at which the follower starts (the smallest "
@@ -169,7 +169,10 @@ def train_follow(
     seed: int,
     progress: Callable[[int, float], None] | None = None,
 ) -> TrainResult:
-    """Q-learn a follower over ``config.episodes`` episodes; ``progress(e, reward)`` per episode."""
+    """Q-learn a follower over ``config.episodes`` episodes; ``progress(e, reward)`` per episode.
+
+    Returns the trained policy, greedy (epsilon 0) and no longer learning.
+    """
     policy = LinearQPolicy(
         get_feature_set(config.features),
         epsilon=config.q.epsilon,
@@ -186,6 +189,7 @@ def train_follow(
         if progress is not None:
             progress(e, episode.total_reward)
     policy.learning = False
+    policy.epsilon = 0.0  # the trained policy is greedy; evaluation sets its own epsilon
     return TrainResult(policy, rewards, td)
 
 

@@ -21,9 +21,7 @@ from boidlab.experiments.follow import (
 )
 from boidlab.experiments.parallel import run_jobs
 from boidlab.experiments.stats import Summary, summarize, verdict
-from boidlab.features import get_feature_set
 from boidlab.metrics.follow import FOLLOW_METRICS, HIGHER_IS_BETTER
-from boidlab.policies import LinearQPolicy
 from boidlab.storage.weights import WeightsFile, save_weights
 from boidlab.viz.plots import plot_learning_curves, plot_time_series
 
@@ -58,7 +56,7 @@ class FollowScale:
     eval_steps: int = EVAL_STEPS
 
 
-DEFAULT_SCALE = FollowScale(episodes=40, steps=400)
+DEFAULT_SCALE = FollowScale(episodes=FollowConfig.episodes, steps=FollowConfig.steps)
 FULL_SCALE = FollowScale(episodes=100, steps=1200)
 """The paper's training scale (100 trials of 1200 steps, Section 5.2.3)."""
 
@@ -172,6 +170,7 @@ def reproduce_follow(
         ylabel="distance to the leader",
         title=f"Distance to the leader, first {shown} evaluation steps (seed {seeds[0]})",
         band=(base.metrics.ideal_min, base.metrics.ideal_max),
+        ylim=(0.0, 4 * base.metrics.ideal_max),
     )
     return results, follow_report(results, out.name)
 
@@ -238,6 +237,9 @@ def follow_report(results: dict[str, Any], folder: str) -> str:
         "range of the seeds shaded, for both feature sets (the paper's Figure 4).",
         "",
         f"![distance to the leader]({folder}/distance.png)",
+        "",
+        "Distance to the leader over the first evaluation steps of one seed; the ideal "
+        "band is shaded (a random follower soon leaves the frame).",
         "",
     ]
     return "\n".join(lines)

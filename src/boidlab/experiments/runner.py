@@ -107,7 +107,9 @@ def run_episode(
             headings[t] = after.headings
             speeds[t] = after.speeds
         state = after
-    final_snapshot = Snapshot(state, predicted_positions(state, world.predict_others), leader, world)
+    final_snapshot = Snapshot(
+        state, predicted_positions(state, world.predict_others), leader, world
+    )
     for team in teams:
         team.policy.end_episode(final_snapshot, team.birds)
     episode = Episode(float(step_rewards.sum()), per_step, state, rewards=step_rewards)

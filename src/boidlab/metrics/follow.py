@@ -57,7 +57,7 @@ def follow_step_metrics(
     distance_after: NDArray[np.float64],
     follower_headings: NDArray[np.float64],
     leader_heading: float | NDArray[np.float64],
-    config: FollowMetricsConfig = FollowMetricsConfig(),  # noqa: B008 - frozen, immutable
+    config: FollowMetricsConfig = FollowMetricsConfig(),
 ) -> dict[str, NDArray[np.float64]]:
     """Per-follower values (M,) of every follow metric for one step.
 

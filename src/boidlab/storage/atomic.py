@@ -51,5 +51,7 @@ def ensure_writable_folder(path: str | os.PathLike[str]) -> Path:
         with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as exc:
-        raise BoidlabError(f"cannot write to output folder {str(folder)!r}: {exc.strerror}") from None
+        raise BoidlabError(
+            f"cannot write to output folder {str(folder)!r}: {exc.strerror}"
+        ) from None
     return folder

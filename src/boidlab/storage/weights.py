@@ -98,8 +98,7 @@ def load_weights(
     w = data["weights"]
     if not isinstance(w, dict) or sorted(w) != sorted(fs.feature_names):
         raise BoidlabError(
-            f"weights file {name!r} must give one weight for each of "
-            f"{', '.join(fs.feature_names)}"
+            f"weights file {name!r} must give one weight for each of {', '.join(fs.feature_names)}"
         )
     try:
         vector = np.array([float(w[n]) for n in fs.feature_names])

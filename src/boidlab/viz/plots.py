@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from boidlab.storage.atomic import atomic_path
 
 
-def _pyplot():  # noqa: ANN202 - matplotlib's module
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,7 +20,7 @@ def _pyplot():  # noqa: ANN202 - matplotlib's module
     return plt
 
 
-def _save(fig, path: str | os.PathLike[str]) -> None:  # noqa: ANN001
+def _save(fig, path: str | os.PathLike[str]) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
     _pyplot().close(fig)
@@ -76,6 +76,7 @@ def plot_time_series(
     ylabel: str,
     title: str,
     band: tuple[float, float] | None = None,
+    ylim: tuple[float, float] | None = None,
 ) -> None:
     """Per-step values of one quantity for several policies; ``band`` shades a range."""
     plt = _pyplot()
@@ -84,6 +85,8 @@ def plot_time_series(
         ax.axhspan(*band, color="tab:green", alpha=0.15, label="ideal band")
     for label, values in series.items():
         ax.plot(np.arange(1, len(values) + 1), values, label=label, lw=1)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.set_xlabel("step")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

@@ -1,0 +1,232 @@
+"""The command-line program end to end on tiny settings, and every bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from boidlab.cli.main import main
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("train")
+    code = main(
+        [
+            "train",
+            "follow",
+            "--episodes",
+            "3",
+            "--steps",
+            "100",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    return out
+
+
+def test_train_writes_weights_curve_and_plot(trained):
+    data = json.loads((trained / "weights.json").read_text())
+    assert data["features"] == "follow-v2"
+    assert set(data["weights"]) == {"leader_delta", "leader_inverse_distance", "too_close_inverse"}
+    assert data["seed"] == 1 and data["n_updates"] == 300
+    assert data["config"]["episodes"] == 3 and data["boidlab_version"]
+    rows = (trained / "learning_curve.csv").read_text().splitlines()
+    assert rows[0] == "episode,total_reward,mean_abs_td_error" and len(rows) == 4
+    assert (trained / "learning_curve.png").stat().st_size > 1000
+    assert not [p for p in trained.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_eval_prints_metrics_and_writes_a_trajectory(trained, tmp_path, capsys):
+    traj = tmp_path / "run.npz"
+    args = ["eval", "follow", "--weights", str(trained / "weights.json"), "--steps", "50"]
+    assert main([*args, "--trajectory", str(traj), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["metrics"]) == {
+        "good_follows",
+        "ideal_distance",
+        "crashes",
+        "alignment",
+        "alignment_circular",
+    }
+    with np.load(traj) as z:
+        assert z["positions"].shape == (50, 2, 2)
+        assert z["headings"].shape == (50, 2) and z["speeds"].shape == (50, 2)
+        assert z["is_leader"].tolist() == [True, False]
+        for name in out["metrics"]:
+            assert z[name].shape == (50,)
+        assert z["ideal_distance"].sum() == out["metrics"]["ideal_distance"]
+
+
+@pytest.mark.parametrize("policy", ["rules", "random"])
+def test_eval_baselines(policy, capsys):
+    assert main(["eval", "follow", "--policy", policy, "--steps", "30", "--leader", "circle"]) == 0
+    assert "ideal_distance" in capsys.readouterr().out
+
+
+def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
+    from boidlab.experiments import follow_reproduce
+    from boidlab.experiments.reproduce import reproduce
+
+    small = follow_reproduce.FollowScale(episodes=2, steps=50, eval_steps=100)
+    original = follow_reproduce.DEFAULT_SCALE
+    follow_reproduce.DEFAULT_SCALE = small
+    try:
+        reproduce(["follow"], tmp_path, seeds=2, progress=False)
+    finally:
+        follow_reproduce.DEFAULT_SCALE = original
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["experiment"] == "follow" and results["steps"] == 100
+    assert results["seeds"] == [0, 1]
+    assert {"q", "q_eps0.2", "rules", "random"} <= set(results["policies"])
+    for metrics in results["policies"].values():
+        for name in (
+            "good_follows",
+            "ideal_distance",
+            "crashes",
+            "alignment",
+            "alignment_circular",
+        ):
+            s = metrics[name]
+            assert len(s["per_seed"]) == 2 and s["ci95"][0] <= s["mean"] <= s["ci95"][1]
+    assert results["paper"]["q"]["ideal_distance"] == 4773
+    report = (tmp_path / "report.md").read_text()
+    assert "| ideal_distance | 4773 | 2956 |" in report
+    for fig in ("learning_curves.png", "distance.png"):
+        assert (tmp_path / "follow" / fig).stat().st_size > 1000
+        assert f"follow/{fig}" in report
+    assert len(list((tmp_path / "follow" / "weights").glob("*.json"))) == 4
+
+
+def bad(capsys, *argv):
+    code = main(list(argv))
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["eval", "follow", "--policy", "rules", "--crash-radius", "0"],
+            "crash_radius must be a number greater than 0, got 0",
+        ),
+        (["eval", "follow", "--policy", "rules", "--crash-radius", "-5"], "crash_radius"),
+        (["eval", "follow", "--policy", "rules", "--leader-speed", "0"], "leader.speed"),
+        (["eval", "follow", "--policy", "rules", "--max-speed", "-1"], "max_speed"),
+        (
+            ["eval", "follow", "--policy", "rules", "--steps", "0"],
+            "--steps must be a whole number greater than 0, got 0",
+        ),
+        (["train", "follow", "--steps", "-3"], "--steps must be"),
+        (["train", "follow", "--episodes", "0"], "--episodes must be"),
+        (
+            ["eval", "follow", "--policy", "boids"],
+            "eval.policy must be one of q, random, rules, got 'boids'",
+        ),
+        (["train", "follow", "--features", "follow-v9"], "follow-v1, follow-v2"),
+        (
+            ["eval", "follow", "--policy", "rules", "--features", "flock-v7"],
+            "unknown feature set 'flock-v7'",
+        ),
+        (
+            ["eval", "follow", "--policy", "rules", "--leader", "zigzag"],
+            "leader.path must be one of circle, line, random, got 'zigzag'",
+        ),
+        (
+            ["eval", "follow", "--policy", "rules", "--epsilon", "1.5"],
+            "epsilon must be between 0 and 1",
+        ),
+        (["eval", "follow"], "the q policy needs --weights FILE"),
+        (
+            ["eval", "follow", "--weights", "/nonexistent/w.json"],
+            "weights file '/nonexistent/w.json' does not exist",
+        ),
+        (
+            ["eval", "follow", "--policy", "rules", "--set", "reward.crash_penalty=3"],
+            "has no field 'crash_penalty'",
+        ),
+        (["reproduce", "maze"], "unknown experiment 'maze'"),
+        (["reproduce", "--seeds", "0"], "--seeds must be at least 1"),
+        (["eval", "follow", "--policy", "nonsense", "--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
+def test_bad_input_gets_one_sentence_and_exit_2(capsys, argv, message):
+    assert message in bad(capsys, *argv)
+
+
+def test_weights_that_are_not_json(tmp_path, capsys):
+    w = tmp_path / "w.json"
+    w.write_text("{not json")
+    assert "is not valid JSON" in bad(capsys, "eval", "follow", "--weights", str(w))
+
+
+def test_weights_for_another_feature_set(trained, capsys):
+    err = bad(
+        capsys,
+        "eval",
+        "follow",
+        "--weights",
+        str(trained / "weights.json"),
+        "--features",
+        "follow-v1",
+    )
+    assert "trained for feature set follow-v2, but this run uses follow-v1" in err
+
+
+def test_weights_for_another_task(trained, tmp_path, capsys):
+    data = json.loads((trained / "weights.json").read_text())
+    data["features"] = "no-such-set"
+    w = tmp_path / "w.json"
+    w.write_text(json.dumps(data))
+    assert "unknown feature set 'no-such-set'" in bad(capsys, "eval", "follow", "--weights", str(w))
+
+
+def test_output_folder_that_cannot_be_written(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    err = bad(
+        capsys, "train", "follow", "--episodes", "1", "--steps", "5", "--out", str(blocker / "sub")
+    )
+    assert "cannot write to output folder" in err
+    err = bad(capsys, "reproduce", "--out", str(blocker))
+    assert "exists and is not a folder" in err
+
+
+def test_trajectory_must_be_npz_and_nothing_half_written(tmp_path, capsys):
+    target = tmp_path / "run.txt"
+    assert "--trajectory must name a .npz file" in bad(
+        capsys, "eval", "follow", "--policy", "rules", "--steps", "5", "--trajectory", str(target)
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_installed_program_exits_2_without_a_traceback():
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "boidlab",
+            "eval",
+            "follow",
+            "--policy",
+            "rules",
+            "--crash-radius",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("boidlab: error: world.crash_radius")
+    assert "Traceback" not in proc.stderr
