@@ -1,0 +1,97 @@
+"""Neighbour search with one API, whatever the method underneath.
+
+``method="brute"`` computes all pairs (fine for a few dozen birds);
+``method="tree"`` uses ``scipy.spatial.cKDTree`` and never builds an N x N
+matrix; ``"auto"`` picks brute below :data:`BRUTE_LIMIT` birds. Features,
+rules and metrics all find neighbours here, so a faster method (a compiled
+cell list) can replace both without touching them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+BRUTE_LIMIT = 64
+METHODS = ("auto", "brute", "tree")
+
+
+def _use_brute(n_points: int, method: str) -> bool:
+    if method not in METHODS:
+        raise ValueError(f"unknown neighbour method {method!r}; expected one of {METHODS}")
+    return method == "brute" or (method == "auto" and n_points <= BRUTE_LIMIT)
+
+
+def pairs_within(
+    positions: NDArray[np.float64], radius: float, method: str = "auto"
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    """Unordered pairs closer than ``radius`` (strictly).
+
+    positions: (N, 2). Returns i (P,), j (P,) with i < j, sorted by (i, j), and
+    their distances (P,).
+    """
+    n = positions.shape[0]
+    if _use_brute(n, method):
+        i, j = np.triu_indices(n, k=1)
+        d = np.linalg.norm(positions[i] - positions[j], axis=1)
+        keep = d < radius
+        return i[keep], j[keep], d[keep]
+    found = cKDTree(positions).query_pairs(radius, output_type="ndarray")
+    if found.size == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, np.zeros(0)
+    found = np.sort(found, axis=1)
+    found = found[np.lexsort((found[:, 1], found[:, 0]))]
+    d = np.linalg.norm(positions[found[:, 0]] - positions[found[:, 1]], axis=1)
+    keep = d < radius  # query_pairs includes distance == radius
+    return found[keep, 0].astype(np.intp), found[keep, 1].astype(np.intp), d[keep]
+
+
+def nearest_others(
+    queries: NDArray[np.float64],
+    points: NDArray[np.float64],
+    exclude: NDArray[np.intp],
+    k: int,
+    radius: float = np.inf,
+    method: str = "auto",
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The ``k`` nearest points to each query, leaving out one point per query row.
+
+    queries: (M, ..., 2), e.g. (M, 91, 2) candidate positions of M birds;
+    points: (N, 2); exclude: (M,) the index in ``points`` of the bird that
+    asks (it does not count as its own neighbour). Only points closer than
+    ``radius`` count. Returns distances (M, ..., k), ascending, inf where
+    fewer than k qualify, and indices (M, ..., k), -1 there.
+    """
+    m = queries.shape[0]
+    lead = queries.shape[:-1]
+    flat = queries.reshape(m, -1, 2)  # (M, A, 2)
+    a = flat.shape[1]
+    n = points.shape[0]
+    owner = np.repeat(np.asarray(exclude, dtype=np.intp), a)  # (M*A,)
+    q = flat.reshape(-1, 2)
+    if _use_brute(n, method):
+        d = np.linalg.norm(q[:, None, :] - points[None, :, :], axis=-1)  # (M*A, N)
+        d[np.arange(q.shape[0]), owner] = np.inf
+        take = min(k, n)
+        idx = np.argsort(d, axis=1, kind="stable")[:, :take]
+        dist = np.take_along_axis(d, idx, axis=1)
+    else:
+        take = min(k + 1, n)
+        dist, idx = cKDTree(points).query(q, k=take, distance_upper_bound=radius)
+        dist = dist.reshape(-1, take)
+        idx = idx.reshape(-1, take)
+        own = idx == owner[:, None]
+        dist = np.where(own, np.inf, dist)
+        order = np.argsort(dist, axis=1, kind="stable")
+        dist = np.take_along_axis(dist, order, axis=1)[:, :k]
+        idx = np.take_along_axis(idx, order, axis=1)[:, :k]
+    far = ~(dist < radius)
+    dist = np.where(far, np.inf, dist)
+    idx = np.where(far, -1, idx)
+    if dist.shape[1] < k:  # fewer points than k
+        pad = k - dist.shape[1]
+        dist = np.pad(dist, ((0, 0), (0, pad)), constant_values=np.inf)
+        idx = np.pad(idx, ((0, 0), (0, pad)), constant_values=-1)
+    return dist.reshape(*lead, k), idx.reshape(*lead, k).astype(np.intp)

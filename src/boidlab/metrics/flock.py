@@ -1,0 +1,111 @@
+"""Flock metrics of Section 3, per step, with honest companions.
+
+Every function takes the whole flock (the leader included, as the authors
+did): positions (N, 2) world units, headings (N,) degrees, paper convention.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.neighbours import nearest_others, pairs_within
+from boidlab.metrics.angles import circular_heading_difference, fold_heading
+
+FLOCK_METRICS: dict[str, str] = {
+    "cohesion": "mean distance to the flock's centroid, equation (1) (lower is tighter)",
+    "separation": "pairs of birds closer than the crash radius (lower is better)",
+    "alignment": "equation (2): mean |fold(mean heading) - fold(heading)|, degrees",
+    "alignment_circular": "mean smallest angle to the flock's circular mean heading, degrees",
+    "polarization": "|mean unit heading vector|: 1 when all fly the same way",
+    "nearest_neighbour": "mean distance to the nearest other bird",
+    "leader_distance": "mean distance of the other birds to the leader",
+    "groups": "connected groups of birds within the group radius of each other",
+}
+"""Metric names and meanings, in report order."""
+
+HIGHER_IS_BETTER: dict[str, bool] = {
+    "cohesion": False,
+    "separation": False,
+    "alignment": False,
+    "alignment_circular": False,
+    "polarization": True,
+    "nearest_neighbour": True,
+    "leader_distance": False,
+    "groups": False,
+}
+
+
+def cohesion(positions: NDArray[np.float64]) -> float:
+    """Equation (1): mean Euclidean distance of the birds to their centroid."""
+    return float(np.linalg.norm(positions - positions.mean(axis=0), axis=1).mean())
+
+
+def separation(positions: NDArray[np.float64], crash_radius: float) -> int:
+    """Number of unordered pairs closer than ``crash_radius``."""
+    return int(pairs_within(positions, crash_radius)[0].size)
+
+
+def alignment(headings: NDArray[np.float64]) -> float:
+    """Equation (2) as NOTES.md settles it.
+
+    The flock's heading is the plain mean of the headings in [0, 360), folded
+    by equation (3); each bird's heading is folded before the difference.
+    """
+    h = np.mod(headings, 360.0)
+    return float(np.abs(fold_heading(h.mean()) - fold_heading(h)).mean())
+
+
+def alignment_circular(headings: NDArray[np.float64]) -> float:
+    """Mean smallest angle between each heading and the circular mean heading."""
+    mean_heading = vector_headings(heading_vectors(headings).mean(axis=0))
+    return float(circular_heading_difference(headings, mean_heading).mean())
+
+
+def polarization(headings: NDArray[np.float64]) -> float:
+    """|mean of the unit heading vectors|, in [0, 1]."""
+    return float(np.linalg.norm(heading_vectors(headings).mean(axis=0)))
+
+
+def nearest_neighbour(positions: NDArray[np.float64]) -> float:
+    """Mean over birds of the distance to the nearest other bird."""
+    n = positions.shape[0]
+    d, _ = nearest_others(positions, positions, np.arange(n), k=1)
+    return float(d[:, 0].mean())
+
+
+def leader_distance(positions: NDArray[np.float64], is_leader: NDArray[np.bool_]) -> float:
+    """Mean distance of the non-leader birds to the (first) leader."""
+    leader = positions[np.flatnonzero(is_leader)[0]]
+    return float(np.linalg.norm(positions[~is_leader] - leader, axis=1).mean())
+
+
+def groups(positions: NDArray[np.float64], radius: float = 60.0) -> int:
+    """Connected components of the graph linking birds closer than ``radius``."""
+    n = positions.shape[0]
+    i, j, _ = pairs_within(positions, radius)
+    graph = coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    return int(connected_components(graph, directed=False)[0])
+
+
+def flock_step_metrics(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    is_leader: NDArray[np.bool_],
+    crash_radius: float = 30.0,
+    group_radius: float = 60.0,
+) -> dict[str, float]:
+    """Every flock metric for one instant, by name."""
+    return {
+        "cohesion": cohesion(positions),
+        "separation": float(separation(positions, crash_radius)),
+        "alignment": alignment(headings),
+        "alignment_circular": alignment_circular(headings),
+        "polarization": polarization(headings),
+        "nearest_neighbour": nearest_neighbour(positions),
+        "leader_distance": leader_distance(positions, is_leader),
+        "groups": float(groups(positions, group_radius)),
+    }

@@ -1,0 +1,57 @@
+"""Flock metrics on hand-built flocks with known answers."""
+
+import numpy as np
+import pytest
+
+from boidlab.metrics import flock as fm
+
+
+def test_cohesion_on_a_square():
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2.0]])
+    assert fm.cohesion(square) == pytest.approx(np.sqrt(2))
+
+
+def test_a_line_with_equal_headings():
+    line = np.column_stack([np.arange(10) * 40.0, np.zeros(10)])
+    headings = np.full(10, 123.0)
+    assert fm.polarization(headings) == pytest.approx(1.0)
+    assert fm.alignment(headings) == pytest.approx(0.0)
+    assert fm.alignment_circular(headings) == pytest.approx(0.0, abs=1e-9)
+    assert fm.groups(line, 60.0) == 1
+    assert fm.separation(line, 30.0) == 0
+    assert fm.nearest_neighbour(line) == pytest.approx(40.0)
+
+
+def test_two_far_clusters_are_two_groups():
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 5, (8, 2))
+    b = rng.normal(0, 5, (8, 2)) + np.array([500.0, 0.0])
+    assert fm.groups(np.vstack([a, b]), 60.0) == 2
+
+
+def test_separation_counts_unordered_pairs():
+    p = np.array([[0, 0], [10, 0], [20, 0], [100, 100.0]])
+    # (0,1) 10, (0,2) 20, (1,2) 10 are all inside 30: three pairs.
+    assert fm.separation(p, 30.0) == 3
+
+
+def test_opposite_headings():
+    h = np.array([0.0, 180.0])
+    assert fm.polarization(h) == pytest.approx(0.0, abs=1e-12)
+    # Equation (2): mean heading 90, fold(90)=90; folds of 0 and 180 are 0 and 180.
+    assert fm.alignment(h) == pytest.approx(90.0)
+
+
+def test_alignment_folds_east_onto_west():
+    h = np.array([90.0, 270.0])
+    assert fm.alignment(h) == pytest.approx(90.0)  # mean 180 folds to 180; folds 90, 90
+    assert fm.alignment_circular(np.array([10.0, 350.0])) == pytest.approx(10.0)
+
+
+def test_leader_distance_and_step_metrics():
+    p = np.array([[0, 0], [30, 40.0], [0, 10.0]])
+    is_leader = np.array([True, False, False])
+    assert fm.leader_distance(p, is_leader) == pytest.approx(30.0)
+    m = fm.flock_step_metrics(p, np.array([0.0, 0.0, 0.0]), is_leader)
+    assert set(m) == set(fm.FLOCK_METRICS)
+    assert m["separation"] == 1 and m["groups"] == 1 and m["polarization"] == pytest.approx(1.0)
