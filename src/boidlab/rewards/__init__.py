@@ -1,5 +1,6 @@
 """Rewards: local signals computed from the world before and after a step."""
 
+from boidlab.rewards.flock import FlockReward
 from boidlab.rewards.follow import FollowReward
 
-__all__ = ["FollowReward"]
+__all__ = ["FlockReward", "FollowReward"]

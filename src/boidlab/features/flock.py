@@ -1,0 +1,68 @@
+"""Features for flocking (Section 4.2.2): ``flock-v1``.
+
+Crash-bird1 and Crash-bird2 are the inverse distances (in units of the crash
+radius, as in ``follow-v2``) to the closest and second-closest other bird
+inside the crash radius after the action, 0 when there is none; leader-delta
+and centroid-delta are the changes, under the action, in the distance to the
+leader and to the centroid of the other birds. Others are placed as
+``WorldConfig.predict_others`` says. Nothing absolute: only distances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.geometry import distances
+from boidlab.core.neighbours import nearest_others
+from boidlab.core.world import Candidates
+from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
+from boidlab.features.follow import leader_distances
+
+
+def centroids_of_others(
+    positions: NDArray[np.float64], birds: NDArray[np.intp]
+) -> NDArray[np.float64]:
+    """(M, 2) centroid of every bird but ``birds[m]``, for each m."""
+    n = positions.shape[0]
+    total = positions.sum(axis=0)
+    return (total[None, :] - positions[birds]) / max(n - 1, 1)
+
+
+def crash_features(
+    snapshot: Snapshot, birds: NDArray[np.intp], candidates: Candidates
+) -> NDArray[np.float64]:
+    """(M, 91, 2): R / distance to the closest and second-closest bird inside R, else 0."""
+    radius = snapshot.world.crash_radius
+    d, _ = nearest_others(candidates.positions, snapshot.predicted, birds, k=2, radius=radius)
+    return np.where(np.isfinite(d), inverse_distance(np.where(np.isfinite(d), d, 1.0), radius), 0.0)
+
+
+def _flock_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    state = snapshot.state
+    crash = crash_features(snapshot, birds, cand)
+    now, after = leader_distances(snapshot, birds, cand)
+    centre_now = centroids_of_others(state.positions, birds)
+    centre_next = centroids_of_others(snapshot.predicted, birds)
+    to_centre_now = distances(state.positions[birds], centre_now)
+    to_centre_next = distances(cand.positions, centre_next[:, None, :])
+    return np.concatenate(
+        [
+            crash,
+            (after - now[:, None])[..., None],
+            (to_centre_next - to_centre_now[:, None])[..., None],
+        ],
+        axis=-1,
+    )
+
+
+FLOCK_V1 = FeatureSet(
+    name="flock-v1",
+    task="flock",
+    feature_names=("crash_bird1", "crash_bird2", "leader_delta", "centroid_delta"),
+    compute=_flock_v1,
+    description=(
+        "inverse distance to the closest and second-closest bird inside the crash radius; "
+        "change in distance to the leader; change in distance to the others' centroid"
+    ),
+)

@@ -1,0 +1,36 @@
+"""The flocking reward of Section 4.2.3: crash, centroid and leader terms, summed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc
+
+
+@dataclass(frozen=True)
+class FlockReward:
+    """Reward terms of a flocking bird; the total is their sum."""
+
+    crash_one: float = doc("Added when the bird ends the step within R of one other bird.", -20.0)
+    crash_many: float = doc("Added instead when it is within R of two or more.", -40.0)
+    centroid: float = doc("Added when the step took it closer to the flock's centroid.", 2.0)
+    closer: float = doc("Added when the step took it closer to the leader.", 5.0)
+    farther: float = doc("Added when it did not.", -1.0)
+
+    def __call__(
+        self,
+        crashes: NDArray[np.intp],
+        centroid_before: NDArray[np.float64],
+        centroid_after: NDArray[np.float64],
+        leader_before: NDArray[np.float64],
+        leader_after: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Rewards (M,) from each bird's number of crashes after the step (M,) and its
+        distances to the centroid and to the leader before and after the step (M,)."""
+        crash = np.where(crashes >= 2, self.crash_many, np.where(crashes == 1, self.crash_one, 0.0))
+        centre = np.where(centroid_after < centroid_before, self.centroid, 0.0)
+        lead = np.where(leader_after < leader_before, self.closer, self.farther)
+        return crash + centre + lead

@@ -1,0 +1,63 @@
+"""Flock features and reward for constructed states, worked out by hand."""
+
+import numpy as np
+import pytest
+
+from boidlab.core.actions import action_index
+from boidlab.core.world import WorldConfig, make_state
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.rewards import FlockReward
+
+# Leader at (100, 100) east at 2; follower at (100, 120), at rest; learner at (80, 100)
+# flying east at speed 2. Others taken where they are (predict_others=current).
+STATE = make_state([[100, 100], [100, 120], [80, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
+
+
+def test_two_birds_inside_the_crash_radius():
+    snap = Snapshot.of(STATE, WorldConfig(predict_others="current"))
+    phi = get_feature_set("flock-v1")(snap, np.array([2]))[0]
+    # Straight on at 2: the learner ends at (82, 100). Leader 18 away, follower
+    # hypot(18, 20) = 26.907 away: both inside 30, in units of R = 30.
+    d_f = np.hypot(18, 20)
+    # Others' centroid (100, 110): before hypot(20, 10), after hypot(18, 10).
+    expected = [30 / 18, 30 / d_f, 18 - 20, np.hypot(18, 10) - np.hypot(20, 10)]
+    np.testing.assert_allclose(phi[action_index(0, 0)], expected)
+    # Slowing to 1.7: ends at (81.7, 100); the follower is still the second bird.
+    phi2 = phi[action_index(0, -0.3)]
+    np.testing.assert_allclose(phi2[:2], [30 / 18.3, 30 / np.hypot(18.3, 20)])
+
+
+def test_no_bird_inside_gives_zero_crash_features():
+    far = make_state([[100, 100], [300, 300], [0, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
+    snap = Snapshot.of(far, WorldConfig(predict_others="current"))
+    phi = get_feature_set("flock-v1")(snap, np.array([2]))[0]
+    np.testing.assert_allclose(phi[:, :2], 0.0)
+
+
+def test_only_one_bird_inside():
+    one = make_state([[100, 100], [100, 300], [80, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
+    snap = Snapshot.of(one, WorldConfig(predict_others="current"))
+    phi = get_feature_set("flock-v1")(snap, np.array([2]))[0, action_index(0, 0)]
+    assert phi[0] == pytest.approx(30 / 18) and phi[1] == 0.0
+
+
+@pytest.mark.parametrize(
+    "crashes, centroid, leader, expected",
+    [
+        (0, (50, 49), (40, 39), 2 + 5),  # closer to both
+        (0, (50, 51), (40, 41), -1),  # farther from both
+        (1, (50, 49), (40, 41), -20 + 2 - 1),  # one crash
+        (2, (50, 51), (40, 39), -40 + 5),  # two crashes
+        (5, (50, 50), (40, 40), -40 - 1),  # many crashes, same distances
+    ],
+)
+def test_flock_reward_cases(crashes, centroid, leader, expected):
+    r = FlockReward()(
+        np.array([crashes]),
+        np.array([centroid[0]], float),
+        np.array([centroid[1]], float),
+        np.array([leader[0]], float),
+        np.array([leader[1]], float),
+    )
+    assert r[0] == pytest.approx(expected)
