@@ -1,10 +1,11 @@
 """Neighbour search with one API, whatever the method underneath.
 
-``method="brute"`` computes all pairs (fine for a few dozen birds);
+``method="brute"`` computes all pairs (fine for a handful of birds);
 ``method="tree"`` uses ``scipy.spatial.cKDTree`` and never builds an N x N
-matrix; ``"auto"`` picks brute below :data:`BRUTE_LIMIT` birds. Features,
-rules and metrics all find neighbours here, so a faster method (a compiled
-cell list) can replace both without touching them.
+matrix; ``"auto"`` picks brute up to :data:`BRUTE_LIMIT` birds (the k-d tree
+is faster from about a dozen). Features, rules and metrics all find
+neighbours here, so a faster method (a compiled cell list) can replace both
+without touching them.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-BRUTE_LIMIT = 64
+BRUTE_LIMIT = 8
 METHODS = ("auto", "brute", "tree")
 
 
@@ -75,8 +76,14 @@ def nearest_others(
         d = np.linalg.norm(q[:, None, :] - points[None, :, :], axis=-1)  # (M*A, N)
         d[np.arange(q.shape[0]), owner] = np.inf
         take = min(k, n)
-        idx = np.argsort(d, axis=1, kind="stable")[:, :take]
+        if take < n:  # the k smallest in any order, then sorted: O(N) rather than O(N log N)
+            idx = np.argpartition(d, take - 1, axis=1)[:, :take]
+        else:
+            idx = np.broadcast_to(np.arange(n), d.shape).copy()
         dist = np.take_along_axis(d, idx, axis=1)
+        order = np.argsort(dist, axis=1, kind="stable")
+        idx = np.take_along_axis(idx, order, axis=1)
+        dist = np.take_along_axis(dist, order, axis=1)
     else:
         take = min(k + 1, n)
         dist, idx = cKDTree(points).query(q, k=take, distance_upper_bound=radius)

@@ -29,6 +29,11 @@ class WorldConfig:
     crash_radius: float = doc(
         "Distance below which two birds are too close (training and features).", 30.0
     )
+    neighbour_radius: float = doc(
+        "How far a bird sees the other birds' headings, world units (flock-v2 features and "
+        "the Reynolds flock's alignment and cohesion): twice the crash radius.",
+        60.0,
+    )
     predict_others: str = doc(
         "How a bird places the others when it scores a move: 'current' takes their "
         "positions as they are, 'extrapolate' moves them one step along their velocity "
@@ -43,6 +48,7 @@ class WorldConfig:
             height=self.height,
             max_speed=self.max_speed,
             crash_radius=self.crash_radius,
+            neighbour_radius=self.neighbour_radius,
         )
         require_choice("world", "predict_others", self.predict_others, PREDICTIONS)
 

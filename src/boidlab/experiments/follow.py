@@ -132,14 +132,30 @@ def start_state(
 
 
 def run_follow_episode(
-    config: FollowConfig, policy: Policy, streams: Streams, steps: int, *, record: bool = False
+    config: FollowConfig,
+    policy: Policy,
+    streams: Streams,
+    steps: int,
+    *,
+    record: bool = False,
+    metrics: bool = True,
 ) -> Episode:
     """One episode of ``policy`` following the leader."""
     role = _ROLES.get(policy.name, Role.FOLLOWER)
     state, path = start_state(config, streams, role)
     team = Team(np.array([FOLLOWER]), policy)
+    task = FollowTask(config)
     return run_episode(
-        state, path, LEADER, [team], FollowTask(config), config.world, steps, streams, record=record
+        state,
+        path,
+        LEADER,
+        [team],
+        task,
+        config.world,
+        steps,
+        streams,
+        record=record,
+        metrics=metrics,
     )
 
 
@@ -183,7 +199,7 @@ def train_follow(
     td = np.empty(config.episodes)
     for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
         policy.reset_td_stats()
-        episode = run_follow_episode(config, policy, streams, config.steps)
+        episode = run_follow_episode(config, policy, streams, config.steps, metrics=False)
         rewards[e] = episode.total_reward
         td[e] = policy.mean_abs_td
         if progress is not None:

@@ -14,13 +14,14 @@ import numpy as np
 
 from boidlab import __version__
 from boidlab.core.errors import BoidlabError
+from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
 Reproduction = Callable[..., tuple[dict[str, Any], str]]
 
-EXPERIMENTS: dict[str, Reproduction] = {"follow": reproduce_follow}
-"""Experiments in report order; later issues add flock and maze."""
+EXPERIMENTS: dict[str, Reproduction] = {"follow": reproduce_follow, "flock": reproduce_flock}
+"""Experiments in report order."""
 
 
 def reproduce(

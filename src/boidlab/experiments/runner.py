@@ -43,8 +43,9 @@ class Team:
 class Episode:
     """What one episode produced.
 
-    total_reward: summed over the steps and the scored birds. metrics: name ->
-    (T,) per step. positions (T, N, 2), headings (T, N), speeds (T, N): the
+    total_reward: summed over the steps and the scored birds. rewards: (T,)
+    per step, summed over teams; team_rewards: (T, teams) per team. metrics:
+    name -> (T,) per step. positions (T, N, 2), headings (T, N), speeds (T, N): the
     world after each step, present when recorded. final: the last state.
     """
 
@@ -55,6 +56,7 @@ class Episode:
     headings: NDArray[np.float64] | None = None
     speeds: NDArray[np.float64] | None = None
     rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    team_rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 def run_episode(
@@ -68,16 +70,19 @@ def run_episode(
     streams: Streams,
     *,
     record: bool = False,
+    metrics: bool = True,
 ) -> Episode:
     """Fly ``steps`` synchronous steps from ``state``.
+
+    ``metrics=False`` skips the task's metrics (training needs only rewards).
 
     Each step: every team acts on the same snapshot (the leader's path too),
     all birds move at once, each team observes its birds' rewards. Learners
     update inside their policy. The loop is over steps and teams, never birds.
     """
     n = state.n
-    per_step = {name: np.empty(steps) for name in task.metric_names}
-    step_rewards = np.empty(steps)
+    per_step = {name: np.empty(steps) for name in task.metric_names} if metrics else {}
+    team_rewards = np.empty((steps, len(teams)))
     if record:
         positions = np.empty((steps, n, 2))
         headings = np.empty((steps, n))
@@ -94,14 +99,13 @@ def run_episode(
             turns[team.birds] = controls.turns
             speed_changes[team.birds] = controls.speed_changes
         after = integrate(state, turns, speed_changes, world.max_speed)
-        total = 0.0
-        for team in teams:
+        for k, team in enumerate(teams):
             rewards = task.reward(state, after, team.birds)
             team.policy.observe(rewards)
-            total += float(rewards.sum())
-        step_rewards[t] = total
-        for name, value in task.step_metrics(state, after).items():
-            per_step[name][t] = value
+            team_rewards[t, k] = rewards.sum()
+        if metrics:
+            for name, value in task.step_metrics(state, after).items():
+                per_step[name][t] = value
         if record:
             positions[t] = after.positions
             headings[t] = after.headings
@@ -112,7 +116,14 @@ def run_episode(
     )
     for team in teams:
         team.policy.end_episode(final_snapshot, team.birds)
-    episode = Episode(float(step_rewards.sum()), per_step, state, rewards=step_rewards)
+    step_rewards = team_rewards.sum(axis=1)
+    episode = Episode(
+        float(step_rewards.sum()),
+        per_step,
+        state,
+        rewards=step_rewards,
+        team_rewards=team_rewards,
+    )
     if record:
         episode.positions, episode.headings, episode.speeds = positions, headings, speeds
     return episode

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from boidlab.core.errors import ConfigError
 from boidlab.features.base import FeatureSet, Snapshot
-from boidlab.features.flock import FLOCK_V1
+from boidlab.features.flock import FLOCK_V1, FLOCK_V2
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
 
-FEATURE_SETS: dict[str, FeatureSet] = {fs.name: fs for fs in (FOLLOW_V1, FOLLOW_V2, FLOCK_V1)}
+FEATURE_SETS: dict[str, FeatureSet] = {
+    fs.name: fs for fs in (FOLLOW_V1, FOLLOW_V2, FLOCK_V1, FLOCK_V2)
+}
 
 
 def get_feature_set(name: str) -> FeatureSet:

@@ -1,4 +1,4 @@
-"""Features for flocking (Section 4.2.2): ``flock-v1``.
+"""Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2`` beyond the paper.
 
 Crash-bird1 and Crash-bird2 are the inverse distances (in units of the crash
 radius, as in ``follow-v2``) to the closest and second-closest other bird
@@ -13,11 +13,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.geometry import distances
-from boidlab.core.neighbours import nearest_others
+from boidlab.core.geometry import distances, heading_vectors, vector_headings
+from boidlab.core.neighbours import nearest_others, pairs_within
 from boidlab.core.world import Candidates
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
+from boidlab.metrics.angles import circular_heading_difference
 
 
 def centroids_of_others(
@@ -56,6 +57,34 @@ def _flock_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     )
 
 
+def heading_delta(
+    snapshot: Snapshot, birds: NDArray[np.intp], candidates: Candidates
+) -> NDArray[np.float64]:
+    """(M, 91): change, under each action, of the angle (radians) between the bird's
+    heading and the mean heading of the others within the neighbour radius; 0 with none."""
+    state = snapshot.state
+    n = state.n
+    i, j, _ = pairs_within(state.positions, snapshot.world.neighbour_radius)
+    src = np.concatenate([i, j])
+    dst = np.concatenate([j, i])
+    units = heading_vectors(state.headings)
+    summed = np.stack(
+        [np.bincount(src, weights=units[dst, k], minlength=n) for k in range(2)], axis=1
+    )[birds]
+    has = np.bincount(src, minlength=n)[birds] > 0
+    mean_heading = vector_headings(summed)
+    now = circular_heading_difference(state.headings[birds], mean_heading)
+    after = circular_heading_difference(candidates.headings, mean_heading[:, None])
+    return np.where(has[:, None], np.deg2rad(after - now[:, None]), 0.0)
+
+
+def _flock_v2(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    return np.concatenate(
+        [_flock_v1(snapshot, birds, cand), heading_delta(snapshot, birds, cand)[..., None]],
+        axis=-1,
+    )
+
+
 FLOCK_V1 = FeatureSet(
     name="flock-v1",
     task="flock",
@@ -64,5 +93,16 @@ FLOCK_V1 = FeatureSet(
     description=(
         "inverse distance to the closest and second-closest bird inside the crash radius; "
         "change in distance to the leader; change in distance to the others' centroid"
+    ),
+)
+
+FLOCK_V2 = FeatureSet(
+    name="flock-v2",
+    task="flock",
+    feature_names=(*FLOCK_V1.feature_names, "heading_delta"),
+    compute=_flock_v2,
+    description=(
+        "flock-v1 plus the change, under the action, of the angle between the bird's "
+        "heading and its neighbours' mean heading (radians); beyond the paper"
     ),
 )

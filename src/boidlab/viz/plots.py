@@ -93,3 +93,73 @@ def plot_time_series(
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right")
     _save(fig, path)
+
+
+def plot_metric_panels(
+    path: str | os.PathLike[str],
+    panels: Mapping[str, Mapping[str, NDArray[np.float64]]],
+    title: str,
+) -> None:
+    """One panel per metric, one line per policy: panels[metric][label] = (T,)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, (metric, series) in zip(axes, panels.items(), strict=True):
+        for label, values in series.items():
+            ax.plot(np.arange(1, len(values) + 1), values, label=label, lw=0.8)
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize="small")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("step")
+    _save(fig, path)
+
+
+def plot_snapshots(
+    path: str | os.PathLike[str],
+    panels: list[tuple[str, NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]],
+    columns: int = 2,
+) -> None:
+    """Flocks drawn as arrows along their headings, the leader in red.
+
+    panels: (title, positions (N, 2), headings (N,) degrees, is_leader (N,)).
+    The y axis points down, as on the authors' screen.
+    """
+    from boidlab.core.geometry import heading_vectors
+
+    plt = _pyplot()
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5 * columns, 4 * rows), squeeze=False)
+    for ax, (title, pos, head, leader) in zip(axes.flat, panels, strict=False):
+        v = heading_vectors(head)
+        others = ~leader
+        ax.quiver(
+            pos[others, 0],
+            pos[others, 1],
+            v[others, 0],
+            v[others, 1],
+            color="tab:blue",
+            angles="xy",
+            scale=25,
+            width=0.006,
+        )
+        ax.quiver(
+            pos[leader, 0],
+            pos[leader, 1],
+            v[leader, 0],
+            v[leader, 1],
+            color="tab:red",
+            angles="xy",
+            scale=18,
+            width=0.01,
+        )
+        span = max(np.ptp(pos[:, 0]), np.ptp(pos[:, 1]), 100.0) / 2 + 40
+        cx, cy = pos.mean(axis=0)
+        ax.set_xlim(cx - span, cx + span)
+        ax.set_ylim(cy + span, cy - span)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize="small")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.axis("off")
+    _save(fig, path)

@@ -1,0 +1,300 @@
+"""Flocking (Sections 4.2.4 and 5.2.2): the curriculum, and flocks of any size.
+
+The curriculum: a leader flies a smooth random path; a follower trained to
+follow it (the follow experiment) flies behind; a third bird learns to flock
+with the two. The learned policy is then copied onto every bird of a larger
+flock, each acting on its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_choice, require_positive, to_dict
+from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
+from boidlab.core.neighbours import nearest_others
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.seeding import Purpose, Streams, episode_streams
+from boidlab.features import FEATURE_SETS, get_feature_set
+from boidlab.features.flock import centroids_of_others
+from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
+from boidlab.policies import (
+    POLICY_NAMES,
+    FollowerRulesPolicy,
+    LinearQPolicy,
+    Policy,
+    QConfig,
+    RandomPolicy,
+)
+from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+from boidlab.rewards.flock import FlockReward
+from boidlab.storage.weights import WeightsFile
+
+LEADER = 0
+_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
+
+
+@dataclass(frozen=True)
+class FlockConfig:
+    """Everything that defines a flocking run."""
+
+    features: str = doc("Feature set of the flocking learner: flock-v1 or flock-v2.", "flock-v1")
+    episodes: int = doc("Training episodes of the flocking learner.", 40)
+    steps: int = doc("Steps per training episode.", 400)
+    spacing: float = doc(
+        "Typical gap between birds at the start, world units; the flock starts in a "
+        "disc behind the leader that gives each bird about this much room.",
+        40.0,
+    )
+    group_radius: float = doc("Birds closer than this are in one group (metrics).", 60.0)
+    world: WorldConfig = doc("The world.", WorldConfig())
+    leader: LeaderConfig = doc("The leader's flight.", LeaderConfig())
+    q: QConfig = doc("The linear Q-learner.", QConfig())
+    reward: FlockReward = doc("The flocking reward.", FlockReward())
+    rules: FlockRulesConfig = doc("The Reynolds flock.", FlockRulesConfig())
+    follow: FollowConfig = doc(
+        "How the curriculum's follower is trained (its world and leader are this run's).",
+        FollowConfig(),
+    )
+
+    def __post_init__(self) -> None:
+        names = [n for n, fs in FEATURE_SETS.items() if fs.task == "flock"]
+        require_choice("flock", "features", self.features, names)
+        require_positive("flock", episodes=self.episodes, steps=self.steps)
+        require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
+        for name in ("episodes", "steps"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"flock.{name} must be a whole number")
+
+    @property
+    def follow_config(self) -> FollowConfig:
+        """The follower's training configuration, in this run's world and leader."""
+        from dataclasses import replace
+
+        return replace(self.follow, world=self.world, leader=self.leader)
+
+
+def check_size(size: int) -> None:
+    """A flock has a leader and at least one other bird."""
+    if not isinstance(size, int) or size < 2:
+        raise BoidlabError(f"flock size must be a whole number of at least 2, got {size!r}")
+
+
+class FlockTask:
+    """Reward and metrics of flocking."""
+
+    metric_names = tuple(FLOCK_METRICS)
+
+    def __init__(self, config: FlockConfig) -> None:
+        self.config = config
+
+    def reward(
+        self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        radius = self.config.world.crash_radius
+        near, _ = nearest_others(after.positions[birds], after.positions, birds, k=2, radius=radius)
+        crashes = np.isfinite(near).sum(axis=1)
+        c_before = distances(before.positions[birds], centroids_of_others(before.positions, birds))
+        c_after = distances(after.positions[birds], centroids_of_others(after.positions, birds))
+        l_before = distances(before.positions[birds], before.positions[LEADER])
+        l_after = distances(after.positions[birds], after.positions[LEADER])
+        return self.config.reward(crashes, c_before, c_after, l_before, l_after)
+
+    def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
+        return flock_step_metrics(
+            after.positions,
+            after.headings,
+            after.roles == Role.LEADER,
+            self.config.world.crash_radius,
+            self.config.group_radius,
+        )
+
+
+def start_flock(
+    config: FlockConfig, streams: Streams, roles: list[Role]
+) -> tuple[FlockState, LeaderPath]:
+    """The leader at its path's start, the others in a disc behind it.
+
+    roles: one per bird after the leader. Headings within 30 degrees of the
+    leader's, speeds the leader's.
+    """
+    path = make_leader_path(config.leader, config.world)
+    leader_pos, leader_heading = path.start(streams.leader)
+    rng = streams.init
+    n_others = len(roles)
+    radius = max(config.spacing, config.spacing * np.sqrt(n_others) / 1.8)
+    behind = leader_pos - heading_vectors(leader_heading) * (radius + config.world.crash_radius)
+    r = radius * np.sqrt(rng.uniform(0.0, 1.0, n_others))
+    theta = rng.uniform(0.0, 360.0, n_others)
+    others = behind + r[:, None] * heading_vectors(theta)
+    headings = leader_heading + rng.uniform(-30.0, 30.0, n_others)
+    state = make_state(
+        np.vstack([leader_pos, others]),
+        np.concatenate([[leader_heading], headings]),
+        np.full(n_others + 1, config.leader.speed),
+        [Role.LEADER, *roles],
+    )
+    return state, path
+
+
+def run_flock_episode(
+    config: FlockConfig,
+    policy: Policy,
+    size: int,
+    streams: Streams,
+    steps: int,
+    *,
+    follower: Policy | None = None,
+    record: bool = False,
+    metrics: bool = True,
+) -> Episode:
+    """``size`` birds: the leader, the follower if given (bird 1), the rest ``policy``'s."""
+    check_size(size)
+    n_follow = 1 if follower is not None else 0
+    if size - 1 - n_follow < 1:
+        raise BoidlabError(f"a flock of {size} with a follower leaves no bird for the policy")
+    roles = [Role.FOLLOWER] * n_follow + [_ROLES.get(policy.name, Role.LEARNER)] * (
+        size - 1 - n_follow
+    )
+    state, path = start_flock(config, streams, roles)
+    teams = [Team(np.arange(1 + n_follow, size), policy)]
+    if follower is not None:
+        teams.insert(0, Team(np.array([1]), follower))
+    task = FlockTask(config)
+    return run_episode(
+        state,
+        path,
+        LEADER,
+        teams,
+        task,
+        config.world,
+        steps,
+        streams,
+        record=record,
+        metrics=metrics,
+    )
+
+
+@dataclass
+class FlockTrainResult:
+    """A trained flocking bird, the follower it trained beside, and its learning curve."""
+
+    policy: LinearQPolicy
+    follower: WeightsFile
+    episode_rewards: NDArray[np.float64]
+    episode_td_errors: NDArray[np.float64]
+    follower_rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def weights_file(self, config: FlockConfig, seed: int) -> WeightsFile:
+        """The flocking policy as a weights file; the follower's weights travel inside."""
+        follower = {
+            "features": self.follower.feature_set.name,
+            "weights": dict(
+                zip(
+                    self.follower.feature_set.feature_names,
+                    map(float, self.follower.weights),
+                    strict=True,
+                )
+            ),
+            "n_updates": self.follower.n_updates,
+        }
+        return WeightsFile(
+            feature_set=self.policy.feature_set,
+            weights=self.policy.weights_.copy(),
+            n_updates=self.policy.n_updates_,
+            seed=seed,
+            config={"experiment": "flock", **to_dict(config), "follower": follower},
+        )
+
+
+def follower_from_weights(weights: WeightsFile) -> LinearQPolicy | None:
+    """The curriculum's follower stored inside a flock weights file, if there is one."""
+    data = weights.config.get("follower")
+    if not isinstance(data, dict):
+        return None
+    try:
+        fs = get_feature_set(str(data["features"]))
+        w = [float(data["weights"][name]) for name in fs.feature_names]
+    except (KeyError, TypeError, ValueError, BoidlabError):
+        raise BoidlabError("the follower stored in the weights file is malformed") from None
+    return LinearQPolicy(fs, w)
+
+
+def train_flock(
+    config: FlockConfig,
+    seed: int,
+    *,
+    follower: WeightsFile | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> FlockTrainResult:
+    """The curriculum: train (or take) the follower, then Q-learn the third bird."""
+    follower_rewards = np.zeros(0)
+    if follower is None:
+        trained = train_follow(config.follow_config, seed)
+        follower = trained.weights_file(config.follow_config, seed)
+        follower_rewards = trained.episode_rewards
+    follower_policy = LinearQPolicy(follower.feature_set, follower.weights)
+    policy = LinearQPolicy(
+        get_feature_set(config.features), epsilon=config.q.epsilon, config=config.q, learning=True
+    )
+    rewards = np.empty(config.episodes)
+    td = np.empty(config.episodes)
+    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
+        policy.reset_td_stats()
+        episode = run_flock_episode(
+            config, policy, 3, streams, config.steps, follower=follower_policy, metrics=False
+        )
+        # The follower's rewards are not the learner's: count the learner's alone.
+        rewards[e] = _learner_reward(episode)
+        td[e] = policy.mean_abs_td
+        if progress is not None:
+            progress(e, rewards[e])
+    policy.learning = False
+    policy.epsilon = 0.0
+    return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
+
+
+def _learner_reward(episode: Episode) -> float:
+    return float(episode.team_rewards[:, -1].sum())
+
+
+def make_flock_policy(
+    name: str, config: FlockConfig, *, weights: WeightsFile | None = None, epsilon: float = 0.0
+) -> Policy:
+    """The flock policy called ``name`` (q needs weights)."""
+    require_choice("eval", "policy", name, POLICY_NAMES)
+    if name == "rules":
+        return FlockRulesPolicy(config.rules)
+    if name == "random":
+        return RandomPolicy()
+    if weights is None:
+        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
+    return LinearQPolicy(weights.feature_set, weights.weights, epsilon=epsilon)
+
+
+def evaluate_flock(
+    config: FlockConfig,
+    policy: Policy,
+    size: int,
+    seed: int,
+    steps: int,
+    *,
+    follower: Policy | None = None,
+    record: bool = False,
+) -> Episode:
+    """One evaluation run of a flock of ``size``; the seed fixes the leader and the start."""
+    (streams,) = episode_streams(seed, Purpose.EVAL, 1)
+    return run_flock_episode(config, policy, size, streams, steps, follower=follower, record=record)
+
+
+def default_follower(config: FlockConfig) -> Policy:
+    """The follower used at size 3 when no trained one is given: the rule-based one."""
+    return FollowerRulesPolicy(config.follow.rules)

@@ -1,0 +1,293 @@
+"""``boidlab reproduce flock``: the paper's Figures 6 and 7, and larger flocks beyond them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boidlab.core.config import to_dict
+from boidlab.experiments.flock import (
+    FlockConfig,
+    FlockTrainResult,
+    evaluate_flock,
+    follower_from_weights,
+    make_flock_policy,
+    train_flock,
+)
+from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.stats import Summary, summarize, verdict
+from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
+from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.viz.plots import plot_learning_curves, plot_metric_panels, plot_snapshots
+
+FEATURE_SETS = ("flock-v1", "flock-v2")
+LEARNED = "flock-v1"
+EVAL_EPSILON = 0.2
+PAPER_SIZES = (3, 16)
+SNAPSHOT_STEP = 500
+
+PAPER: dict[str, dict[str, dict[str, float]]] = {
+    "3": {
+        "q": {"cohesion": 22.01, "separation": 0.0, "alignment": 24.58},
+        "rules": {"cohesion": 24.98, "separation": 0.0, "alignment": 20.37},
+    },
+    "16": {
+        "q": {"cohesion": 54.768, "separation": 0.164, "alignment": 55.46},
+        "rules": {"cohesion": 51.347, "separation": 0.258, "alignment": 42.680},
+    },
+}
+"""Figures 6 (flock of 3) and 7 (flock of 16) of the paper."""
+
+VARIANTS: dict[str, tuple[str, str | None, float]] = {
+    "q": ("q", LEARNED, 0.0),
+    "q_eps0.2": ("q", LEARNED, EVAL_EPSILON),
+    "q_flock-v2": ("q", "flock-v2", 0.0),
+    "rules": ("rules", None, 0.0),
+    "random": ("random", None, 0.0),
+}
+"""What is evaluated: name -> (policy, feature set of its weights, epsilon)."""
+
+
+@dataclass(frozen=True)
+class FlockScale:
+    """How big a reproduction is: training, and evaluation steps per flock size."""
+
+    episodes: int
+    steps: int
+    eval_steps: tuple[tuple[int, int], ...]
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """Flock sizes evaluated."""
+        return tuple(size for size, _ in self.eval_steps)
+
+
+DEFAULT_SCALE = FlockScale(
+    episodes=FlockConfig.episodes,
+    steps=FlockConfig.steps,
+    eval_steps=((3, 5000), (16, 5000), (64, 500), (256, 500)),
+)
+FULL_SCALE = FlockScale(
+    episodes=100, steps=1200, eval_steps=((3, 5000), (16, 5000), (64, 5000), (256, 5000))
+)
+
+
+def _train_job(config: FlockConfig, seed: int) -> FlockTrainResult:
+    return train_flock(config, seed)
+
+
+def _eval_job(
+    config: FlockConfig,
+    variant: str,
+    weights: WeightsFile | None,
+    follower_weights: WeightsFile,
+    size: int,
+    seed: int,
+    steps: int,
+) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray]]:
+    name, _, epsilon = VARIANTS[variant]
+    policy = make_flock_policy(name, config, weights=weights, epsilon=epsilon)
+    follower = follower_from_weights(follower_weights) if size == 3 else None
+    episode = evaluate_flock(config, policy, size, seed, steps, follower=follower, record=True)
+    assert episode.positions is not None and episode.headings is not None
+    totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
+    shot = min(SNAPSHOT_STEP, steps) - 1
+    snaps = [
+        episode.positions[0],
+        episode.headings[0],
+        episode.positions[shot],
+        episode.headings[shot],
+    ]
+    return totals, episode.metrics, snaps
+
+
+def reproduce_flock(
+    out: Path,
+    seeds: list[int],
+    *,
+    full: bool = False,
+    workers: int = 1,
+    progress: bool = True,
+) -> tuple[dict[str, Any], str]:
+    """Run the curriculum over ``seeds``, evaluate every size, write figures and weights."""
+    scale = FULL_SCALE if full else DEFAULT_SCALE
+    base = FlockConfig(episodes=scale.episodes, steps=scale.steps)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "weights").mkdir(exist_ok=True)
+
+    train_jobs = [(replace(base, features=fs), s) for fs in FEATURE_SETS for s in seeds]
+    trained = run_jobs(
+        _train_job, train_jobs, workers=workers, desc="flock: training", progress=progress
+    )
+    weights: dict[tuple[str, int], WeightsFile] = {}
+    curves: dict[str, list[np.ndarray]] = {fs: [] for fs in FEATURE_SETS}
+    for (config, seed), result in zip(train_jobs, trained, strict=True):
+        wf = result.weights_file(config, seed)
+        weights[(config.features, seed)] = wf
+        save_weights(out / "weights" / f"{config.features}_seed{seed}.json", wf)
+        curves[config.features].append(result.episode_rewards)
+
+    keys = [
+        (size, variant, s) for size, _ in scale.eval_steps for variant in VARIANTS for s in seeds
+    ]
+    steps_of = dict(scale.eval_steps)
+    eval_jobs = [
+        (
+            base,
+            variant,
+            weights[(VARIANTS[variant][1], s)] if VARIANTS[variant][1] else None,
+            weights[(LEARNED, s)],
+            size,
+            s,
+            steps_of[size],
+        )
+        for size, variant, s in keys
+    ]
+    evaluated = run_jobs(
+        _eval_job, eval_jobs, workers=workers, desc="flock: evaluation", progress=progress
+    )
+    runs: dict[int, dict[str, list[dict[str, float]]]] = {
+        size: {v: [] for v in VARIANTS} for size in scale.sizes
+    }
+    series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
+    snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
+    for (size, variant, s), (totals, per_step, snaps) in zip(keys, evaluated, strict=True):
+        runs[size][variant].append(totals)
+        if s == seeds[0]:
+            series[(size, variant)] = per_step
+            snapshots[(size, variant)] = snaps
+    sizes = {
+        str(size): {
+            v: {m: summarize([r[m] for r in rs]) for m in FLOCK_METRICS}
+            for v, rs in by_variant.items()
+        }
+        for size, by_variant in runs.items()
+    }
+    results: dict[str, Any] = {
+        "experiment": "flock",
+        "steps": steps_of[PAPER_SIZES[-1]],
+        "steps_by_size": {str(k): v for k, v in scale.eval_steps},
+        "seeds": list(seeds),
+        "sizes": sizes,
+        "paper": PAPER,
+        "settings": {
+            "full": full,
+            "learned_features": LEARNED,
+            "eval_epsilon": EVAL_EPSILON,
+            "config": to_dict(base),
+        },
+    }
+    _figures(out, base, curves, series, snapshots, seeds[0])
+    return results, flock_report(results, out.name)
+
+
+def _figures(
+    out: Path,
+    config: FlockConfig,
+    curves: dict[str, list[np.ndarray]],
+    series: dict[tuple[int, str], dict[str, np.ndarray]],
+    snapshots: dict[tuple[int, str], list[np.ndarray]],
+    seed: int,
+) -> None:
+    plot_learning_curves(
+        out / "learning_curves.png",
+        {fs: np.stack(c) for fs, c in curves.items()},
+        title="Flocking: the third bird's learning curves by feature set",
+        ylabel="learner's total reward per episode",
+    )
+    for size in PAPER_SIZES:
+        plot_metric_panels(
+            out / f"metrics_{size}.png",
+            {
+                m: {v: series[(size, v)][m] for v in ("q", "q_flock-v2", "rules")}
+                for m in ("cohesion", "separation", "alignment", "groups")
+            },
+            title=f"Flock of {size}: metrics per step (seed {seed})",
+        )
+    is_leader = {}
+    panels = []
+    for size in PAPER_SIZES:
+        n = snapshots[(size, "q")][0].shape[0]
+        is_leader[size] = np.arange(n) == 0
+        for v, label in (("q", "learned"), ("rules", "rules")):
+            p0, h0, p1, h1 = snapshots[(size, v)]
+            panels.append((f"{label}, flock of {size}: start", p0, h0, is_leader[size]))
+            panels.append(
+                (f"{label}, flock of {size}: step {SNAPSHOT_STEP}", p1, h1, is_leader[size])
+            )
+    plot_snapshots(out / "snapshots.png", panels, columns=4)
+    del config
+
+
+def _fmt(s: Summary) -> str:
+    lo, hi = s["ci95"]
+    return f"{s['mean']:.3g} [{lo:.3g}, {hi:.3g}]"
+
+
+def flock_report(results: dict[str, Any], folder: str) -> str:
+    """The flock section of report.md."""
+    seeds = results["seeds"]
+    lines = [
+        "## Flocking (paper Figures 6 and 7)",
+        "",
+        "The curriculum of Section 4.2.4: a leader on a smooth random path, a follower "
+        "trained to follow it, and a third bird that learns to flock with the two "
+        f"(`{LEARNED}` features). The flock of 3 is that trio; larger flocks are the "
+        "leader and copies of the learned bird, each acting on its own. Metrics are "
+        "averaged over the steps of a run (all birds, the leader included), then "
+        f"over {len(seeds)} seeds: mean [95% interval]. Learned = greedy (epsilon 0) "
+        "unless marked; `flock-v2` adds one heading feature (beyond the paper).",
+        "",
+    ]
+    for size, by_variant in results["sizes"].items():
+        paper = results["paper"].get(size)
+        steps = results["steps_by_size"][size]
+        title = f"### Flock of {size}, {steps} steps"
+        if paper:
+            title += f" (paper Figure {6 if size == '3' else 7})"
+        lines += [title, ""]
+        head = "| metric | "
+        if paper:
+            head += "paper Q | paper rules | "
+        head += "learned | learned eps 0.2 | learned flock-v2 | rules | random | winner (ours) |"
+        if paper:
+            head += " winner (paper) | matches |"
+        lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        for metric in FLOCK_METRICS:
+            hib = HIGHER_IS_BETTER[metric]
+            ours = verdict(by_variant["q"][metric], by_variant["rules"][metric], hib)
+            ours_name = {"a": "learned", "b": "rules", "tie": "tie"}[ours]
+            row = f"| {metric} | "
+            if paper:
+                pq, pr = paper["q"].get(metric), paper["rules"].get(metric)
+                row += f"{'-' if pq is None else f'{pq:g}'} | {'-' if pr is None else f'{pr:g}'} | "
+            row += " | ".join(_fmt(by_variant[v][metric]) for v in VARIANTS)
+            row += f" | {ours_name} |"
+            if paper:
+                if pq is None or pr is None:
+                    row += " - | - |"
+                else:
+                    pw = "tie" if pq == pr else ("learned" if (pq > pr) == hib else "rules")
+                    row += f" {pw} | {'yes' if pw == ours_name else 'no'} |"
+            lines.append(row)
+        lines.append("")
+    lines += [
+        "`separation` counts pairs closer than 30 units per step (the paper's crashes per "
+        "step); `alignment` is equation (2) with the fold of equation (3), which treats "
+        "east and west alike; `alignment_circular` and `polarization` are the honest "
+        "circular measures; `groups` counts groups of birds linked within 60 units.",
+        "",
+        f"![learning curves]({folder}/learning_curves.png)",
+        "",
+        f"![flock snapshots]({folder}/snapshots.png)",
+        "",
+        "Snapshots of the flocks of 3 and 16, learned and rule-based, at the start and "
+        f"after {SNAPSHOT_STEP} steps (like the paper's Figures 3 and 9); the leader is red.",
+        "",
+    ]
+    for size in PAPER_SIZES:
+        lines += [f"![metrics, flock of {size}]({folder}/metrics_{size}.png)", ""]
+    return "\n".join(lines)

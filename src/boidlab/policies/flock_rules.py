@@ -1,0 +1,133 @@
+"""Reynolds flock: the rule-based baseline of Section 5.2.2.
+
+Each bird's desired velocity adds Reynolds' three urges over the birds within
+the neighbourhood radius (``WorldConfig.neighbour_radius``): *separation*
+from those closer than a separation distance a little beyond the crash
+radius, *alignment* with their mean velocity, *cohesion* towards their
+centroid. To these it adds the rule-based follower's urge towards the leader
+(its velocity, plus a capped seek term in proportion to the gap beyond the
+following distance). Turns and speed changes are limited as the learner's
+actions are.
+
+What a bird senses is no more than a learner senses: the other birds' places
+and motion (a learner extrapolates them by their velocity) and the leader's;
+the rules use them only within the neighbourhood radius, the learner's
+centroid feature uses every bird.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_positive
+from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.neighbours import pairs_within
+from boidlab.features.base import MIN_DISTANCE, Snapshot
+from boidlab.policies.base import Controls, Policy
+from boidlab.policies.rules import limited_controls
+
+
+@dataclass(frozen=True)
+class FlockRulesConfig:
+    """Parameters of the Reynolds flock."""
+
+    follow_distance: float = doc(
+        "Gap to the leader below which a bird stops closing in, world units: the "
+        "follower's 34 plus room for the birds in between.",
+        50.0,
+    )
+    seek_gain: float = doc("Velocity towards the leader per unit of gap beyond that.", 0.05)
+    seek_max: float = doc(
+        "Cap on that velocity, world units per step, so that the birds at the back of a "
+        "large flock do not crush the ones in front.",
+        1.0,
+    )
+    leader_weight: float = doc("Weight of the leader's velocity in the desired one.", 0.6)
+    alignment_weight: float = doc("Weight of the neighbours' mean velocity.", 0.4)
+    cohesion_gain: float = doc("Velocity towards the neighbours' centroid per unit away.", 0.01)
+    separation_distance: float = doc(
+        "Separation acts on neighbours closer than this, world units: a margin beyond "
+        "the crash radius of 30, so that the flock settles with its gaps outside it.",
+        45.0,
+    )
+    separation_weight: float = doc(
+        "Separation: speed away from a neighbour closer than the separation distance D, "
+        "times (D / d - 1), which is 0 at D and grows without bound as d shrinks.",
+        3.0,
+    )
+
+    def __post_init__(self) -> None:
+        require_positive(
+            "flock_rules",
+            follow_distance=self.follow_distance,
+            seek_gain=self.seek_gain,
+            seek_max=self.seek_max,
+            leader_weight=self.leader_weight,
+            alignment_weight=self.alignment_weight,
+            cohesion_gain=self.cohesion_gain,
+            separation_distance=self.separation_distance,
+            separation_weight=self.separation_weight,
+        )
+
+
+class FlockRulesPolicy(Policy):
+    """Separation, alignment, cohesion and leader following, for every bird at once."""
+
+    name = "rules"
+
+    def __init__(self, config: FlockRulesConfig | None = None) -> None:
+        self.config = config or FlockRulesConfig()
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        cfg = self.config
+        state, world = snapshot.state, snapshot.world
+        n = state.n
+        pos = snapshot.predicted
+        vel = state.velocities
+        i, j, d = pairs_within(pos, world.neighbour_radius)
+        src = np.concatenate([i, j])
+        dst = np.concatenate([j, i])
+        dist = np.maximum(np.concatenate([d, d]), MIN_DISTANCE)
+        not_leader = dst != snapshot.leader  # the leader is followed, not flocked with
+        count = np.bincount(src[not_leader], minlength=n).astype(np.float64)
+
+        def neighbour_sum(values: NDArray[np.float64], mask: NDArray[np.bool_]) -> np.ndarray:
+            return np.stack(
+                [np.bincount(src[mask], weights=values[mask, k], minlength=n) for k in range(2)],
+                axis=1,
+            )
+
+        has = count[:, None] > 0
+        safe = np.maximum(count, 1.0)[:, None]
+        mean_vel = np.where(has, neighbour_sum(vel[dst], not_leader) / safe, 0.0)
+        centroid = neighbour_sum(pos[dst], not_leader) / safe
+        cohesion = np.where(has, cfg.cohesion_gain * (centroid - pos), 0.0)
+        crowd = dist < cfg.separation_distance
+        away = (pos[src] - pos[dst]) / dist[:, None]
+        push = (cfg.separation_weight * (cfg.separation_distance / dist - 1.0))[:, None]
+        separation = neighbour_sum(away * push, crowd)
+
+        leader = snapshot.leader
+        to_leader = pos[leader] - pos
+        gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
+        leader_vel = state.speeds[leader] * heading_vectors(state.headings[leader])
+        pull = np.minimum(cfg.seek_gain * np.maximum(gap - cfg.follow_distance, 0.0), cfg.seek_max)
+        seek = (pull / gap)[:, None]
+        # Without neighbours a bird gives the leader the weight alignment would have had.
+        lead_w = np.where(has[:, 0], cfg.leader_weight, cfg.leader_weight + cfg.alignment_weight)
+        desired = (
+            lead_w[:, None] * leader_vel[None, :]
+            + seek * to_leader
+            + cfg.alignment_weight * mean_vel
+            + cohesion
+            + separation
+        )[birds]
+        speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
+        return limited_controls(
+            state.headings[birds], state.speeds[birds], vector_headings(desired), speed
+        )
