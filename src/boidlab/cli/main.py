@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 from boidlab import __version__
 from boidlab.core.errors import BoidlabError
@@ -27,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _common_follow(p: argparse.ArgumentParser) -> None:
+def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--leader", help="leader flight path: circle, random or line (default random)")
     p.add_argument("--leader-speed", type=float, help="leader speed, units per step (default 2)")
     p.add_argument("--crash-radius", type=float, help="crash radius, world units (default 30)")
@@ -67,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     tf.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
     tf.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
     tf.add_argument("--out", help="output folder (default runs/train-follow-<features>-seed<S>)")
-    _common_follow(tf)
+    _common(tf)
 
     ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
     ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
@@ -80,10 +81,41 @@ def build_parser() -> argparse.ArgumentParser:
     ef.add_argument("--seed", type=int, default=0, help="seed of the leader's flight (0)")
     ef.add_argument("--trajectory", help="write the run to this .npz file")
     ef.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    _common_follow(ef)
+    _common(ef)
+
+    tk = train_sub.add_parser("flock", help="learn to flock (the paper's curriculum)")
+    tk.add_argument("--features", default="flock-v1", help="flock-v1 or flock-v2")
+    tk.add_argument("--episodes", type=int, help="training episodes of the flocking bird (40)")
+    tk.add_argument("--steps", type=int, help="steps per episode (400)")
+    tk.add_argument("--seed", type=int, default=0, help="root seed (0)")
+    tk.add_argument(
+        "--follower-weights",
+        help="weights.json of a trained follower (default: train one first, same seed)",
+    )
+    tk.add_argument("--gamma", type=float, help="discount factor (0.75)")
+    tk.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
+    tk.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tk.add_argument("--out", help="output folder (default runs/train-flock-<features>-seed<S>)")
+    _common(tk)
+
+    ek = ev_sub.add_parser("flock", help="a flock: the leader and N - 1 birds of one policy")
+    ek.add_argument("--policy", default="q", help="q, rules or random (default q)")
+    ek.add_argument("--weights", help="weights.json of a q flock policy")
+    ek.add_argument("--features", help="feature set the weights must have been trained for")
+    ek.add_argument("--size", type=int, default=16, help="birds in the flock, leader included")
+    ek.add_argument(
+        "--follower-weights",
+        help="at size 3, the trained follower (default: the one inside --weights, else rules)",
+    )
+    ek.add_argument("--steps", type=int, default=5000, help="evaluation steps (5000)")
+    ek.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
+    ek.add_argument("--seed", type=int, default=0, help="seed of the leader and the start (0)")
+    ek.add_argument("--trajectory", help="write the run to this .npz file")
+    ek.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _common(ek)
 
     rp = sub.add_parser("reproduce", help="run the paper's experiments into one report")
-    rp.add_argument("experiments", nargs="*", help="follow (default: every experiment)")
+    rp.add_argument("experiments", nargs="*", help="follow, flock (default: every experiment)")
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
     rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")
     rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
@@ -92,11 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _follow_config(args: argparse.Namespace, **train: object):
+def _configure(config: Any, args: argparse.Namespace) -> Any:
+    """``config`` (a FollowConfig or FlockConfig) with the common options and --set applied."""
     from boidlab.cli.overrides import apply_overrides
-    from boidlab.experiments.follow import FollowConfig
 
-    config = FollowConfig(**{k: v for k, v in train.items() if v is not None})
     world, leader, q = config.world, config.leader, config.q
     if args.crash_radius is not None:
         world = replace(world, crash_radius=args.crash_radius)
@@ -108,25 +139,57 @@ def _follow_config(args: argparse.Namespace, **train: object):
         leader = replace(leader, path=args.leader)
     if args.leader_speed is not None:
         leader = replace(leader, speed=args.leader_speed)
-    for name in ("gamma", "epsilon", "eta0"):
-        if getattr(args, name, None) is not None and args.command == "train":
-            q = replace(q, **{name: getattr(args, name)})
+    if args.command == "train":
+        for name in ("gamma", "epsilon", "eta0"):
+            if getattr(args, name) is not None:
+                q = replace(q, **{name: getattr(args, name)})
     config = replace(config, world=world, leader=leader, q=q)
     return apply_overrides(config, args.overrides)
+
+
+def _follow_config(args: argparse.Namespace, **train: object) -> Any:
+    from boidlab.experiments.follow import FollowConfig
+
+    return _configure(FollowConfig(**{k: v for k, v in train.items() if v is not None}), args)
+
+
+def _flock_config(args: argparse.Namespace, **train: object) -> Any:
+    from boidlab.experiments.flock import FlockConfig
+
+    return _configure(FlockConfig(**{k: v for k, v in train.items() if v is not None}), args)
+
+
+def _check_training_length(args: argparse.Namespace) -> None:
+    for name in ("steps", "episodes"):
+        value = getattr(args, name)
+        if value is not None and value <= 0:
+            raise BoidlabError(f"--{name} must be a whole number greater than 0, got {value}")
+
+
+def _write_curve(out: Path, rewards: Any, td: Any) -> None:
+    from boidlab.storage.atomic import write_text
+    from boidlab.viz.plots import plot_single_curve
+
+    rows = ["episode,total_reward,mean_abs_td_error"]
+    rows += [f"{e + 1},{r:.6g},{t:.6g}" for e, (r, t) in enumerate(zip(rewards, td, strict=True))]
+    write_text(out / "learning_curve.csv", "\n".join(rows) + "\n")
+    plot_single_curve(out / "learning_curve.png", rewards, td)
+
+
+def _print_weights(policy: Any, what: str) -> None:
+    names = policy.feature_set.feature_names
+    weights = ", ".join(f"{n}={w:.4g}" for n, w in zip(names, policy.weights_, strict=True))
+    print(f"trained {what}: {weights}")
 
 
 def _train_follow(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from boidlab.experiments.follow import train_follow
-    from boidlab.storage.atomic import ensure_writable_folder, write_text
+    from boidlab.storage.atomic import ensure_writable_folder
     from boidlab.storage.weights import save_weights
-    from boidlab.viz.plots import plot_single_curve
 
-    if args.steps is not None and args.steps <= 0:
-        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
-    if args.episodes is not None and args.episodes <= 0:
-        raise BoidlabError(f"--episodes must be a whole number greater than 0, got {args.episodes}")
+    _check_training_length(args)
     config = _follow_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
     out = ensure_writable_folder(args.out or f"runs/train-follow-{config.features}-seed{args.seed}")
     with tqdm(total=config.episodes, desc="training", unit="episode", disable=args.quiet) as bar:
@@ -137,19 +200,41 @@ def _train_follow(args: argparse.Namespace) -> int:
 
         result = train_follow(config, args.seed, progress)
     save_weights(out / "weights.json", result.weights_file(config, args.seed))
-    rows = ["episode,total_reward,mean_abs_td_error"]
-    rows += [
-        f"{e + 1},{r:.6g},{td:.6g}"
-        for e, (r, td) in enumerate(
-            zip(result.episode_rewards, result.episode_td_errors, strict=True)
-        )
-    ]
-    write_text(out / "learning_curve.csv", "\n".join(rows) + "\n")
-    plot_single_curve(out / "learning_curve.png", result.episode_rewards, result.episode_td_errors)
-    names = result.policy.feature_set.feature_names
-    weights = ", ".join(f"{n}={w:.4g}" for n, w in zip(names, result.policy.weights_, strict=True))
-    print(f"trained {config.features} over {config.episodes} episodes: {weights}")
+    _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    _print_weights(result.policy, f"{config.features} over {config.episodes} episodes")
     print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
+    return 0
+
+
+def _train_flock(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from boidlab.experiments.flock import train_flock
+    from boidlab.storage.atomic import ensure_writable_folder
+    from boidlab.storage.weights import load_weights, save_weights
+
+    _check_training_length(args)
+    config = _flock_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
+    follower = None
+    if args.follower_weights is not None:
+        follower = load_weights(args.follower_weights, task="follow")
+    out = ensure_writable_folder(args.out or f"runs/train-flock-{config.features}-seed{args.seed}")
+    if follower is None and not args.quiet:
+        print(f"training the follower first ({config.follow_config.episodes} episodes)")
+    with tqdm(
+        total=config.episodes, desc="flocking bird", unit="episode", disable=args.quiet
+    ) as bar:
+
+        def progress(_episode: int, reward: float) -> None:
+            bar.set_postfix(reward=f"{reward:.0f}")
+            bar.update()
+
+        result = train_flock(config, args.seed, follower=follower, progress=progress)
+    save_weights(out / "weights.json", result.weights_file(config, args.seed))
+    save_weights(out / "follower.json", result.follower)
+    _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    _print_weights(result.policy, f"{config.features} over {config.episodes} episodes")
+    print(f"wrote {out / 'weights.json'} (follower inside and in follower.json), learning_curve.*")
     return 0
 
 
@@ -205,6 +290,78 @@ def _eval_follow(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_flock(args: argparse.Namespace) -> int:
+    from boidlab.core.config import require_choice, require_probability
+    from boidlab.experiments.flock import (
+        check_size,
+        default_follower,
+        evaluate_flock,
+        follower_from_weights,
+        make_flock_policy,
+    )
+    from boidlab.metrics.flock import FLOCK_METRICS
+    from boidlab.policies import POLICY_NAMES, LinearQPolicy
+    from boidlab.storage.trajectory import save_trajectory
+    from boidlab.storage.weights import load_weights
+
+    require_choice("eval", "policy", args.policy, POLICY_NAMES)
+    require_probability("eval", epsilon=args.epsilon)
+    check_size(args.size)
+    if args.steps <= 0:
+        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
+    if args.trajectory is not None and not args.trajectory.endswith(".npz"):
+        raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
+    config = _flock_config(args)
+    weights = None
+    if args.policy == "q":
+        if args.weights is None:
+            raise BoidlabError(
+                "the q policy needs --weights FILE (train one with: boidlab train flock)"
+            )
+        weights = load_weights(args.weights, features=args.features, task="flock")
+    elif args.weights is not None:
+        raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
+    follower = None
+    if args.size == 3:
+        if args.follower_weights is not None:
+            fw = load_weights(args.follower_weights, task="follow")
+            follower = LinearQPolicy(fw.feature_set, fw.weights)
+        elif weights is not None:
+            follower = follower_from_weights(weights)
+        if follower is None:
+            follower = default_follower(config)
+    policy = make_flock_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    episode = evaluate_flock(
+        config,
+        policy,
+        args.size,
+        args.seed,
+        args.steps,
+        follower=follower,
+        record=bool(args.trajectory),
+    )
+    totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
+    if args.trajectory:
+        save_trajectory(args.trajectory, episode, episode.final.roles == 0)
+    if args.json:
+        print(
+            json.dumps(
+                {"policy": args.policy, "size": args.size, "steps": args.steps, "metrics": totals}
+            )
+        )
+    else:
+        with_follower = f", follower {follower.name}" if follower is not None else ""
+        print(
+            f"flock of {args.size}: policy {args.policy}{with_follower}, {args.steps} steps, "
+            f"epsilon {args.epsilon}, seed {args.seed} (means over the steps)"
+        )
+        for m, v in totals.items():
+            print(f"  {m:<20} {v:>10.3f}   {FLOCK_METRICS[m]}")
+        if args.trajectory:
+            print(f"wrote {args.trajectory}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.experiments.parallel import default_workers
     from boidlab.experiments.reproduce import reproduce
@@ -239,7 +396,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     handlers = {
         ("train", "follow"): _train_follow,
+        ("train", "flock"): _train_flock,
         ("eval", "follow"): _eval_follow,
+        ("eval", "flock"): _eval_flock,
     }
     try:
         if args.command == "reproduce":

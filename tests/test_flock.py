@@ -1,0 +1,153 @@
+"""The flocking experiment: curriculum, baselines, commands and bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from boidlab.cli.main import main
+from boidlab.experiments.flock import (
+    FlockConfig,
+    evaluate_flock,
+    make_flock_policy,
+    train_flock,
+)
+
+CONFIG = FlockConfig()
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("flock")
+    argv = ["train", "flock", "--episodes", "3", "--steps", "60", "--seed", "2", "--out", str(out)]
+    argv += ["--set", "follow.episodes=3", "--set", "follow.steps=60", "--quiet"]
+    assert main(argv) == 0
+    return out
+
+
+def test_reynolds_flock_of_16_stays_together_without_crowding():
+    ep = evaluate_flock(CONFIG, make_flock_policy("rules", CONFIG), 16, seed=0, steps=1500)
+    settled = {k: v[300:] for k, v in ep.metrics.items()}
+    assert np.mean(settled["groups"] == 1) > 0.9
+    assert settled["separation"].mean() < 1.0
+    assert settled["polarization"].mean() > 0.9
+    rand = evaluate_flock(CONFIG, make_flock_policy("random", CONFIG), 16, seed=0, steps=1500)
+    assert settled["cohesion"].mean() < rand.metrics["cohesion"][300:].mean()
+
+
+def test_same_seed_same_flock_bit_for_bit():
+    policy = make_flock_policy("rules", CONFIG)
+    a = evaluate_flock(CONFIG, policy, 16, seed=4, steps=100, record=True)
+    b = evaluate_flock(CONFIG, policy, 16, seed=4, steps=100, record=True)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.headings, b.headings)
+
+
+def test_curriculum_trains_the_third_bird_beside_a_follower():
+    from dataclasses import replace
+
+    config = replace(CONFIG, episodes=2, steps=50, follow=replace(CONFIG.follow, episodes=2))
+    result = train_flock(config, seed=1)
+    assert result.policy.n_updates_ == 2 * 50
+    assert result.follower.feature_set.name == "follow-v2"
+    assert result.episode_rewards.shape == (2,)
+    wf = result.weights_file(config, 1)
+    assert wf.config["follower"]["features"] == "follow-v2"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="open (issue 3): with the paper's features and reward the learned copies crowd "
+    "into each other inside the crash radius",
+)
+def test_learned_flock_of_16_crashes_less_than_random_and_stays_together():
+    result = train_flock(CONFIG, seed=0)
+    learned = evaluate_flock(CONFIG, result.policy, 16, seed=0, steps=1000)
+    rand = evaluate_flock(CONFIG, make_flock_policy("random", CONFIG), 16, seed=0, steps=1000)
+    assert learned.metrics["separation"].mean() < rand.metrics["separation"].mean()
+    assert np.mean(learned.metrics["groups"] == 1) > 0.5
+
+
+def test_train_flock_writes_weights_with_the_follower_inside(trained):
+    data = json.loads((trained / "weights.json").read_text())
+    assert data["task"] == "flock" and data["features"] == "flock-v1"
+    assert set(data["weights"]) == {"crash_bird1", "crash_bird2", "leader_delta", "centroid_delta"}
+    assert data["config"]["follower"]["features"] == "follow-v2"
+    assert json.loads((trained / "follower.json").read_text())["task"] == "follow"
+    assert (trained / "learning_curve.png").exists()
+
+
+@pytest.mark.parametrize("size", [3, 16])
+def test_eval_flock_with_trained_weights(trained, tmp_path, capsys, size):
+    traj = tmp_path / "flock.npz"
+    argv = ["eval", "flock", "--weights", str(trained / "weights.json"), "--size", str(size)]
+    assert main([*argv, "--steps", "40", "--trajectory", str(traj), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["size"] == size and out["metrics"]["groups"] >= 1
+    with np.load(traj) as z:
+        assert z["positions"].shape == (40, size, 2)
+        for name in ("cohesion", "separation", "alignment", "polarization", "groups"):
+            assert z[name].shape == (40,)
+
+
+def test_eval_flock_rules_prints_metrics(capsys):
+    assert main(["eval", "flock", "--policy", "rules", "--size", "5", "--steps", "30"]) == 0
+    assert "polarization" in capsys.readouterr().out
+
+
+def bad(capsys, *argv):
+    assert main(list(argv)) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    return err
+
+
+def test_flock_bad_input(trained, capsys):
+    assert "flock size must be a whole number of at least 2, got 1" in bad(
+        capsys, "eval", "flock", "--policy", "rules", "--size", "1"
+    )
+    assert "epsilon must be between 0 and 1" in bad(
+        capsys, "eval", "flock", "--policy", "rules", "--epsilon", "-0.1"
+    )
+    flock_w = str(trained / "weights.json")
+    follow_w = str(trained / "follower.json")
+    assert "holds a follow policy (features follow-v2), but this run needs a flock policy" in bad(
+        capsys, "eval", "flock", "--weights", follow_w
+    )
+    assert "holds a flock policy (features flock-v1), but this run needs a follow policy" in bad(
+        capsys, "eval", "follow", "--weights", flock_w
+    )
+    assert "holds a flock policy" in bad(
+        capsys, "train", "flock", "--follower-weights", flock_w, "--episodes", "1"
+    )
+
+
+def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch):
+    from boidlab.experiments import flock_reproduce as fr
+    from boidlab.experiments.reproduce import reproduce
+
+    monkeypatch.setattr(
+        fr, "DEFAULT_SCALE", fr.FlockScale(episodes=2, steps=40, eval_steps=((3, 60), (16, 60)))
+    )
+    monkeypatch.setattr(fr, "SNAPSHOT_STEP", 50)
+    reproduce(["flock"], tmp_path, seeds=2, progress=False)
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["experiment"] == "flock" and results["seeds"] == [0, 1]
+    assert set(results["sizes"]) == {"3", "16"}
+    for size in ("3", "16"):
+        assert {"q", "q_eps0.2", "q_flock-v2", "rules", "random"} <= set(results["sizes"][size])
+        for metrics in results["sizes"][size].values():
+            assert set(metrics) == {
+                "cohesion",
+                "separation",
+                "alignment",
+                "alignment_circular",
+                "polarization",
+                "nearest_neighbour",
+                "leader_distance",
+                "groups",
+            }
+    assert results["paper"]["16"]["q"]["separation"] == 0.164
+    report = (tmp_path / "report.md").read_text()
+    assert "| separation | 0.164 | 0.258 |" in report
+    for fig in ("learning_curves.png", "snapshots.png", "metrics_3.png", "metrics_16.png"):
+        assert (tmp_path / "flock" / fig).stat().st_size > 1000
