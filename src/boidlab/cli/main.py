@@ -238,46 +238,57 @@ def _train_flock(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval_follow(args: argparse.Namespace) -> int:
+def _eval_inputs(args: argparse.Namespace, task: str) -> Any:
+    """Check the options every ``eval`` shares; return the q policy's weights (or None)."""
     from boidlab.core.config import require_choice, require_probability
-    from boidlab.experiments.follow import evaluate_follow, make_policy
-    from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS
+    from boidlab.features import get_feature_set
     from boidlab.policies import POLICY_NAMES
-    from boidlab.storage.trajectory import save_trajectory
     from boidlab.storage.weights import load_weights
 
     require_choice("eval", "policy", args.policy, POLICY_NAMES)
     require_probability("eval", epsilon=args.epsilon)
     if args.steps <= 0:
         raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
-    if args.features is not None:
-        from boidlab.features import get_feature_set
-
-        get_feature_set(args.features)
-    config = _follow_config(args)
-    weights = None
-    if args.policy == "q":
-        if args.weights is None:
-            raise BoidlabError(
-                "the q policy needs --weights FILE (train one with: boidlab train follow)"
-            )
-        weights = load_weights(args.weights, features=args.features, task="follow")
-        config = replace(config, features=weights.feature_set.name)
-    elif args.weights is not None:
-        raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
     if args.trajectory is not None and not args.trajectory.endswith(".npz"):
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
-    policy = make_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
-    episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
-    totals = {
-        m: float(episode.metrics[m].sum() if m in COUNT_METRICS else episode.metrics[m].mean())
-        for m in FOLLOW_METRICS
-    }
+    if args.features is not None:
+        get_feature_set(args.features)
+    if args.policy != "q":
+        if args.weights is not None:
+            raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
+        return None
+    if args.weights is None:
+        raise BoidlabError(
+            f"the q policy needs --weights FILE (train one with: boidlab train {task})"
+        )
+    return load_weights(args.weights, features=args.features, task=task)
+
+
+def _finish_eval(
+    args: argparse.Namespace, episode: Any, totals: dict[str, float], **info: Any
+) -> None:
+    """Write the trajectory if asked, and print the metrics (as JSON with --json)."""
+    from boidlab.storage.trajectory import save_trajectory
+
     if args.trajectory:
         save_trajectory(args.trajectory, episode, episode.final.roles == 0)
     if args.json:
-        print(json.dumps({"policy": args.policy, "steps": args.steps, "metrics": totals}))
-    else:
+        print(json.dumps({"policy": args.policy, **info, "steps": args.steps, "metrics": totals}))
+
+
+def _eval_follow(args: argparse.Namespace) -> int:
+    from boidlab.experiments.follow import evaluate_follow, make_policy
+    from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS, summarize_follow
+
+    weights = _eval_inputs(args, "follow")
+    config = _follow_config(args)
+    if weights is not None:
+        config = replace(config, features=weights.feature_set.name)
+    policy = make_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
+    totals = summarize_follow(episode.metrics)
+    _finish_eval(args, episode, totals)
+    if not args.json:
         print(
             f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
             f"seed {args.seed}"
@@ -291,7 +302,6 @@ def _eval_follow(args: argparse.Namespace) -> int:
 
 
 def _eval_flock(args: argparse.Namespace) -> int:
-    from boidlab.core.config import require_choice, require_probability
     from boidlab.experiments.flock import (
         check_size,
         default_follower,
@@ -300,27 +310,12 @@ def _eval_flock(args: argparse.Namespace) -> int:
         make_flock_policy,
     )
     from boidlab.metrics.flock import FLOCK_METRICS
-    from boidlab.policies import POLICY_NAMES, LinearQPolicy
-    from boidlab.storage.trajectory import save_trajectory
+    from boidlab.policies import LinearQPolicy
     from boidlab.storage.weights import load_weights
 
-    require_choice("eval", "policy", args.policy, POLICY_NAMES)
-    require_probability("eval", epsilon=args.epsilon)
     check_size(args.size)
-    if args.steps <= 0:
-        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
-    if args.trajectory is not None and not args.trajectory.endswith(".npz"):
-        raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
+    weights = _eval_inputs(args, "flock")
     config = _flock_config(args)
-    weights = None
-    if args.policy == "q":
-        if args.weights is None:
-            raise BoidlabError(
-                "the q policy needs --weights FILE (train one with: boidlab train flock)"
-            )
-        weights = load_weights(args.weights, features=args.features, task="flock")
-    elif args.weights is not None:
-        raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
     follower = None
     if args.size == 3:
         if args.follower_weights is not None:
@@ -341,15 +336,8 @@ def _eval_flock(args: argparse.Namespace) -> int:
         record=bool(args.trajectory),
     )
     totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
-    if args.trajectory:
-        save_trajectory(args.trajectory, episode, episode.final.roles == 0)
-    if args.json:
-        print(
-            json.dumps(
-                {"policy": args.policy, "size": args.size, "steps": args.steps, "metrics": totals}
-            )
-        )
-    else:
+    _finish_eval(args, episode, totals, size=args.size)
+    if not args.json:
         with_follower = f", follower {follower.name}" if follower is not None else ""
         print(
             f"flock of {args.size}: policy {args.policy}{with_follower}, {args.steps} steps, "

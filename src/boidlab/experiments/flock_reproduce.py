@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +17,10 @@ from boidlab.experiments.flock import (
     make_flock_policy,
     train_flock,
 )
-from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.parallel import run_jobs, train_feature_sets
 from boidlab.experiments.stats import Summary, summarize, verdict
 from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
-from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.storage.weights import WeightsFile
 from boidlab.viz.plots import plot_learning_curves, plot_metric_panels, plot_snapshots
 
 FEATURE_SETS = ("flock-v1", "flock-v2")
@@ -116,19 +116,17 @@ def reproduce_flock(
     scale = FULL_SCALE if full else DEFAULT_SCALE
     base = FlockConfig(episodes=scale.episodes, steps=scale.steps)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "weights").mkdir(exist_ok=True)
 
-    train_jobs = [(replace(base, features=fs), s) for fs in FEATURE_SETS for s in seeds]
-    trained = run_jobs(
-        _train_job, train_jobs, workers=workers, desc="flock: training", progress=progress
+    weights, curves = train_feature_sets(
+        _train_job,
+        base,
+        FEATURE_SETS,
+        seeds,
+        out / "weights",
+        workers=workers,
+        progress=progress,
+        desc="flock: training",
     )
-    weights: dict[tuple[str, int], WeightsFile] = {}
-    curves: dict[str, list[np.ndarray]] = {fs: [] for fs in FEATURE_SETS}
-    for (config, seed), result in zip(train_jobs, trained, strict=True):
-        wf = result.weights_file(config, seed)
-        weights[(config.features, seed)] = wf
-        save_weights(out / "weights" / f"{config.features}_seed{seed}.json", wf)
-        curves[config.features].append(result.episode_rewards)
 
     keys = [
         (size, variant, s) for size, _ in scale.eval_steps for variant in VARIANTS for s in seeds
@@ -180,21 +178,20 @@ def reproduce_flock(
             "config": to_dict(base),
         },
     }
-    _figures(out, base, curves, series, snapshots, seeds[0])
+    _figures(out, curves, series, snapshots, seeds[0])
     return results, flock_report(results, out.name)
 
 
 def _figures(
     out: Path,
-    config: FlockConfig,
-    curves: dict[str, list[np.ndarray]],
+    curves: dict[str, np.ndarray],
     series: dict[tuple[int, str], dict[str, np.ndarray]],
     snapshots: dict[tuple[int, str], list[np.ndarray]],
     seed: int,
 ) -> None:
     plot_learning_curves(
         out / "learning_curves.png",
-        {fs: np.stack(c) for fs, c in curves.items()},
+        curves,
         title="Flocking: the third bird's learning curves by feature set",
         ylabel="learner's total reward per episode",
     )
@@ -219,7 +216,6 @@ def _figures(
                 (f"{label}, flock of {size}: step {SNAPSHOT_STEP}", p1, h1, is_leader[size])
             )
     plot_snapshots(out / "snapshots.png", panels, columns=4)
-    del config
 
 
 def _fmt(s: Summary) -> str:

@@ -16,7 +16,12 @@ from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.runner import Episode, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import FEATURE_SETS, get_feature_set
-from boidlab.metrics.follow import FOLLOW_METRICS, FollowMetricsConfig, follow_step_metrics
+from boidlab.metrics.follow import (
+    COUNT_METRICS,
+    FOLLOW_METRICS,
+    FollowMetricsConfig,
+    follow_step_metrics,
+)
 from boidlab.policies import (
     POLICY_NAMES,
     FollowerRulesConfig,
@@ -105,10 +110,7 @@ class FollowTask:
             self.config.metrics,
         )
         # With several followers, counts add up and angles average.
-        return {
-            k: float(v.sum() if k in ("good_follows", "ideal_distance", "crashes") else v.mean())
-            for k, v in values.items()
-        }
+        return {k: float(v.sum() if k in COUNT_METRICS else v.mean()) for k, v in values.items()}
 
 
 def start_state(

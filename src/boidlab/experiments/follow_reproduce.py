@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +19,15 @@ from boidlab.experiments.follow import (
     make_policy,
     train_follow,
 )
-from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.parallel import run_jobs, train_feature_sets
 from boidlab.experiments.stats import Summary, summarize, verdict
-from boidlab.metrics.follow import FOLLOW_METRICS, HIGHER_IS_BETTER
-from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.metrics.follow import (
+    COUNT_METRICS,
+    FOLLOW_METRICS,
+    HIGHER_IS_BETTER,
+    summarize_follow,
+)
+from boidlab.storage.weights import WeightsFile
 from boidlab.viz.plots import plot_learning_curves, plot_time_series
 
 FEATURE_SETS = ("follow-v1", "follow-v2")
@@ -77,15 +82,7 @@ def _eval_job(
     episode = evaluate_follow(config, policy, seed, steps, record=True)
     assert episode.positions is not None
     gap = distances(episode.positions[:, FOLLOWER], episode.positions[:, LEADER])
-    totals = {
-        name: float(
-            episode.metrics[name].sum()
-            if name in ("good_follows", "ideal_distance", "crashes")
-            else episode.metrics[name].mean()
-        )
-        for name in FOLLOW_METRICS
-    }
-    return totals, gap
+    return summarize_follow(episode.metrics), gap
 
 
 def reproduce_follow(
@@ -104,19 +101,17 @@ def reproduce_follow(
     scale = FULL_SCALE if full else DEFAULT_SCALE
     base = FollowConfig(episodes=scale.episodes, steps=scale.steps)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "weights").mkdir(exist_ok=True)
 
-    train_jobs = [(replace(base, features=fs), s) for fs in FEATURE_SETS for s in seeds]
-    trained = run_jobs(
-        _train_job, train_jobs, workers=workers, desc="follow: training", progress=progress
+    weights, curves = train_feature_sets(
+        _train_job,
+        base,
+        FEATURE_SETS,
+        seeds,
+        out / "weights",
+        workers=workers,
+        progress=progress,
+        desc="follow: training",
     )
-    weights: dict[tuple[str, int], WeightsFile] = {}
-    curves: dict[str, list[np.ndarray]] = {fs: [] for fs in FEATURE_SETS}
-    for (config, seed), result in zip(train_jobs, trained, strict=True):
-        wf = result.weights_file(config, seed)
-        weights[(config.features, seed)] = wf
-        save_weights(out / "weights" / f"{config.features}_seed{seed}.json", wf)
-        curves[config.features].append(result.episode_rewards)
 
     variants: dict[str, tuple[str, str | None, float]] = {
         "q": ("q", LEARNED, 0.0),
@@ -160,7 +155,7 @@ def reproduce_follow(
     }
     plot_learning_curves(
         out / "learning_curves.png",
-        {fs: np.stack(curves[fs]) for fs in FEATURE_SETS},
+        curves,
         title="Follow the leader: learning curves by feature set (paper Figure 4)",
     )
     shown = min(1000, scale.eval_steps)
@@ -204,7 +199,7 @@ def follow_report(results: dict[str, Any], folder: str) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for metric in FOLLOW_METRICS:
-        count = metric in ("good_follows", "ideal_distance", "crashes")
+        count = metric in COUNT_METRICS
         hib = HIGHER_IS_BETTER[metric]
         ours = verdict(pol["q"][metric], pol["rules"][metric], hib)
         ours_name = {"a": "learned", "b": "rules", "tie": "tie (intervals overlap)"}[ours]

@@ -5,9 +5,15 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+from numpy.typing import NDArray
 from tqdm import tqdm
+
+from boidlab.storage.weights import WeightsFile, save_weights
 
 R = TypeVar("R")
 
@@ -48,3 +54,33 @@ def run_jobs(
             return [f.result() for f in futures]
     finally:
         bar.close()
+
+
+def train_feature_sets(
+    train: Callable[[Any, int], Any],
+    base: Any,
+    feature_sets: Sequence[str],
+    seeds: Sequence[int],
+    weights_folder: Path,
+    *,
+    workers: int,
+    progress: bool,
+    desc: str,
+) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
+    """Train ``base`` with each feature set over ``seeds``; save every policy's weights.
+
+    ``train(config, seed)`` returns a result with ``weights_file(config, seed)``
+    and ``episode_rewards``. Returns the weights by (feature set, seed) and the
+    learning curves by feature set, (seeds, episodes).
+    """
+    jobs = [(replace(base, features=fs), s) for fs in feature_sets for s in seeds]
+    results = run_jobs(train, jobs, workers=workers, desc=desc, progress=progress)
+    weights: dict[tuple[str, int], WeightsFile] = {}
+    curves: dict[str, list[NDArray[np.float64]]] = {fs: [] for fs in feature_sets}
+    weights_folder.mkdir(parents=True, exist_ok=True)
+    for (config, seed), result in zip(jobs, results, strict=True):
+        wf = result.weights_file(config, seed)
+        weights[(config.features, seed)] = wf
+        save_weights(weights_folder / f"{config.features}_seed{seed}.json", wf)
+        curves[config.features].append(result.episode_rewards)
+    return weights, {fs: np.stack(c) for fs, c in curves.items()}
