@@ -71,12 +71,15 @@ class FlockState:
     headings: (N,) float, degrees in [0, 360), north 0, east 90.
     speeds: (N,) float, world units per step, in [0, max_speed].
     roles: (N,) int8, values of :class:`Role`.
+    touched: (N,) bool, True for birds whose last move was stopped by a wall,
+    or None in a world without walls.
     """
 
     positions: NDArray[np.float64]
     headings: NDArray[np.float64]
     speeds: NDArray[np.float64]
     roles: NDArray[np.int8]
+    touched: NDArray[np.bool_] | None = None
 
     @property
     def n(self) -> int:

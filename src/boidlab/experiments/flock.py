@@ -23,7 +23,7 @@ from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.runner import Episode, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.features import FEATURE_SETS, get_feature_set
+from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
 from boidlab.policies import (
@@ -66,8 +66,7 @@ class FlockConfig:
     )
 
     def __post_init__(self) -> None:
-        names = [n for n, fs in FEATURE_SETS.items() if fs.task == "flock"]
-        require_choice("flock", "features", self.features, names)
+        require_choice("flock", "features", self.features, feature_set_names("flock"))
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
         for name in ("episodes", "steps"):

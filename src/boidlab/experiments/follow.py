@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,7 +16,7 @@ from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.runner import Episode, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.features import FEATURE_SETS, get_feature_set
+from boidlab.features import feature_set_names, get_feature_set
 from boidlab.metrics.follow import (
     COUNT_METRICS,
     FOLLOW_METRICS,
@@ -64,7 +65,7 @@ class FollowConfig:
     rules: FollowerRulesConfig = doc("The rule-based follower.", FollowerRulesConfig())
 
     def __post_init__(self) -> None:
-        require_choice("follow", "features", self.features, _follow_feature_names())
+        require_choice("follow", "features", self.features, feature_set_names("follow"))
         require_positive("follow", episodes=self.episodes, steps=self.steps)
         require_positive("follow", start_distance=self.start_distance)
         if not 0.0 <= self.start_spread <= 180.0:
@@ -79,10 +80,6 @@ class FollowConfig:
                 f"follow.start_distance ({self.start_distance}) must exceed the crash radius "
                 f"({self.world.crash_radius})"
             )
-
-
-def _follow_feature_names() -> list[str]:
-    return [name for name, fs in FEATURE_SETS.items() if fs.task == "follow"]
 
 
 class FollowTask:
@@ -168,8 +165,9 @@ class TrainResult:
     policy: LinearQPolicy
     episode_rewards: NDArray[np.float64]
     episode_td_errors: NDArray[np.float64]
+    experiment: str = "follow"
 
-    def weights_file(self, config: FollowConfig, seed: int) -> WeightsFile:
+    def weights_file(self, config: Any, seed: int) -> WeightsFile:
         """The policy as a weights file, with the configuration that trained it."""
         from boidlab.core.config import to_dict
 
@@ -178,7 +176,7 @@ class TrainResult:
             weights=self.policy.weights_.copy(),
             n_updates=self.policy.n_updates_,
             seed=seed,
-            config={"experiment": "follow", **to_dict(config)},
+            config={"experiment": self.experiment, **to_dict(config)},
         )
 
 

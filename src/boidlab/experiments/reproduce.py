@@ -16,11 +16,16 @@ from boidlab import __version__
 from boidlab.core.errors import BoidlabError
 from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
+from boidlab.experiments.maze_reproduce import reproduce_maze
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
 Reproduction = Callable[..., tuple[dict[str, Any], str]]
 
-EXPERIMENTS: dict[str, Reproduction] = {"follow": reproduce_follow, "flock": reproduce_flock}
+EXPERIMENTS: dict[str, Reproduction] = {
+    "follow": reproduce_follow,
+    "flock": reproduce_flock,
+    "maze": reproduce_maze,
+}
 """Experiments in report order."""
 
 

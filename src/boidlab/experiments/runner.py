@@ -9,7 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.leaders import LeaderPath
-from boidlab.core.world import FlockState, WorldConfig, integrate, predicted_positions
+from boidlab.core.maze import Maze, collide
+from boidlab.core.world import FlockState, WorldConfig, integrate
 from boidlab.experiments.seeding import Streams
 from boidlab.features.base import Snapshot
 from boidlab.policies.base import Policy
@@ -71,10 +72,12 @@ def run_episode(
     *,
     record: bool = False,
     metrics: bool = True,
+    maze: Maze | None = None,
 ) -> Episode:
     """Fly ``steps`` synchronous steps from ``state``.
 
     ``metrics=False`` skips the task's metrics (training needs only rewards).
+    In a ``maze``, every move is checked against the walls (:func:`collide`).
 
     Each step: every team acts on the same snapshot (the leader's path too),
     all birds move at once, each team observes its birds' rewards. Learners
@@ -88,7 +91,7 @@ def run_episode(
         headings = np.empty((steps, n))
         speeds = np.empty((steps, n))
     for t in range(steps):
-        snapshot = Snapshot(state, predicted_positions(state, world.predict_others), leader, world)
+        snapshot = Snapshot.of(state, world, maze)
         turns = np.zeros(n)
         speed_changes = np.zeros(n)
         turns[leader], speed_changes[leader] = leader_path.control(
@@ -99,6 +102,8 @@ def run_episode(
             turns[team.birds] = controls.turns
             speed_changes[team.birds] = controls.speed_changes
         after = integrate(state, turns, speed_changes, world.max_speed)
+        if maze is not None:
+            after = collide(state, after, maze)
         for k, team in enumerate(teams):
             rewards = task.reward(state, after, team.birds)
             team.policy.observe(rewards)
@@ -111,9 +116,7 @@ def run_episode(
             headings[t] = after.headings
             speeds[t] = after.speeds
         state = after
-    final_snapshot = Snapshot(
-        state, predicted_positions(state, world.predict_others), leader, world
-    )
+    final_snapshot = Snapshot.of(state, world, maze)
     for team in teams:
         team.policy.end_episode(final_snapshot, team.birds)
     step_rewards = team_rewards.sum(axis=1)

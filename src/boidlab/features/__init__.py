@@ -3,23 +3,37 @@
 from __future__ import annotations
 
 from boidlab.core.errors import ConfigError
-from boidlab.features.base import FeatureSet, Snapshot
+from boidlab.features.base import FeatureSet, Snapshot, with_bias
 from boidlab.features.flock import FLOCK_V1, FLOCK_V2
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
+from boidlab.features.maze import MAZE_V1
 
 FEATURE_SETS: dict[str, FeatureSet] = {
-    fs.name: fs for fs in (FOLLOW_V1, FOLLOW_V2, FLOCK_V1, FLOCK_V2)
+    fs.name: fs for fs in (FOLLOW_V1, FOLLOW_V2, FLOCK_V1, FLOCK_V2, MAZE_V1)
 }
 
 
+BIAS_SUFFIX = "+bias"
+
+
 def get_feature_set(name: str) -> FeatureSet:
-    """The feature set called ``name``; an unknown name is a ConfigError listing the valid ones."""
-    try:
-        return FEATURE_SETS[name]
-    except KeyError:
+    """The feature set called ``name``; an unknown name is a ConfigError listing the valid ones.
+
+    ``NAME+bias`` is NAME with a constant feature 1 appended (see :func:`with_bias`).
+    """
+    base = name.removesuffix(BIAS_SUFFIX)
+    if base not in FEATURE_SETS:
         raise ConfigError(
-            f"unknown feature set {name!r}; valid names are {', '.join(sorted(FEATURE_SETS))}"
-        ) from None
+            f"unknown feature set {name!r}; valid names are {', '.join(sorted(FEATURE_SETS))} "
+            f"(each may end in {BIAS_SUFFIX})"
+        )
+    return with_bias(FEATURE_SETS[base]) if name.endswith(BIAS_SUFFIX) else FEATURE_SETS[base]
 
 
-__all__ = ["FEATURE_SETS", "FeatureSet", "Snapshot", "get_feature_set"]
+def feature_set_names(task: str) -> list[str]:
+    """Every valid feature set name for ``task``, with and without the bias."""
+    names = [n for n, fs in FEATURE_SETS.items() if fs.task == task]
+    return names + [n + BIAS_SUFFIX for n in names]
+
+
+__all__ = ["FEATURE_SETS", "FeatureSet", "Snapshot", "feature_set_names", "get_feature_set"]

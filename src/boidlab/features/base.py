@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.maze import Maze
 from boidlab.core.world import (
     Candidates,
     FlockState,
@@ -27,21 +28,24 @@ class Snapshot:
 
     state: the flock before the step. predicted: (N, 2) where a deciding bird
     assumes each other bird will be once the step is done (see
-    ``WorldConfig.predict_others``). leader: index of the leader bird.
+    ``WorldConfig.predict_others``). leader: index of the leader bird. maze:
+    the walls, in a maze (birds sense them only locally, through features).
     """
 
     state: FlockState
     predicted: NDArray[np.float64]
     leader: int
     world: WorldConfig
+    maze: Maze | None = None
 
     @classmethod
-    def of(cls, state: FlockState, world: WorldConfig) -> Snapshot:
+    def of(cls, state: FlockState, world: WorldConfig, maze: Maze | None = None) -> Snapshot:
         """The snapshot of ``state``; the leader is the first bird with the leader role."""
         leaders = np.flatnonzero(state.roles == Role.LEADER)
         if leaders.size == 0:
             raise ValueError("the flock has no leader")
-        return cls(state, predicted_positions(state, world.predict_others), int(leaders[0]), world)
+        predicted = predicted_positions(state, world.predict_others)
+        return cls(state, predicted, int(leaders[0]), world, maze)
 
 
 FeatureFunction = Callable[[Snapshot, NDArray[np.intp], Candidates], NDArray[np.float64]]
@@ -82,3 +86,30 @@ def inverse_distance(d: NDArray[np.float64], unit: float) -> NDArray[np.float64]
     feature (with raw 1 / d, about 0.03, its weight learns 30 times slower).
     """
     return unit / np.maximum(d, MIN_DISTANCE)
+
+
+def with_bias(feature_set: FeatureSet) -> FeatureSet:
+    """``feature_set`` with a constant feature 1 appended, named ``NAME+bias``.
+
+    The constant is the linear model's intercept: it never changes which
+    action is greedy, but it lets the fit put the constant part of the return
+    somewhere other than in the distance features.
+    """
+    return FeatureSet(
+        name=feature_set.name + "+bias",
+        task=feature_set.task,
+        feature_names=(*feature_set.feature_names, "bias"),
+        compute=_WithBias(feature_set.compute),
+        description=feature_set.description + "; plus a constant 1 (intercept)",
+    )
+
+
+@dataclass(frozen=True)
+class _WithBias:
+    """A feature function followed by a constant 1 (a class, so that it pickles)."""
+
+    inner: FeatureFunction
+
+    def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+        phi = self.inner(snapshot, birds, cand)
+        return np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)

@@ -2,5 +2,6 @@
 
 from boidlab.rewards.flock import FlockReward
 from boidlab.rewards.follow import FollowReward
+from boidlab.rewards.maze import MazeReward
 
-__all__ = ["FlockReward", "FollowReward"]
+__all__ = ["FlockReward", "FollowReward", "MazeReward"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,4 +163,44 @@ def plot_snapshots(
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
+    _save(fig, path)
+
+
+def plot_mazes(
+    path: str | os.PathLike[str],
+    panels: list[tuple[str, Any, NDArray[np.float64], Mapping[str, NDArray[np.float64]]]],
+) -> None:
+    """Each maze with its planned path and trajectories (like the paper's Figure 10).
+
+    panels: (title, maze, waypoints (K, 2), label -> trajectory (T, 2)); the
+    label ``leader`` is drawn in red.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.4), squeeze=False)
+    for ax, (title, maze, waypoints, tracks) in zip(axes[0], panels, strict=True):
+        width, height = maze.size
+        ax.imshow(
+            maze.walls,
+            cmap="Greys",
+            extent=(0, width, height, 0),
+            interpolation="nearest",
+            vmin=0,
+            vmax=1.4,
+        )
+        ax.plot(
+            waypoints[:, 0], waypoints[:, 1], "--", color="tab:green", lw=1.5, label="planned path"
+        )
+        for label, xy in tracks.items():
+            style = {"color": "tab:red", "lw": 2.0} if label == "leader" else {"lw": 1.0}
+            ax.plot(xy[:, 0], xy[:, 1], label=label, alpha=0.9, **style)
+        for cell, mark in ((maze.start, "S"), (maze.goal, "G")):
+            x, y = maze.centre(cell)
+            ax.text(
+                x, y, mark, ha="center", va="center", fontsize=12, weight="bold", color="tab:blue"
+            )
+        ax.set_xlim(0, width)
+        ax.set_ylim(height, 0)
+        ax.set_aspect("equal")
+        ax.set_title(title)
+    axes[0][0].legend(loc="lower right", fontsize="small")
     _save(fig, path)

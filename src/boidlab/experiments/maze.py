@@ -1,0 +1,244 @@
+"""Follow a planning leader through a maze (Section 5.2.3)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.leaders import LeaderConfig
+from boidlab.core.maze import Maze
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.experiments.follow import TrainResult
+from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.seeding import Purpose, Streams, episode_streams
+from boidlab.features import feature_set_names, get_feature_set
+from boidlab.features.maze import WALL_RADIUS, WALL_REACH
+from boidlab.mazes import resolve_maze
+from boidlab.metrics.follow import FollowMetricsConfig
+from boidlab.metrics.maze import lost_leader_events
+from boidlab.planning.leader import WaypointPath
+from boidlab.policies import (
+    FollowerRulesConfig,
+    FollowerRulesPolicy,
+    LinearQPolicy,
+    Policy,
+    QConfig,
+    RandomPolicy,
+)
+from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
+from boidlab.rewards.maze import MazeReward
+from boidlab.storage.weights import WeightsFile
+
+LEADER = 0
+FOLLOWER = 1
+MAZE_POLICIES = ("q", "rules", "rules-walls", "random")
+_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "rules-walls": Role.RULES, "random": Role.RANDOM}
+
+
+@dataclass(frozen=True)
+class MazeConfig:
+    """Everything that defines a maze run (the maze itself is chosen per run)."""
+
+    features: str = doc(
+        "Feature set of the learner: maze-v1 with an intercept. The maze reward's size "
+        "grows with the distance to the leader (dist / 8, -dist / 2); without an intercept "
+        "the linear Q can only carry that through the inverse-distance feature, which "
+        "then outweighs the too-close one.",
+        "maze-v1+bias",
+    )
+    episodes: int = doc("Training trials on the train maze (the paper: 100).", 30)
+    steps: int = doc("Steps per trial and per evaluation run (the paper: 1200).", 1200)
+    start_distance: float = doc("How far behind the leader the follower starts.", 40.0)
+    turn_limit: float = doc("Largest turn of the maze leader, degrees per step.", 12.0)
+    clearance: int = doc("Cells the leader's plan keeps from walls where the maze allows.", 1)
+    lost_distance: float = doc("Farther than this from the leader counts as lost...", 150.0)
+    lost_steps: int = doc("...when it lasts this many steps in a row.", 50)
+    world: WorldConfig = doc("The world (its width and height are the maze's).", WorldConfig())
+    leader: LeaderConfig = doc("The leader (its speed; the path is the plan).", LeaderConfig())
+    q: QConfig = doc("The linear Q-learner.", QConfig())
+    reward: MazeReward = doc("The maze reward.", MazeReward())
+    metrics: FollowMetricsConfig = doc("The ideal distance band.", FollowMetricsConfig())
+    rules: FollowerRulesConfig = doc("The rule-based follower.", FollowerRulesConfig())
+    wall_rules: WallRulesConfig = doc("How rules-walls keeps off walls.", WallRulesConfig())
+
+    def __post_init__(self) -> None:
+        require_choice("maze", "features", self.features, feature_set_names("maze"))
+        require_positive("maze", episodes=self.episodes, steps=self.steps)
+        require_positive(
+            "maze",
+            start_distance=self.start_distance,
+            turn_limit=self.turn_limit,
+            lost_distance=self.lost_distance,
+            lost_steps=self.lost_steps,
+        )
+        for name in ("episodes", "steps", "lost_steps", "clearance"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"maze.{name} must be a whole number")
+        if self.clearance < 0:
+            raise ConfigError(f"maze.clearance must be 0 or more, got {self.clearance}")
+
+
+class MazeTask:
+    """The follower's reward and per-step metrics in a maze."""
+
+    metric_names = ("wall_touches", "ideal_distance", "leader_distance")
+
+    def __init__(self, config: MazeConfig) -> None:
+        self.config = config
+
+    def reward(
+        self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        touched = np.zeros(birds.shape, bool) if after.touched is None else after.touched[birds]
+        return self.config.reward(
+            touched,
+            distances(before.positions[birds], before.positions[LEADER]),
+            distances(after.positions[birds], after.positions[LEADER]),
+            self.config.world.crash_radius,
+        )
+
+    def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
+        followers = np.flatnonzero(after.roles != Role.LEADER)
+        d = distances(after.positions[followers], after.positions[LEADER])
+        touched = 0 if after.touched is None else int(after.touched[followers].sum())
+        band = self.config.metrics
+        return {
+            "wall_touches": float(touched),
+            "ideal_distance": float(np.sum((d >= band.ideal_min) & (d <= band.ideal_max))),
+            "leader_distance": float(d.mean()),
+        }
+
+
+def leader_path(config: MazeConfig, maze: Maze) -> WaypointPath:
+    """The leader's plan through ``maze`` (uniform cost search, smoothed)."""
+    return WaypointPath(
+        config.leader,
+        config.world,
+        maze,
+        turn_limit=config.turn_limit,
+        clearance=config.clearance,
+    )
+
+
+def start_state(
+    config: MazeConfig, maze: Maze, path: WaypointPath, streams: Streams, role: Role
+) -> FlockState:
+    """The leader at the start; the follower behind it, on free ground clear of the walls."""
+    leader_pos, leader_heading = path.start(streams.leader)
+    angles = leader_heading + 180.0 + streams.init.permutation(np.arange(-90, 91, 10))
+    spots = leader_pos + config.start_distance * heading_vectors(angles)
+    clear = maze.wall_distance(spots, WALL_REACH) > WALL_RADIUS
+    if not clear.any():
+        spots, clear = leader_pos[None, :] + np.zeros((1, 2)), np.array([True])
+    spot = spots[np.argmax(clear)]
+    return make_state(
+        [leader_pos, spot],
+        [leader_heading, leader_heading],
+        [config.leader.speed, 0.0],
+        [Role.LEADER, role],
+    )
+
+
+def run_maze_episode(
+    config: MazeConfig,
+    maze: Maze,
+    policy: Policy,
+    streams: Streams,
+    steps: int,
+    *,
+    record: bool = False,
+    metrics: bool = True,
+) -> Episode:
+    """One run of ``policy`` following the planning leader through ``maze``."""
+    path = leader_path(config, maze)
+    state = start_state(config, maze, path, streams, _ROLES.get(policy.name, Role.FOLLOWER))
+    team = Team(np.array([FOLLOWER]), policy)
+    return run_episode(
+        state,
+        path,
+        LEADER,
+        [team],
+        MazeTask(config),
+        config.world,
+        steps,
+        streams,
+        record=record,
+        metrics=metrics,
+        maze=maze,
+    )
+
+
+def train_maze(
+    config: MazeConfig,
+    seed: int,
+    maze: Maze | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> TrainResult:
+    """Q-learn the maze follower over ``config.episodes`` trials (default: the train maze)."""
+    maze = maze or resolve_maze("train")
+    policy = LinearQPolicy(
+        get_feature_set(config.features), epsilon=config.q.epsilon, config=config.q, learning=True
+    )
+    rewards = np.empty(config.episodes)
+    td = np.empty(config.episodes)
+    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
+        policy.reset_td_stats()
+        episode = run_maze_episode(config, maze, policy, streams, config.steps, metrics=False)
+        rewards[e] = episode.total_reward
+        td[e] = policy.mean_abs_td
+        if progress is not None:
+            progress(e, episode.total_reward)
+    policy.learning = False
+    policy.epsilon = 0.0
+    return TrainResult(policy, rewards, td, experiment="maze")
+
+
+def make_maze_policy(
+    name: str, config: MazeConfig, *, weights: WeightsFile | None = None, epsilon: float = 0.0
+) -> Policy:
+    """The maze follower called ``name``: q (needs weights), rules, rules-walls or random."""
+    require_choice("eval", "policy", name, MAZE_POLICIES)
+    if name == "rules":
+        return FollowerRulesPolicy(config.rules)
+    if name == "rules-walls":
+        return WallAwareFollowerPolicy(config.rules, config.wall_rules)
+    if name == "random":
+        return RandomPolicy()
+    if weights is None:
+        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
+    return LinearQPolicy(weights.feature_set, weights.weights, epsilon=epsilon)
+
+
+def evaluate_maze(
+    config: MazeConfig,
+    maze: Maze,
+    policy: Policy,
+    seed: int,
+    run: int = 0,
+    *,
+    steps: int | None = None,
+    record: bool = False,
+) -> Episode:
+    """Evaluation run number ``run`` of seed ``seed`` (its own start and exploration)."""
+    streams = episode_streams(seed, Purpose.EVAL, run + 1)[run]
+    return run_maze_episode(config, maze, policy, streams, steps or config.steps, record=record)
+
+
+def summarize_maze_run(config: MazeConfig, episode: Episode) -> dict[str, float]:
+    """The maze metrics of one run."""
+    return {
+        "total_reward": episode.total_reward,
+        "wall_touches": float(episode.metrics["wall_touches"].sum()),
+        "ideal_distance": float(episode.metrics["ideal_distance"].sum()),
+        "lost_leader": float(
+            lost_leader_events(
+                episode.metrics["leader_distance"], config.lost_distance, config.lost_steps
+            )
+        ),
+    }

@@ -1,0 +1,45 @@
+"""Features for following a leader through a maze (Section 4.2.2): ``maze-v1``.
+
+Those of ``follow-v2`` plus "too close to a wall" after the action: the
+inverse distance to the nearest wall, in units of the wall radius (W / d),
+when inside the wall radius, else 0. A bird senses walls only within
+``WALL_REACH`` of itself, never the maze's map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.world import Candidates
+from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
+from boidlab.features.follow import FOLLOW_V2
+
+WALL_RADIUS = 15.0
+"""Distance to a wall below which a bird is too close, world units (three quarters of a cell)."""
+
+WALL_REACH = 60.0
+"""How far a bird senses walls, world units."""
+
+
+def wall_feature(snapshot: Snapshot, candidates: Candidates) -> NDArray[np.float64]:
+    """(M, 91): W / d to the nearest wall after each action if d < W, else 0 (0 with no maze)."""
+    if snapshot.maze is None:
+        return np.zeros(candidates.positions.shape[:-1])
+    d = snapshot.maze.wall_distance(candidates.positions, WALL_REACH)
+    near = d < WALL_RADIUS
+    return np.where(near, inverse_distance(np.where(near, d, 1.0), WALL_RADIUS), 0.0)
+
+
+def _maze_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    follow = FOLLOW_V2.compute(snapshot, birds, cand)
+    return np.concatenate([follow, wall_feature(snapshot, cand)[..., None]], axis=-1)
+
+
+MAZE_V1 = FeatureSet(
+    name="maze-v1",
+    task="maze",
+    feature_names=(*FOLLOW_V2.feature_names, "wall_close_inverse"),
+    compute=_maze_v1,
+    description="follow-v2 plus inverse distance to the nearest wall inside the wall radius",
+)
