@@ -114,8 +114,39 @@ def build_parser() -> argparse.ArgumentParser:
     ek.add_argument("--json", action="store_true", help="print the metrics as JSON")
     _common(ek)
 
+    tm = train_sub.add_parser("maze", help="learn to follow a planning leader through a maze")
+    tm.add_argument("--maze", default="train", help="maze file, or train / test (default train)")
+    tm.add_argument("--features", default=None, help="maze-v1 or maze-v1+bias (default)")
+    tm.add_argument("--episodes", type=int, help="training trials (30; the paper 100)")
+    tm.add_argument("--steps", type=int, help="steps per trial (1200)")
+    tm.add_argument("--seed", type=int, default=0, help="root seed (0)")
+    tm.add_argument("--gamma", type=float, help="discount factor (0.75)")
+    tm.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
+    tm.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tm.add_argument("--out", help="output folder (default runs/train-maze-seed<S>)")
+    _common(tm)
+
+    em = ev_sub.add_parser("maze", help="follow the planning leader through a maze")
+    em.add_argument("--maze", default="test", help="maze file, or train / test (default test)")
+    em.add_argument("--policy", default="q", help="q, rules, rules-walls or random (default q)")
+    em.add_argument("--weights", help="weights.json of a q maze policy")
+    em.add_argument("--features", help="feature set the weights must have been trained for")
+    em.add_argument("--steps", type=int, default=1200, help="evaluation steps (1200)")
+    em.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
+    em.add_argument("--seed", type=int, default=0, help="seed of the follower's start (0)")
+    em.add_argument("--trajectory", help="write the run, walls and plan to this .npz file")
+    em.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _common(em)
+
+    mz = sub.add_parser("maze", help="maze files")
+    mz_sub = mz.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    mc = mz_sub.add_parser("check", help="validate a maze file and print its plan")
+    mc.add_argument("file", help="maze file (or train / test)")
+
     rp = sub.add_parser("reproduce", help="run the paper's experiments into one report")
-    rp.add_argument("experiments", nargs="*", help="follow, flock (default: every experiment)")
+    rp.add_argument(
+        "experiments", nargs="*", help="follow, flock, maze (default: every experiment)"
+    )
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
     rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")
     rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
@@ -151,6 +182,12 @@ def _follow_config(args: argparse.Namespace, **train: object) -> Any:
     from boidlab.experiments.follow import FollowConfig
 
     return _configure(FollowConfig(**{k: v for k, v in train.items() if v is not None}), args)
+
+
+def _maze_config(args: argparse.Namespace, **train: object) -> Any:
+    from boidlab.experiments.maze import MazeConfig
+
+    return _configure(MazeConfig(**{k: v for k, v in train.items() if v is not None}), args)
 
 
 def _flock_config(args: argparse.Namespace, **train: object) -> Any:
@@ -238,14 +275,14 @@ def _train_flock(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval_inputs(args: argparse.Namespace, task: str) -> Any:
+def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | None = None) -> Any:
     """Check the options every ``eval`` shares; return the q policy's weights (or None)."""
     from boidlab.core.config import require_choice, require_probability
     from boidlab.features import get_feature_set
     from boidlab.policies import POLICY_NAMES
     from boidlab.storage.weights import load_weights
 
-    require_choice("eval", "policy", args.policy, POLICY_NAMES)
+    require_choice("eval", "policy", args.policy, policies or POLICY_NAMES)
     require_probability("eval", epsilon=args.epsilon)
     if args.steps <= 0:
         raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
@@ -350,6 +387,108 @@ def _eval_flock(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_maze(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from boidlab.experiments.maze import train_maze
+    from boidlab.mazes import resolve_maze
+    from boidlab.storage.atomic import ensure_writable_folder
+    from boidlab.storage.weights import save_weights
+
+    _check_training_length(args)
+    config = _maze_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
+    maze = resolve_maze(args.maze)
+    out = ensure_writable_folder(args.out or f"runs/train-maze-seed{args.seed}")
+    with tqdm(total=config.episodes, desc="training", unit="trial", disable=args.quiet) as bar:
+
+        def progress(_episode: int, reward: float) -> None:
+            bar.set_postfix(reward=f"{reward:.0f}")
+            bar.update()
+
+        result = train_maze(config, args.seed, maze, progress)
+    wf = result.weights_file(config, args.seed)
+    wf.config["maze"] = maze.name
+    save_weights(out / "weights.json", wf)
+    _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    _print_weights(result.policy, f"{config.features} over {config.episodes} trials")
+    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
+    return 0
+
+
+def _eval_maze(args: argparse.Namespace) -> int:
+    from boidlab.experiments.maze import (
+        MAZE_POLICIES,
+        evaluate_maze,
+        leader_path,
+        make_maze_policy,
+        summarize_maze_run,
+    )
+    from boidlab.mazes import resolve_maze
+    from boidlab.metrics.maze import MAZE_METRICS
+
+    weights = _eval_inputs(args, "maze", MAZE_POLICIES)
+    config = _maze_config(args)
+    maze = resolve_maze(args.maze)
+    policy = make_maze_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    episode = evaluate_maze(
+        config, maze, policy, args.seed, steps=args.steps, record=bool(args.trajectory)
+    )
+    totals = summarize_maze_run(config, episode)
+    if args.trajectory:
+        import numpy as np
+
+        from boidlab.storage.trajectory import save_trajectory
+
+        save_trajectory(
+            args.trajectory,
+            episode,
+            episode.final.roles == 0,
+            walls=maze.walls,
+            cell_size=np.float64(maze.cell_size),
+            waypoints=leader_path(config, maze).waypoints,
+        )
+    if args.json:
+        print(
+            json.dumps(
+                {"policy": args.policy, "maze": maze.name, "steps": args.steps, "metrics": totals}
+            )
+        )
+    else:
+        print(
+            f"maze {maze.name}: policy {args.policy}, {args.steps} steps, "
+            f"epsilon {args.epsilon}, seed {args.seed}"
+        )
+        for m, v in totals.items():
+            print(f"  {m:<16} {v:>12.1f}   {MAZE_METRICS[m]}")
+        if args.trajectory:
+            print(f"wrote {args.trajectory}")
+    return 0
+
+
+def _maze_check(args: argparse.Namespace) -> int:
+    from boidlab.experiments.maze import MazeConfig, leader_path
+    from boidlab.mazes import resolve_maze
+
+    maze = resolve_maze(args.file)
+    path = leader_path(MazeConfig(), maze)
+    rows, cols = maze.shape
+    width, height = maze.size
+    print(
+        f"maze {maze.name}: {rows} rows x {cols} columns of {maze.cell_size:g} units "
+        f"({width:g} x {height:g})"
+    )
+    print(
+        f"  start: row {maze.start[0] + 1}, column {maze.start[1] + 1}; "
+        f"goal: row {maze.goal[0] + 1}, column {maze.goal[1] + 1}"
+    )
+    print(
+        f"  planned path: {path.cost * maze.cell_size:.0f} units through the grid "
+        f"(clearance {path.clearance} cell), {path.length:.0f} units smoothed into "
+        f"{len(path.waypoints)} waypoints"
+    )
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.experiments.parallel import default_workers
     from boidlab.experiments.reproduce import reproduce
@@ -387,6 +526,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         ("train", "flock"): _train_flock,
         ("eval", "follow"): _eval_follow,
         ("eval", "flock"): _eval_flock,
+        ("train", "maze"): _train_maze,
+        ("eval", "maze"): _eval_maze,
+        ("maze", "check"): _maze_check,
     }
     try:
         if args.command == "reproduce":

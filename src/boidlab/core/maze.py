@@ -41,6 +41,13 @@ class Maze:
     goal: tuple[int, int]
     cell_size: float = DEFAULT_CELL_SIZE
     name: str = "maze"
+    source: str = "<maze>"
+    header_lines: int = 0
+
+    def where(self, cell: tuple[int, int]) -> str:
+        """'maze file F, line L, column C' for a cell, for messages."""
+        r, c = cell
+        return f"maze file {self.source!r}, line {self.header_lines + r + 1}, column {c + 1}"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -208,8 +215,15 @@ def parse_maze(text: str, name: str = "<maze>") -> Maze:
                 f"{label}; the first is at line {first + r1 + 1}, column {c1 + 1}"
             )
     walls = np.array([[ch == WALL for ch in row] for row in rows], dtype=bool)
+    for label, (r, c) in (("start", starts[0]), ("goal", goals[0])):
+        around = np.pad(walls, 1, constant_values=True)[r : r + 3, c : c + 3]
+        if around.sum() == 8:
+            raise BoidlabError(
+                f"maze file {name!r}, line {first + r + 1}, column {c + 1}: the {label} is "
+                "inside a wall (every cell around it is a wall)"
+            )
     stem = Path(name).stem if name != "<maze>" else "maze"
-    return Maze(walls, starts[0], goals[0], cell_size, stem)
+    return Maze(walls, starts[0], goals[0], cell_size, stem, name, first)
 
 
 def maze_text(maze: Maze) -> str:

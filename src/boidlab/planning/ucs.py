@@ -77,11 +77,7 @@ def plan(maze: Maze, clearance: int = 1) -> tuple[list[Cell], float, int]:
         found = uniform_cost_search(blocked, maze.start, maze.goal)
         if found is not None:
             return found[0], found[1], keep
-    r, c = maze.goal
-    raise BoidlabError(
-        f"maze {maze.name!r}: the goal at row {r + 1}, column {c + 1} cannot be reached "
-        "from the start"
-    )
+    raise BoidlabError(f"{maze.where(maze.goal)}: the goal cannot be reached from the start")
 
 
 def smooth(maze: Maze, cells: list[Cell], clearance: int) -> NDArray[np.float64]:
