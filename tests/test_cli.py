@@ -134,7 +134,7 @@ def bad(capsys, *argv):
             ["eval", "follow", "--policy", "boids"],
             "eval.policy must be one of q, random, rules, got 'boids'",
         ),
-        (["train", "follow", "--features", "follow-v9"], "follow-v1, follow-v2"),
+        (["train", "follow", "--features", "follow-v9"], "follow.features must be one of follow-v1"),
         (
             ["eval", "follow", "--policy", "rules", "--features", "flock-v7"],
             "unknown feature set 'flock-v7'",
@@ -156,7 +156,7 @@ def bad(capsys, *argv):
             ["eval", "follow", "--policy", "rules", "--set", "reward.crash_penalty=3"],
             "has no field 'crash_penalty'",
         ),
-        (["reproduce", "maze"], "unknown experiment 'maze'"),
+        (["reproduce", "nest"], "unknown experiment 'nest'"),
         (["reproduce", "--seeds", "0"], "--seeds must be at least 1"),
         (["eval", "follow", "--policy", "nonsense", "--bogus"], "unrecognized arguments: --bogus"),
     ],

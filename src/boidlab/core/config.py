@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import MISSING, Field, fields, is_dataclass
+from dataclasses import MISSING, Field, field, fields, is_dataclass
 from typing import Any, TypeVar
 
 from boidlab.core.errors import ConfigError
@@ -14,8 +14,6 @@ T = TypeVar("T")
 
 def doc(text: str, default: Any = MISSING, **kwargs: Any) -> Any:
     """A dataclass field with a help text (shown by ``--help`` and in the docs)."""
-    from dataclasses import field
-
     return field(default=default, metadata={"help": text}, **kwargs)
 
 

@@ -9,7 +9,7 @@ flock, each acting on its own.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,8 +76,6 @@ class FlockConfig:
     @property
     def follow_config(self) -> FollowConfig:
         """The follower's training configuration, in this run's world and leader."""
-        from dataclasses import replace
-
         return replace(self.follow, world=self.world, leader=self.leader)
 
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.config import doc, require_choice, require_positive, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
@@ -169,8 +169,6 @@ class TrainResult:
 
     def weights_file(self, config: Any, seed: int) -> WeightsFile:
         """The policy as a weights file, with the configuration that trained it."""
-        from boidlab.core.config import to_dict
-
         return WeightsFile(
             feature_set=self.policy.feature_set,
             weights=self.policy.weights_.copy(),

@@ -193,13 +193,20 @@ def maze_report(results: dict[str, Any], folder: str) -> str:
                 tail = f" | {ours} | - | - |"
             lines.append(head + " | ".join(_fmt(by[p][k]) for p in POLICIES) + tail)
         q, rw = by["q"]["total_reward"], by["rules-walls"]["total_reward"]
-        against = {"a": "more", "b": "less", "tie": "about as much"}[verdict(q, rw, True)]
+        side = "higher" if q["mean"] > rw["mean"] else "lower"
+        sure = {
+            "a": "and the intervals are apart",
+            "b": "and the intervals are apart",
+            "tie": "but the 95% intervals overlap, so neither is shown better",
+        }[verdict(q, rw, True)]
         lines += [
             "",
-            f"Against `rules-walls` on the {m} maze the learned follower collects {against} "
-            f"total reward ({q['mean']:.4g} against {rw['mean']:.4g}) and touches walls "
-            f"{by['q']['wall_touches']['mean']:.2g} times a run against "
-            f"{by['rules-walls']['wall_touches']['mean']:.2g}.",
+            f"Against `rules-walls` on the {m} maze: the learned follower's mean total "
+            f"reward is {side} ({q['mean']:.4g} against {rw['mean']:.4g}) {sure}; it "
+            f"touches walls {by['q']['wall_touches']['mean']:.2g} times a run against "
+            f"{by['rules-walls']['wall_touches']['mean']:.2g}, and holds the ideal "
+            f"distance on {by['q']['ideal_distance']['mean']:.0f} steps against "
+            f"{by['rules-walls']['ideal_distance']['mean']:.0f}.",
             "",
         ]
     lines += [
