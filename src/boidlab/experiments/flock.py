@@ -21,7 +21,7 @@ from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.neighbours import nearest_others
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
-from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
@@ -142,17 +142,13 @@ def start_flock(
     return state, path
 
 
-def run_flock_episode(
+def flock_setup(
     config: FlockConfig,
     policy: Policy,
     size: int,
     streams: Streams,
-    steps: int,
-    *,
     follower: Policy | None = None,
-    record: bool = False,
-    metrics: bool = True,
-) -> Episode:
+) -> Setup:
     """``size`` birds: the leader, the follower if given (bird 1), the rest ``policy``'s."""
     check_size(size)
     n_follow = 1 if follower is not None else 0
@@ -165,19 +161,23 @@ def run_flock_episode(
     teams = [Team(np.arange(1 + n_follow, size), policy)]
     if follower is not None:
         teams.insert(0, Team(np.array([1]), follower))
-    task = FlockTask(config)
-    return run_episode(
-        state,
-        path,
-        LEADER,
-        teams,
-        task,
-        config.world,
-        steps,
-        streams,
-        record=record,
-        metrics=metrics,
-    )
+    return Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
+
+
+def run_flock_episode(
+    config: FlockConfig,
+    policy: Policy,
+    size: int,
+    streams: Streams,
+    steps: int,
+    *,
+    follower: Policy | None = None,
+    record: bool = False,
+    metrics: bool = True,
+) -> Episode:
+    """One flock episode (see :func:`flock_setup`)."""
+    setup = flock_setup(config, policy, size, streams, follower)
+    return run_episode(setup, steps, record=record, metrics=metrics)
 
 
 @dataclass

@@ -14,7 +14,7 @@ from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
-from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.metrics.follow import (
@@ -130,6 +130,14 @@ def start_state(
     return state, path
 
 
+def follow_setup(config: FollowConfig, policy: Policy, streams: Streams) -> Setup:
+    """The start of a follow episode: leader, one follower flown by ``policy``."""
+    role = _ROLES.get(policy.name, Role.FOLLOWER)
+    state, path = start_state(config, streams, role)
+    team = Team(np.array([FOLLOWER]), policy)
+    return Setup(state, path, LEADER, [team], FollowTask(config), config.world, streams)
+
+
 def run_follow_episode(
     config: FollowConfig,
     policy: Policy,
@@ -140,22 +148,7 @@ def run_follow_episode(
     metrics: bool = True,
 ) -> Episode:
     """One episode of ``policy`` following the leader."""
-    role = _ROLES.get(policy.name, Role.FOLLOWER)
-    state, path = start_state(config, streams, role)
-    team = Team(np.array([FOLLOWER]), policy)
-    task = FollowTask(config)
-    return run_episode(
-        state,
-        path,
-        LEADER,
-        [team],
-        task,
-        config.world,
-        steps,
-        streams,
-        record=record,
-        metrics=metrics,
-    )
+    return run_episode(follow_setup(config, policy, streams), steps, record=record, metrics=metrics)
 
 
 @dataclass

@@ -15,7 +15,7 @@ from boidlab.core.leaders import LeaderConfig
 from boidlab.core.maze import Maze
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import TrainResult
-from boidlab.experiments.runner import Episode, Team, run_episode
+from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
@@ -145,6 +145,14 @@ def start_state(
     )
 
 
+def maze_setup(config: MazeConfig, maze: Maze, policy: Policy, streams: Streams) -> Setup:
+    """The start of a maze run: the planning leader and one follower flown by ``policy``."""
+    path = leader_path(config, maze)
+    state = start_state(config, maze, path, streams, _ROLES.get(policy.name, Role.FOLLOWER))
+    team = Team(np.array([FOLLOWER]), policy)
+    return Setup(state, path, LEADER, [team], MazeTask(config), config.world, streams, maze)
+
+
 def run_maze_episode(
     config: MazeConfig,
     maze: Maze,
@@ -156,22 +164,8 @@ def run_maze_episode(
     metrics: bool = True,
 ) -> Episode:
     """One run of ``policy`` following the planning leader through ``maze``."""
-    path = leader_path(config, maze)
-    state = start_state(config, maze, path, streams, _ROLES.get(policy.name, Role.FOLLOWER))
-    team = Team(np.array([FOLLOWER]), policy)
-    return run_episode(
-        state,
-        path,
-        LEADER,
-        [team],
-        MazeTask(config),
-        config.world,
-        steps,
-        streams,
-        record=record,
-        metrics=metrics,
-        maze=maze,
-    )
+    setup = maze_setup(config, maze, policy, streams)
+    return run_episode(setup, steps, record=record, metrics=metrics)
 
 
 def train_maze(

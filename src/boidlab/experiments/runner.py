@@ -60,70 +60,96 @@ class Episode:
     team_rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
 
 
-def run_episode(
-    state: FlockState,
-    leader_path: LeaderPath,
-    leader: int,
-    teams: list[Team],
-    task: Task,
-    world: WorldConfig,
-    steps: int,
-    streams: Streams,
-    *,
-    record: bool = False,
-    metrics: bool = True,
-    maze: Maze | None = None,
-) -> Episode:
-    """Fly ``steps`` synchronous steps from ``state``.
+@dataclass
+class Setup:
+    """Everything an episode starts from: the flock, the leader's path, who controls whom,
+    what is scored, the world, the generators and, in a maze, its walls."""
 
-    ``metrics=False`` skips the task's metrics (training needs only rewards).
-    In a ``maze``, every move is checked against the walls (:func:`collide`).
+    state: FlockState
+    leader_path: LeaderPath
+    leader: int
+    teams: list[Team]
+    task: Task
+    world: WorldConfig
+    streams: Streams
+    maze: Maze | None = None
+
+
+class Simulation:
+    """One episode, advanced a step at a time (the viewer drives it; so does run_episode).
 
     Each step: every team acts on the same snapshot (the leader's path too),
-    all birds move at once, each team observes its birds' rewards. Learners
-    update inside their policy. The loop is over steps and teams, never birds.
+    all birds move at once (in a maze every move is checked against the walls,
+    :func:`collide`), and each team observes its birds' rewards; learners
+    update inside their policy. The loop is over teams, never birds.
     """
-    n = state.n
-    per_step = {name: np.empty(steps) for name in task.metric_names} if metrics else {}
-    team_rewards = np.empty((steps, len(teams)))
+
+    def __init__(self, setup: Setup) -> None:
+        self.setup = setup
+        self.state = setup.state
+        self.t = 0
+
+    def step(self, metrics: bool = True) -> tuple[NDArray[np.float64], dict[str, float]]:
+        """Advance one step; return each team's summed reward (teams,) and the step's metrics."""
+        su = self.setup
+        state, leader, n = self.state, su.leader, self.state.n
+        snapshot = Snapshot.of(state, su.world, su.maze)
+        turns = np.zeros(n)
+        speed_changes = np.zeros(n)
+        turns[leader], speed_changes[leader] = su.leader_path.control(
+            state.positions[leader], state.headings[leader], state.speeds[leader], su.streams.leader
+        )
+        for team in su.teams:
+            controls = team.policy.act(snapshot, team.birds, su.streams.policy)
+            turns[team.birds] = controls.turns
+            speed_changes[team.birds] = controls.speed_changes
+        after = integrate(state, turns, speed_changes, su.world.max_speed)
+        if su.maze is not None:
+            after = collide(state, after, su.maze)
+        rewards = np.empty(len(su.teams))
+        for k, team in enumerate(su.teams):
+            r = su.task.reward(state, after, team.birds)
+            team.policy.observe(r)
+            rewards[k] = r.sum()
+        values = su.task.step_metrics(state, after) if metrics else {}
+        self.state = after
+        self.t += 1
+        return rewards, values
+
+    def finish(self) -> None:
+        """Let the learners close the episode from its final snapshot."""
+        snapshot = Snapshot.of(self.state, self.setup.world, self.setup.maze)
+        for team in self.setup.teams:
+            team.policy.end_episode(snapshot, team.birds)
+
+
+def run_episode(setup: Setup, steps: int, *, record: bool = False, metrics: bool = True) -> Episode:
+    """Fly ``steps`` synchronous steps of a :class:`Simulation` and collect what happened.
+
+    ``metrics=False`` skips the task's metrics (training needs only rewards).
+    """
+    sim = Simulation(setup)
+    n = setup.state.n
+    per_step = {name: np.empty(steps) for name in setup.task.metric_names} if metrics else {}
+    team_rewards = np.empty((steps, len(setup.teams)))
     if record:
         positions = np.empty((steps, n, 2))
         headings = np.empty((steps, n))
         speeds = np.empty((steps, n))
     for t in range(steps):
-        snapshot = Snapshot.of(state, world, maze)
-        turns = np.zeros(n)
-        speed_changes = np.zeros(n)
-        turns[leader], speed_changes[leader] = leader_path.control(
-            state.positions[leader], state.headings[leader], state.speeds[leader], streams.leader
-        )
-        for team in teams:
-            controls = team.policy.act(snapshot, team.birds, streams.policy)
-            turns[team.birds] = controls.turns
-            speed_changes[team.birds] = controls.speed_changes
-        after = integrate(state, turns, speed_changes, world.max_speed)
-        if maze is not None:
-            after = collide(state, after, maze)
-        for k, team in enumerate(teams):
-            rewards = task.reward(state, after, team.birds)
-            team.policy.observe(rewards)
-            team_rewards[t, k] = rewards.sum()
-        if metrics:
-            for name, value in task.step_metrics(state, after).items():
-                per_step[name][t] = value
+        team_rewards[t], values = sim.step(metrics)
+        for name, value in values.items():
+            per_step[name][t] = value
         if record:
-            positions[t] = after.positions
-            headings[t] = after.headings
-            speeds[t] = after.speeds
-        state = after
-    final_snapshot = Snapshot.of(state, world, maze)
-    for team in teams:
-        team.policy.end_episode(final_snapshot, team.birds)
+            positions[t] = sim.state.positions
+            headings[t] = sim.state.headings
+            speeds[t] = sim.state.speeds
+    sim.finish()
     step_rewards = team_rewards.sum(axis=1)
     episode = Episode(
         float(step_rewards.sum()),
         per_step,
-        state,
+        sim.state,
         rewards=step_rewards,
         team_rewards=team_rewards,
     )
