@@ -134,7 +134,10 @@ def bad(capsys, *argv):
             ["eval", "follow", "--policy", "boids"],
             "eval.policy must be one of q, random, rules, got 'boids'",
         ),
-        (["train", "follow", "--features", "follow-v9"], "follow.features must be one of follow-v1"),
+        (
+            ["train", "follow", "--features", "follow-v9"],
+            "follow.features must be one of follow-v1",
+        ),
         (
             ["eval", "follow", "--policy", "rules", "--features", "flock-v7"],
             "unknown feature set 'flock-v7'",

@@ -149,5 +149,15 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     assert results["paper"]["16"]["q"]["separation"] == 0.164
     report = (tmp_path / "report.md").read_text()
     assert "| separation | 0.164 | 0.258 |" in report
-    for fig in ("learning_curves.png", "snapshots.png", "metrics_3.png", "metrics_16.png"):
+    for fig in (
+        "learning_curves.png",
+        "snapshots.png",
+        "metrics_3.png",
+        "metrics_16.png",
+        "flock16.gif",
+    ):
         assert (tmp_path / "flock" / fig).stat().st_size > 1000
+        assert f"flock/{fig}" in report
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 4 and "data:image/gif;base64," in page
+    assert "<table>" in page and "missing figure" not in page

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
@@ -137,6 +138,22 @@ def build_parser() -> argparse.ArgumentParser:
     em.add_argument("--trajectory", help="write the run, walls and plan to this .npz file")
     em.add_argument("--json", action="store_true", help="print the metrics as JSON")
     _common(em)
+
+    vw = sub.add_parser("view", help="watch a simulation live (needs boidlab[viewer])")
+    vw.add_argument("experiment", help="follow, flock or maze")
+    vw.add_argument("--policy", default="q", help="q, rules or random (maze: also rules-walls)")
+    vw.add_argument("--weights", help="weights.json of a q policy (default: the shipped ones)")
+    vw.add_argument("--size", type=int, default=16, help="flock size, leader included (16)")
+    vw.add_argument("--maze", default="test", help="maze file, or train / test (default test)")
+    vw.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0; e toggles)")
+    vw.add_argument("--seed", type=int, default=0, help="seed (0; r resets with the next)")
+    vw.add_argument("--compare", action="store_true", help="learned and rules side by side")
+    vw.add_argument("--headless", action="store_true", help="no window (with --record)")
+    vw.add_argument("--frames", type=int, default=120, help="frames to record headless (120)")
+    vw.add_argument("--record", help="write the frames to FILE.gif or FILE.mp4")
+    vw.add_argument("--speed", type=int, default=1, help="simulation steps per frame (1)")
+    vw.add_argument("--window", default="1100x700", help="window size WxH (1100x700)")
+    _common(vw)
 
     mz = sub.add_parser("maze", help="maze files")
     mz_sub = mz.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
@@ -489,6 +506,91 @@ def _maze_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from boidlab.core.config import require_choice, require_probability
+    from boidlab.experiments.live import EXPERIMENTS, LiveSpec
+
+    require_choice("view", "experiment", args.experiment, EXPERIMENTS)
+    require_probability("view", epsilon=args.epsilon)
+    if args.frames <= 0:
+        raise BoidlabError(f"--frames must be a whole number greater than 0, got {args.frames}")
+    if args.speed <= 0:
+        raise BoidlabError(f"--speed must be a whole number greater than 0, got {args.speed}")
+    if args.headless and not args.record:
+        raise BoidlabError("--headless needs --record FILE.gif or FILE.mp4 to write the frames to")
+    try:
+        width, height = (int(v) for v in args.window.lower().split("x"))
+        if width < 200 or height < 150:
+            raise ValueError
+    except ValueError:
+        raise BoidlabError(
+            f"--window must be WxH of at least 200x150, got {args.window!r}"
+        ) from None
+    from boidlab.viz.viewer import SPEEDS, Viewer, record, require_pygame
+
+    require_pygame()
+    experiment = args.experiment
+    maze = None
+    if experiment == "maze":
+        from boidlab.mazes import resolve_maze
+
+        maze = resolve_maze(args.maze)
+    config = {"follow": _follow_config, "flock": _flock_config, "maze": _maze_config}[experiment](
+        args
+    )
+    if experiment == "flock":
+        from boidlab.experiments.flock import check_size
+
+        check_size(args.size)
+
+    def spec(policy: str) -> LiveSpec:
+        weights = None
+        if policy == "q":
+            from boidlab.reference import reference_weights
+            from boidlab.storage.weights import load_weights
+
+            weights = (
+                load_weights(args.weights, task=experiment)
+                if args.weights
+                else reference_weights(experiment)
+            )
+        follower = None
+        if experiment == "flock" and args.size == 3:
+            from boidlab.experiments.flock import default_follower, follower_from_weights
+            from boidlab.reference import reference_weights
+
+            follower = follower_from_weights(weights or reference_weights("flock"))
+            follower = follower or default_follower(config)
+        return LiveSpec(
+            experiment, config, policy, weights, args.epsilon, args.size, maze, follower
+        )
+
+    policies = ["q", "rules"] if args.compare else [args.policy]
+    valid = (
+        ("q", "rules", "rules-walls", "random")
+        if experiment == "maze"
+        else ("q", "rules", "random")
+    )
+    for policy in policies:
+        require_choice("view", "policy", policy, valid)
+    if args.record and not args.record.lower().endswith((".gif", ".mp4")):
+        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
+    mode = "rgb_array" if args.headless else "human"
+    if args.headless:
+        os.environ["SDL_VIDEODRIVER"] = "dummy"
+    viewer = Viewer(
+        [spec(p) for p in policies], seed=args.seed, render_mode=mode, size=(width, height)
+    )
+    viewer.speed_index = max(i for i, v in enumerate(SPEEDS) if v <= args.speed)
+    if args.headless:
+        n = record(viewer, args.frames, args.record)
+        viewer.close()
+        print(f"wrote {n} frames to {args.record}")
+        return 0
+    viewer.run()
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.experiments.parallel import default_workers
     from boidlab.experiments.reproduce import reproduce
@@ -533,6 +635,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "reproduce":
             return _reproduce(args)
+        if args.command == "view":
+            return _view(args)
         return handlers[(args.command, args.experiment)](args)
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)

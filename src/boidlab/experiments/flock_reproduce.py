@@ -21,13 +21,21 @@ from boidlab.experiments.parallel import run_jobs, train_feature_sets
 from boidlab.experiments.stats import Summary, summarize, verdict
 from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
 from boidlab.storage.weights import WeightsFile
-from boidlab.viz.plots import plot_learning_curves, plot_metric_panels, plot_snapshots
+from boidlab.viz.plots import (
+    animate_flock,
+    plot_learning_curves,
+    plot_metric_panels,
+    plot_snapshots,
+)
 
 FEATURE_SETS = ("flock-v1", "flock-v2")
 LEARNED = "flock-v1"
 EVAL_EPSILON = 0.2
 PAPER_SIZES = (3, 16)
 SNAPSHOT_STEP = 500
+GIF_SIZE = 16
+GIF_STEPS = 600
+GIF_EVERY = 5
 
 PAPER: dict[str, dict[str, dict[str, float]]] = {
     "3": {
@@ -87,7 +95,8 @@ def _eval_job(
     size: int,
     seed: int,
     steps: int,
-) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray]]:
+    keep_track: bool = False,
+) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], np.ndarray | None]:
     name, _, epsilon = VARIANTS[variant]
     policy = make_flock_policy(name, config, weights=weights, epsilon=epsilon)
     follower = follower_from_weights(follower_weights) if size == 3 else None
@@ -101,7 +110,13 @@ def _eval_job(
         episode.positions[shot],
         episode.headings[shot],
     ]
-    return totals, episode.metrics, snaps
+    track = None
+    if keep_track:  # every GIF_EVERY-th step of the first GIF_STEPS, for the animation
+        frames = slice(0, min(GIF_STEPS, steps), GIF_EVERY)
+        track = np.concatenate(
+            [episode.positions[frames], episode.headings[frames][..., None]], axis=-1
+        )
+    return totals, episode.metrics, snaps, track
 
 
 def reproduce_flock(
@@ -141,6 +156,7 @@ def reproduce_flock(
             size,
             s,
             steps_of[size],
+            size == GIF_SIZE and variant == "q" and s == seeds[0],
         )
         for size, variant, s in keys
     ]
@@ -152,8 +168,11 @@ def reproduce_flock(
     }
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
-    for (size, variant, s), (totals, per_step, snaps) in zip(keys, evaluated, strict=True):
+    track = None
+    for (size, variant, s), (totals, per_step, snaps, kept) in zip(keys, evaluated, strict=True):
         runs[size][variant].append(totals)
+        if kept is not None:
+            track = kept
         if s == seeds[0]:
             series[(size, variant)] = per_step
             snapshots[(size, variant)] = snaps
@@ -179,6 +198,14 @@ def reproduce_flock(
         },
     }
     _figures(out, curves, series, snapshots, seeds[0])
+    if track is not None:
+        animate_flock(
+            out / "flock16.gif",
+            track[..., :2],
+            track[..., 2],
+            np.arange(track.shape[1]) == 0,
+            title=f"learned flock of {GIF_SIZE} (seed {seeds[0]})",
+        )
     return results, flock_report(results, out.name)
 
 
@@ -286,4 +313,12 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
     ]
     for size in PAPER_SIZES:
         lines += [f"![metrics, flock of {size}]({folder}/metrics_{size}.png)", ""]
+    lines += [
+        f"![the learned flock of {GIF_SIZE}]({folder}/flock16.gif)",
+        "",
+        f"The learned flock of {GIF_SIZE}, first {GIF_STEPS} steps of seed {seeds[0]} "
+        f"(every {GIF_EVERY}th step); `boidlab view flock --compare` shows it live beside "
+        "the rules.",
+        "",
+    ]
     return "\n".join(lines)

@@ -16,6 +16,7 @@ from boidlab import __version__
 from boidlab.core.errors import BoidlabError
 from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
+from boidlab.experiments.html import markdown_to_html
 from boidlab.experiments.maze_reproduce import reproduce_maze
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
@@ -43,7 +44,8 @@ def reproduce(
 
     Writes ``out/<experiment>/`` (results.json, figures, weights), and at the
     top ``out/results.json`` (the experiment's object, or ``{"experiments":
-    {...}}`` for several) and ``out/report.md``.
+    {...}}`` for several), ``out/report.md`` and ``out/report.html`` (one
+    self-contained page with the figures inlined).
     """
     chosen = list(names) or list(EXPERIMENTS)
     for name in chosen:
@@ -70,7 +72,9 @@ def reproduce(
     total = time.perf_counter() - started
     top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
     write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
-    write_text(folder / "report.md", _report(sections, results, command, full, workers, total))
+    report = _report(sections, results, command, full, workers, total)
+    write_text(folder / "report.md", report)
+    write_text(folder / "report.html", markdown_to_html(report, folder))
     return top
 
 

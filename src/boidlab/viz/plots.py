@@ -204,3 +204,61 @@ def plot_mazes(
         ax.set_title(title)
     axes[0][0].legend(loc="lower right", fontsize="small")
     _save(fig, path)
+
+
+def animate_flock(
+    path: str | os.PathLike[str],
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    is_leader: NDArray[np.bool_],
+    title: str,
+    fps: int = 12,
+) -> None:
+    """A GIF of a flock (T frames): arrows along the headings, the leader in red.
+
+    positions: (T, N, 2); headings: (T, N) degrees. Drawn with matplotlib and
+    written by Pillow, so it needs nothing beyond the core install.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from boidlab.core.geometry import heading_vectors
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 4))
+    others = ~is_leader
+
+    def draw(t: int) -> None:
+        ax.clear()
+        pos, v = positions[t], heading_vectors(headings[t])
+        centre = np.median(pos, axis=0)
+        half = max(180.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
+        ax.quiver(
+            pos[others, 0],
+            pos[others, 1],
+            v[others, 0],
+            v[others, 1],
+            color="tab:blue",
+            angles="xy",
+            scale=25,
+            width=0.008,
+        )
+        ax.quiver(
+            pos[is_leader, 0],
+            pos[is_leader, 1],
+            v[is_leader, 0],
+            v[is_leader, 1],
+            color="tab:red",
+            angles="xy",
+            scale=18,
+            width=0.013,
+        )
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] + half, centre[1] - half)
+        ax.set_aspect("equal")
+        ax.set_title(f"{title}, step {t + 1}", fontsize="small")
+        ax.grid(alpha=0.3)
+
+    anim = FuncAnimation(fig, draw, frames=positions.shape[0])
+    with atomic_path(path) as tmp:
+        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+    plt.close(fig)
