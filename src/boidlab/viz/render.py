@@ -137,6 +137,13 @@ def draw_scene(
             surface.fill(WALL, pygame.Rect(int(cx), int(cy), size, size))
     if plan is not None and len(plan) > 1:
         pygame.draw.lines(surface, PLAN, False, camera.to_screen(plan).tolist(), 2)
+    if maze is not None:
+        marker_font = pygame.font.Font(None, 24)
+        for cell, mark in ((maze.start, "S"), (maze.goal, "G")):
+            centre = camera.to_screen(maze.centre(cell))
+            pygame.draw.circle(surface, PLAN, centre, max(6, 0.5 * maze.cell_size * camera.scale))
+            label = marker_font.render(mark, True, PANEL)
+            surface.blit(label, label.get_rect(center=(int(centre[0]), int(centre[1]))))
     roles = state.roles
     if trails is not None and len(trails.history) > 1:
         hist = camera.to_screen(np.stack(list(trails.history)))  # (L, N, 2)
