@@ -17,7 +17,7 @@ def brute_pairs(p, r):
 
 
 @pytest.mark.parametrize("n", [2, 16, 100, 500])
-@pytest.mark.parametrize("method", ["brute", "tree"])
+@pytest.mark.parametrize("method", ["brute", "tree", "grid"])
 def test_pairs_match_brute_force(n, method):
     rng = np.random.default_rng(n)
     p = rng.uniform(0, 5 * np.sqrt(n) * 10, (n, 2))
@@ -33,11 +33,55 @@ def test_nearest_others_agree_between_methods_and_skip_self(n):
     askers = np.arange(0, n, 2)
     queries = points[askers, None, :] + rng.normal(0, 3, (askers.size, 91, 2))
     db, ib = nearest_others(queries, points, askers, k=2, radius=30.0, method="brute")
-    dt, it = nearest_others(queries, points, askers, k=2, radius=30.0, method="tree")
-    np.testing.assert_allclose(db, dt)
-    np.testing.assert_array_equal(ib, it)
+    for method in ("tree", "grid"):
+        dt, it = nearest_others(queries, points, askers, k=2, radius=30.0, method=method)
+        np.testing.assert_allclose(db, dt)
+        np.testing.assert_array_equal(ib, it)
     assert db.shape == (askers.size, 91, 2)
     assert not np.any(ib == askers[:, None, None])
     finite = np.isfinite(db)
     assert np.all(db[finite] < 30.0) and np.all(ib[~finite] == -1)
     assert np.all(db[..., 0] <= db[..., 1])
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra.numpy import arrays  # noqa: E402
+
+RADIUS = 30.0
+# Coordinates on a lattice of multiples of a tenth of the radius, so that birds
+# land exactly on cell borders and exactly at the radius from each other.
+lattice = st.integers(min_value=-40, max_value=40).map(lambda v: v * RADIUS / 10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(2, 60), st.just(2)), elements=lattice))
+def test_grid_never_misses_a_pair_even_on_cell_borders(points):
+    i, j, _ = pairs_within(points, RADIUS, method="grid")
+    assert list(zip(i.tolist(), j.tolist(), strict=True)) == brute_pairs(points, RADIUS)
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(3, 40), st.just(2)), elements=lattice))
+def test_grid_nearest_matches_brute_force_on_borders(points):
+    n = points.shape[0]
+    askers = np.arange(n)
+    db, _ = nearest_others(points, points, askers, k=2, radius=RADIUS, method="brute")
+    dg, ig = nearest_others(points, points, askers, k=2, radius=RADIUS, method="grid")
+    np.testing.assert_allclose(dg, db)
+    assert not np.any(ig == askers[:, None])
+
+
+def test_a_flock_of_65536_finds_its_pairs_without_an_n_by_n_array():
+    import tracemalloc
+
+    rng = np.random.default_rng(1)
+    n = 65536
+    points = rng.uniform(0, np.sqrt(n * 283.0), (n, 2))  # about 10 birds within 30 units
+    pairs_within(points[:100], RADIUS)  # compile outside the measurement
+    tracemalloc.start()
+    i, _, _ = pairs_within(points, RADIUS)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert i.size > 100_000
+    assert peak < 1e9 and peak < n * n  # an N x N bool array alone would be 4.3 GB

@@ -1,27 +1,58 @@
 """Neighbour search with one API, whatever the method underneath.
 
 ``method="brute"`` computes all pairs (fine for a handful of birds);
-``method="tree"`` uses ``scipy.spatial.cKDTree`` and never builds an N x N
-matrix; ``"auto"`` picks brute up to :data:`BRUTE_LIMIT` birds (the k-d tree
-is faster from about a dozen). Features, rules and metrics all find
-neighbours here, so a faster method (a compiled cell list) can replace both
-without touching them.
+``method="tree"`` uses ``scipy.spatial.cKDTree``; ``method="grid"`` is a
+compiled cell list (:mod:`boidlab.core.cells`, numba), O(N). Neither of the
+last two builds an N x N matrix. ``"auto"`` picks brute up to
+:data:`BRUTE_LIMIT` birds, then the grid for a finite radius, else the tree;
+without numba the grid falls back to the tree with one warning. Features,
+rules and metrics all find neighbours here, with the same answers whichever
+method runs.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 BRUTE_LIMIT = 8
-METHODS = ("auto", "brute", "tree")
+METHODS = ("auto", "brute", "tree", "grid")
+_GRID: object | None = None  # the compiled kernels' module, once loaded (False: unavailable)
 
 
-def _use_brute(n_points: int, method: str) -> bool:
+def _grid_module():
+    """boidlab.core.cells if numba works here; else None, after one warning."""
+    global _GRID
+    if _GRID is None:
+        try:
+            from boidlab.core import cells
+
+            cells.grid_pairs(np.zeros((2, 2)), 1.0)  # compiles (or loads the cache) now
+            _GRID = cells
+        except Exception as exc:  # ImportError, or numba failing to compile here
+            warnings.warn(
+                f"numba is not usable here ({type(exc).__name__}: {exc}); "
+                "boidlab falls back to the k-d tree for neighbour search",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            _GRID = False
+    return _GRID or None
+
+
+def _choose(n_points: int, radius: float, method: str) -> str:
     if method not in METHODS:
         raise ValueError(f"unknown neighbour method {method!r}; expected one of {METHODS}")
-    return method == "brute" or (method == "auto" and n_points <= BRUTE_LIMIT)
+    if method == "auto":
+        if n_points <= BRUTE_LIMIT:
+            return "brute"
+        method = "grid" if np.isfinite(radius) and radius > 0 else "tree"
+    if method == "grid" and (not np.isfinite(radius) or _grid_module() is None):
+        return "tree"
+    return method
 
 
 def pairs_within(
@@ -33,7 +64,10 @@ def pairs_within(
     their distances (P,).
     """
     n = positions.shape[0]
-    if _use_brute(n, method):
+    how = _choose(n, radius, method)
+    if how == "grid":
+        return _grid_module().grid_pairs(positions, radius)
+    if how == "brute":
         i, j = np.triu_indices(n, k=1)
         d = np.linalg.norm(positions[i] - positions[j], axis=1)
         keep = d < radius
@@ -72,7 +106,11 @@ def nearest_others(
     n = points.shape[0]
     owner = np.repeat(np.asarray(exclude, dtype=np.intp), a)  # (M*A,)
     q = flat.reshape(-1, 2)
-    if _use_brute(n, method):
+    how = _choose(n, radius, method)
+    if how == "grid":
+        dist, idx = _grid_module().grid_nearest(q, points, owner, k, radius)
+        return dist.reshape(*lead, k), idx.reshape(*lead, k)
+    if how == "brute":
         d = np.linalg.norm(q[:, None, :] - points[None, :, :], axis=-1)  # (M*A, N)
         d[np.arange(q.shape[0]), owner] = np.inf
         take = min(k, n)
