@@ -85,3 +85,22 @@ def test_a_flock_of_65536_finds_its_pairs_without_an_n_by_n_array():
     tracemalloc.stop()
     assert i.size > 100_000
     assert peak < 1e9 and peak < n * n  # an N x N bool array alone would be 4.3 GB
+
+
+def test_bench_prints_and_writes_figures(tmp_path, capsys):
+    import json
+
+    from boidlab.bench import main as bench
+
+    out = tmp_path / "bench.json"
+    argv = ["--sizes", "16", "--seconds", "0.02", "--cluster-limit", "16", "--json", str(out)]
+    assert bench(argv) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert {(r["layout"], r["method"]) for r in rows} == {
+        ("uniform", "tree"),
+        ("uniform", "grid"),
+        ("clustered", "tree"),
+        ("clustered", "grid"),
+    }
+    assert all(r["rules_rate"] > 0 and r["q_rate"] > 0 for r in rows)
+    assert "agent-steps/s" in capsys.readouterr().out

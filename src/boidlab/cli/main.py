@@ -155,6 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--window", default="1100x700", help="window size WxH (1100x700)")
     _common(vw)
 
+    sub.add_parser("bench", help="time the steps (see boidlab bench --help)", add_help=False)
+
     mz = sub.add_parser("maze", help="maze files")
     mz_sub = mz.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     mc = mz_sub.add_parser("check", help="validate a maze file and print its plan")
@@ -619,6 +621,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the program; return its exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["bench"]:
+        from boidlab.bench import main as bench
+
+        return bench(argv[1:])
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed

@@ -20,6 +20,8 @@ from scipy.spatial import cKDTree
 
 BRUTE_LIMIT = 8
 METHODS = ("auto", "brute", "tree", "grid")
+DEFAULT_METHOD = "auto"
+"""What ``method="default"`` means; the benchmark switches it to time each method."""
 _GRID: object | None = None  # the compiled kernels' module, once loaded (False: unavailable)
 
 
@@ -44,6 +46,8 @@ def _grid_module():
 
 
 def _choose(n_points: int, radius: float, method: str) -> str:
+    if method == "default":
+        method = DEFAULT_METHOD
     if method not in METHODS:
         raise ValueError(f"unknown neighbour method {method!r}; expected one of {METHODS}")
     if method == "auto":
@@ -56,7 +60,7 @@ def _choose(n_points: int, radius: float, method: str) -> str:
 
 
 def pairs_within(
-    positions: NDArray[np.float64], radius: float, method: str = "auto"
+    positions: NDArray[np.float64], radius: float, method: str = "default"
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
     """Unordered pairs closer than ``radius`` (strictly).
 
@@ -89,7 +93,7 @@ def nearest_others(
     exclude: NDArray[np.intp],
     k: int,
     radius: float = np.inf,
-    method: str = "auto",
+    method: str = "default",
 ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
     """The ``k`` nearest points to each query, leaving out one point per query row.
 

@@ -1,0 +1,197 @@
+"""``boidlab bench`` / ``python -m boidlab.bench``: how fast a step is, printed and saved.
+
+Times the Reynolds flock step (agent-steps per second) and the Q-learning
+step (agent-decisions per second: flock-v1 features of all 91 actions for
+every bird, epsilon-greedy choice, TD update) for flocks of several sizes at
+a uniform density (about 10 neighbours within 30 units) and clustered (after
+200 steps of Reynolds flocking), with each neighbour-search method in the
+same run so that their ratio is fair on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from boidlab import __version__
+from boidlab.core import neighbours
+from boidlab.core.world import FlockState, Role, WorldConfig, integrate, make_state
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+
+WORLD = WorldConfig()
+DENSITY_AREA = np.pi * 30.0**2 / 10  # world units^2 per bird: ~10 neighbours within 30
+
+
+def uniform_flock(n: int, rng: np.random.Generator) -> FlockState:
+    """``n`` birds (bird 0 the leader) spread uniformly at the benchmark density."""
+    side = np.sqrt(n * DENSITY_AREA)
+    return make_state(
+        rng.uniform(0, side, (n, 2)),
+        rng.uniform(0, 360, n),
+        np.full(n, 2.0),
+        [Role.LEADER] + [Role.RULES] * (n - 1),
+    )
+
+
+def _timed(step: Callable[[], None], seconds: float) -> tuple[int, float]:
+    step()  # warm up (and compile)
+    count, start = 0, time.perf_counter()
+    while True:
+        step()
+        count += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds and count >= 2:
+            return count, elapsed
+
+
+def rules_rate(state: FlockState, seconds: float) -> tuple[float, FlockState]:
+    """Agent-steps per second of the Reynolds flock step; also the state it reached."""
+    policy = FlockRulesPolicy()
+    birds = np.arange(1, state.n)
+    rng = np.random.default_rng(0)
+    box = {"s": state}
+
+    def step() -> None:
+        s = box["s"]
+        controls = policy.act(Snapshot.of(s, WORLD), birds, rng)
+        turns = np.zeros(s.n)
+        speeds = np.zeros(s.n)
+        turns[birds], speeds[birds] = controls.turns, controls.speed_changes
+        box["s"] = integrate(s, turns, speeds, WORLD.max_speed)
+
+    count, elapsed = _timed(step, seconds)
+    return state.n * count / elapsed, box["s"]
+
+
+def q_rate(state: FlockState, seconds: float) -> float:
+    """Agent-decisions per second of the learning step (features, choice, TD update)."""
+    policy = LinearQPolicy(
+        get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], epsilon=0.2, learning=True
+    )
+    birds = np.arange(1, state.n)
+    rng = np.random.default_rng(0)
+    snap = Snapshot.of(state, WORLD)
+    rewards = np.zeros(birds.size)
+
+    def step() -> None:
+        policy.act(snap, birds, rng)
+        policy.observe(rewards)
+
+    count, elapsed = _timed(step, seconds)
+    return birds.size * count / elapsed
+
+
+def clustered(state: FlockState, steps: int = 200) -> FlockState:
+    """The flock after ``steps`` steps of Reynolds flocking (its clumps are the hard case)."""
+    policy = FlockRulesPolicy()
+    birds = np.arange(1, state.n)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        controls = policy.act(Snapshot.of(state, WORLD), birds, rng)
+        turns = np.zeros(state.n)
+        speeds = np.zeros(state.n)
+        turns[birds], speeds[birds] = controls.turns, controls.speed_changes
+        state = integrate(state, turns, speeds, WORLD.max_speed)
+    return state
+
+
+def run(
+    sizes: Sequence[int], seconds: float, methods: Sequence[str], cluster_limit: int
+) -> list[dict]:
+    """One row per size, layout and method: {n, layout, method, rules_rate, q_rate}."""
+    rows = []
+    rng = np.random.default_rng(0)
+    for n in sizes:
+        layouts = {"uniform": uniform_flock(n, rng)}
+        if n <= cluster_limit:
+            layouts["clustered"] = clustered(layouts["uniform"])
+        for layout, state in layouts.items():
+            for method in methods:
+                previous = neighbours.DEFAULT_METHOD
+                neighbours.DEFAULT_METHOD = method
+                try:
+                    r, _ = rules_rate(state, seconds)
+                    q = q_rate(state, seconds)
+                finally:
+                    neighbours.DEFAULT_METHOD = previous
+                rows.append(
+                    {"n": n, "layout": layout, "method": method, "rules_rate": r, "q_rate": q}
+                )
+    return rows
+
+
+def machine() -> dict[str, object]:
+    """What ran the benchmark."""
+    import scipy
+
+    info: dict[str, object] = {
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "boidlab": __version__,
+    }
+    try:
+        import numba
+
+        info["numba"] = numba.__version__
+    except ImportError:
+        info["numba"] = None
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    info["cpu"] = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return info
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the table; write the JSON."""
+    parser = argparse.ArgumentParser(prog="boidlab bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[16, 256, 4096, 65536])
+    parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement (1)")
+    parser.add_argument(
+        "--cluster-limit", type=int, default=4096, help="largest flock also timed clustered (4096)"
+    )
+    parser.add_argument("--json", default="bench.json", help="where to write the figures")
+    args = parser.parse_args(argv)
+    info = machine()
+    rows = run(args.sizes, args.seconds, ("tree", "grid"), args.cluster_limit)
+    print(
+        f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, "
+        f"NumPy {info['numpy']}, SciPy {info['scipy']}, numba {info['numba']}"
+    )
+    print(
+        f"{'birds':>7} {'layout':>9} {'method':>6} {'rules agent-steps/s':>20} "
+        f"{'q decisions/s':>14} {'speed-up (rules, q)':>20}"
+    )
+    base = {(r["n"], r["layout"]): r for r in rows if r["method"] == "tree"}
+    for r in rows:
+        ref = base[(r["n"], r["layout"])]
+        ratio = f"{r['rules_rate'] / ref['rules_rate']:.2f}x, {r['q_rate'] / ref['q_rate']:.2f}x"
+        print(
+            f"{r['n']:>7} {r['layout']:>9} {r['method']:>6} {r['rules_rate']:>20,.0f} "
+            f"{r['q_rate']:>14,.0f} {ratio:>20}"
+        )
+    from boidlab.storage.atomic import write_text
+
+    write_text(args.json, json.dumps({"machine": info, "rows": rows}, indent=2) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
