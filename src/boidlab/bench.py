@@ -4,8 +4,9 @@ Times the Reynolds flock step (agent-steps per second) and the Q-learning
 step (agent-decisions per second: flock-v1 features of all 91 actions for
 every bird, epsilon-greedy choice, TD update) for flocks of several sizes at
 a uniform density (about 10 neighbours within 30 units) and clustered (after
-200 steps of Reynolds flocking), with each neighbour-search method in the
-same run so that their ratio is fair on a noisy machine.
+200 steps of Reynolds flocking), with the NumPy reference (k-d tree, feature
+arrays) and the fast path (compiled cell grid and kernels) in the same run, so
+that their ratio is fair on a noisy machine.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from boidlab import __version__
 from boidlab.core import neighbours
 from boidlab.core.world import FlockState, Role, WorldConfig, integrate, make_state
-from boidlab.features import get_feature_set
+from boidlab.features import fast, get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
@@ -116,13 +117,15 @@ def run(
             layouts["clustered"] = clustered(layouts["uniform"])
         for layout, state in layouts.items():
             for method in methods:
-                previous = neighbours.DEFAULT_METHOD
-                neighbours.DEFAULT_METHOD = method
+                previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+                # reference: NumPy with the k-d tree; fast: the cell grid and compiled kernels
+                neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
+                fast.ENABLED = method != "reference"
                 try:
                     r, _ = rules_rate(state, seconds)
                     q = q_rate(state, seconds)
                 finally:
-                    neighbours.DEFAULT_METHOD = previous
+                    neighbours.DEFAULT_METHOD, fast.ENABLED = previous
                 rows.append(
                     {"n": n, "layout": layout, "method": method, "rules_rate": r, "q_rate": q}
                 )
@@ -169,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--json", default="bench.json", help="where to write the figures")
     args = parser.parse_args(argv)
     info = machine()
-    rows = run(args.sizes, args.seconds, ("tree", "grid"), args.cluster_limit)
+    rows = run(args.sizes, args.seconds, ("reference", "fast"), args.cluster_limit)
     print(
         f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, "
         f"NumPy {info['numpy']}, SciPy {info['scipy']}, numba {info['numba']}"
@@ -178,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{'birds':>7} {'layout':>9} {'method':>6} {'rules agent-steps/s':>20} "
         f"{'q decisions/s':>14} {'speed-up (rules, q)':>20}"
     )
-    base = {(r["n"], r["layout"]): r for r in rows if r["method"] == "tree"}
+    base = {(r["n"], r["layout"]): r for r in rows if r["method"] == "reference"}
     for r in rows:
         ref = base[(r["n"], r["layout"])]
         ratio = f"{r['rules_rate'] / ref['rules_rate']:.2f}x, {r['q_rate'] / ref['q_rate']:.2f}x"

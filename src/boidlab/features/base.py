@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,6 +67,20 @@ class FeatureSet:
     feature_names: tuple[str, ...]
     compute: FeatureFunction
     description: str
+    kernel: str | None = None
+
+    @property
+    def fast(self) -> tuple[Callable[..., Any], Callable[..., Any]] | None:
+        """The compiled (best, at) kernels of this set, or None to use ``compute``.
+
+        ``best(snapshot, birds, weights)`` gives max_a Q (M,) and the greedy
+        action (M,); ``at(snapshot, birds, actions)`` gives phi (M, F). None
+        when the set has no kernel, numba is unusable here, or the fast path
+        is switched off (``boidlab.features.fast.ENABLED``).
+        """
+        if self.kernel is None:
+            return None
+        return _kernels(self.kernel)
 
     @property
     def n_features(self) -> int:
@@ -113,3 +128,16 @@ class _WithBias:
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
         phi = self.inner(snapshot, birds, cand)
         return np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)
+
+
+def _kernels(name: str) -> tuple[Callable[..., Any], Callable[..., Any]] | None:
+    """The compiled kernels called ``name`` (see FeatureSet.fast)."""
+    from boidlab.core.neighbours import _grid_module
+
+    if _grid_module() is None:
+        return None
+    from boidlab.features import fast
+
+    if not fast.ENABLED:
+        return None
+    return getattr(fast, f"{name}_best"), getattr(fast, f"{name}_at")

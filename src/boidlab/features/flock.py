@@ -90,6 +90,7 @@ FLOCK_V1 = FeatureSet(
     task="flock",
     feature_names=("crash_bird1", "crash_bird2", "leader_delta", "centroid_delta"),
     compute=_flock_v1,
+    kernel="flock_v1",
     description=(
         "inverse distance to the closest and second-closest bird inside the crash radius; "
         "change in distance to the leader; change in distance to the others' centroid"

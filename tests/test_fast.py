@@ -1,0 +1,69 @@
+"""The fast path (compiled cell grid and kernels) against the NumPy reference."""
+
+import numpy as np
+import pytest
+
+from boidlab.core import neighbours
+from boidlab.core.world import WorldConfig, make_state
+from boidlab.features import fast, get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.policies import LinearQPolicy
+
+W = np.array([-38.0, -28.0, -5.0, 1.2])
+
+
+def flock(n, rng, clustered=False):
+    if clustered:
+        centres = rng.uniform(0, 400, (4, 2))
+        pos = centres[rng.integers(0, 4, n)] + rng.normal(0, 12, (n, 2))
+    else:
+        pos = rng.uniform(0, np.sqrt(n * 283.0), (n, 2))
+    return make_state(pos, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
+
+
+@pytest.mark.parametrize("n", [3, 16, 300, 3000])
+@pytest.mark.parametrize("clustered", [False, True])
+def test_fused_flock_kernel_matches_the_reference(n, clustered):
+    rng = np.random.default_rng(n + clustered)
+    snap = Snapshot.of(flock(n, rng, clustered), WorldConfig())
+    birds = np.arange(1, n)
+    fs = get_feature_set("flock-v1")
+    assert fs.fast is not None
+    best, at = fs.fast
+    phi = fs(snap, birds)
+    q = phi @ W
+    q_max, greedy = best(snap, birds, W)
+    np.testing.assert_allclose(q_max, q.max(axis=1), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(greedy, q.argmax(axis=1))
+    actions = rng.integers(0, 91, birds.size)
+    np.testing.assert_allclose(
+        at(snap, birds, actions), phi[np.arange(birds.size), actions], atol=1e-9
+    )
+
+
+def test_learning_through_the_fast_path_matches_the_reference():
+    from dataclasses import replace
+
+    from boidlab.experiments.flock import FlockConfig, train_flock
+
+    config = replace(FlockConfig(), episodes=2, steps=120)
+    config = replace(config, follow=replace(config.follow, episodes=2, steps=100))
+    fast_result = train_flock(config, seed=3)
+    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
+    try:
+        reference = train_flock(config, seed=3)
+    finally:
+        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+    np.testing.assert_allclose(fast_result.policy.weights_, reference.policy.weights_, atol=1e-9)
+    np.testing.assert_allclose(fast_result.episode_rewards, reference.episode_rewards)
+
+
+def test_the_fast_path_is_deterministic():
+    rng = np.random.default_rng(0)
+    snap = Snapshot.of(flock(500, rng), WorldConfig())
+    birds = np.arange(1, 500)
+    policy = LinearQPolicy(get_feature_set("flock-v1"), W, epsilon=0.2)
+    a = policy.act(snap, birds, np.random.default_rng(9)).actions
+    b = policy.act(snap, birds, np.random.default_rng(9)).actions
+    np.testing.assert_array_equal(a, b)
