@@ -97,10 +97,10 @@ def test_bench_prints_and_writes_figures(tmp_path, capsys):
     assert bench(argv) == 0
     rows = json.loads(out.read_text())["rows"]
     assert {(r["layout"], r["method"]) for r in rows} == {
-        ("uniform", "tree"),
-        ("uniform", "grid"),
-        ("clustered", "tree"),
-        ("clustered", "grid"),
+        ("uniform", "reference"),
+        ("uniform", "fast"),
+        ("clustered", "reference"),
+        ("clustered", "fast"),
     }
     assert all(r["rules_rate"] > 0 and r["q_rate"] > 0 for r in rows)
     assert "agent-steps/s" in capsys.readouterr().out
