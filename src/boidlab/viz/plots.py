@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.geometry import heading_vectors
 from boidlab.storage.atomic import atomic_path
 
 
@@ -126,41 +127,11 @@ def plot_snapshots(
     panels: (title, positions (N, 2), headings (N,) degrees, is_leader (N,)).
     The y axis points down, as on the authors' screen.
     """
-    from boidlab.core.geometry import heading_vectors
-
     plt = _pyplot()
     rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5 * columns, 4 * rows), squeeze=False)
     for ax, (title, pos, head, leader) in zip(axes.flat, panels, strict=False):
-        v = heading_vectors(head)
-        others = ~leader
-        ax.quiver(
-            pos[others, 0],
-            pos[others, 1],
-            v[others, 0],
-            v[others, 1],
-            color="tab:blue",
-            angles="xy",
-            scale=25,
-            width=0.006,
-        )
-        ax.quiver(
-            pos[leader, 0],
-            pos[leader, 1],
-            v[leader, 0],
-            v[leader, 1],
-            color="tab:red",
-            angles="xy",
-            scale=18,
-            width=0.01,
-        )
-        span = max(np.ptp(pos[:, 0]), np.ptp(pos[:, 1]), 100.0) / 2 + 40
-        cx, cy = pos.mean(axis=0)
-        ax.set_xlim(cx - span, cx + span)
-        ax.set_ylim(cy + span, cy - span)
-        ax.set_aspect("equal")
-        ax.set_title(title, fontsize="small")
-        ax.grid(alpha=0.3)
+        _draw_flock(ax, pos, head, leader, title)
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     _save(fig, path)
@@ -221,44 +192,46 @@ def animate_flock(
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from boidlab.core.geometry import heading_vectors
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 4))
-    others = ~is_leader
 
     def draw(t: int) -> None:
         ax.clear()
-        pos, v = positions[t], heading_vectors(headings[t])
-        centre = np.median(pos, axis=0)
-        half = max(180.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
-        ax.quiver(
-            pos[others, 0],
-            pos[others, 1],
-            v[others, 0],
-            v[others, 1],
-            color="tab:blue",
-            angles="xy",
-            scale=25,
-            width=0.008,
-        )
-        ax.quiver(
-            pos[is_leader, 0],
-            pos[is_leader, 1],
-            v[is_leader, 0],
-            v[is_leader, 1],
-            color="tab:red",
-            angles="xy",
-            scale=18,
-            width=0.013,
-        )
-        ax.set_xlim(centre[0] - half, centre[0] + half)
-        ax.set_ylim(centre[1] + half, centre[1] - half)
-        ax.set_aspect("equal")
-        ax.set_title(f"{title}, step {t + 1}", fontsize="small")
-        ax.grid(alpha=0.3)
+        _draw_flock(ax, positions[t], headings[t], is_leader, f"{title}, step {t + 1}")
 
     anim = FuncAnimation(fig, draw, frames=positions.shape[0])
     with atomic_path(path) as tmp:
         anim.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
     plt.close(fig)
+
+
+def _draw_flock(
+    ax: Any,
+    pos: NDArray[np.float64],
+    head: NDArray[np.float64],
+    leader: NDArray[np.bool_],
+    title: str,
+) -> None:
+    """Arrows along the headings (the leader red), framed on the flock, y axis down."""
+    v = heading_vectors(head)
+    for mask, colour, scale, width in (
+        (~leader, "tab:blue", 25, 0.006),
+        (leader, "tab:red", 18, 0.01),
+    ):
+        ax.quiver(
+            pos[mask, 0],
+            pos[mask, 1],
+            v[mask, 0],
+            v[mask, 1],
+            color=colour,
+            angles="xy",
+            scale=scale,
+            width=width,
+        )
+    centre = np.median(pos, axis=0)
+    half = max(100.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] + half, centre[1] - half)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize="small")
+    ax.grid(alpha=0.3)
