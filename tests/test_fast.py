@@ -67,3 +67,52 @@ def test_the_fast_path_is_deterministic():
     a = policy.act(snap, birds, np.random.default_rng(9)).actions
     b = policy.act(snap, birds, np.random.default_rng(9)).actions
     np.testing.assert_array_equal(a, b)
+
+
+def reference(fn):
+    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
+    try:
+        return fn()
+    finally:
+        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+
+
+@pytest.mark.parametrize("n", [5, 64, 2000])
+@pytest.mark.parametrize("clustered", [False, True])
+def test_compiled_reynolds_step_matches_the_reference(n, clustered):
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(7 * n + clustered)
+    state = flock(n, rng, clustered)
+    snap = Snapshot.of(state, WorldConfig())
+    birds = np.arange(1, n)
+    policy = FlockRulesPolicy()
+    fast_controls = policy.act(snap, birds, rng)
+    ref_controls = reference(lambda: policy.act(snap, birds, rng))
+    turn_gap = (fast_controls.turns - ref_controls.turns + 180.0) % 360.0 - 180.0
+    np.testing.assert_allclose(turn_gap, 0.0, atol=1e-9)
+    np.testing.assert_allclose(fast_controls.speed_changes, ref_controls.speed_changes, atol=1e-9)
+
+
+def test_compiled_steps_give_the_same_answer_on_one_or_two_threads():
+    import numba
+
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(5)
+    snap = Snapshot.of(flock(3000, rng, clustered=True), WorldConfig())
+    birds = np.arange(1, 3000)
+    q_policy = LinearQPolicy(get_feature_set("flock-v1"), W)
+    outputs = []
+    threads = numba.get_num_threads()
+    try:
+        for k in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(k)
+            rules = FlockRulesPolicy().act(snap, birds, rng)
+            greedy = q_policy.act(snap, birds, np.random.default_rng(1)).actions
+            outputs.append((rules.turns, rules.speed_changes, greedy))
+    finally:
+        numba.set_num_threads(threads)
+    for a, b in zip(outputs[0], outputs[1], strict=True):
+        np.testing.assert_array_equal(a, b)

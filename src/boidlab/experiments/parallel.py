@@ -26,6 +26,16 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _one_thread_each() -> None:
+    """In a worker process: the processes share the cores, so compiled kernels take one."""
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except Exception:  # numba missing or unusable: nothing to limit
+        pass
+
+
 def run_jobs(
     fn: Callable[..., R],
     jobs: Sequence[tuple[Any, ...]],
@@ -47,7 +57,9 @@ def run_jobs(
                 out.append(fn(*job))
                 bar.update()
             return out
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(workers, len(jobs)), initializer=_one_thread_each
+        ) as pool:
             futures = [pool.submit(fn, *job) for job in jobs]
             for f in futures:
                 f.add_done_callback(lambda _f: bar.update())

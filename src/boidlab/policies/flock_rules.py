@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import pairs_within
@@ -73,6 +74,14 @@ class FlockRulesConfig:
         )
 
 
+def _fast_enabled() -> bool:
+    """Whether the compiled step is switched on and numba works here."""
+    from boidlab.core.neighbours import _grid_module
+    from boidlab.features import fast
+
+    return fast.ENABLED and _grid_module() is not None
+
+
 class FlockRulesPolicy(Policy):
     """Separation, alignment, cohesion and leader following, for every bird at once."""
 
@@ -86,6 +95,25 @@ class FlockRulesPolicy(Policy):
     ) -> Controls:
         cfg = self.config
         state, world = snapshot.state, snapshot.world
+        if _fast_enabled():
+            from boidlab.policies.fast import flock_rules_controls
+
+            params = np.array(
+                [
+                    cfg.follow_distance,
+                    cfg.seek_gain,
+                    cfg.seek_max,
+                    cfg.leader_weight,
+                    cfg.alignment_weight,
+                    cfg.cohesion_gain,
+                    cfg.separation_distance,
+                    cfg.separation_weight,
+                ]
+            )
+            turns, dspeeds = flock_rules_controls(
+                snapshot, birds, params, MAX_TURN, MAX_SPEED_CHANGE
+            )
+            return Controls(turns, dspeeds)
         n = state.n
         pos = snapshot.predicted
         vel = state.velocities

@@ -1,0 +1,127 @@
+"""The Reynolds flock step compiled with numba: each bird scans only the grid cells
+around it, the urges of :mod:`boidlab.policies.flock_rules` summed bird by bird.
+
+The arithmetic is the reference's; only the order of the sums differs, so the
+controls agree to rounding (the tests hold them to 1e-9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from boidlab.core.cells import _grid
+from boidlab.features.base import MIN_DISTANCE, Snapshot
+
+
+@njit(cache=True, parallel=True)
+def _flock_rules(
+    pos,
+    vel,
+    head,
+    speed,
+    birds,
+    leader,
+    radius,
+    crash_radius,
+    max_speed,
+    params,
+    max_turn,
+    max_dspeed,
+    out_turn,
+    out_dspeed,
+):
+    order, starts, nx, ny, x0, y0 = _grid(pos, radius)
+    fd, seek_gain, seek_max, lead_w0, align_w, coh_gain, sep_d, sep_w = params
+    r2 = radius * radius
+    lvx = vel[leader, 0]
+    lvy = vel[leader, 1]
+    for m in prange(birds.shape[0]):
+        b = birds[m]
+        px, py = pos[b, 0], pos[b, 1]
+        count = 0.0
+        svx = 0.0
+        svy = 0.0
+        spx = 0.0
+        spy = 0.0
+        sepx = 0.0
+        sepy = 0.0
+        gx = int((px - x0) // radius)
+        gy = int((py - y0) // radius)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                ox, oy = gx + dx, gy + dy
+                if ox < 0 or oy < 0 or ox >= nx or oy >= ny:
+                    continue
+                o = oy * nx + ox
+                for k in range(starts[o], starts[o + 1]):
+                    q = order[k]
+                    if q == b:
+                        continue
+                    ex = px - pos[q, 0]
+                    ey = py - pos[q, 1]
+                    e2 = ex * ex + ey * ey
+                    if e2 >= r2:
+                        continue
+                    d = max(np.sqrt(e2), MIN_DISTANCE)
+                    if q != leader:
+                        count += 1.0
+                        svx += vel[q, 0]
+                        svy += vel[q, 1]
+                        spx += pos[q, 0]
+                        spy += pos[q, 1]
+                    if d < sep_d:
+                        push = sep_w * (sep_d / d - 1.0)
+                        sepx += ex / d * push
+                        sepy += ey / d * push
+        desx = sepx
+        desy = sepy
+        if count > 0:
+            desx += align_w * svx / count + coh_gain * (spx / count - px)
+            desy += align_w * svy / count + coh_gain * (spy / count - py)
+            lead_w = lead_w0
+        else:
+            lead_w = lead_w0 + align_w
+        tx = pos[leader, 0] - px
+        ty = pos[leader, 1] - py
+        gap = max(np.sqrt(tx * tx + ty * ty), MIN_DISTANCE)
+        pull = min(seek_gain * max(gap - fd, 0.0), seek_max)
+        desx += lead_w * lvx + pull / gap * tx
+        desy += lead_w * lvy + pull / gap * ty
+        want_speed = min(np.sqrt(desx * desx + desy * desy), max_speed)
+        want_head = np.rad2deg(np.arctan2(desx, -desy)) % 360.0
+        turn = ((want_head - head[b]) + 180.0) % 360.0 - 180.0
+        out_turn[m] = min(max(turn, -max_turn), max_turn)
+        out_dspeed[m] = min(max(want_speed - speed[b], -max_dspeed), max_dspeed)
+
+
+def flock_rules_controls(
+    snapshot: Snapshot,
+    birds: NDArray[np.intp],
+    params: NDArray[np.float64],
+    max_turn: float,
+    max_dspeed: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Turns and speed changes (M,) of the Reynolds flock for ``birds``."""
+    state, world = snapshot.state, snapshot.world
+    m = birds.shape[0]
+    turns = np.empty(m)
+    dspeeds = np.empty(m)
+    _flock_rules(
+        np.ascontiguousarray(snapshot.predicted),
+        np.ascontiguousarray(state.velocities),
+        state.headings,
+        state.speeds,
+        birds.astype(np.int64),
+        snapshot.leader,
+        float(world.neighbour_radius),
+        float(world.crash_radius),
+        float(world.max_speed),
+        params,
+        float(max_turn),
+        float(max_dspeed),
+        turns,
+        dspeeds,
+    )
+    return turns, dspeeds
