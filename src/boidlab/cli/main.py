@@ -601,11 +601,10 @@ def _reproduce(args: argparse.Namespace) -> int:
     if workers < 1:
         raise BoidlabError(f"--workers must be at least 1, got {workers}")
     out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
-    command = (
-        "boidlab reproduce " + " ".join(sys.argv[2:])
-        if sys.argv[1:2] == ["reproduce"]
-        else ("boidlab reproduce")
-    )
+    parts = ["boidlab reproduce", *args.experiments]
+    parts += [f"--seeds {args.seeds}"] if args.seeds != 5 else []
+    parts += ["--full"] if args.full else []
+    parts += [f"--out {args.out}"] if args.out else []
     reproduce(
         args.experiments,
         out,
@@ -613,7 +612,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         full=args.full,
         workers=workers,
         progress=not args.quiet,
-        command=command.strip(),
+        command=" ".join(parts),
     )
     print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
     return 0

@@ -224,12 +224,3 @@ def parse_maze(text: str, name: str = "<maze>") -> Maze:
             )
     stem = Path(name).stem if name != "<maze>" else "maze"
     return Maze(walls, starts[0], goals[0], cell_size, stem, name, first)
-
-
-def maze_text(maze: Maze) -> str:
-    """The file text of a maze (inverse of parse_maze)."""
-    chars = np.where(maze.walls, WALL, FREE).astype("<U1")
-    chars[maze.start] = START
-    chars[maze.goal] = GOAL
-    body = "\n".join("".join(row) for row in chars)
-    return f"cell_size: {maze.cell_size:g}\n{body}\n"

@@ -6,7 +6,7 @@ once (:func:`integrate`); nothing is updated bird by bird.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
@@ -95,16 +95,6 @@ class FlockState:
     def is_leader(self) -> NDArray[np.bool_]:
         """(N,) bool, True for leader birds."""
         return self.roles == Role.LEADER
-
-    def copy(self) -> FlockState:
-        """A deep copy (arrays are not shared)."""
-        return replace(
-            self,
-            positions=self.positions.copy(),
-            headings=self.headings.copy(),
-            speeds=self.speeds.copy(),
-            roles=self.roles.copy(),
-        )
 
 
 def make_state(

@@ -62,14 +62,6 @@ class Camera:
         p = np.asarray(points, dtype=np.float64)
         return np.stack([ox + s * (p[..., 0] - xmin), oy + s * (p[..., 1] - ymin)], axis=-1)
 
-    def to_world(self, pixel: tuple[float, float]) -> NDArray[np.float64]:
-        """World point of a pixel."""
-        xmin, ymin, xmax, ymax = self.bounds
-        s = self.scale
-        ox = self.rect[0] + (self.rect[2] - s * (xmax - xmin)) / 2
-        oy = self.rect[1] + (self.rect[3] - s * (ymax - ymin)) / 2
-        return np.array([(pixel[0] - ox) / s + xmin, (pixel[1] - oy) / s + ymin])
-
 
 @dataclass
 class Trails:
