@@ -21,24 +21,27 @@ def flock(n, rng, clustered=False):
     return make_state(pos, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
 
 
+def reference(fn):
+    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
+    try:
+        return fn()
+    finally:
+        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+
+
 @pytest.mark.parametrize("n", [3, 16, 300, 3000])
 @pytest.mark.parametrize("clustered", [False, True])
-def test_fused_flock_kernel_matches_the_reference(n, clustered):
+def test_compiled_flock_features_match_the_reference(n, clustered):
     rng = np.random.default_rng(n + clustered)
     snap = Snapshot.of(flock(n, rng, clustered), WorldConfig())
     birds = np.arange(1, n)
     fs = get_feature_set("flock-v1")
     assert fs.fast is not None
-    best, at = fs.fast
     phi = fs(snap, birds)
-    q = phi @ W
-    q_max, greedy = best(snap, birds, W)
-    np.testing.assert_allclose(q_max, q.max(axis=1), rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(greedy, q.argmax(axis=1))
-    actions = rng.integers(0, 91, birds.size)
-    np.testing.assert_allclose(
-        at(snap, birds, actions), phi[np.arange(birds.size), actions], atol=1e-9
-    )
+    ref = reference(lambda: fs(snap, birds))
+    np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal((phi @ W).argmax(axis=1), (ref @ W).argmax(axis=1))
 
 
 def test_learning_through_the_fast_path_matches_the_reference():
@@ -67,15 +70,6 @@ def test_the_fast_path_is_deterministic():
     a = policy.act(snap, birds, np.random.default_rng(9)).actions
     b = policy.act(snap, birds, np.random.default_rng(9)).actions
     np.testing.assert_array_equal(a, b)
-
-
-def reference(fn):
-    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
-    try:
-        return fn()
-    finally:
-        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
 
 
 @pytest.mark.parametrize("n", [5, 64, 2000])

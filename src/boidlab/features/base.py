@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,17 +69,16 @@ class FeatureSet:
     kernel: str | None = None
 
     @property
-    def fast(self) -> tuple[Callable[..., Any], Callable[..., Any]] | None:
-        """The compiled (best, at) kernels of this set, or None to use ``compute``.
+    def fast(self) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
+        """The compiled ``(snapshot, birds) -> phi (M, 91, F)`` of this set, or None.
 
-        ``best(snapshot, birds, weights)`` gives max_a Q (M,) and the greedy
-        action (M,); ``at(snapshot, birds, actions)`` gives phi (M, F). None
-        when the set has no kernel, numba is unusable here, or the fast path
-        is switched off (``boidlab.features.fast.ENABLED``).
+        None when the set has no kernel, numba is unusable here, or the fast
+        path is switched off (``boidlab.features.fast.ENABLED``); then
+        ``compute`` (NumPy) runs.
         """
         if self.kernel is None:
             return None
-        return _kernels(self.kernel)
+        return _kernel(self.kernel)
 
     @property
     def n_features(self) -> int:
@@ -88,6 +86,9 @@ class FeatureSet:
         return len(self.feature_names)
 
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+        fast = self.fast
+        if fast is not None:
+            return fast(snapshot, birds)
         candidates = candidate_moves(snapshot.state, birds, snapshot.world.max_speed)
         return self.compute(snapshot, birds, candidates)
 
@@ -130,8 +131,8 @@ class _WithBias:
         return np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)
 
 
-def _kernels(name: str) -> tuple[Callable[..., Any], Callable[..., Any]] | None:
-    """The compiled kernels called ``name`` (see FeatureSet.fast)."""
+def _kernel(name: str) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
+    """The compiled features called ``name`` (see FeatureSet.fast)."""
     from boidlab.core.neighbours import _grid_module
 
     if _grid_module() is None:
@@ -140,4 +141,4 @@ def _kernels(name: str) -> tuple[Callable[..., Any], Callable[..., Any]] | None:
 
     if not fast.ENABLED:
         return None
-    return getattr(fast, f"{name}_best"), getattr(fast, f"{name}_at")
+    return getattr(fast, f"{name}_features")

@@ -1,10 +1,10 @@
-"""Compiled kernels (numba) that fuse features, Q-values and the greedy choice.
+"""Compiled feature kernels (numba).
 
-For ``flock-v1`` the reference path builds the (M, 91, 4) feature array and
-multiplies it by the weights; this kernel walks the same arithmetic bird by
-bird and action by action without building it, finding each candidate's two
-nearest birds through the cell grid. The answers are the reference's (the
-tests hold them to 1e-9, and to the same chosen actions).
+``flock-v1`` for every bird and all 91 actions: each bird gathers the birds
+that any of its candidates could meet (within the crash radius plus the top
+speed, through the cell grid) once, then scores its 91 candidates against
+that short list, in parallel over birds. The arithmetic is the reference's,
+so the features come out the same (the tests hold them to 1e-9).
 :data:`ENABLED` switches the fast path off (the benchmark times both).
 """
 
@@ -49,27 +49,10 @@ def _near_list(bx, by, reach, pred, skip, radius, order, starts, nx, ny, x0, y0,
 
 
 @njit(cache=True, parallel=True)
-def _flock_v1(
-    pos,
-    head,
-    speed,
-    pred,
-    birds,
-    leader,
-    radius,
-    max_speed,
-    turns,
-    dspeeds,
-    weights,
-    actions,
-    out_phi,
-    out_q,
-    out_arg,
-):
+def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turns, dspeeds, out):
+    """flock-v1 for every bird and action into out (M, 91, 4): the reference's arithmetic."""
     n = pos.shape[0]
     order, starts, nx, ny, x0, y0 = _grid(pred, radius)
-    # Every candidate lies within max_speed of its bird, so the birds within
-    # radius + max_speed of the bird are the only ones any candidate can meet.
     reach = radius + max_speed
     sum_x = 0.0
     sum_y = 0.0
@@ -89,7 +72,7 @@ def _flock_v1(
         bx, by = pos[b, 0], pos[b, 1]
         near = np.empty(64, np.int64)
         count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
-        if count > near.shape[0]:  # a dense clump: make room and gather again
+        if count > near.shape[0]:
             near = np.empty(count, np.int64)
             count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
         now_leader = np.sqrt((bx - lx) ** 2 + (by - ly) ** 2)
@@ -98,16 +81,16 @@ def _flock_v1(
         c1x = (sum_px - pred[b, 0]) / others
         c1y = (sum_py - pred[b, 1]) / others
         now_centre = np.sqrt((bx - c0x) ** 2 + (by - c0y) ** 2)
-        best = -np.inf
-        arg = 0
-        first = 0 if actions[m] < 0 else actions[m]
-        last = turns.shape[0] if actions[m] < 0 else actions[m] + 1
-        for a in range(first, last):
-            h = (head[b] + turns[a]) % 360.0
+        sin_h = 0.0
+        cos_h = 0.0
+        for a in range(turns.shape[0]):
+            if a == 0 or turns[a] != turns[a - 1]:  # one heading per turn, shared by its speeds
+                rad = np.deg2rad((head[b] + turns[a]) % 360.0)
+                sin_h = np.sin(rad)
+                cos_h = -np.cos(rad)
             s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
-            rad = np.deg2rad(h)
-            cx = bx + s * np.sin(rad)
-            cy = by + s * -np.cos(rad)
+            cx = bx + s * sin_h
+            cy = by + s * cos_h
             d1 = np.inf
             d2 = np.inf
             i1 = -1
@@ -125,34 +108,17 @@ def _flock_v1(
                     d1, i1 = d, p
                 elif d < d2 or (d == d2 and p < i2):
                     d2, i2 = d, p
-            f0 = radius / max(d1, MIN_DISTANCE) if d1 < np.inf else 0.0
-            f1 = radius / max(d2, MIN_DISTANCE) if d2 < np.inf else 0.0
-            f2 = np.sqrt((cx - plx) ** 2 + (cy - ply) ** 2) - now_leader
-            f3 = np.sqrt((cx - c1x) ** 2 + (cy - c1y) ** 2) - now_centre
-            q = weights[0] * f0 + weights[1] * f1 + weights[2] * f2 + weights[3] * f3
-            if q > best:
-                best = q
-                arg = a
-                out_phi[m, 0] = f0
-                out_phi[m, 1] = f1
-                out_phi[m, 2] = f2
-                out_phi[m, 3] = f3
-        out_q[m] = best
-        out_arg[m] = arg
+            out[m, a, 0] = radius / max(d1, MIN_DISTANCE) if d1 < np.inf else 0.0
+            out[m, a, 1] = radius / max(d2, MIN_DISTANCE) if d2 < np.inf else 0.0
+            out[m, a, 2] = np.sqrt((cx - plx) ** 2 + (cy - ply) ** 2) - now_leader
+            out[m, a, 3] = np.sqrt((cx - c1x) ** 2 + (cy - c1y) ** 2) - now_centre
 
 
-def _run(
-    snapshot: Snapshot,
-    birds: NDArray[np.intp],
-    weights: NDArray[np.float64],
-    actions: NDArray[np.intp],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """flock-v1 phi (M, 91, 4), compiled."""
     s, w = snapshot.state, snapshot.world
-    m = birds.shape[0]
-    phi = np.empty((m, 4))
-    q = np.empty(m)
-    arg = np.empty(m, np.int64)
-    _flock_v1(
+    out = np.empty((birds.shape[0], ACTION_TURNS.shape[0], 4))
+    _flock_v1_all(
         np.ascontiguousarray(s.positions),
         s.headings,
         s.speeds,
@@ -163,26 +129,6 @@ def _run(
         float(w.max_speed),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        actions.astype(np.int64),
-        phi,
-        q,
-        arg,
+        out,
     )
-    return phi, q, arg
-
-
-def flock_v1_best(
-    snapshot: Snapshot, birds: NDArray[np.intp], weights: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-    """max_a Q(s, a) (M,) and the greedy action (M,) (ties to the lowest index)."""
-    _, q, arg = _run(snapshot, birds, weights, np.full(birds.shape[0], -1))
-    return q, arg.astype(np.intp)
-
-
-def flock_v1_at(
-    snapshot: Snapshot, birds: NDArray[np.intp], actions: NDArray[np.intp]
-) -> NDArray[np.float64]:
-    """phi(s, a) (M, 4) of one given action per bird."""
-    phi, _, _ = _run(snapshot, birds, np.zeros(4), np.asarray(actions))
-    return phi
+    return out

@@ -113,9 +113,6 @@ class LinearQPolicy(Policy):
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
-        fast = self.feature_set.fast
-        if fast is not None:
-            return self._act_fast(fast, snapshot, birds, rng)
         phi = self.feature_set(snapshot, birds)  # (M, 91, F)
         q = phi @ self.weights_
         if self.learning and self._pending_rewards is not None:
@@ -127,34 +124,13 @@ class LinearQPolicy(Policy):
         turns, speed_changes = decode(actions)
         return Controls(turns, speed_changes, actions)
 
-    def _act_fast(
-        self, fast: tuple, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
-    ) -> Controls:
-        """act() through the compiled kernels: the same numbers, no (M, 91, F) array."""
-        best, at = fast
-        if self.learning and self._pending_rewards is not None:
-            self._learn(best(snapshot, birds, self.weights_)[0])
-        _, greedy = best(snapshot, birds, self.weights_)
-        m = birds.shape[0]
-        explore = rng.random(m) < self.epsilon  # the same draws as epsilon_greedy
-        uniform = rng.integers(0, N_ACTIONS, size=m)
-        actions = np.where(explore, uniform, greedy)
-        if self.learning:
-            self._pending_phi = at(snapshot, birds, actions)
-        turns, speed_changes = decode(actions)
-        return Controls(turns, speed_changes, actions)
-
     def observe(self, rewards: NDArray[np.float64]) -> None:
         if self.learning:
             self._pending_rewards = np.asarray(rewards, dtype=np.float64)
 
     def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
         if self.learning and self._pending_rewards is not None:
-            fast = self.feature_set.fast
-            if fast is not None:
-                self._learn(fast[0](snapshot, birds, self.weights_)[0])
-            else:
-                self._learn(self.q_values(snapshot, birds).max(axis=1))
+            self._learn(self.q_values(snapshot, birds).max(axis=1))
         self._pending_phi = None
         self._pending_rewards = None
 
