@@ -110,3 +110,22 @@ def test_compiled_steps_give_the_same_answer_on_one_or_two_threads():
         numba.set_num_threads(threads)
     for a, b in zip(outputs[0], outputs[1], strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_without_numba_everything_falls_back_to_the_reference_with_one_warning(monkeypatch):
+    import sys
+
+    import boidlab.core
+    from boidlab.core.neighbours import pairs_within
+
+    monkeypatch.setitem(sys.modules, "boidlab.core.cells", None)  # as if numba were missing
+    monkeypatch.delattr(boidlab.core, "cells", raising=False)
+    monkeypatch.setattr(neighbours, "_GRID", None)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(0, 300, (200, 2))
+    with pytest.warns(RuntimeWarning, match="falls back to the k-d tree"):
+        i, j, _ = pairs_within(points, 30.0)
+    expected = pairs_within(points, 30.0, method="tree")
+    np.testing.assert_array_equal(i, expected[0])
+    np.testing.assert_array_equal(j, expected[1])
+    assert get_feature_set("flock-v1").fast is None  # features run in NumPy
