@@ -23,6 +23,7 @@ from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
+from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
@@ -239,28 +240,18 @@ def train_flock(
         follower = trained.weights_file(config.follow_config, seed)
         follower_rewards = trained.episode_rewards
     follower_policy = LinearQPolicy(follower.feature_set, follower.weights)
-    policy = LinearQPolicy(
-        get_feature_set(config.features), epsilon=config.q.epsilon, config=config.q, learning=True
+    # The follower's rewards are not the learner's: q_learn counts the last team alone.
+    policy, rewards, td = q_learn(
+        config.features,
+        config.q,
+        config.episodes,
+        seed,
+        lambda p, streams: run_flock_episode(
+            config, p, 3, streams, config.steps, follower=follower_policy, metrics=False
+        ),
+        progress=progress,
     )
-    rewards = np.empty(config.episodes)
-    td = np.empty(config.episodes)
-    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
-        policy.reset_td_stats()
-        episode = run_flock_episode(
-            config, policy, 3, streams, config.steps, follower=follower_policy, metrics=False
-        )
-        # The follower's rewards are not the learner's: count the learner's alone.
-        rewards[e] = _learner_reward(episode)
-        td[e] = policy.mean_abs_td
-        if progress is not None:
-            progress(e, rewards[e])
-    policy.learning = False
-    policy.epsilon = 0.0
     return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
-
-
-def _learner_reward(episode: Episode) -> float:
-    return float(episode.team_rewards[:, -1].sum())
 
 
 def make_flock_policy(

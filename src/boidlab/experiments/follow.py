@@ -16,7 +16,8 @@ from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.features import feature_set_names, get_feature_set
+from boidlab.experiments.training import q_learn
+from boidlab.features import feature_set_names
 from boidlab.metrics.follow import (
     COUNT_METRICS,
     FOLLOW_METRICS,
@@ -180,23 +181,14 @@ def train_follow(
 
     Returns the trained policy, greedy (epsilon 0) and no longer learning.
     """
-    policy = LinearQPolicy(
-        get_feature_set(config.features),
-        epsilon=config.q.epsilon,
-        config=config.q,
-        learning=True,
+    policy, rewards, td = q_learn(
+        config.features,
+        config.q,
+        config.episodes,
+        seed,
+        lambda p, streams: run_follow_episode(config, p, streams, config.steps, metrics=False),
+        progress=progress,
     )
-    rewards = np.empty(config.episodes)
-    td = np.empty(config.episodes)
-    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
-        policy.reset_td_stats()
-        episode = run_follow_episode(config, policy, streams, config.steps, metrics=False)
-        rewards[e] = episode.total_reward
-        td[e] = policy.mean_abs_td
-        if progress is not None:
-            progress(e, episode.total_reward)
-    policy.learning = False
-    policy.epsilon = 0.0  # the trained policy is greedy; evaluation sets its own epsilon
     return TrainResult(policy, rewards, td)
 
 

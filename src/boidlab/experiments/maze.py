@@ -17,7 +17,8 @@ from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import TrainResult
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.features import feature_set_names, get_feature_set
+from boidlab.experiments.training import q_learn
+from boidlab.features import feature_set_names
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.mazes import resolve_maze
 from boidlab.metrics.follow import FollowMetricsConfig
@@ -176,20 +177,14 @@ def train_maze(
 ) -> TrainResult:
     """Q-learn the maze follower over ``config.episodes`` trials (default: the train maze)."""
     maze = maze or resolve_maze("train")
-    policy = LinearQPolicy(
-        get_feature_set(config.features), epsilon=config.q.epsilon, config=config.q, learning=True
+    policy, rewards, td = q_learn(
+        config.features,
+        config.q,
+        config.episodes,
+        seed,
+        lambda p, streams: run_maze_episode(config, maze, p, streams, config.steps, metrics=False),
+        progress=progress,
     )
-    rewards = np.empty(config.episodes)
-    td = np.empty(config.episodes)
-    for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, config.episodes)):
-        policy.reset_td_stats()
-        episode = run_maze_episode(config, maze, policy, streams, config.steps, metrics=False)
-        rewards[e] = episode.total_reward
-        td[e] = policy.mean_abs_td
-        if progress is not None:
-            progress(e, episode.total_reward)
-    policy.learning = False
-    policy.epsilon = 0.0
     return TrainResult(policy, rewards, td, experiment="maze")
 
 
