@@ -321,15 +321,33 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
 
 
 def _finish_eval(
-    args: argparse.Namespace, episode: Any, totals: dict[str, float], **info: Any
+    args: argparse.Namespace,
+    episode: Any,
+    totals: dict[str, float],
+    header: str,
+    descriptions: dict[str, str],
+    formats: dict[str, str],
+    *,
+    arrays: dict[str, Any] | None = None,
+    **info: Any,
 ) -> None:
-    """Write the trajectory if asked, and print the metrics (as JSON with --json)."""
+    """Write the trajectory if asked, then print the metrics: JSON with --json, else a table.
+
+    formats: metric -> format spec of its value; arrays: extra trajectory arrays;
+    info: extra fields of the JSON line.
+    """
     from boidlab.storage.trajectory import save_trajectory
 
     if args.trajectory:
-        save_trajectory(args.trajectory, episode, episode.final.roles == 0)
+        save_trajectory(args.trajectory, episode, episode.final.roles == 0, **(arrays or {}))
     if args.json:
         print(json.dumps({"policy": args.policy, **info, "steps": args.steps, "metrics": totals}))
+        return
+    print(header)
+    for m, v in totals.items():
+        print(f"  {m:<20} {format(v, formats[m]):>12}   {descriptions[m]}")
+    if args.trajectory:
+        print(f"wrote {args.trajectory}")
 
 
 def _eval_follow(args: argparse.Namespace) -> int:
@@ -343,17 +361,15 @@ def _eval_follow(args: argparse.Namespace) -> int:
     policy = make_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
     episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
     totals = summarize_follow(episode.metrics)
-    _finish_eval(args, episode, totals)
-    if not args.json:
-        print(
-            f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
-            f"seed {args.seed}"
-        )
-        for m, v in totals.items():
-            value = f"{v:.0f}" if m in COUNT_METRICS else f"{v:.2f}"
-            print(f"  {m:<20} {value:>10}   {FOLLOW_METRICS[m]}")
-        if args.trajectory:
-            print(f"wrote {args.trajectory}")
+    _finish_eval(
+        args,
+        episode,
+        totals,
+        f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
+        f"seed {args.seed}",
+        FOLLOW_METRICS,
+        {m: ".0f" if m in COUNT_METRICS else ".2f" for m in FOLLOW_METRICS},
+    )
     return 0
 
 
@@ -392,17 +408,17 @@ def _eval_flock(args: argparse.Namespace) -> int:
         record=bool(args.trajectory),
     )
     totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
-    _finish_eval(args, episode, totals, size=args.size)
-    if not args.json:
-        with_follower = f", follower {follower.name}" if follower is not None else ""
-        print(
-            f"flock of {args.size}: policy {args.policy}{with_follower}, {args.steps} steps, "
-            f"epsilon {args.epsilon}, seed {args.seed} (means over the steps)"
-        )
-        for m, v in totals.items():
-            print(f"  {m:<20} {v:>10.3f}   {FLOCK_METRICS[m]}")
-        if args.trajectory:
-            print(f"wrote {args.trajectory}")
+    with_follower = f", follower {follower.name}" if follower is not None else ""
+    _finish_eval(
+        args,
+        episode,
+        totals,
+        f"flock of {args.size}: policy {args.policy}{with_follower}, {args.steps} steps, "
+        f"epsilon {args.epsilon}, seed {args.seed} (means over the steps)",
+        FLOCK_METRICS,
+        dict.fromkeys(FLOCK_METRICS, ".3f"),
+        size=args.size,
+    )
     return 0
 
 
@@ -453,34 +469,21 @@ def _eval_maze(args: argparse.Namespace) -> int:
         config, maze, policy, args.seed, steps=args.steps, record=bool(args.trajectory)
     )
     totals = summarize_maze_run(config, episode)
-    if args.trajectory:
-        import numpy as np
-
-        from boidlab.storage.trajectory import save_trajectory
-
-        save_trajectory(
-            args.trajectory,
-            episode,
-            episode.final.roles == 0,
-            walls=maze.walls,
-            cell_size=np.float64(maze.cell_size),
-            waypoints=leader_path(config, maze).waypoints,
-        )
-    if args.json:
-        print(
-            json.dumps(
-                {"policy": args.policy, "maze": maze.name, "steps": args.steps, "metrics": totals}
-            )
-        )
-    else:
-        print(
-            f"maze {maze.name}: policy {args.policy}, {args.steps} steps, "
-            f"epsilon {args.epsilon}, seed {args.seed}"
-        )
-        for m, v in totals.items():
-            print(f"  {m:<16} {v:>12.1f}   {MAZE_METRICS[m]}")
-        if args.trajectory:
-            print(f"wrote {args.trajectory}")
+    _finish_eval(
+        args,
+        episode,
+        totals,
+        f"maze {maze.name}: policy {args.policy}, {args.steps} steps, "
+        f"epsilon {args.epsilon}, seed {args.seed}",
+        MAZE_METRICS,
+        dict.fromkeys(MAZE_METRICS, ".1f"),
+        arrays={
+            "walls": maze.walls,
+            "cell_size": maze.cell_size,
+            "waypoints": leader_path(config, maze).waypoints,
+        },
+        maze=maze.name,
+    )
     return 0
 
 

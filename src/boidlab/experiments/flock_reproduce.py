@@ -18,7 +18,7 @@ from boidlab.experiments.flock import (
     train_flock,
 )
 from boidlab.experiments.parallel import run_jobs, train_feature_sets
-from boidlab.experiments.stats import Summary, summarize, verdict
+from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
 from boidlab.storage.weights import WeightsFile
 from boidlab.viz.plots import (
@@ -245,11 +245,6 @@ def _figures(
     plot_snapshots(out / "snapshots.png", panels, columns=4)
 
 
-def _fmt(s: Summary) -> str:
-    lo, hi = s["ci95"]
-    return f"{s['mean']:.3g} [{lo:.3g}, {hi:.3g}]"
-
-
 def flock_report(results: dict[str, Any], folder: str) -> str:
     """The flock section of report.md."""
     seeds = results["seeds"]
@@ -287,7 +282,7 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
             if paper:
                 pq, pr = paper["q"].get(metric), paper["rules"].get(metric)
                 row += f"{'-' if pq is None else f'{pq:g}'} | {'-' if pr is None else f'{pr:g}'} | "
-            row += " | ".join(_fmt(by_variant[v][metric]) for v in VARIANTS)
+            row += " | ".join(format_summary(by_variant[v][metric], ".3g") for v in VARIANTS)
             row += f" | {ours_name} |"
             if paper:
                 if pq is None or pr is None:

@@ -20,7 +20,7 @@ from boidlab.experiments.follow import (
     train_follow,
 )
 from boidlab.experiments.parallel import run_jobs, train_feature_sets
-from boidlab.experiments.stats import Summary, summarize, verdict
+from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.metrics.follow import (
     COUNT_METRICS,
     FOLLOW_METRICS,
@@ -170,13 +170,6 @@ def reproduce_follow(
     return results, follow_report(results, out.name)
 
 
-def _fmt(s: Summary, count: bool) -> str:
-    lo, hi = s["ci95"]
-    if count:
-        return f"{s['mean']:.0f} [{lo:.0f}, {hi:.0f}]"
-    return f"{s['mean']:.1f} [{lo:.1f}, {hi:.1f}]"
-
-
 def _winner(a_value: float, b_value: float, higher_is_better: bool) -> str:
     if a_value == b_value:
         return "tie"
@@ -213,7 +206,8 @@ def follow_report(results: dict[str, Any], folder: str) -> str:
             match = "yes" if ours_name == paper_name else "no"
             pq, pr = f"{paper_q:g}", f"{paper_r:g}"
         cells = [
-            _fmt(pol[k][metric], count) for k in ("q", "q_eps0.2", "q_follow-v1", "rules", "random")
+            format_summary(pol[k][metric], ".0f" if count else ".1f")
+            for k in ("q", "q_eps0.2", "q_follow-v1", "rules", "random")
         ]
         lines.append(
             f"| {metric} | {pq} | {pr} | " + " | ".join(cells) + f" | {ours_name} | "

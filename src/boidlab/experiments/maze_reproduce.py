@@ -21,7 +21,7 @@ from boidlab.experiments.maze import (
     train_maze,
 )
 from boidlab.experiments.parallel import run_jobs, train_feature_sets
-from boidlab.experiments.stats import Summary, summarize, verdict
+from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.mazes import builtin_maze
 from boidlab.metrics.maze import HIGHER_IS_BETTER, MAZE_METRICS
 from boidlab.storage.weights import WeightsFile
@@ -148,11 +148,6 @@ def reproduce_maze(
     return results, maze_report(results, out.name)
 
 
-def _fmt(s: Summary) -> str:
-    lo, hi = s["ci95"]
-    return f"{s['mean']:.4g} [{lo:.4g}, {hi:.4g}]"
-
-
 def maze_report(results: dict[str, Any], folder: str) -> str:
     """The maze section of report.md."""
     seeds = results["seeds"]
@@ -191,7 +186,9 @@ def maze_report(results: dict[str, Any], folder: str) -> str:
             else:
                 head = f"| {k} | - | - | "
                 tail = f" | {ours} | - | - |"
-            lines.append(head + " | ".join(_fmt(by[p][k]) for p in POLICIES) + tail)
+            lines.append(
+                head + " | ".join(format_summary(by[p][k], ".4g") for p in POLICIES) + tail
+            )
         q, rw = by["q"]["total_reward"], by["rules-walls"]["total_reward"]
         side = "higher" if q["mean"] > rw["mean"] else "lower"
         sure = {

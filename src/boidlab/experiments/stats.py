@@ -42,3 +42,9 @@ def verdict(a: Summary, b: Summary, higher_is_better: bool) -> str:
     else:
         return "tie"
     return "a" if a_is_lower != higher_is_better else "b"
+
+
+def format_summary(s: Summary, spec: str) -> str:
+    """'mean [lo, hi]' with each number formatted by ``spec`` (e.g. '.1f', '.3g')."""
+    lo, hi = s["ci95"]
+    return f"{format(s['mean'], spec)} [{format(lo, spec)}, {format(hi, spec)}]"
