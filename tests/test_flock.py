@@ -54,11 +54,6 @@ def test_curriculum_trains_the_third_bird_beside_a_follower():
     assert wf.config["follower"]["features"] == "follow-v2"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="open (issue 3): with the paper's features and reward the learned copies crowd "
-    "into each other inside the crash radius",
-)
 def test_learned_flock_of_16_crashes_less_than_random_and_stays_together():
     result = train_flock(CONFIG, seed=0)
     learned = evaluate_flock(CONFIG, result.policy, 16, seed=0, steps=1000)

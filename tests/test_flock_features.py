@@ -12,10 +12,12 @@ from boidlab.rewards import FlockReward
 # Leader at (100, 100) east at 2; follower at (100, 120), at rest; learner at (80, 100)
 # flying east at speed 2. Others taken where they are (predict_others=current).
 STATE = make_state([[100, 100], [100, 120], [80, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
+# The too-close radius is the paper's here: the crash radius of 30 (too_close_factor 1).
+PAPER_WORLD = WorldConfig(predict_others="current", too_close_factor=1.0)
 
 
 def test_two_birds_inside_the_crash_radius():
-    snap = Snapshot.of(STATE, WorldConfig(predict_others="current"))
+    snap = Snapshot.of(STATE, PAPER_WORLD)
     phi = get_feature_set("flock-v1")(snap, np.array([2]))[0]
     # Straight on at 2: the learner ends at (82, 100). Leader 18 away, follower
     # hypot(18, 20) = 26.907 away: both inside 30, in units of R = 30.
@@ -30,16 +32,35 @@ def test_two_birds_inside_the_crash_radius():
 
 def test_no_bird_inside_gives_zero_crash_features():
     far = make_state([[100, 100], [300, 300], [0, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
-    snap = Snapshot.of(far, WorldConfig(predict_others="current"))
+    snap = Snapshot.of(far, PAPER_WORLD)
     phi = get_feature_set("flock-v1")(snap, np.array([2]))[0]
     np.testing.assert_allclose(phi[:, :2], 0.0)
 
 
 def test_only_one_bird_inside():
     one = make_state([[100, 100], [100, 300], [80, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
-    snap = Snapshot.of(one, WorldConfig(predict_others="current"))
+    snap = Snapshot.of(one, PAPER_WORLD)
     phi = get_feature_set("flock-v1")(snap, np.array([2]))[0, action_index(0, 0)]
     assert phi[0] == pytest.approx(30 / 18) and phi[1] == 0.0
+
+
+def test_the_too_close_radius_widens_the_crash_features():
+    # The learner at (58, 100) slows to 1.7 and ends 40.3 from the leader (the
+    # follower is 200 away): outside R = 30, inside R = 1.5 * 30 = 45.
+    fs = get_feature_set("flock-v1")
+    stay = action_index(0, -0.3)
+    wide = WorldConfig(predict_others="current", too_close_factor=1.5)
+    state = make_state([[100, 100], [100, 300], [58, 100]], [90, 90, 90], [2, 0, 2], [0, 2, 1])
+    phi = fs(Snapshot.of(state, wide), np.array([2]))[0, stay]
+    assert phi[0] == pytest.approx(45 / 40.3) and phi[1] == 0.0
+    assert fs(Snapshot.of(state, PAPER_WORLD), np.array([2]))[0, stay, 0] == 0.0
+
+
+def test_a_too_close_factor_below_one_is_refused():
+    from boidlab.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="too_close_factor"):
+        WorldConfig(too_close_factor=0.5)
 
 
 @pytest.mark.parametrize(
@@ -52,7 +73,27 @@ def test_only_one_bird_inside():
         (5, (50, 50), (40, 40), -40 - 1),  # many crashes, same distances
     ],
 )
-def test_flock_reward_cases(crashes, centroid, leader, expected):
+def test_flock_reward_cases_summed_as_the_paper_writes(crashes, centroid, leader, expected):
+    r = FlockReward(combine="sum")(
+        np.array([crashes]),
+        np.array([centroid[0]], float),
+        np.array([centroid[1]], float),
+        np.array([leader[0]], float),
+        np.array([leader[1]], float),
+    )
+    assert r[0] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    "crashes, centroid, leader, expected",
+    [
+        (0, (50, 49), (40, 39), 2 + 5),
+        (0, (50, 51), (40, 41), -1),
+        (1, (50, 49), (40, 39), -20),  # a crash replaces the other terms
+        (2, (50, 51), (40, 41), -40),
+    ],
+)
+def test_flock_reward_cases_exclusive(crashes, centroid, leader, expected):
     r = FlockReward()(
         np.array([crashes]),
         np.array([centroid[0]], float),

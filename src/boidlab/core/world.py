@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, wrap_degrees
 
 PREDICTIONS = ("current", "extrapolate")
@@ -27,7 +28,14 @@ class WorldConfig:
     height: float = doc("Height of the area the leader flies in, world units.", 600.0)
     max_speed: float = doc("Upper bound of a bird's speed, world units per step.", 3.0)
     crash_radius: float = doc(
-        "Distance below which two birds are too close (training and features).", 30.0
+        "Distance below which two birds crash: the metrics, the follow task, the maze.", 30.0
+    )
+    too_close_factor: float = doc(
+        "A flocking learner's 'too-close' radius (its Crash-bird features and its crash "
+        "penalty) is crash_radius times this. The paper's is 1; the default keeps a "
+        "margin for the error of predicting the others one step ahead, as the Reynolds "
+        "flock's separation distance does (see docs/flocking.md).",
+        1.5,
     )
     neighbour_radius: float = doc(
         "How far a bird sees the other birds' headings, world units (flock-v2 features and "
@@ -50,7 +58,16 @@ class WorldConfig:
             crash_radius=self.crash_radius,
             neighbour_radius=self.neighbour_radius,
         )
+        if not self.too_close_factor >= 1.0:
+            raise ConfigError(
+                f"world.too_close_factor must be at least 1, got {self.too_close_factor!r}"
+            )
         require_choice("world", "predict_others", self.predict_others, PREDICTIONS)
+
+    @property
+    def too_close_radius(self) -> float:
+        """Radius of a flocking learner's Crash-bird features and crash penalty."""
+        return self.crash_radius * self.too_close_factor
 
 
 class Role(IntEnum):

@@ -97,7 +97,7 @@ class FlockTask:
     def reward(
         self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
     ) -> NDArray[np.float64]:
-        radius = self.config.world.crash_radius
+        radius = self.config.world.too_close_radius
         near, _ = nearest_others(after.positions[birds], after.positions, birds, k=2, radius=radius)
         crashes = np.isfinite(near).sum(axis=1)
         c_before = distances(before.positions[birds], centroids_of_others(before.positions, birds))

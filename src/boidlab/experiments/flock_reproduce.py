@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +17,7 @@ from boidlab.experiments.flock import (
     make_flock_policy,
     train_flock,
 )
-from boidlab.experiments.parallel import run_jobs, train_feature_sets
+from boidlab.experiments.parallel import run_jobs, train_variants
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
 from boidlab.storage.weights import WeightsFile
@@ -28,8 +28,8 @@ from boidlab.viz.plots import (
     plot_snapshots,
 )
 
-FEATURE_SETS = ("flock-v1", "flock-v2")
 LEARNED = "flock-v1"
+PAPER_LITERAL = "flock-v1-paper"
 EVAL_EPSILON = 0.2
 PAPER_SIZES = (3, 16)
 SNAPSHOT_STEP = 500
@@ -53,10 +53,40 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q": ("q", LEARNED, 0.0),
     "q_eps0.2": ("q", LEARNED, EVAL_EPSILON),
     "q_flock-v2": ("q", "flock-v2", 0.0),
+    "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
 }
-"""What is evaluated: name -> (policy, feature set of its weights, epsilon)."""
+"""What is evaluated: name -> (policy, trained configuration of its weights, epsilon)."""
+
+LABELS = {
+    "q": "learned",
+    "q_eps0.2": "learned eps 0.2",
+    "q_flock-v2": "learned flock-v2",
+    "q_paper": "learned, paper's reward",
+    "rules": "rules",
+    "random": "random",
+}
+
+
+def paper_literal(config: FlockConfig) -> FlockConfig:
+    """``config`` as Section 4.2 writes it: the rewards summed, the too-close radius
+    the crash radius."""
+    return replace(
+        config,
+        world=replace(config.world, too_close_factor=1.0),
+        reward=replace(config.reward, combine="sum"),
+    )
+
+
+def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
+    """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults, and
+    flock-v1 exactly as the paper writes it."""
+    return {
+        LEARNED: replace(base, features=LEARNED),
+        "flock-v2": replace(base, features="flock-v2"),
+        PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
+    }
 
 
 @dataclass(frozen=True)
@@ -132,10 +162,10 @@ def reproduce_flock(
     base = FlockConfig(episodes=scale.episodes, steps=scale.steps)
     out.mkdir(parents=True, exist_ok=True)
 
-    weights, curves = train_feature_sets(
+    configs = trained_configs(base)
+    weights, curves = train_variants(
         _train_job,
-        base,
-        FEATURE_SETS,
+        configs,
         seeds,
         out / "weights",
         workers=workers,
@@ -149,7 +179,7 @@ def reproduce_flock(
     steps_of = dict(scale.eval_steps)
     eval_jobs = [
         (
-            base,
+            configs[VARIANTS[variant][1] or LEARNED],
             variant,
             weights[(VARIANTS[variant][1], s)] if VARIANTS[variant][1] else None,
             weights[(LEARNED, s)],
@@ -193,6 +223,7 @@ def reproduce_flock(
         "settings": {
             "full": full,
             "learned_features": LEARNED,
+            "trained": {name: to_dict(c) for name, c in configs.items()},
             "eval_epsilon": EVAL_EPSILON,
             "config": to_dict(base),
         },
@@ -219,14 +250,14 @@ def _figures(
     plot_learning_curves(
         out / "learning_curves.png",
         curves,
-        title="Flocking: the third bird's learning curves by feature set",
+        title="Flocking: the third bird's learning curves",
         ylabel="learner's total reward per episode",
     )
     for size in PAPER_SIZES:
         plot_metric_panels(
             out / f"metrics_{size}.png",
             {
-                m: {v: series[(size, v)][m] for v in ("q", "q_flock-v2", "rules")}
+                m: {v: series[(size, v)][m] for v in ("q", "q_flock-v2", "q_paper", "rules")}
                 for m in ("cohesion", "separation", "alignment", "groups")
             },
             title=f"Flock of {size}: metrics per step (seed {seed})",
@@ -259,6 +290,15 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
         f"over {len(seeds)} seeds: mean [95% interval]. Learned = greedy (epsilon 0) "
         "unless marked; `flock-v2` adds one heading feature (beyond the paper).",
         "",
+        "Two choices differ from Section 4.2, and `learned, paper's reward` is the "
+        "same bird trained without them: the crash term of the reward replaces the "
+        "centroid and leader terms (`reward.combine=exclusive`; summed, a bird inside "
+        "another's radius is still paid for pressing toward the leader), and the "
+        "learner's too-close radius (its Crash-bird features and crash penalty) is "
+        "`world.too_close_factor` times the crash radius of 30 that the metrics count "
+        "(the Reynolds flock keeps its own separation distance of 45 for the same "
+        "reason). See docs/flocking.md.",
+        "",
     ]
     for size, by_variant in results["sizes"].items():
         paper = results["paper"].get(size)
@@ -270,7 +310,7 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
         head = "| metric | "
         if paper:
             head += "paper Q | paper rules | "
-        head += "learned | learned eps 0.2 | learned flock-v2 | rules | random | winner (ours) |"
+        head += " | ".join(LABELS[v] for v in VARIANTS) + " | winner (ours) |"
         if paper:
             head += " winner (paper) | matches |"
         lines += [head, "|" + "---|" * (head.count("|") - 1)]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -79,20 +79,39 @@ def train_feature_sets(
     progress: bool,
     desc: str,
 ) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
-    """Train ``base`` with each feature set over ``seeds``; save every policy's weights.
+    """Train ``base`` with each feature set over ``seeds`` (see :func:`train_variants`)."""
+    configs = {fs: replace(base, features=fs) for fs in feature_sets}
+    return train_variants(
+        train, configs, seeds, weights_folder, workers=workers, progress=progress, desc=desc
+    )
+
+
+def train_variants(
+    train: Callable[[Any, int], Any],
+    configs: Mapping[str, Any],
+    seeds: Sequence[int],
+    weights_folder: Path,
+    *,
+    workers: int,
+    progress: bool,
+    desc: str,
+) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
+    """Train each named configuration over ``seeds``; save every policy's weights.
 
     ``train(config, seed)`` returns a result with ``weights_file(config, seed)``
-    and ``episode_rewards``. Returns the weights by (feature set, seed) and the
-    learning curves by feature set, (seeds, episodes).
+    and ``episode_rewards``. Returns the weights by (name, seed), saved as
+    ``NAME_seedS.json``, and the learning curves by name, (seeds, episodes).
     """
-    jobs = [(replace(base, features=fs), s) for fs in feature_sets for s in seeds]
-    results = run_jobs(train, jobs, workers=workers, desc=desc, progress=progress)
+    jobs = [(name, config, s) for name, config in configs.items() for s in seeds]
+    results = run_jobs(
+        train, [(c, s) for _, c, s in jobs], workers=workers, desc=desc, progress=progress
+    )
     weights: dict[tuple[str, int], WeightsFile] = {}
-    curves: dict[str, list[NDArray[np.float64]]] = {fs: [] for fs in feature_sets}
+    curves: dict[str, list[NDArray[np.float64]]] = {name: [] for name in configs}
     weights_folder.mkdir(parents=True, exist_ok=True)
-    for (config, seed), result in zip(jobs, results, strict=True):
+    for (name, config, seed), result in zip(jobs, results, strict=True):
         wf = result.weights_file(config, seed)
-        weights[(config.features, seed)] = wf
-        save_weights(weights_folder / f"{config.features}_seed{seed}.json", wf)
-        curves[config.features].append(result.episode_rewards)
-    return weights, {fs: np.stack(c) for fs, c in curves.items()}
+        weights[(name, seed)] = wf
+        save_weights(weights_folder / f"{name}_seed{seed}.json", wf)
+        curves[name].append(result.episode_rewards)
+    return weights, {name: np.stack(c) for name, c in curves.items()}

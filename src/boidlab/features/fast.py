@@ -125,7 +125,7 @@ def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
         np.ascontiguousarray(snapshot.predicted),
         birds.astype(np.int64),
         snapshot.leader,
-        float(w.crash_radius),
+        float(w.too_close_radius),
         float(w.max_speed),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,

@@ -1,8 +1,9 @@
 """Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2`` beyond the paper.
 
-Crash-bird1 and Crash-bird2 are the inverse distances (in units of the crash
-radius, as in ``follow-v2``) to the closest and second-closest other bird
-inside the crash radius after the action, 0 when there is none; leader-delta
+Crash-bird1 and Crash-bird2 are the inverse distances (in units of the
+learner's too-close radius, ``WorldConfig.too_close_radius``, as ``follow-v2``
+uses the crash radius) to the closest and second-closest other bird inside
+that radius after the action, 0 when there is none; leader-delta
 and centroid-delta are the changes, under the action, in the distance to the
 leader and to the centroid of the other birds. Others are placed as
 ``WorldConfig.predict_others`` says. Nothing absolute: only distances.
@@ -33,8 +34,9 @@ def centroids_of_others(
 def crash_features(
     snapshot: Snapshot, birds: NDArray[np.intp], candidates: Candidates
 ) -> NDArray[np.float64]:
-    """(M, 91, 2): R / distance to the closest and second-closest bird inside R, else 0."""
-    radius = snapshot.world.crash_radius
+    """(M, 91, 2): R / distance to the closest and second-closest bird inside R, else 0
+    (R: the too-close radius)."""
+    radius = snapshot.world.too_close_radius
     d, _ = nearest_others(candidates.positions, snapshot.predicted, birds, k=2, radius=radius)
     return np.where(np.isfinite(d), inverse_distance(np.where(np.isfinite(d), d, 1.0), radius), 0.0)
 
