@@ -1,6 +1,7 @@
 """The flocking experiment: curriculum, baselines, commands and bad input."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -156,3 +157,18 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 4 and "data:image/gif;base64," in page
     assert "<table>" in page and "missing figure" not in page
+
+
+def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
+    from boidlab.cli.main import _trained_too_close
+    from boidlab.storage.weights import load_weights
+
+    wf = load_weights(trained / "weights.json", task="flock")
+    assert wf.config["world"]["too_close_factor"] == CONFIG.world.too_close_factor
+    world = {**wf.config["world"], "too_close_factor": 1}
+    paper = replace(wf, config={**wf.config, "world": world})
+    assert _trained_too_close(CONFIG, paper, []).world.too_close_factor == 1.0
+    old = replace(wf, config={k: v for k, v in wf.config.items() if k != "world"})
+    assert _trained_too_close(CONFIG, old, []).world.too_close_factor == 1.0
+    kept = _trained_too_close(CONFIG, paper, ["world.too_close_factor=1.5"])
+    assert kept.world.too_close_factor == CONFIG.world.too_close_factor

@@ -215,6 +215,26 @@ def _flock_config(args: argparse.Namespace, **train: object) -> Any:
     return _configure(FlockConfig(**{k: v for k, v in train.items() if v is not None}), args)
 
 
+def _trained_too_close(config: Any, weights: Any, overrides: list[str]) -> Any:
+    """``config`` with the too-close factor the flock weights were trained with.
+
+    The learner's too-close radius is part of its policy (its Crash-bird
+    features), so eval takes it from the weights file unless ``--set`` names
+    it; files written before the setting existed were trained with 1.
+    """
+    if any(o.partition("=")[0] == "world.too_close_factor" for o in overrides):
+        return config
+    world = weights.config.get("world")
+    stored = world.get("too_close_factor", 1.0) if isinstance(world, dict) else 1.0
+    try:
+        factor = float(stored)
+        return replace(config, world=replace(config.world, too_close_factor=factor))
+    except (TypeError, ValueError, BoidlabError):
+        raise BoidlabError(
+            f"the weights file's world.too_close_factor is not usable: {stored!r}"
+        ) from None
+
+
 def _check_training_length(args: argparse.Namespace) -> None:
     for name in ("steps", "episodes"):
         value = getattr(args, name)
@@ -388,6 +408,8 @@ def _eval_flock(args: argparse.Namespace) -> int:
     check_size(args.size)
     weights = _eval_inputs(args, "flock")
     config = _flock_config(args)
+    if weights is not None and args.policy == "q":
+        config = _trained_too_close(config, weights, args.overrides)
     follower = None
     if args.size == 3:
         if args.follower_weights is not None:
