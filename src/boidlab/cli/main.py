@@ -588,9 +588,10 @@ def _view(args: argparse.Namespace) -> int:
 
             follower = follower_from_weights(weights or reference_weights("flock"))
             follower = follower or default_follower(config)
-        return LiveSpec(
-            experiment, config, policy, weights, args.epsilon, args.size, maze, follower
-        )
+        own = config
+        if experiment == "flock" and weights is not None:
+            own = _trained_too_close(config, weights, args.overrides)
+        return LiveSpec(experiment, own, policy, weights, args.epsilon, args.size, maze, follower)
 
     policies = ["q", "rules"] if args.compare else [args.policy]
     valid = (
