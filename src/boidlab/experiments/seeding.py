@@ -32,3 +32,8 @@ def episode_streams(seed: int, purpose: Purpose, n_episodes: int) -> list[Stream
     """Streams for ``n_episodes`` episodes of a run with root ``seed``."""
     root = np.random.SeedSequence(entropy=seed, spawn_key=(int(purpose),))
     return [Streams(ss) for ss in root.spawn(n_episodes)]
+
+
+def episode_stream(seed: int, purpose: Purpose, index: int) -> Streams:
+    """The streams of episode ``index`` alone: ``episode_streams(seed, purpose, n)[index]``."""
+    return Streams(np.random.SeedSequence(entropy=seed, spawn_key=(int(purpose), int(index))))

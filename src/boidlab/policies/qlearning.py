@@ -113,14 +113,21 @@ class LinearQPolicy(Policy):
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
-        phi = self.feature_set(snapshot, birds)  # (M, 91, F)
+        return self.act_on_features(self.feature_set(snapshot, birds), rng)
+
+    def act_on_features(self, phi: NDArray[np.float64], rng: np.random.Generator) -> Controls:
+        """Controls from the features phi (M, 91, F) of the birds' actions.
+
+        What :meth:`act` does once the features are computed; an environment
+        loop (``boidlab.envs``) calls it with the features the environment reports.
+        """
         q = phi @ self.weights_
         if self.learning and self._pending_rewards is not None:
             self._learn(q.max(axis=1))
             q = phi @ self.weights_
         actions = epsilon_greedy(q, self.epsilon, rng)
         if self.learning:
-            self._pending_phi = phi[np.arange(birds.shape[0]), actions]
+            self._pending_phi = phi[np.arange(phi.shape[0]), actions]
         turns, speed_changes = decode(actions)
         return Controls(turns, speed_changes, actions)
 
@@ -129,8 +136,12 @@ class LinearQPolicy(Policy):
             self._pending_rewards = np.asarray(rewards, dtype=np.float64)
 
     def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
+        self.end_episode_on_features(self.feature_set(snapshot, birds))
+
+    def end_episode_on_features(self, phi: NDArray[np.float64]) -> None:
+        """Close the episode from the final features phi (M, 91, F)."""
         if self.learning and self._pending_rewards is not None:
-            self._learn(self.q_values(snapshot, birds).max(axis=1))
+            self._learn((phi @ self.weights_).max(axis=1))
         self._pending_phi = None
         self._pending_rewards = None
 

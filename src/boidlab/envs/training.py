@@ -1,0 +1,41 @@
+"""boidlab's linear Q-learner, trained through a Gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.policies import LinearQPolicy, QConfig
+
+
+def q_learn_env(
+    env: Any, episodes: int, seed: int, q: QConfig | None = None
+) -> tuple[LinearQPolicy, NDArray[np.float64]]:
+    """Q-learn over ``episodes`` episodes of ``env`` (a boidlab Gymnasium env).
+
+    The learner acts on ``info["features"]`` and explores with the
+    environment's own generator (``env.unwrapped.np_random``, the episode's
+    policy stream), so that ``reset(seed=seed)`` followed by plain ``reset()``
+    replays exactly the episodes of ``boidlab train``: same seed, same weights.
+    Returns the greedy policy and each episode's total reward.
+    """
+    base = env.unwrapped
+    q = q or base.config.q
+    policy = LinearQPolicy(base.feature_set, epsilon=q.epsilon, config=q, learning=True)
+    totals = np.zeros(episodes)
+    for e in range(episodes):
+        _, info = env.reset(seed=seed if e == 0 else None)
+        done = False
+        while not done:
+            controls = policy.act_on_features(info["features"][None], base.np_random)
+            assert controls.actions is not None
+            _, reward, terminated, truncated, info = env.step(int(controls.actions[0]))
+            policy.observe(np.array([reward]))
+            totals[e] += reward
+            done = terminated or truncated
+        policy.end_episode_on_features(info["features"][None])
+    policy.learning = False
+    policy.epsilon = 0.0
+    return policy, totals

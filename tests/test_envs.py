@@ -1,0 +1,90 @@
+"""The Gymnasium and PettingZoo environments, under the ecosystem's own checkers."""
+
+import os
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
+
+import boidlab.envs
+from boidlab.core.errors import BoidlabError
+from boidlab.envs import flock_v0, q_learn_env
+from boidlab.experiments.follow import FollowConfig, train_follow
+
+
+@pytest.mark.parametrize("env_id", boidlab.envs.ENV_IDS)
+def test_gymnasium_env_checker(env_id):
+    env = gym.make(env_id, max_steps=50)
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", boidlab.envs.ENV_IDS)
+def test_gymnasium_rgb_array_frames(env_id):
+    env = gym.make(env_id, render_mode="rgb_array", max_steps=5)
+    env.reset(seed=1)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0  # something was drawn
+    env.close()
+
+
+def test_same_seed_same_episode():
+    def run(seed):
+        env = gym.make("boidlab/FollowLeader-v0", max_steps=30)
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for a in range(30):
+            obs, r, *_ = env.step(a % 91)
+            out.append(np.append(obs, r))
+        return np.concatenate(out)
+
+    assert np.array_equal(run(3), run(3)) and not np.array_equal(run(3), run(4))
+
+
+def test_our_learner_through_the_env_matches_boidlab_train():
+    config = FollowConfig(episodes=3, steps=80)
+    trained = train_follow(config, seed=5)
+    env = gym.make("boidlab/FollowLeader-v0", settings=["episodes=3", "steps=80"])
+    policy, totals = q_learn_env(env, episodes=3, seed=5)
+    np.testing.assert_array_equal(policy.weights_, trained.policy.weights_)
+    np.testing.assert_array_equal(totals, trained.episode_rewards)
+
+
+def test_bad_env_arguments():
+    env = gym.make("boidlab/FollowLeader-v0")
+    env.reset(seed=0)
+    with pytest.raises(BoidlabError, match="action"):
+        env.step(91)
+    with pytest.raises(BoidlabError, match="render_mode"):
+        gym.make("boidlab/FollowLeader-v0", render_mode="ascii")
+    with pytest.raises(BoidlabError, match="settings"):
+        gym.make("boidlab/FollowLeader-v0", settings=["nope=1"])
+
+
+@pytest.mark.parametrize("n_birds", [2, 3, 16])
+def test_pettingzoo_parallel_api(n_birds):
+    parallel_api_test(flock_v0.parallel_env(n_birds=n_birds, max_steps=40), num_cycles=60)
+
+
+@pytest.mark.parametrize("n_birds", [3, 16])
+def test_pettingzoo_seed(n_birds):
+    parallel_seed_test(lambda: flock_v0.parallel_env(n_birds=n_birds, max_steps=40))
+
+
+def test_pettingzoo_render():
+    render_test(lambda render_mode=None: flock_v0.env(n_birds=5, render_mode=render_mode))
+
+
+def test_flock_env_rewards_are_the_flock_reward():
+    env = flock_v0.parallel_env(n_birds=4, max_steps=10)
+    obs, infos = env.reset(seed=0)
+    assert set(obs) == {"bird_1", "bird_2", "bird_3"}
+    assert infos["bird_1"]["features"].shape == (91, 4)
+    _, rewards, _, truncations, _ = env.step({a: 45 for a in env.agents})
+    allowed = {-40.0, -20.0, -1.0, 1.0, 5.0, 7.0}
+    assert set(rewards.values()) <= allowed and not any(truncations.values())
