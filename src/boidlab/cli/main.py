@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import replace
 from datetime import datetime
@@ -171,6 +172,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
     rp.add_argument("--workers", type=int, help="processes to use (default: all cores)")
     rp.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    sw = sub.add_parser("sweep", help="run a grid of settings over seeds (a sweep file)")
+    sw.add_argument("spec", help="sweep file (TOML), e.g. examples/flock-size.toml")
+    sw.add_argument("--backend", default="local", help="local (processes here) or ray")
+    sw.add_argument("--workers", type=int, help="trials at once (default: all cores)")
+    sw.add_argument("--address", help="with --backend ray: join this Ray cluster (host:port)")
+    sw.add_argument("--out", help="output folder (default runs/sweep-<name>); reuse it to resume")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -619,6 +628,41 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from boidlab.sweeps import load_spec, run_sweep, summary_markdown
+
+    spec = load_spec(args.spec)
+    if args.address and args.backend != "ray":
+        raise BoidlabError("--address needs --backend ray")
+    out = Path(args.out or f"runs/sweep-{Path(args.spec).stem}")
+    workers = args.workers or os.cpu_count() or 1
+    n = len(spec.trials())
+    start = time.perf_counter()
+    try:
+        result = run_sweep(
+            spec,
+            out,
+            backend=args.backend,
+            workers=workers,
+            address=args.address,
+            progress=not args.quiet,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"boidlab: interrupted; finished trials are kept in {out}: run the same "
+            f"command with --out {out} to finish the sweep",
+            file=sys.stderr,
+        )
+        return 130
+    failed = sum(e["failed"] for e in result["summary"])
+    print(summary_markdown(result))
+    print(
+        f"{n} trials ({failed} failed) in {time.perf_counter() - start:.1f} s on "
+        f"{args.backend}; wrote {out}/results.csv, results.parquet, summary.md, sweep.png"
+    )
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.experiments.parallel import default_workers
     from boidlab.experiments.reproduce import reproduce
@@ -669,6 +713,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _reproduce(args)
         if args.command == "view":
             return _view(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return handlers[(args.command, args.experiment)](args)
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)

@@ -235,3 +235,47 @@ def _draw_flock(
     ax.set_aspect("equal")
     ax.set_title(title, fontsize="small")
     ax.grid(alpha=0.3)
+
+
+def plot_sweep(path: str | os.PathLike[str], result: Mapping[str, Any]) -> None:
+    """The sweep's main metric against each swept setting: one panel per setting, each
+    setting's mean over seeds with its 95% interval (the other settings as colours)."""
+    plt = _pyplot()
+    swept, metric = list(result["swept"]), result["metric"]
+    fig, axes = plt.subplots(1, len(swept), figsize=(4.5 * len(swept), 3.6), squeeze=False)
+    for ax, name in zip(axes[0], swept, strict=True):
+        values = sorted({json_key(e["setting"][name]) for e in result["summary"]})
+        others = [n for n in swept if n != name]
+        lines: dict[str, list[tuple[int, Any]]] = {}
+        for entry in result["summary"]:
+            label = ", ".join(f"{n}={entry['setting'][n]}" for n in others) or metric
+            lines.setdefault(label, []).append(
+                (values.index(json_key(entry["setting"][name])), entry)
+            )
+        for label, points in lines.items():
+            points.sort(key=lambda p: p[0])
+            xs, means, lo, hi = [], [], [], []
+            for x, entry in points:
+                s = (entry["metrics"] or {}).get(metric)
+                if s is None:
+                    continue
+                xs.append(x)
+                means.append(s["mean"])
+                lo.append(s["mean"] - s["ci95"][0])
+                hi.append(s["ci95"][1] - s["mean"])
+            ax.errorbar(xs, means, yerr=[lo, hi], marker="o", capsize=3, label=label)
+        ax.set_xticks(range(len(values)), [str(v[1] if v[0] == 0 else v[2]) for v in values])
+        ax.set_xlabel(name)
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        if len(lines) > 1:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"{result['experiment']} sweep: {metric}, mean and 95% interval over seeds")
+    _save(fig, path)
+
+
+def json_key(value: Any) -> Any:
+    """A sortable stand-in for a setting's value (numbers as numbers, the rest as text)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (0, value, "")
+    return (1, 0, str(value))

@@ -1,0 +1,293 @@
+"""Running a sweep: locally in processes or as Ray Tune trials, resumable, into one table.
+
+Each finished trial is saved at once as ``OUT/trials/KEY.json`` (written to a
+temporary file, then renamed), so an interrupted sweep loses nothing that
+finished; run again with the same ``--out`` it runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from boidlab.core.errors import BoidlabError
+from boidlab.experiments.parallel import _one_thread_each
+from boidlab.experiments.stats import format_summary, summarize
+from boidlab.storage.atomic import atomic_path, write_text
+from boidlab.sweeps.spec import SweepSpec, Trial, metric_names
+from boidlab.sweeps.trials import run_trial
+
+BACKENDS = ("local", "ray")
+
+
+def _trial_file(out: Path, trial: Trial) -> Path:
+    return out / "trials" / f"{trial.key}.json"
+
+
+def finished(out: Path, trials: list[Trial]) -> dict[str, dict[str, Any]]:
+    """Records of the trials already done in ``out``, by key."""
+    done: dict[str, dict[str, Any]] = {}
+    for trial in trials:
+        path = _trial_file(out, trial)
+        if path.exists():
+            try:
+                done[trial.key] = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError):
+                continue  # unreadable: run it again
+    return done
+
+
+def _save(out: Path, record: dict[str, Any]) -> None:
+    write_text(out / "trials" / f"{record['trial']}.json", json.dumps(record, indent=1))
+
+
+def _run_local(
+    pending: list[Trial], out: Path, workers: int, on_done: Callable[[dict[str, Any]], None]
+) -> None:
+    if workers <= 1:
+        for trial in pending:
+            on_done(run_trial(trial))
+        return
+    with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_each) as pool:
+        futures: set[Future[dict[str, Any]]] = {pool.submit(run_trial, t) for t in pending}
+        try:
+            while futures:
+                done, futures = wait(futures, return_when=FIRST_COMPLETED)
+                for f in done:
+                    on_done(f.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _ray_trainable(config: dict[str, Any]) -> dict[str, Any]:
+    """A Ray Tune function trainable: one trial, its record as JSON."""
+    _one_thread_each()
+    trial = Trial(**config["trial"])
+    return {"record": json.dumps(run_trial(trial))}
+
+
+def _run_ray(
+    pending: list[Trial],
+    out: Path,
+    workers: int,
+    address: str | None,
+    on_done: Callable[[dict[str, Any]], None],
+) -> None:
+    try:
+        import ray
+        from ray import tune
+    except ImportError:
+        raise BoidlabError(
+            "--backend ray needs Ray Tune: pip install 'boidlab[distributed]'"
+        ) from None
+
+    class SaveEach(tune.Callback):  # the driver saves each trial as it completes
+        def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+            record = (trial.last_result or {}).get("record")
+            if record:
+                on_done(json.loads(record))
+
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        space = {"trial": tune.grid_search([t.__dict__ for t in pending])}
+        tuner = tune.Tuner(
+            tune.with_resources(_ray_trainable, {"cpu": 1}),
+            param_space=space,
+            tune_config=tune.TuneConfig(max_concurrent_trials=workers if not address else None),
+            run_config=tune.RunConfig(
+                name="tune",
+                storage_path=str((out / "ray").resolve()),
+                callbacks=[SaveEach()],
+                verbose=0,
+            ),
+        )
+        tuner.fit()
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    *,
+    backend: str = "local",
+    workers: int = 1,
+    address: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run every trial of ``spec`` not yet in ``out``; write the tables; return the summary."""
+    if backend not in BACKENDS:
+        raise BoidlabError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers < 1:
+        raise BoidlabError(f"--workers must be at least 1, got {workers}")
+    out.mkdir(parents=True, exist_ok=True)
+    _claim(out, spec)
+    trials = spec.trials()
+    done = finished(out, trials)
+    pending = [t for t in trials if t.key not in done]
+    bar = tqdm(
+        total=len(trials),
+        initial=len(done),
+        desc=f"sweep ({backend})",
+        unit="trial",
+        disable=not progress,
+        leave=False,
+    )
+
+    def on_done(record: dict[str, Any]) -> None:
+        _save(out, record)
+        done[record["trial"]] = record
+        bar.update()
+
+    try:
+        if pending and backend == "local":
+            _run_local(pending, out, workers, on_done)
+        elif pending:
+            _run_ray(pending, out, workers, address, on_done)
+    finally:
+        bar.close()
+    missing = [t for t in trials if t.key not in done]
+    if missing:
+        raise BoidlabError(
+            f"{len(missing)} of {len(trials)} trials did not report; run the sweep again "
+            f"with --out {out} to finish them"
+        )
+    return write_tables(spec, out, [done[t.key] for t in trials])
+
+
+def _claim(out: Path, spec: SweepSpec) -> None:
+    """``out`` belongs to one sweep: refuse to mix two in a folder."""
+    stamp = {
+        "experiment": spec.experiment,
+        "seeds": spec.seeds,
+        "eval_steps": spec.eval_steps,
+        "settings": spec.settings,
+        "grid": spec.grid,
+    }
+    path = out / "sweep.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = None
+        if old is not None and old != stamp:
+            raise BoidlabError(
+                f"{out} holds a different sweep; give another --out or remove that folder"
+            )
+    write_text(path, json.dumps(stamp, indent=1))
+    shutil.copyfile(spec.source, out / "sweep.toml") if Path(spec.source).is_file() else None
+
+
+def rows(spec: SweepSpec, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per trial: its key, seed, swept settings, status, error, wall time, metrics."""
+    names = metric_names(spec.experiment)
+    table = []
+    for r in records:
+        row = {"trial": r["trial"], "seed": r["seed"]}
+        row.update({k: r["settings"].get(k) for k in spec.swept})
+        row.update({"status": r["status"], "error": r["error"], "wall_s": r.get("wall_s")})
+        row.update({m: r["metrics"].get(m) for m in names})
+        table.append(row)
+    return table
+
+
+def _csv_text(table: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(table[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(table)
+    return buffer.getvalue()
+
+
+def write_tables(spec: SweepSpec, out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """results.csv and results.parquet (one row per trial), summary.json and summary.md
+    (mean and 95% interval per setting), and the main metric against each swept setting."""
+    table = rows(spec, records)
+    write_text(out / "results.csv", _csv_text(table))
+    _write_parquet(out / "results.parquet", table)
+    names = metric_names(spec.experiment)
+    groups: dict[str, dict[str, Any]] = {}
+    for row in table:
+        label = json.dumps({k: row[k] for k in spec.swept})
+        g = groups.setdefault(label, {"setting": {k: row[k] for k in spec.swept}, "rows": []})
+        g["rows"].append(row)
+    summary = []
+    for g in groups.values():
+        ok = [r for r in g["rows"] if r["status"] == "ok"]
+        entry = {
+            "setting": g["setting"],
+            "trials": len(g["rows"]),
+            "failed": len(g["rows"]) - len(ok),
+        }
+        entry["metrics"] = {
+            m: summarize([r[m] for r in ok if r[m] is not None]) if ok else None for m in names
+        }
+        summary.append(entry)
+    result = {
+        "experiment": spec.experiment,
+        "metric": spec.metric,
+        "seeds": spec.seeds,
+        "swept": spec.swept,
+        "settings": spec.settings,
+        "summary": summary,
+    }
+    write_text(out / "summary.json", json.dumps(result, indent=1))
+    write_text(out / "summary.md", summary_markdown(result))
+    from boidlab.viz.plots import plot_sweep
+
+    plot_sweep(out / "sweep.png", result)
+    return result
+
+
+def _write_parquet(path: Path, table: list[dict[str, Any]]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    for k in table[0]:
+        values = [row[k] for row in table]
+        try:
+            arrays[k] = pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed kinds: keep them as text
+            arrays[k] = pa.array([None if v is None else str(v) for v in values])
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(arrays), tmp)
+
+
+def summary_markdown(result: dict[str, Any]) -> str:
+    """The summary as a Markdown table: one row per setting."""
+    metric = result["metric"]
+    swept = result["swept"]
+    lines = [
+        f"# Sweep: {result['experiment']}, {len(result['seeds'])} seeds per setting",
+        "",
+        f"Mean [95% interval] over seeds; `{metric}` is the main metric.",
+        "",
+        "| " + " | ".join([*swept, "trials", "failed", metric]) + " |",
+        "|" + "---|" * (len(swept) + 3),
+    ]
+    for entry in result["summary"]:
+        value = entry["metrics"][metric] if entry["metrics"] else None
+        shown = format_summary(value, ".4g") if value else "-"
+        cells = [str(entry["setting"][k]) for k in swept]
+        lines.append(
+            "| " + " | ".join([*cells, str(entry["trials"]), str(entry["failed"]), shown]) + " |"
+        )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,226 @@
+"""Sweep files: an experiment, fixed settings, a grid of settings and a number of seeds.
+
+```toml
+experiment = "flock"        # follow, flock or maze
+seeds = 4                   # seeds per setting, from SeedSequence(root_seed).spawn
+root_seed = 0               # optional (0)
+eval_steps = 1000           # optional: evaluation steps of each trial
+metric = "separation"       # optional: the metric the summary plot shows
+
+[settings]                  # optional: the same for every trial
+episodes = 20
+
+[grid]                      # every combination is one setting
+size = [3, 16]              # trial keys: size (flock), maze (maze), policy, epsilon
+"q.gamma" = [0.5, 0.75]     # or any configuration field, as --set names it
+```
+
+Everything is checked before any trial starts; a mistake is one sentence.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boidlab.core.errors import BoidlabError
+
+EXPERIMENTS = ("follow", "flock", "maze")
+DEFAULT_METRIC = {"follow": "ideal_distance", "flock": "separation", "maze": "total_reward"}
+DEFAULT_EVAL_STEPS = {"follow": 1000, "flock": 1000, "maze": 1200}
+TRIAL_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "follow": {"policy": str, "epsilon": (int, float)},
+    "flock": {"policy": str, "epsilon": (int, float), "size": int},
+    "maze": {"policy": str, "epsilon": (int, float), "maze": str},
+}
+"""Keys a trial reads itself (not configuration fields), with their types."""
+TOP_LEVEL = ("experiment", "seeds", "root_seed", "eval_steps", "metric", "settings", "grid")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One run: an experiment with its settings and one seed."""
+
+    experiment: str
+    settings: dict[str, Any]
+    seed: int
+    eval_steps: int
+
+    @property
+    def key(self) -> str:
+        """A stable name: the same trial gets the same key in every run of the sweep."""
+        text = json.dumps(
+            [self.experiment, self.settings, self.seed, self.eval_steps], sort_keys=True
+        )
+        return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, checked sweep file."""
+
+    experiment: str
+    seeds: list[int]
+    eval_steps: int
+    metric: str
+    settings: dict[str, Any]
+    grid: dict[str, list[Any]]
+    source: str
+
+    @property
+    def swept(self) -> list[str]:
+        """The names that vary, in the file's order."""
+        return list(self.grid)
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every combination of the grid, fixed settings included."""
+        names = list(self.grid)
+        return [
+            {**self.settings, **dict(zip(names, values, strict=True))}
+            for values in itertools.product(*(self.grid[n] for n in names))
+        ]
+
+    def trials(self) -> list[Trial]:
+        """Every setting times every seed."""
+        return [
+            Trial(self.experiment, point, seed, self.eval_steps)
+            for point in self.points()
+            for seed in self.seeds
+        ]
+
+
+def _config_class(experiment: str) -> Any:
+    if experiment == "follow":
+        from boidlab.experiments.follow import FollowConfig
+
+        return FollowConfig
+    if experiment == "flock":
+        from boidlab.experiments.flock import FlockConfig
+
+        return FlockConfig
+    from boidlab.experiments.maze import MazeConfig
+
+    return MazeConfig
+
+
+def _field_type(experiment: str, name: str, where: str) -> type | tuple[type, ...]:
+    """The type of configuration field ``name`` (dotted), or one clear error."""
+    if name in TRIAL_KEYS[experiment]:
+        return TRIAL_KEYS[experiment][name]
+    owner: Any = _config_class(experiment)()
+    parts = name.split(".")
+    for depth, part in enumerate(parts):
+        names = [f.name for f in fields(owner)] if is_dataclass(owner) else []
+        if part not in names:
+            prefix = ".".join(parts[:depth]) or f"the {experiment} configuration"
+            raise BoidlabError(f"{where}: unknown field {name!r} ({prefix} has no {part!r})")
+        owner = getattr(owner, part)
+    if is_dataclass(owner):
+        raise BoidlabError(f"{where}: {name!r} is a section; name one of its fields")
+    if isinstance(owner, bool):
+        return bool
+    if isinstance(owner, float):
+        return (int, float)
+    return type(owner)
+
+
+def _check_value(experiment: str, name: str, value: Any, where: str) -> None:
+    expected = _field_type(experiment, name, where)
+    kinds = expected if isinstance(expected, tuple) else (expected,)
+    ok = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
+    if not ok:
+        wanted = " or ".join(k.__name__ for k in kinds)
+        raise BoidlabError(f"{where}: {name} must be {wanted}, got {value!r}")
+
+
+def _whole(data: dict[str, Any], name: str, default: int | None, path: str) -> int:
+    value = data.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise BoidlabError(f"{path}: {name} must be a whole number, got {value!r}")
+    return value
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and check a sweep file; every mistake is a BoidlabError naming it."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise BoidlabError(f"sweep file {p} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BoidlabError(f"cannot read sweep file {p}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BoidlabError(f"{p} is not valid TOML: {exc}") from None
+    return parse_spec(data, str(p))
+
+
+def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
+    """Check a sweep file's contents (see the module docstring)."""
+    unknown = sorted(set(data) - set(TOP_LEVEL))
+    if unknown:
+        raise BoidlabError(
+            f"{source}: unknown key {unknown[0]!r}; a sweep file has {', '.join(TOP_LEVEL)}"
+        )
+    experiment = data.get("experiment")
+    if experiment not in EXPERIMENTS:
+        raise BoidlabError(
+            f"{source}: experiment must be one of {', '.join(EXPERIMENTS)}, got {experiment!r}"
+        )
+    n_seeds = _whole(data, "seeds", None, source)
+    if n_seeds < 1:
+        raise BoidlabError(f"{source}: seeds must be at least 1, got {n_seeds}")
+    root = _whole(data, "root_seed", 0, source)
+    if root < 0:
+        raise BoidlabError(f"{source}: root_seed must not be negative, got {root}")
+    eval_steps = _whole(data, "eval_steps", DEFAULT_EVAL_STEPS[experiment], source)
+    if eval_steps < 1:
+        raise BoidlabError(f"{source}: eval_steps must be at least 1, got {eval_steps}")
+    settings = data.get("settings", {})
+    grid = data.get("grid")
+    if not isinstance(settings, dict):
+        raise BoidlabError(f"{source}: [settings] must be a table of NAME = value")
+    if not isinstance(grid, dict) or not grid:
+        raise BoidlabError(f"{source}: the grid is empty; give [grid] at least one NAME = [values]")
+    for name, value in settings.items():
+        _check_value(experiment, name, value, f"{source} [settings]")
+    for name, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise BoidlabError(f"{source} [grid]: {name} must be a non-empty list of values")
+        if name in settings:
+            raise BoidlabError(f"{source}: {name} is both in [settings] and in [grid]")
+        for value in values:
+            _check_value(experiment, name, value, f"{source} [grid]")
+    metric = data.get("metric", DEFAULT_METRIC[experiment])
+    metrics = metric_names(experiment)
+    if metric not in metrics:
+        raise BoidlabError(f"{source}: metric must be one of {', '.join(metrics)}, got {metric!r}")
+    seeds = [
+        int(s.generate_state(1, dtype=np.uint32)[0])
+        for s in np.random.SeedSequence(root).spawn(n_seeds)
+    ]
+    spec = SweepSpec(experiment, seeds, eval_steps, metric, dict(settings), dict(grid), source)
+    from boidlab.sweeps.trials import check_trial
+
+    for point in spec.points():  # builds each configuration: value errors surface now
+        check_trial(experiment, point, source)
+    return spec
+
+
+def metric_names(experiment: str) -> tuple[str, ...]:
+    """The metrics a trial of ``experiment`` reports."""
+    if experiment == "follow":
+        from boidlab.metrics.follow import FOLLOW_METRICS
+
+        return tuple(FOLLOW_METRICS)
+    if experiment == "flock":
+        from boidlab.metrics.flock import FLOCK_METRICS
+
+        return tuple(FLOCK_METRICS)
+    return ("total_reward", "wall_touches", "ideal_distance", "lost_leader")

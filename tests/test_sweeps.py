@@ -1,0 +1,125 @@
+"""Sweeps: the table, local against Ray, resuming, failed trials and bad sweep files."""
+
+import csv
+
+import pytest
+
+import boidlab.sweeps.runner as runner
+import boidlab.sweeps.trials as trials
+from boidlab.cli.main import main
+from boidlab.sweeps import load_spec, run_sweep
+
+SMALL = """
+experiment = "follow"
+seeds = 2
+eval_steps = 120
+[settings]
+episodes = 2
+steps = 60
+[grid]
+policy = ["q", "random"]
+"""
+
+
+@pytest.fixture
+def small(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+def table(folder):
+    with open(folder / "results.csv") as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+def test_local_sweep_writes_one_row_per_trial(small, tmp_path):
+    spec = load_spec(small)
+    result = run_sweep(spec, tmp_path / "out", workers=2, progress=False)
+    rows = table(tmp_path / "out")
+    assert len(rows) == 4 and {r["policy"] for r in rows} == {"q", "random"}
+    assert all(r["status"] == "ok" for r in rows)
+    assert len({r["seed"] for r in rows}) == 2  # the same seeds for every setting
+    for name in ("results.parquet", "summary.md", "summary.json", "sweep.png"):
+        assert (tmp_path / "out" / name).exists()
+    assert [e["setting"]["policy"] for e in result["summary"]] == ["q", "random"]
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(tmp_path / "out" / "results.parquet").num_rows == 4
+
+
+def test_local_and_ray_give_the_same_table(small, tmp_path):
+    pytest.importorskip("ray")
+    spec = load_spec(small)
+    run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    run_sweep(spec, tmp_path / "ray", backend="ray", workers=2, progress=False)
+    assert table(tmp_path / "local") == table(tmp_path / "ray")
+
+
+def test_an_interrupted_sweep_resumes_without_repeating_trials(small, tmp_path, monkeypatch):
+    spec = load_spec(small)
+    real = runner.run_trial
+    calls = []
+
+    def interrupted(trial):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(trial.key)
+        return real(trial)
+
+    monkeypatch.setattr(runner, "run_trial", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert len(list((tmp_path / "out" / "trials").glob("*.json"))) == 2
+
+    again = []
+    monkeypatch.setattr(runner, "run_trial", lambda t: again.append(t.key) or real(t))
+    run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert len(again) == 2 and not set(again) & set(calls)
+    assert len(table(tmp_path / "out")) == 4
+
+
+def test_a_trial_that_raises_is_recorded_and_the_others_go_on(small, tmp_path, monkeypatch):
+    real = trials._metrics
+
+    def fragile(experiment, config, own, seed, steps):
+        if own["policy"] == "random":
+            raise RuntimeError("boom")
+        return real(experiment, config, own, seed, steps)
+
+    monkeypatch.setattr(trials, "_metrics", fragile)
+    result = run_sweep(load_spec(small), tmp_path / "out", workers=1, progress=False)
+    rows = table(tmp_path / "out")
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    assert rows[2]["error"] == "RuntimeError: boom"
+    assert [e["failed"] for e in result["summary"]] == [0, 2]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('experiment = "follow"\nseeds = 2\n[grid]\n"q.gamm" = [0.5]', "unknown field 'q.gamm'"),
+        ('experiment = "follow"\nseeds = 2\n[grid]\nepisodes = ["ten"]', "episodes must be int"),
+        ('experiment = "follow"\nseeds = 2\n[grid]\n', "the grid is empty"),
+        ('experiment = "follow"\nseeds = 2\n[grid]\nsteps = []', "non-empty list"),
+        ('experiment = "swim"\nseeds = 2\n[grid]\nsteps = [1]', "experiment must be one of"),
+        ('experiment = "flock"\nseeds = 2\n[grid]\nsize = [1]', "flock size must be"),
+        ('experiment = "follow"\nseeds = 2\nfoo = 1\n[grid]\nsteps = [1]', "unknown key 'foo'"),
+        ('experiment = "follow"\nseeds = 2\n[grid]\n"q.gamma" = [2.0]', "gamma"),
+        ("experiment = ", "not valid TOML"),
+    ],
+)
+def test_bad_sweep_files(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # nothing ran
+
+
+def test_the_cli_runs_a_sweep_and_prints_the_summary(small, tmp_path, capsys):
+    argv = ["sweep", str(small), "--out", str(tmp_path / "o"), "--workers", "1", "--quiet"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| policy | trials | failed | ideal_distance |" in out and "4 trials (0 failed)" in out
