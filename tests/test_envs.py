@@ -55,6 +55,16 @@ def test_our_learner_through_the_env_matches_boidlab_train():
     np.testing.assert_array_equal(totals, trained.episode_rewards)
 
 
+def test_our_learner_through_the_maze_env_matches_train_maze():
+    from boidlab.experiments.maze import MazeConfig, train_maze
+
+    trained = train_maze(MazeConfig(episodes=2, steps=60), seed=2)
+    env = gym.make("boidlab/MazeFollow-v0", maze="train", settings=["episodes=2", "steps=60"])
+    policy, totals = q_learn_env(env, episodes=2, seed=2)
+    np.testing.assert_array_equal(policy.weights_, trained.policy.weights_)
+    np.testing.assert_array_equal(totals, trained.episode_rewards)
+
+
 def test_bad_env_arguments():
     env = gym.make("boidlab/FollowLeader-v0")
     env.reset(seed=0)

@@ -28,13 +28,15 @@ def q_learn_env(
     for e in range(episodes):
         _, info = env.reset(seed=seed if e == 0 else None)
         done = False
+        rewards: list[float] = []
         while not done:
             controls = policy.act_on_features(info["features"][None], base.np_random)
             assert controls.actions is not None
             _, reward, terminated, truncated, info = env.step(int(controls.actions[0]))
             policy.observe(np.array([reward]))
-            totals[e] += reward
+            rewards.append(reward)
             done = terminated or truncated
+        totals[e] = np.sum(np.array(rewards))  # summed as boidlab's loop sums them
         policy.end_episode_on_features(info["features"][None])
     policy.learning = False
     policy.epsilon = 0.0

@@ -50,7 +50,7 @@ def _save(out: Path, record: dict[str, Any]) -> None:
 
 
 def _run_local(
-    pending: list[Trial], out: Path, workers: int, on_done: Callable[[dict[str, Any]], None]
+    pending: list[Trial], workers: int, on_done: Callable[[dict[str, Any]], None]
 ) -> None:
     if workers <= 1:
         for trial in pending:
@@ -158,7 +158,7 @@ def run_sweep(
 
     try:
         if pending and backend == "local":
-            _run_local(pending, out, workers, on_done)
+            _run_local(pending, workers, on_done)
         elif pending:
             _run_ray(pending, out, workers, address, on_done)
     finally:
@@ -192,7 +192,8 @@ def _claim(out: Path, spec: SweepSpec) -> None:
                 f"{out} holds a different sweep; give another --out or remove that folder"
             )
     write_text(path, json.dumps(stamp, indent=1))
-    shutil.copyfile(spec.source, out / "sweep.toml") if Path(spec.source).is_file() else None
+    if Path(spec.source).is_file():
+        shutil.copyfile(spec.source, out / "sweep.toml")
 
 
 def rows(spec: SweepSpec, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
