@@ -123,3 +123,26 @@ def test_the_cli_runs_a_sweep_and_prints_the_summary(small, tmp_path, capsys):
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "| policy | trials | failed | ideal_distance |" in out and "4 trials (0 failed)" in out
+
+
+def _die(trial):
+    import os
+
+    os._exit(1)  # a worker killed mid-trial
+
+
+def test_a_killed_worker_stops_the_sweep_with_a_message_and_keeps_what_finished(
+    small, tmp_path, monkeypatch
+):
+    from boidlab.core.errors import BoidlabError
+
+    spec = load_spec(small)
+    first = spec.trials()[0]
+    runner._save(tmp_path / "out", trials.run_trial(first))
+    monkeypatch.setattr(runner, "run_trial", _die)
+    with pytest.raises(BoidlabError, match="worker process died"):
+        run_sweep(spec, tmp_path / "out", workers=2, progress=False)
+    assert (tmp_path / "out" / "trials" / f"{first.key}.json").exists()
+    monkeypatch.undo()
+    run_sweep(spec, tmp_path / "out", workers=2, progress=False)
+    assert len(table(tmp_path / "out")) == 4

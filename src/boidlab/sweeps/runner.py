@@ -13,6 +13,7 @@ import json
 import shutil
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,11 @@ def _run_local(
                 done, futures = wait(futures, return_when=FIRST_COMPLETED)
                 for f in done:
                     on_done(f.result())
+        except BrokenProcessPool:
+            raise BoidlabError(
+                "a worker process died (killed, or out of memory); the finished trials are "
+                "saved: run the sweep again with the same --out to finish it"
+            ) from None
         except BaseException:
             for f in futures:
                 f.cancel()
