@@ -96,7 +96,8 @@ class SweepSpec:
         ]
 
 
-def _config_class(experiment: str) -> Any:
+def config_class(experiment: str) -> Any:
+    """The configuration class of ``experiment``."""
     if experiment == "follow":
         from boidlab.experiments.follow import FollowConfig
 
@@ -114,7 +115,7 @@ def _field_type(experiment: str, name: str, where: str) -> type | tuple[type, ..
     """The type of configuration field ``name`` (dotted), or one clear error."""
     if name in TRIAL_KEYS[experiment]:
         return TRIAL_KEYS[experiment][name]
-    owner: Any = _config_class(experiment)()
+    owner: Any = config_class(experiment)()
     parts = name.split(".")
     for depth, part in enumerate(parts):
         names = [f.name for f in fields(owner)] if is_dataclass(owner) else []

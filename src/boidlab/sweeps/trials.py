@@ -11,7 +11,7 @@ import numpy as np
 
 from boidlab.cli.overrides import apply_overrides
 from boidlab.core.errors import BoidlabError
-from boidlab.sweeps.spec import TRIAL_KEYS, Trial, _config_class
+from boidlab.sweeps.spec import TRIAL_KEYS, Trial, config_class
 
 DEFAULTS: dict[str, Any] = {"policy": "q", "epsilon": 0.0, "size": 16, "maze": "test"}
 
@@ -28,7 +28,7 @@ def _split(experiment: str, settings: dict[str, Any]) -> tuple[dict[str, Any], l
 def build(experiment: str, settings: dict[str, Any], where: str = "sweep") -> tuple[Any, dict]:
     """The configuration and the trial keys of one setting."""
     own, assignments = _split(experiment, settings)
-    config = apply_overrides(_config_class(experiment)(), assignments, where)
+    config = apply_overrides(config_class(experiment)(), assignments, where)
     if not 0.0 <= float(own["epsilon"]) <= 1.0:
         raise BoidlabError(f"{where}: epsilon must be between 0 and 1, got {own['epsilon']!r}")
     policies = (
