@@ -75,6 +75,11 @@ def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turn
         if count > near.shape[0]:
             near = np.empty(count, np.int64)
             count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
+        qx = np.empty(count)  # the near birds' places, contiguous for the 91 scans
+        qy = np.empty(count)
+        for k in range(count):
+            qx[k] = pred[near[k], 0]
+            qy[k] = pred[near[k], 1]
         now_leader = np.sqrt((bx - lx) ** 2 + (by - ly) ** 2)
         c0x = (sum_x - bx) / others
         c0y = (sum_y - by) / others
@@ -96,12 +101,12 @@ def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turn
             i1 = -1
             i2 = -1
             for k in range(count):
-                p = near[k]
-                ex = cx - pred[p, 0]
-                ey = cy - pred[p, 1]
+                ex = cx - qx[k]
+                ey = cy - qy[k]
                 e2 = ex * ex + ey * ey
                 if e2 >= r2:
                     continue
+                p = near[k]
                 d = np.sqrt(e2)
                 if d < d1 or (d == d1 and p < i1):
                     d2, i2 = d1, i1

@@ -33,6 +33,15 @@ def _flock_rules(
     out_dspeed,
 ):
     order, starts, nx, ny, x0, y0 = _grid(pos, radius)
+    # Copies in cell order: a row of three adjacent cells is one contiguous run.
+    n = pos.shape[0]
+    spos = np.empty((n, 2))
+    svel = np.empty((n, 2))
+    for k in range(n):
+        spos[k, 0] = pos[order[k], 0]
+        spos[k, 1] = pos[order[k], 1]
+        svel[k, 0] = vel[order[k], 0]
+        svel[k, 1] = vel[order[k], 1]
     fd, seek_gain, seek_max, lead_w0, align_w, coh_gain, sep_d, sep_w = params
     r2 = radius * radius
     lvx = vel[leader, 0]
@@ -49,32 +58,29 @@ def _flock_rules(
         sepy = 0.0
         gx = int((px - x0) // radius)
         gy = int((py - y0) // radius)
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                ox, oy = gx + dx, gy + dy
-                if ox < 0 or oy < 0 or ox >= nx or oy >= ny:
+        lo_x = max(gx - 1, 0)
+        hi_x = min(gx + 1, nx - 1)
+        for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+            for k in range(starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]):
+                q = order[k]
+                if q == b:
                     continue
-                o = oy * nx + ox
-                for k in range(starts[o], starts[o + 1]):
-                    q = order[k]
-                    if q == b:
-                        continue
-                    ex = px - pos[q, 0]
-                    ey = py - pos[q, 1]
-                    e2 = ex * ex + ey * ey
-                    if e2 >= r2:
-                        continue
-                    d = max(np.sqrt(e2), MIN_DISTANCE)
-                    if q != leader:
-                        count += 1.0
-                        svx += vel[q, 0]
-                        svy += vel[q, 1]
-                        spx += pos[q, 0]
-                        spy += pos[q, 1]
-                    if d < sep_d:
-                        push = sep_w * (sep_d / d - 1.0)
-                        sepx += ex / d * push
-                        sepy += ey / d * push
+                ex = px - spos[k, 0]
+                ey = py - spos[k, 1]
+                e2 = ex * ex + ey * ey
+                if e2 >= r2:
+                    continue
+                d = max(np.sqrt(e2), MIN_DISTANCE)
+                if q != leader:
+                    count += 1.0
+                    svx += svel[k, 0]
+                    svy += svel[k, 1]
+                    spx += spos[k, 0]
+                    spy += spos[k, 1]
+                if d < sep_d:
+                    push = sep_w * (sep_d / d - 1.0)
+                    sepx += ex / d * push
+                    sepy += ey / d * push
         desx = sepx
         desy = sepy
         if count > 0:
