@@ -132,6 +132,31 @@ def run(
     return rows
 
 
+def batch_rules_rate(worlds: int, size: int, seconds: float, method: str) -> float:
+    """Agent-steps per second of the Reynolds step of ``worlds`` worlds of ``size`` birds,
+    stepped as one batch (fast) or world by world with the NumPy reference."""
+    from boidlab.core.batch import FlockBatch, integrate_batch
+
+    rng = np.random.default_rng(1)
+    batch = FlockBatch.stack([uniform_flock(size, rng) for _ in range(worlds)])
+    policy = FlockRulesPolicy()
+    box = {"b": batch}
+    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+    neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
+    fast.ENABLED = method != "reference"
+
+    def step() -> None:
+        b = box["b"]
+        turns, dspeeds = policy.act_batch(b, WORLD)
+        box["b"] = integrate_batch(b, turns, dspeeds, WORLD.max_speed)
+
+    try:
+        count, elapsed = _timed(step, seconds)
+    finally:
+        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+    return worlds * size * count / elapsed
+
+
 def machine() -> dict[str, object]:
     """What ran the benchmark."""
     import scipy
@@ -169,6 +194,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--cluster-limit", type=int, default=4096, help="largest flock also timed clustered (4096)"
     )
+    parser.add_argument(
+        "--worlds",
+        type=int,
+        default=4096,
+        help="also time this many worlds of --world-size birds as one batch (0: skip)",
+    )
+    parser.add_argument("--world-size", type=int, default=16, help="birds per world (16)")
     parser.add_argument("--json", default="bench.json", help="where to write the figures")
     args = parser.parse_args(argv)
     info = machine()
@@ -189,9 +221,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{r['n']:>7} {r['layout']:>9} {r['method']:>6} {r['rules_rate']:>20,.0f} "
             f"{r['q_rate']:>14,.0f} {ratio:>20}"
         )
+    batch = []
+    if args.worlds > 0:
+        for method in ("reference", "fast"):
+            rate = batch_rules_rate(args.worlds, args.world_size, args.seconds, method)
+            batch.append(
+                {"worlds": args.worlds, "n": args.world_size, "method": method, "rules_rate": rate}
+            )
+        ratio = batch[1]["rules_rate"] / batch[0]["rules_rate"]
+        print(
+            f"{args.worlds} worlds of {args.world_size}, one batch: Reynolds "
+            f"{batch[0]['rules_rate']:,.0f} agent-steps/s world by world (reference), "
+            f"{batch[1]['rules_rate']:,.0f} batched (fast), {ratio:.2f}x"
+        )
     from boidlab.storage.atomic import write_text
 
-    write_text(args.json, json.dumps({"machine": info, "rows": rows}, indent=2) + "\n")
+    payload = {"machine": info, "rows": rows, "batch": batch}
+    write_text(args.json, json.dumps(payload, indent=2) + "\n")
     print(f"wrote {args.json}")
     return 0
 

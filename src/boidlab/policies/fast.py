@@ -15,6 +15,50 @@ from boidlab.core.cells import _grid
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
 
+@njit(cache=True, inline="always")
+def _finish(
+    count,
+    svx,
+    svy,
+    spx,
+    spy,
+    desx,
+    desy,
+    px,
+    py,
+    lx,
+    ly,
+    lvx,
+    lvy,
+    head_b,
+    speed_b,
+    params,
+    max_speed,
+    max_turn,
+    max_dspeed,
+):
+    """A bird's turn and speed change from its neighbour sums (the reference's arithmetic)."""
+    fd, seek_gain, seek_max, lead_w0, align_w, coh_gain, _, _ = params
+    if count > 0:
+        desx += align_w * svx / count + coh_gain * (spx / count - px)
+        desy += align_w * svy / count + coh_gain * (spy / count - py)
+        lead_w = lead_w0
+    else:
+        lead_w = lead_w0 + align_w
+    tx = lx - px
+    ty = ly - py
+    gap = max(np.sqrt(tx * tx + ty * ty), MIN_DISTANCE)
+    pull = min(seek_gain * max(gap - fd, 0.0), seek_max)
+    desx += lead_w * lvx + pull / gap * tx
+    desy += lead_w * lvy + pull / gap * ty
+    want_speed = min(np.sqrt(desx * desx + desy * desy), max_speed)
+    want_head = np.rad2deg(np.arctan2(desx, -desy)) % 360.0
+    turn = ((want_head - head_b) + 180.0) % 360.0 - 180.0
+    return min(max(turn, -max_turn), max_turn), min(
+        max(want_speed - speed_b, -max_dspeed), max_dspeed
+    )
+
+
 @njit(cache=True, parallel=True)
 def _flock_rules(
     pos,
@@ -42,7 +86,7 @@ def _flock_rules(
         spos[k, 1] = pos[order[k], 1]
         svel[k, 0] = vel[order[k], 0]
         svel[k, 1] = vel[order[k], 1]
-    fd, seek_gain, seek_max, lead_w0, align_w, coh_gain, sep_d, sep_w = params
+    sep_d, sep_w = params[6], params[7]
     r2 = radius * radius
     lvx = vel[leader, 0]
     lvy = vel[leader, 1]
@@ -81,25 +125,27 @@ def _flock_rules(
                     push = sep_w * (sep_d / d - 1.0)
                     sepx += ex / d * push
                     sepy += ey / d * push
-        desx = sepx
-        desy = sepy
-        if count > 0:
-            desx += align_w * svx / count + coh_gain * (spx / count - px)
-            desy += align_w * svy / count + coh_gain * (spy / count - py)
-            lead_w = lead_w0
-        else:
-            lead_w = lead_w0 + align_w
-        tx = pos[leader, 0] - px
-        ty = pos[leader, 1] - py
-        gap = max(np.sqrt(tx * tx + ty * ty), MIN_DISTANCE)
-        pull = min(seek_gain * max(gap - fd, 0.0), seek_max)
-        desx += lead_w * lvx + pull / gap * tx
-        desy += lead_w * lvy + pull / gap * ty
-        want_speed = min(np.sqrt(desx * desx + desy * desy), max_speed)
-        want_head = np.rad2deg(np.arctan2(desx, -desy)) % 360.0
-        turn = ((want_head - head[b]) + 180.0) % 360.0 - 180.0
-        out_turn[m] = min(max(turn, -max_turn), max_turn)
-        out_dspeed[m] = min(max(want_speed - speed[b], -max_dspeed), max_dspeed)
+        out_turn[m], out_dspeed[m] = _finish(
+            count,
+            svx,
+            svy,
+            spx,
+            spy,
+            sepx,
+            sepy,
+            px,
+            py,
+            pos[leader, 0],
+            pos[leader, 1],
+            lvx,
+            lvy,
+            head[b],
+            speed[b],
+            params,
+            max_speed,
+            max_turn,
+            max_dspeed,
+        )
 
 
 def flock_rules_controls(
@@ -124,6 +170,117 @@ def flock_rules_controls(
         float(world.neighbour_radius),
         float(world.crash_radius),
         float(world.max_speed),
+        params,
+        float(max_turn),
+        float(max_dspeed),
+        turns,
+        dspeeds,
+    )
+    return turns, dspeeds
+
+
+@njit(cache=True, parallel=True)
+def _batch_rules(
+    pos,
+    vel,
+    head,
+    speed,
+    leader,
+    radius,
+    max_speed,
+    params,
+    max_turn,
+    max_dspeed,
+    out_turn,
+    out_dspeed,
+):
+    """The Reynolds step of B independent worlds (B, N, ...): all pairs within each world,
+    in parallel over worlds; the leader's controls are left at 0."""
+    n_worlds, n = head.shape
+    sep_d, sep_w = params[6], params[7]
+    r2 = radius * radius
+    for w in prange(n_worlds):
+        lvx = vel[w, leader, 0]
+        lvy = vel[w, leader, 1]
+        for b in range(n):
+            out_turn[w, b] = 0.0
+            out_dspeed[w, b] = 0.0
+            if b == leader:
+                continue
+            px, py = pos[w, b, 0], pos[w, b, 1]
+            count = 0.0
+            svx = 0.0
+            svy = 0.0
+            spx = 0.0
+            spy = 0.0
+            sepx = 0.0
+            sepy = 0.0
+            for q in range(n):
+                if q == b:
+                    continue
+                ex = px - pos[w, q, 0]
+                ey = py - pos[w, q, 1]
+                e2 = ex * ex + ey * ey
+                if e2 >= r2:
+                    continue
+                d = max(np.sqrt(e2), MIN_DISTANCE)
+                if q != leader:
+                    count += 1.0
+                    svx += vel[w, q, 0]
+                    svy += vel[w, q, 1]
+                    spx += pos[w, q, 0]
+                    spy += pos[w, q, 1]
+                if d < sep_d:
+                    push = sep_w * (sep_d / d - 1.0)
+                    sepx += ex / d * push
+                    sepy += ey / d * push
+            out_turn[w, b], out_dspeed[w, b] = _finish(
+                count,
+                svx,
+                svy,
+                spx,
+                spy,
+                sepx,
+                sepy,
+                px,
+                py,
+                pos[w, leader, 0],
+                pos[w, leader, 1],
+                lvx,
+                lvy,
+                head[w, b],
+                speed[w, b],
+                params,
+                max_speed,
+                max_turn,
+                max_dspeed,
+            )
+
+
+def batch_rules_controls(
+    predicted: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    leader: int,
+    neighbour_radius: float,
+    max_speed: float,
+    params: NDArray[np.float64],
+    max_turn: float,
+    max_dspeed: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Turns and speed changes (B, N) of the Reynolds flock in B worlds (0 for the leader)."""
+    shape = headings.shape
+    turns = np.empty(shape)
+    dspeeds = np.empty(shape)
+    _batch_rules(
+        np.ascontiguousarray(predicted),
+        np.ascontiguousarray(velocities),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        int(leader),
+        float(neighbour_radius),
+        float(max_speed),
         params,
         float(max_turn),
         float(max_dspeed),

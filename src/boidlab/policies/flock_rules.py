@@ -23,9 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import pairs_within
+from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import limited_controls
@@ -90,6 +92,53 @@ class FlockRulesPolicy(Policy):
     def __init__(self, config: FlockRulesConfig | None = None) -> None:
         self.config = config or FlockRulesConfig()
 
+    def kernel_params(self) -> NDArray[np.float64]:
+        """The configuration as the compiled kernels take it."""
+        cfg = self.config
+        return np.array(
+            [
+                cfg.follow_distance,
+                cfg.seek_gain,
+                cfg.seek_max,
+                cfg.leader_weight,
+                cfg.alignment_weight,
+                cfg.cohesion_gain,
+                cfg.separation_distance,
+                cfg.separation_weight,
+            ]
+        )
+
+    def act_batch(
+        self, batch: FlockBatch, world: WorldConfig
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Turns and speed changes (B, N) of every bird but the leader in every world
+        of ``batch``, in one call (0 for the leaders). Without numba, world by world."""
+        from boidlab.core.batch import predicted_batch
+
+        b, n = batch.shape
+        birds = np.array([i for i in range(n) if i != batch.leader], dtype=np.intp)
+        if _fast_enabled():
+            from boidlab.policies.fast import batch_rules_controls
+
+            return batch_rules_controls(
+                predicted_batch(batch, world.predict_others),
+                batch.velocities,
+                batch.headings,
+                batch.speeds,
+                batch.leader,
+                world.neighbour_radius,
+                world.max_speed,
+                self.kernel_params(),
+                MAX_TURN,
+                MAX_SPEED_CHANGE,
+            )
+        turns, dspeeds = np.zeros((b, n)), np.zeros((b, n))
+        rng = np.random.default_rng(0)  # unused: the rules draw nothing
+        for w in range(b):
+            c = self.act(Snapshot.of(batch.world(w), world), birds, rng)
+            turns[w, birds], dspeeds[w, birds] = c.turns, c.speed_changes
+        return turns, dspeeds
+
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
@@ -98,20 +147,8 @@ class FlockRulesPolicy(Policy):
         if _fast_enabled():
             from boidlab.policies.fast import flock_rules_controls
 
-            params = np.array(
-                [
-                    cfg.follow_distance,
-                    cfg.seek_gain,
-                    cfg.seek_max,
-                    cfg.leader_weight,
-                    cfg.alignment_weight,
-                    cfg.cohesion_gain,
-                    cfg.separation_distance,
-                    cfg.separation_weight,
-                ]
-            )
             turns, dspeeds = flock_rules_controls(
-                snapshot, birds, params, MAX_TURN, MAX_SPEED_CHANGE
+                snapshot, birds, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE
             )
             return Controls(turns, dspeeds)
         n = state.n

@@ -1,0 +1,96 @@
+"""Many independent worlds at once: B flocks of N birds as arrays (B, N, ...).
+
+A batch is stepped by one call (:func:`integrate_batch`; the Reynolds flock's
+controls for all worlds come from ``FlockRulesPolicy.act_batch``). World ``w``
+of a batch moves exactly as the same flock alone would: the arithmetic is
+elementwise and the same as :func:`boidlab.core.world.integrate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from boidlab.core.geometry import heading_vectors
+from boidlab.core.world import FlockState, Role, integrate, make_state
+
+
+@dataclass(frozen=True)
+class FlockBatch:
+    """B flocks of N birds: positions (B, N, 2), headings (B, N), speeds (B, N);
+    bird ``leader`` of every world is its leader."""
+
+    positions: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    speeds: NDArray[np.float64]
+    leader: int = 0
+
+    def __post_init__(self) -> None:
+        b, n = self.headings.shape
+        if self.positions.shape != (b, n, 2) or self.speeds.shape != (b, n):
+            raise ValueError(
+                f"a batch needs positions (B, N, 2), headings and speeds (B, N); got "
+                f"{self.positions.shape}, {self.headings.shape}, {self.speeds.shape}"
+            )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(B, N)."""
+        return self.headings.shape  # type: ignore[return-value]
+
+    @property
+    def velocities(self) -> NDArray[np.float64]:
+        """(B, N, 2) displacement of each bird in one step."""
+        return self.speeds[..., None] * heading_vectors(self.headings)
+
+    def world(self, w: int, roles: ArrayLike | None = None) -> FlockState:
+        """World ``w`` as a :class:`FlockState` (the leader, the others RULES unless given)."""
+        n = self.shape[1]
+        if roles is None:
+            roles = [Role.RULES] * n
+            roles[self.leader] = Role.LEADER
+        return make_state(self.positions[w], self.headings[w], self.speeds[w], roles)
+
+    @classmethod
+    def stack(cls, states: list[FlockState], leader: int = 0) -> FlockBatch:
+        """A batch of flocks of the same size."""
+        return cls(
+            np.stack([s.positions for s in states]),
+            np.stack([s.headings for s in states]),
+            np.stack([s.speeds for s in states]),
+            leader,
+        )
+
+
+def integrate_batch(
+    batch: FlockBatch, turns: ArrayLike, speed_changes: ArrayLike, max_speed: float
+) -> FlockBatch:
+    """Every world's step at once; turns and speed changes (B, N)."""
+    b, n = batch.shape
+    flat = FlockState(
+        batch.positions.reshape(b * n, 2),
+        batch.headings.reshape(b * n),
+        batch.speeds.reshape(b * n),
+        np.zeros(b * n, dtype=np.int8),
+    )
+    moved = integrate(
+        flat,
+        np.asarray(turns, dtype=np.float64).reshape(b * n),
+        np.asarray(speed_changes, dtype=np.float64).reshape(b * n),
+        max_speed,
+    )
+    return FlockBatch(
+        moved.positions.reshape(b, n, 2),
+        moved.headings.reshape(b, n),
+        moved.speeds.reshape(b, n),
+        batch.leader,
+    )
+
+
+def predicted_batch(batch: FlockBatch, how: str) -> NDArray[np.float64]:
+    """(B, N, 2) where each bird assumes the others will be (see predicted_positions)."""
+    if how == "current":
+        return batch.positions
+    return batch.positions + batch.velocities

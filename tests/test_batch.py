@@ -1,0 +1,66 @@
+"""Many worlds at once: a batch moves every world exactly as it would move alone."""
+
+import numpy as np
+import pytest
+
+import boidlab.features.fast as features_fast
+from boidlab.core.batch import FlockBatch, integrate_batch
+from boidlab.core.world import WorldConfig, integrate
+from boidlab.features.base import Snapshot
+from boidlab.policies.flock_rules import FlockRulesPolicy
+
+WORLD = WorldConfig()
+
+
+def random_batch(b, n, seed, spread=120.0):
+    rng = np.random.default_rng(seed)
+    return FlockBatch(
+        rng.uniform(0, spread, (b, n, 2)),
+        rng.uniform(0, 360, (b, n)),
+        rng.uniform(0, 3, (b, n)),
+    )
+
+
+def test_integrate_batch_is_integrate_world_by_world():
+    batch = random_batch(5, 7, 0)
+    rng = np.random.default_rng(1)
+    turns, dspeeds = rng.uniform(-45, 45, (5, 7)), rng.uniform(-0.3, 0.3, (5, 7))
+    moved = integrate_batch(batch, turns, dspeeds, 3.0)
+    for w in range(5):
+        alone = integrate(batch.world(w), turns[w], dspeeds[w], 3.0)
+        assert np.array_equal(moved.positions[w], alone.positions)
+        assert np.array_equal(moved.headings[w], alone.headings)
+        assert np.array_equal(moved.speeds[w], alone.speeds)
+
+
+@pytest.mark.parametrize("n, spread", [(16, 120.0), (16, 40.0), (3, 60.0), (40, 300.0)])
+def test_batched_rules_match_the_reference_in_every_world(n, spread, monkeypatch):
+    batch = random_batch(6, n, n, spread)
+    policy = FlockRulesPolicy()
+    turns, dspeeds = policy.act_batch(batch, WORLD)
+    assert np.all(turns[:, 0] == 0) and np.all(dspeeds[:, 0] == 0)  # the leader is not flocked
+    birds = np.arange(1, n)
+    monkeypatch.setattr(features_fast, "ENABLED", False)  # the NumPy reference
+    for w in range(6):
+        ref = policy.act(Snapshot.of(batch.world(w), WORLD), birds, np.random.default_rng(0))
+        np.testing.assert_allclose(turns[w, 1:], ref.turns, atol=1e-9)
+        np.testing.assert_allclose(dspeeds[w, 1:], ref.speed_changes, atol=1e-9)
+    slow_turns, slow_dspeeds = policy.act_batch(batch, WORLD)  # the fallback, world by world
+    np.testing.assert_allclose(slow_turns, turns, atol=1e-9)
+    np.testing.assert_allclose(slow_dspeeds, dspeeds, atol=1e-9)
+
+
+def test_a_batch_is_deterministic_with_one_or_two_threads():
+    numba = pytest.importorskip("numba")
+    batch = random_batch(64, 16, 3, 100.0)
+    policy = FlockRulesPolicy()
+    out = []
+    for threads in (1, 2):
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        b = batch
+        for _ in range(20):
+            t, s = policy.act_batch(b, WORLD)
+            b = integrate_batch(b, t, s, WORLD.max_speed)
+        out.append(b.positions)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert np.array_equal(out[0], out[1])
