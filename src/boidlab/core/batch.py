@@ -87,10 +87,3 @@ def integrate_batch(
         moved.speeds.reshape(b, n),
         batch.leader,
     )
-
-
-def predicted_batch(batch: FlockBatch, how: str) -> NDArray[np.float64]:
-    """(B, N, 2) where each bird assumes the others will be (see predicted_positions)."""
-    if how == "current":
-        return batch.positions
-    return batch.positions + batch.velocities

@@ -113,16 +113,18 @@ class FlockRulesPolicy(Policy):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Turns and speed changes (B, N) of every bird but the leader in every world
         of ``batch``, in one call (0 for the leaders). Without numba, world by world."""
-        from boidlab.core.batch import predicted_batch
-
         b, n = batch.shape
         birds = np.array([i for i in range(n) if i != batch.leader], dtype=np.intp)
         if _fast_enabled():
             from boidlab.policies.fast import batch_rules_controls
 
+            velocities = batch.velocities
+            predicted = batch.positions
+            if world.predict_others != "current":
+                predicted = predicted + velocities  # as predicted_positions places them
             return batch_rules_controls(
-                predicted_batch(batch, world.predict_others),
-                batch.velocities,
+                predicted,
+                velocities,
                 batch.headings,
                 batch.speeds,
                 batch.leader,
