@@ -94,8 +94,13 @@ def test_bench_prints_and_writes_figures(tmp_path, capsys):
 
     out = tmp_path / "bench.json"
     argv = ["--sizes", "16", "--seconds", "0.02", "--cluster-limit", "16", "--json", str(out)]
-    assert bench(argv) == 0
-    rows = json.loads(out.read_text())["rows"]
+    assert bench([*argv, "--worlds", "8", "--world-size", "5"]) == 0
+    data = json.loads(out.read_text())
+    rows = data["rows"]
+    assert [(b["worlds"], b["n"], b["method"]) for b in data["batch"]] == [
+        (8, 5, "reference"),
+        (8, 5, "fast"),
+    ]
     assert {(r["layout"], r["method"]) for r in rows} == {
         ("uniform", "reference"),
         ("uniform", "fast"),
@@ -104,3 +109,12 @@ def test_bench_prints_and_writes_figures(tmp_path, capsys):
     }
     assert all(r["rules_rate"] > 0 and r["q_rate"] > 0 for r in rows)
     assert "agent-steps/s" in capsys.readouterr().out
+
+
+def test_bench_times_mesa_as_a_peer(tmp_path, capsys):
+    pytest.importorskip("mesa")
+    from boidlab.bench import main as bench
+
+    argv = ["--sizes", "64", "--seconds", "0.02", "--cluster-limit", "0", "--worlds", "0"]
+    assert bench([*argv, "--peers", "--json", str(tmp_path / "b.json")]) == 0
+    assert "boid flockers, 64 birds" in capsys.readouterr().out

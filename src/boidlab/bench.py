@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable, Sequence
 
@@ -157,6 +158,31 @@ def batch_rules_rate(worlds: int, size: int, seconds: float, method: str) -> flo
     return worlds * size * count / elapsed
 
 
+def mesa_rate(n: int, seconds: float) -> tuple[float, str]:
+    """Agent-steps per second of Mesa's boid flockers example (``mesa.examples``) with
+    ``n`` birds at the benchmark density, seeing as far as ours (the neighbour radius)
+    and keeping the crash radius apart; and Mesa's version."""
+    try:
+        import mesa
+        from mesa.examples.basic.boid_flockers.model import BoidFlockers
+    except ImportError:
+        from boidlab.core.errors import BoidlabError
+
+        raise BoidlabError("--peers needs Mesa: pip install 'boidlab[bench]'") from None
+    side = float(np.sqrt(n * DENSITY_AREA))
+    model = BoidFlockers(
+        population_size=n,
+        width=side,
+        height=side,
+        speed=2,
+        vision=WORLD.neighbour_radius,
+        separation=WORLD.crash_radius,
+        seed=0,
+    )
+    count, elapsed = _timed(model.step, seconds)
+    return n * count / elapsed, str(mesa.__version__)
+
+
 def machine() -> dict[str, object]:
     """What ran the benchmark."""
     import scipy
@@ -201,8 +227,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="also time this many worlds of --world-size birds as one batch (0: skip)",
     )
     parser.add_argument("--world-size", type=int, default=16, help="birds per world (16)")
+    parser.add_argument(
+        "--peers",
+        action="store_true",
+        help="also time Mesa's boid flockers at the largest size up to 4096 (needs mesa)",
+    )
     parser.add_argument("--json", default="bench.json", help="where to write the figures")
     args = parser.parse_args(argv)
+    from boidlab.core.errors import BoidlabError
+
+    try:
+        return _run_and_report(args)
+    except BoidlabError as exc:
+        print(f"boidlab bench: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run_and_report(args: argparse.Namespace) -> int:
+    """The benchmark itself: time, print, write."""
     info = machine()
     rows = run(args.sizes, args.seconds, ("reference", "fast"), args.cluster_limit)
     print(
@@ -234,9 +276,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{batch[0]['rules_rate']:,.0f} agent-steps/s world by world (reference), "
             f"{batch[1]['rules_rate']:,.0f} batched (fast), {ratio:.2f}x"
         )
+    peers = []
+    if args.peers:
+        sizes = [n for n in args.sizes if n <= 4096] or [min(args.sizes)]
+        n = max(sizes)
+        rate, version = mesa_rate(n, args.seconds)
+        ours = max(
+            r["rules_rate"]
+            for r in rows
+            if r["n"] == n and r["layout"] == "uniform" and r["method"] == "fast"
+        )
+        peers.append({"peer": f"mesa {version} boid_flockers", "n": n, "rules_rate": rate})
+        print(
+            f"Mesa {version} boid flockers, {n} birds: {rate:,.0f} agent-steps/s; "
+            f"boidlab's fast Reynolds step is {ours / rate:,.0f}x that"
+        )
     from boidlab.storage.atomic import write_text
 
-    payload = {"machine": info, "rows": rows, "batch": batch}
+    payload = {"machine": info, "rows": rows, "batch": batch, "peers": peers}
     write_text(args.json, json.dumps(payload, indent=2) + "\n")
     print(f"wrote {args.json}")
     return 0
