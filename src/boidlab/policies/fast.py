@@ -16,28 +16,33 @@ from boidlab.features.base import MIN_DISTANCE, Snapshot
 
 
 @njit(cache=True, inline="always")
+def _meet(ex, ey, qvx, qvy, qx, qy, flock_with, r2, sep_d, sep_w, sums):
+    """Add one other bird, ``(ex, ey)`` away, to a bird's neighbour sums
+    (count, velocity x/y, position x/y, separation x/y); the sums come back updated."""
+    count, svx, svy, spx, spy, sepx, sepy = sums
+    e2 = ex * ex + ey * ey
+    if e2 >= r2:
+        return sums
+    d = max(np.sqrt(e2), MIN_DISTANCE)
+    if flock_with:
+        count += 1.0
+        svx += qvx
+        svy += qvy
+        spx += qx
+        spy += qy
+    if d < sep_d:
+        push = sep_w * (sep_d / d - 1.0)
+        sepx += ex / d * push
+        sepy += ey / d * push
+    return count, svx, svy, spx, spy, sepx, sepy
+
+
+@njit(cache=True, inline="always")
 def _finish(
-    count,
-    svx,
-    svy,
-    spx,
-    spy,
-    desx,
-    desy,
-    px,
-    py,
-    lx,
-    ly,
-    lvx,
-    lvy,
-    head_b,
-    speed_b,
-    params,
-    max_speed,
-    max_turn,
-    max_dspeed,
+    sums, px, py, lx, ly, lvx, lvy, head_b, speed_b, params, max_speed, max_turn, max_dspeed
 ):
     """A bird's turn and speed change from its neighbour sums (the reference's arithmetic)."""
+    count, svx, svy, spx, spy, desx, desy = sums
     fd, seek_gain, seek_max, lead_w0, align_w, coh_gain, _, _ = params
     if count > 0:
         desx += align_w * svx / count + coh_gain * (spx / count - px)
@@ -93,13 +98,7 @@ def _flock_rules(
     for m in prange(birds.shape[0]):
         b = birds[m]
         px, py = pos[b, 0], pos[b, 1]
-        count = 0.0
-        svx = 0.0
-        svy = 0.0
-        spx = 0.0
-        spy = 0.0
-        sepx = 0.0
-        sepy = 0.0
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         gx = int((px - x0) // radius)
         gy = int((py - y0) // radius)
         lo_x = max(gx - 1, 0)
@@ -109,30 +108,22 @@ def _flock_rules(
                 q = order[k]
                 if q == b:
                     continue
-                ex = px - spos[k, 0]
-                ey = py - spos[k, 1]
-                e2 = ex * ex + ey * ey
-                if e2 >= r2:
-                    continue
-                d = max(np.sqrt(e2), MIN_DISTANCE)
-                if q != leader:
-                    count += 1.0
-                    svx += svel[k, 0]
-                    svy += svel[k, 1]
-                    spx += spos[k, 0]
-                    spy += spos[k, 1]
-                if d < sep_d:
-                    push = sep_w * (sep_d / d - 1.0)
-                    sepx += ex / d * push
-                    sepy += ey / d * push
+                qx, qy = spos[k, 0], spos[k, 1]
+                sums = _meet(
+                    px - qx,
+                    py - qy,
+                    svel[k, 0],
+                    svel[k, 1],
+                    qx,
+                    qy,
+                    q != leader,
+                    r2,
+                    sep_d,
+                    sep_w,
+                    sums,
+                )
         out_turn[m], out_dspeed[m] = _finish(
-            count,
-            svx,
-            svy,
-            spx,
-            spy,
-            sepx,
-            sepy,
+            sums,
             px,
             py,
             pos[leader, 0],
@@ -208,40 +199,26 @@ def _batch_rules(
             if b == leader:
                 continue
             px, py = pos[w, b, 0], pos[w, b, 1]
-            count = 0.0
-            svx = 0.0
-            svy = 0.0
-            spx = 0.0
-            spy = 0.0
-            sepx = 0.0
-            sepy = 0.0
+            sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             for q in range(n):
                 if q == b:
                     continue
-                ex = px - pos[w, q, 0]
-                ey = py - pos[w, q, 1]
-                e2 = ex * ex + ey * ey
-                if e2 >= r2:
-                    continue
-                d = max(np.sqrt(e2), MIN_DISTANCE)
-                if q != leader:
-                    count += 1.0
-                    svx += vel[w, q, 0]
-                    svy += vel[w, q, 1]
-                    spx += pos[w, q, 0]
-                    spy += pos[w, q, 1]
-                if d < sep_d:
-                    push = sep_w * (sep_d / d - 1.0)
-                    sepx += ex / d * push
-                    sepy += ey / d * push
+                qx, qy = pos[w, q, 0], pos[w, q, 1]
+                sums = _meet(
+                    px - qx,
+                    py - qy,
+                    vel[w, q, 0],
+                    vel[w, q, 1],
+                    qx,
+                    qy,
+                    q != leader,
+                    r2,
+                    sep_d,
+                    sep_w,
+                    sums,
+                )
             out_turn[w, b], out_dspeed[w, b] = _finish(
-                count,
-                svx,
-                svy,
-                spx,
-                spy,
-                sepx,
-                sepy,
+                sums,
                 px,
                 py,
                 pos[w, leader, 0],
