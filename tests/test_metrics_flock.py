@@ -55,3 +55,22 @@ def test_leader_distance_and_step_metrics():
     m = fm.flock_step_metrics(p, np.array([0.0, 0.0, 0.0]), is_leader)
     assert set(m) == set(fm.FLOCK_METRICS)
     assert m["separation"] == 1 and m["groups"] == 1 and m["polarization"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("n, spread, clusters", [(2, 50.0, 1), (16, 200.0, 1), (300, 900.0, 6)])
+def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
+    import boidlab.features.fast as features_fast
+    from boidlab.metrics.flock import flock_step_metrics
+
+    rng = np.random.default_rng(n)
+    centres = rng.uniform(0, 3000, (clusters, 2))
+    positions = centres[rng.integers(0, clusters, n)] + rng.uniform(0, spread, (n, 2))
+    positions[-1] = positions[0] + [60.0, 0.0]  # exactly the group radius: not linked
+    headings = rng.uniform(0, 360, n)
+    leader = np.arange(n) == 0
+    fast = flock_step_metrics(positions, headings, leader)
+    monkeypatch.setattr(features_fast, "ENABLED", False)
+    reference = flock_step_metrics(positions, headings, leader)
+    assert fast["groups"] == reference["groups"] and fast["separation"] == reference["separation"]
+    for name, value in reference.items():
+        assert fast[name] == pytest.approx(value, abs=1e-9)

@@ -39,8 +39,18 @@ def _grid(points, cell):
 
 
 @njit(cache=True)
-def _pairs(points, radius, count_only, out_i, out_j, out_d):
-    """Visit every unordered pair closer than radius once; count or fill the outputs."""
+def _find(parent, p):
+    """The root of p in a union-find forest (with path halving)."""
+    while parent[p] != p:
+        parent[p] = parent[parent[p]]
+        p = parent[p]
+    return p
+
+
+@njit(cache=True)
+def _pairs(points, radius, count_only, out_i, out_j, out_d, parent):
+    """Visit every unordered pair closer than radius once; count or fill the outputs, and
+    join the two birds' trees in ``parent`` when it is not empty."""
     order, starts, nx, ny, _, _ = _grid(points, radius)
     found = 0
     r2 = radius * radius
@@ -63,6 +73,10 @@ def _pairs(points, radius, count_only, out_i, out_j, out_d):
                             ddy = points[p, 1] - points[q, 1]
                             d2 = ddx * ddx + ddy * ddy
                             if d2 < r2:
+                                if parent.shape[0] > 0:
+                                    a, b = _find(parent, p), _find(parent, q)
+                                    if a != b:
+                                        parent[max(a, b)] = min(a, b)
                                 if not count_only:
                                     out_i[found] = p
                                     out_j[found] = q
@@ -77,13 +91,38 @@ def grid_pairs(
     """Unordered pairs (i < j) closer than ``radius``, sorted by (i, j), and their distances."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     empty_i = np.zeros(0, np.int64)
-    n = _pairs(pts, float(radius), True, empty_i, empty_i, np.zeros(0))
+    n = _pairs(pts, float(radius), True, empty_i, empty_i, np.zeros(0), empty_i)
     i = np.empty(n, np.int64)
     j = np.empty(n, np.int64)
     d = np.empty(n)
-    _pairs(pts, float(radius), False, i, j, d)
+    _pairs(pts, float(radius), False, i, j, d, empty_i)
     order = np.lexsort((j, i))
     return i[order].astype(np.intp), j[order].astype(np.intp), d[order]
+
+
+def grid_pair_count(points: NDArray[np.float64], radius: float) -> int:
+    """How many unordered pairs are closer than ``radius``."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    empty = np.zeros(0, np.int64)
+    return int(_pairs(pts, float(radius), True, empty, empty, np.zeros(0), empty))
+
+
+@njit(cache=True)
+def _count_roots(parent):
+    roots = 0
+    for p in range(parent.shape[0]):
+        if _find(parent, p) == p:
+            roots += 1
+    return roots
+
+
+def grid_components(points: NDArray[np.float64], radius: float) -> int:
+    """Connected components of the graph linking points closer than ``radius``."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    empty = np.zeros(0, np.int64)
+    parent = np.arange(pts.shape[0], dtype=np.int64)
+    _pairs(pts, float(radius), True, empty, empty, np.zeros(0), parent)
+    return int(_count_roots(parent))
 
 
 @njit(cache=True)

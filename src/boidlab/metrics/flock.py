@@ -6,6 +6,8 @@ did): positions (N, 2) world units, headings (N,) degrees, paper convention.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
@@ -39,6 +41,15 @@ HIGHER_IS_BETTER: dict[str, bool] = {
 }
 
 
+def _compiled() -> Any:
+    """The compiled cell grid (boidlab.core.cells), unless numba is unusable or the fast
+    path is switched off (``boidlab.features.fast.ENABLED``): then the reference runs."""
+    from boidlab.core.neighbours import _grid_module
+    from boidlab.features import fast
+
+    return _grid_module() if fast.ENABLED else None
+
+
 def cohesion(positions: NDArray[np.float64]) -> float:
     """Equation (1): mean Euclidean distance of the birds to their centroid."""
     return float(np.linalg.norm(positions - positions.mean(axis=0), axis=1).mean())
@@ -46,6 +57,9 @@ def cohesion(positions: NDArray[np.float64]) -> float:
 
 def separation(positions: NDArray[np.float64], crash_radius: float) -> int:
     """Number of unordered pairs closer than ``crash_radius``."""
+    grid = _compiled()
+    if grid is not None and positions.shape[0] > 1:
+        return grid.grid_pair_count(positions, crash_radius)
     return int(pairs_within(positions, crash_radius)[0].size)
 
 
@@ -85,6 +99,9 @@ def leader_distance(positions: NDArray[np.float64], is_leader: NDArray[np.bool_]
 
 def groups(positions: NDArray[np.float64], radius: float = 60.0) -> int:
     """Connected components of the graph linking birds closer than ``radius``."""
+    grid = _compiled()
+    if grid is not None and positions.shape[0] > 1:
+        return grid.grid_components(positions, radius)
     n = positions.shape[0]
     i, j, _ = pairs_within(positions, radius)
     graph = coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
