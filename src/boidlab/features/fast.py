@@ -75,11 +75,29 @@ def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turn
         if count > near.shape[0]:
             near = np.empty(count, np.int64)
             count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
+        # Every candidate lies within max_speed of the bird, so a near bird farther than
+        # the second-nearest plus twice that can never be one of a candidate's two
+        # nearest: drop it (exact; the order of the rest is kept).
+        d0a = np.inf
+        d0b = np.inf
+        for k in range(count):
+            d0 = np.sqrt((bx - pred[near[k], 0]) ** 2 + (by - pred[near[k], 1]) ** 2)
+            if d0 < d0a:
+                d0a, d0b = d0, d0a
+            elif d0 < d0b:
+                d0b = d0
+        limit = d0b + 2.0 * max_speed + 1e-9
         qx = np.empty(count)  # the near birds' places, contiguous for the 91 scans
         qy = np.empty(count)
+        kept = 0
         for k in range(count):
-            qx[k] = pred[near[k], 0]
-            qy[k] = pred[near[k], 1]
+            p = near[k]
+            if np.sqrt((bx - pred[p, 0]) ** 2 + (by - pred[p, 1]) ** 2) <= limit:
+                near[kept] = p
+                qx[kept] = pred[p, 0]
+                qy[kept] = pred[p, 1]
+                kept += 1
+        count = kept
         now_leader = np.sqrt((bx - lx) ** 2 + (by - ly) ** 2)
         c0x = (sum_x - bx) / others
         c0y = (sum_y - by) / others
