@@ -65,6 +65,25 @@ def test_our_learner_through_the_maze_env_matches_train_maze():
     np.testing.assert_array_equal(totals, trained.episode_rewards)
 
 
+def test_our_shared_learner_through_the_flock_env_matches_our_own_loop():
+    from boidlab.envs import q_learn_parallel_env
+    from boidlab.experiments.flock import FlockConfig, run_flock_episode
+    from boidlab.experiments.training import q_learn
+
+    config = FlockConfig()
+    policy, totals, _ = q_learn(
+        "flock-v1",
+        config.q,
+        2,
+        seed=4,
+        run=lambda p, streams: run_flock_episode(config, p, 6, streams, 50, metrics=False),
+    )
+    env = flock_v0.parallel_env(n_birds=6, max_steps=50)
+    shared, env_totals = q_learn_parallel_env(env, episodes=2, seed=4)
+    np.testing.assert_array_equal(shared.weights_, policy.weights_)
+    np.testing.assert_array_equal(env_totals, totals)
+
+
 def test_bad_env_arguments():
     env = gym.make("boidlab/FollowLeader-v0")
     env.reset(seed=0)

@@ -4,14 +4,15 @@ Importing this module registers ``boidlab/FollowLeader-v0`` and
 ``boidlab/MazeFollow-v0`` with Gymnasium; the flock is the PettingZoo
 ``boidlab.envs.flock_v0.parallel_env``. :func:`q_learn_env` trains boidlab's
 own linear Q-learner through a Gymnasium environment and gets, from the same
-seed, the same weights as ``boidlab train``.
+seed, the same weights as ``boidlab train``; :func:`q_learn_parallel_env` does
+the same for the flock, one policy shared by every agent.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-from boidlab.envs.training import q_learn_env
+from boidlab.envs.training import q_learn_env, q_learn_parallel_env
 
 ENV_IDS = ("boidlab/FollowLeader-v0", "boidlab/MazeFollow-v0")
 
@@ -28,4 +29,4 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["ENV_IDS", "q_learn_env"]
+__all__ = ["ENV_IDS", "q_learn_env", "q_learn_parallel_env"]
