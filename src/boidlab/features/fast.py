@@ -22,12 +22,12 @@ ENABLED = True
 
 
 @njit(cache=True)
-def _near_list(bx, by, reach, pred, skip, radius, order, starts, nx, ny, x0, y0, out):
+def _near_list(bx, by, reach, pred, skip, cell, order, starts, nx, ny, x0, y0, out):
     """Birds whose predicted place is within ``reach`` of (bx, by), into ``out``; their count."""
     count = 0
-    gx = int(np.floor((bx - x0) / radius))
-    gy = int(np.floor((by - y0) / radius))
-    span = int(np.ceil(reach / radius))
+    gx = int(np.floor((bx - x0) / cell))
+    gy = int(np.floor((by - y0) / cell))
+    span = int(np.ceil(reach / cell))
     r2 = reach * reach
     for dy in range(-span, span + 1):
         for dx in range(-span, span + 1):
@@ -52,8 +52,9 @@ def _near_list(bx, by, reach, pred, skip, radius, order, starts, nx, ny, x0, y0,
 def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turns, dspeeds, out):
     """flock-v1 for every bird and action into out (M, 91, 4): the reference's arithmetic."""
     n = pos.shape[0]
-    order, starts, nx, ny, x0, y0 = _grid(pred, radius)
     reach = radius + max_speed
+    # Cells as wide as the reach: a bird's near birds lie in its own and the 8 adjacent.
+    order, starts, nx, ny, x0, y0 = _grid(pred, reach)
     sum_x = 0.0
     sum_y = 0.0
     sum_px = 0.0
@@ -71,10 +72,10 @@ def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turn
         b = birds[m]
         bx, by = pos[b, 0], pos[b, 1]
         near = np.empty(64, np.int64)
-        count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
+        count = _near_list(bx, by, reach, pred, b, reach, order, starts, nx, ny, x0, y0, near)
         if count > near.shape[0]:
             near = np.empty(count, np.int64)
-            count = _near_list(bx, by, reach, pred, b, radius, order, starts, nx, ny, x0, y0, near)
+            count = _near_list(bx, by, reach, pred, b, reach, order, starts, nx, ny, x0, y0, near)
         # Every candidate lies within max_speed of the bird, so a near bird farther than
         # the second-nearest plus twice that can never be one of a candidate's two
         # nearest: drop it (exact; the order of the rest is kept).
