@@ -13,7 +13,6 @@ from numpy.typing import NDArray
 from boidlab.core.actions import N_ACTIONS, decode
 from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import heading_vectors
-from boidlab.core.world import FlockState
 from boidlab.experiments.runner import Simulation
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream
 from boidlab.features.base import Snapshot
@@ -80,11 +79,6 @@ def local(vectors: NDArray[np.float64], headings: NDArray[np.float64]) -> NDArra
     fwd = heading_vectors(headings)
     right = heading_vectors(np.asarray(headings) + 90.0)
     return np.stack([(vectors * fwd).sum(-1), (vectors * right).sum(-1)], axis=-1)
-
-
-def velocities(state: FlockState) -> NDArray[np.float64]:
-    """(N, 2) velocity of every bird."""
-    return heading_vectors(state.headings) * state.speeds[:, None]
 
 
 def check_render_mode(render_mode: str | None) -> str | None:

@@ -23,7 +23,6 @@ from boidlab.envs._common import (
     check_actions,
     check_render_mode,
     local,
-    velocities,
 )
 from boidlab.experiments.runner import Simulation
 from boidlab.features import get_feature_set
@@ -181,7 +180,7 @@ class FlockParallelEnv(ParallelEnv):
         birds = self._birds
         r = self._sim.setup.world.crash_radius
         pos, head = state.positions[birds], state.headings[birds]
-        vel = velocities(state)
+        vel = state.velocities
         leader = local(state.positions[0] - pos, head) / r
         dv = local(vel[0] - vel[birds], head)
         centre = local(centroids_of_others(state.positions, birds) - pos, head) / r

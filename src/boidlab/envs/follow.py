@@ -22,7 +22,6 @@ from boidlab.envs._common import (
     check_actions,
     check_render_mode,
     local,
-    velocities,
 )
 from boidlab.experiments.runner import Setup, Simulation
 from boidlab.experiments.seeding import Streams
@@ -111,7 +110,7 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
         r = self._sim.setup.world.crash_radius
         heading = state.headings[LEARNER]
         rel = local(state.positions[LEADER] - state.positions[LEARNER], heading) / r
-        vel = velocities(state)
+        vel = state.velocities
         dv = local(vel[LEADER] - vel[LEARNER], heading)
         obs = [*rel, *dv, state.speeds[LEARNER], *self._extra(self._sim)]
         return np.asarray(obs, dtype=np.float32)
