@@ -63,6 +63,17 @@ def test_a_too_close_factor_below_one_is_refused():
         WorldConfig(too_close_factor=0.5)
 
 
+def reward_of(reward, crashes, centroid, leader):
+    """One bird's reward from its crash count and its (before, after) distances."""
+    return reward(
+        np.array([crashes]),
+        np.array([centroid[0]], float),
+        np.array([centroid[1]], float),
+        np.array([leader[0]], float),
+        np.array([leader[1]], float),
+    )[0]
+
+
 @pytest.mark.parametrize(
     "crashes, centroid, leader, expected",
     [
@@ -74,14 +85,9 @@ def test_a_too_close_factor_below_one_is_refused():
     ],
 )
 def test_flock_reward_cases_summed_as_the_paper_writes(crashes, centroid, leader, expected):
-    r = FlockReward(combine="sum")(
-        np.array([crashes]),
-        np.array([centroid[0]], float),
-        np.array([centroid[1]], float),
-        np.array([leader[0]], float),
-        np.array([leader[1]], float),
+    assert reward_of(FlockReward(combine="sum"), crashes, centroid, leader) == pytest.approx(
+        expected
     )
-    assert r[0] == pytest.approx(expected)
 
 
 @pytest.mark.parametrize(
@@ -94,11 +100,4 @@ def test_flock_reward_cases_summed_as_the_paper_writes(crashes, centroid, leader
     ],
 )
 def test_flock_reward_cases_exclusive(crashes, centroid, leader, expected):
-    r = FlockReward()(
-        np.array([crashes]),
-        np.array([centroid[0]], float),
-        np.array([centroid[1]], float),
-        np.array([leader[0]], float),
-        np.array([leader[1]], float),
-    )
-    assert r[0] == pytest.approx(expected)
+    assert reward_of(FlockReward(), crashes, centroid, leader) == pytest.approx(expected)

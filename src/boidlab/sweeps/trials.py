@@ -59,17 +59,18 @@ def check_trial(experiment: str, settings: dict[str, Any], where: str) -> None:
         raise BoidlabError(str(exc).replace("--set ", "")) from None
 
 
-def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps: int) -> dict:
-    from boidlab.storage.weights import WeightsFile
+def _weights(train: Any, policy_name: str, config: Any, seed: int) -> Any:
+    """The weights a q trial trains first (``train(config, seed)``); None for the others."""
+    return train(config, seed).weights_file(config, seed) if policy_name == "q" else None
 
+
+def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps: int) -> dict:
     policy_name, epsilon = own["policy"], float(own["epsilon"])
     if experiment == "follow":
         from boidlab.experiments.follow import evaluate_follow, make_policy, train_follow
         from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS
 
-        weights: WeightsFile | None = None
-        if policy_name == "q":
-            weights = train_follow(config, seed).weights_file(config, seed)
+        weights = _weights(train_follow, policy_name, config, seed)
         policy = make_policy(policy_name, config, weights=weights, epsilon=epsilon)
         ep = evaluate_follow(config, policy, seed, steps)
         return {
@@ -86,9 +87,7 @@ def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps
         )
         from boidlab.metrics.flock import FLOCK_METRICS
 
-        weights = None
-        if policy_name == "q":
-            weights = train_flock(config, seed).weights_file(config, seed)
+        weights = _weights(train_flock, policy_name, config, seed)
         policy = make_flock_policy(policy_name, config, weights=weights, epsilon=epsilon)
         follower = None
         if own["size"] == 3:
@@ -105,9 +104,7 @@ def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps
     )
     from boidlab.mazes import resolve_maze
 
-    weights = None
-    if policy_name == "q":
-        weights = train_maze(config, seed).weights_file(config, seed)
+    weights = _weights(train_maze, policy_name, config, seed)
     policy = make_maze_policy(policy_name, config, weights=weights, epsilon=epsilon)
     ep = evaluate_maze(config, resolve_maze(own["maze"]), policy, seed, steps=steps)
     return summarize_maze_run(config, ep)
