@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from boidlab.cli.main import main
+from boidlab.core.errors import ConfigError
 from boidlab.experiments.flock import (
     FlockConfig,
     evaluate_flock,
@@ -46,13 +47,49 @@ def test_same_seed_same_flock_bit_for_bit():
 def test_curriculum_trains_the_third_bird_beside_a_follower():
     from dataclasses import replace
 
-    config = replace(CONFIG, episodes=2, steps=50, follow=replace(CONFIG.follow, episodes=2))
+    config = replace(
+        CONFIG, episodes=2, steps=50, crowd_episodes=0, follow=replace(CONFIG.follow, episodes=2)
+    )
     result = train_flock(config, seed=1)
     assert result.policy.n_updates_ == 2 * 50
     assert result.follower.feature_set.name == "follow-v2"
     assert result.episode_rewards.shape == (2,)
     wf = result.weights_file(config, 1)
     assert wf.config["follower"]["features"] == "follow-v2"
+
+
+def test_crowd_stage_goes_on_training_one_bird_among_its_copies():
+    from dataclasses import replace
+
+    trio = replace(
+        CONFIG, episodes=2, steps=50, crowd_episodes=0, follow=replace(CONFIG.follow, episodes=2)
+    )
+    crowd = replace(trio, crowd_episodes=3, crowd_size=5)
+    first = train_flock(trio, seed=1)
+    result = train_flock(crowd, seed=1)
+    # one learner, so one update a step; the trio's updates keep counting
+    assert result.policy.n_updates_ == 2 * 50 + 3 * 50
+    assert result.episode_rewards.shape == (5,) and result.episode_td_errors.shape == (5,)
+    assert np.array_equal(result.episode_rewards[:2], first.episode_rewards)
+    assert not np.array_equal(result.policy.weights_, first.policy.weights_)
+    assert not result.policy.learning and result.policy.epsilon == 0.0
+    again = train_flock(crowd, seed=1)
+    assert np.array_equal(again.policy.weights_, result.policy.weights_)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("crowd_size", 2, "flock.crowd_size must be at least 3, got 2"),
+        ("crowd_episodes", -1, "flock.crowd_episodes must be 0 or more, got -1"),
+        ("crowd_epsilon", 1.5, "crowd_epsilon"),
+    ],
+)
+def test_crowd_stage_settings_are_checked(field, value, message):
+    from dataclasses import replace
+
+    with pytest.raises(ConfigError, match=message):
+        replace(CONFIG, **{field: value})
 
 
 def test_learned_flock_of_16_crashes_less_than_random_and_stays_together():

@@ -307,7 +307,10 @@ def _train_flock(args: argparse.Namespace) -> int:
     if follower is None and not args.quiet:
         print(f"training the follower first ({config.follow_config.episodes} episodes)")
     with tqdm(
-        total=config.episodes, desc="flocking bird", unit="episode", disable=args.quiet
+        total=config.training_episodes,
+        desc="flocking bird",
+        unit="episode",
+        disable=args.quiet,
     ) as bar:
 
         def progress(_episode: int, reward: float) -> None:
@@ -318,7 +321,10 @@ def _train_flock(args: argparse.Namespace) -> int:
     save_weights(out / "weights.json", result.weights_file(config, args.seed))
     save_weights(out / "follower.json", result.follower)
     _write_curve(out, result.episode_rewards, result.episode_td_errors)
-    _print_weights(result.policy, f"{config.features} over {config.episodes} episodes")
+    _print_weights(
+        result.policy,
+        f"{config.features} over {config.episodes} trio and {config.crowd_episodes} crowd episodes",
+    )
     print(f"wrote {out / 'weights.json'} (follower inside and in follower.json), learning_curve.*")
     return 0
 

@@ -35,7 +35,7 @@ class WorldConfig:
         "penalty) is crash_radius times this. The paper's is 1; the default keeps a "
         "margin for the error of predicting the others one step ahead, as the Reynolds "
         "flock's separation distance does (see docs/flocking.md).",
-        1.5,
+        1.25,
     )
     neighbour_radius: float = doc(
         "How far a bird sees the other birds' headings, world units (flock-v2 features and "

@@ -14,7 +14,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_choice, require_positive, to_dict
+from boidlab.core.config import (
+    doc,
+    require_choice,
+    require_positive,
+    require_probability,
+    to_dict,
+)
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
@@ -22,7 +28,7 @@ from boidlab.core.neighbours import nearest_others
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
-from boidlab.experiments.seeding import Purpose, Streams, episode_streams
+from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
@@ -48,8 +54,16 @@ class FlockConfig:
     """Everything that defines a flocking run."""
 
     features: str = doc("Feature set of the flocking learner: flock-v1 or flock-v2.", "flock-v1")
-    episodes: int = doc("Training episodes of the flocking learner.", 40)
+    episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)
     steps: int = doc("Steps per training episode.", 400)
+    crowd_episodes: int = doc(
+        "Episodes of the crowd stage after the trio (beyond the paper): the learner goes on "
+        "learning in a flock of crowd_size among greedy copies of itself, refreshed every "
+        "episode; 0 stops at the paper's trio.",
+        80,
+    )
+    crowd_size: int = doc("Birds in the crowd stage's flock, the leader included.", 6)
+    crowd_epsilon: float = doc("Exploration rate of the learner in the crowd stage.", 0.1)
     spacing: float = doc(
         "Typical gap between birds at the start, world units; the flock starts in a "
         "disc behind the leader that gives each bird about this much room.",
@@ -70,9 +84,19 @@ class FlockConfig:
         require_choice("flock", "features", self.features, feature_set_names("flock"))
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
-        for name in ("episodes", "steps"):
+        require_probability("flock", crowd_epsilon=self.crowd_epsilon)
+        for name in ("episodes", "steps", "crowd_episodes", "crowd_size"):
             if not isinstance(getattr(self, name), int):
                 raise ConfigError(f"flock.{name} must be a whole number")
+        if self.crowd_episodes < 0:
+            raise ConfigError(f"flock.crowd_episodes must be 0 or more, got {self.crowd_episodes}")
+        if self.crowd_size < 3:
+            raise ConfigError(f"flock.crowd_size must be at least 3, got {self.crowd_size}")
+
+    @property
+    def training_episodes(self) -> int:
+        """Episodes the flocking learner trains: the trio's, then the crowd stage's."""
+        return self.episodes + self.crowd_episodes
 
     @property
     def follow_config(self) -> FollowConfig:
@@ -183,7 +207,11 @@ def run_flock_episode(
 
 @dataclass
 class FlockTrainResult:
-    """A trained flocking bird, the follower it trained beside, and its learning curve."""
+    """A trained flocking bird, the follower it trained beside, and its learning curve.
+
+    episode_rewards and episode_td_errors run over the trio's episodes, then the
+    crowd stage's (``config.episodes`` and ``config.crowd_episodes`` of them).
+    """
 
     policy: LinearQPolicy
     follower: WeightsFile
@@ -233,7 +261,8 @@ def train_flock(
     follower: WeightsFile | None = None,
     progress: Callable[[int, float], None] | None = None,
 ) -> FlockTrainResult:
-    """The curriculum: train (or take) the follower, then Q-learn the third bird."""
+    """The curriculum: train (or take) the follower, Q-learn the third bird in the
+    trio, then let it go on learning in a crowd of copies of itself (:func:`crowd_stage`)."""
     follower_rewards = np.zeros(0)
     if follower is None:
         trained = train_follow(config.follow_config, seed)
@@ -251,7 +280,59 @@ def train_flock(
         ),
         progress=progress,
     )
+    if config.crowd_episodes:
+        policy, crowd_rewards, crowd_td = crowd_stage(config, policy, seed, progress=progress)
+        rewards = np.concatenate([rewards, crowd_rewards])
+        td = np.concatenate([td, crowd_td])
     return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
+
+
+def crowd_stage(
+    config: FlockConfig,
+    policy: LinearQPolicy,
+    seed: int,
+    *,
+    progress: Callable[[int, float], None] | None = None,
+) -> tuple[LinearQPolicy, NDArray[np.float64], NDArray[np.float64]]:
+    """Go on training ``policy`` where it will fly: among copies of itself.
+
+    Beyond the paper. In each of ``config.crowd_episodes`` episodes one bird
+    learns in a flock of ``config.crowd_size`` (the leader, the learner and
+    greedy copies of the learner's weights as they were at the episode's
+    start). In the trio a third bird seldom meets two others at once, so the
+    Crash-bird weights it learns vary from seed to seed; in the crowd it meets
+    them often. Episode e continues the training stream at index
+    ``config.episodes + e``; the step size keeps counting the trio's updates.
+    Returns the greedy policy and, per episode, the learner's reward and mean
+    |TD error|.
+    """
+    learner = LinearQPolicy(
+        policy.feature_set,
+        policy.weights_,
+        epsilon=config.crowd_epsilon,
+        config=config.q,
+        learning=True,
+        n_updates=policy.n_updates_,
+    )
+    rewards = np.empty(config.crowd_episodes)
+    td = np.empty(config.crowd_episodes)
+    learner_bird = np.array([1])
+    copies_birds = np.arange(2, config.crowd_size)
+    for e in range(config.crowd_episodes):
+        index = config.episodes + e
+        streams = episode_stream(seed, Purpose.TRAIN, index)
+        copies = LinearQPolicy(learner.feature_set, learner.weights_.copy())
+        state, path = start_flock(config, streams, [Role.LEARNER] * (config.crowd_size - 1))
+        teams = [Team(copies_birds, copies), Team(learner_bird, learner)]
+        setup = Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
+        learner.reset_td_stats()
+        episode = run_episode(setup, config.steps, metrics=False)
+        rewards[e] = episode.team_rewards[:, -1].sum()
+        td[e] = learner.mean_abs_td
+        if progress is not None:
+            progress(index, float(rewards[e]))
+    trained = LinearQPolicy(learner.feature_set, learner.weights_, n_updates=learner.n_updates_)
+    return trained, rewards, td
 
 
 def make_flock_policy(

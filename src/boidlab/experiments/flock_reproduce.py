@@ -71,9 +71,10 @@ LABELS = {
 
 def paper_literal(config: FlockConfig) -> FlockConfig:
     """``config`` as Section 4.2 writes it: the rewards summed, the too-close radius
-    the crash radius."""
+    the crash radius, no crowd stage after the trio."""
     return replace(
         config,
+        crowd_episodes=0,
         world=replace(config.world, too_close_factor=1.0),
         reward=replace(config.reward, combine="sum"),
     )
@@ -290,14 +291,17 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
         f"over {len(seeds)} seeds: mean [95% interval]. Learned = greedy (epsilon 0) "
         "unless marked; `flock-v2` adds one heading feature (beyond the paper).",
         "",
-        "Two choices differ from Section 4.2, and `learned, paper's reward` is the "
+        "Three choices differ from Section 4.2, and `learned, paper's reward` is the "
         "same bird trained without them: the crash term of the reward replaces the "
         "centroid and leader terms (`reward.combine=exclusive`; summed, a bird inside "
         "another's radius is still paid for pressing toward the leader), and the "
         "learner's too-close radius (its Crash-bird features and crash penalty) is "
         "`world.too_close_factor` times the crash radius of 30 that the metrics count "
         "(the Reynolds flock keeps its own separation distance of 45 for the same "
-        "reason). See docs/flocking.md.",
+        "reason). One stage is added after the trio (`crowd_episodes`): the learner "
+        "goes on learning in a flock of 6 among greedy copies of itself, where it "
+        "meets two neighbours at once far more often than in the trio. See "
+        "docs/flocking.md.",
         "",
     ]
     for size, by_variant in results["sizes"].items():
