@@ -69,14 +69,17 @@ def build_parser() -> argparse.ArgumentParser:
     tf.add_argument("--gamma", type=float, help="discount factor (0.75)")
     tf.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
     tf.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tf.add_argument(
+        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
+    )
     tf.add_argument("--out", help="output folder (default runs/train-follow-<features>-seed<S>)")
     _common(tf)
 
     ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
     ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     ef = ev_sub.add_parser("follow", help="follow a leader")
-    ef.add_argument("--policy", default="q", help="q, rules or random (default q)")
-    ef.add_argument("--weights", help="weights.json of a q policy")
+    ef.add_argument("--policy", default="q", help="q, dqn, rules or random (default q)")
+    ef.add_argument("--weights", help="weights.json of a q policy, model.json of a dqn one")
     ef.add_argument("--features", help="feature set the weights must have been trained for")
     ef.add_argument("--steps", type=int, default=5000, help="evaluation steps (5000)")
     ef.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
@@ -97,11 +100,14 @@ def build_parser() -> argparse.ArgumentParser:
     tk.add_argument("--gamma", type=float, help="discount factor (0.75)")
     tk.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
     tk.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tk.add_argument(
+        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
+    )
     tk.add_argument("--out", help="output folder (default runs/train-flock-<features>-seed<S>)")
     _common(tk)
 
     ek = ev_sub.add_parser("flock", help="a flock: the leader and N - 1 birds of one policy")
-    ek.add_argument("--policy", default="q", help="q, rules or random (default q)")
+    ek.add_argument("--policy", default="q", help="q, dqn, rules or random (default q)")
     ek.add_argument("--weights", help="weights.json of a q flock policy")
     ek.add_argument("--features", help="feature set the weights must have been trained for")
     ek.add_argument("--size", type=int, default=16, help="birds in the flock, leader included")
@@ -125,12 +131,17 @@ def build_parser() -> argparse.ArgumentParser:
     tm.add_argument("--gamma", type=float, help="discount factor (0.75)")
     tm.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
     tm.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+    tm.add_argument(
+        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
+    )
     tm.add_argument("--out", help="output folder (default runs/train-maze-seed<S>)")
     _common(tm)
 
     em = ev_sub.add_parser("maze", help="follow the planning leader through a maze")
     em.add_argument("--maze", default="test", help="maze file, or train / test (default test)")
-    em.add_argument("--policy", default="q", help="q, rules, rules-walls or random (default q)")
+    em.add_argument(
+        "--policy", default="q", help="q, dqn, rules, rules-walls or random (default q)"
+    )
     em.add_argument("--weights", help="weights.json of a q maze policy")
     em.add_argument("--features", help="feature set the weights must have been trained for")
     em.add_argument("--steps", type=int, default=1200, help="evaluation steps (1200)")
@@ -165,7 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="run the paper's experiments into one report")
     rp.add_argument(
-        "experiments", nargs="*", help="follow, flock, maze (default: every experiment)"
+        "experiments",
+        nargs="*",
+        help="follow, flock, maze, deep (default: every experiment whose extras are installed)",
     )
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
     rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")
@@ -267,6 +280,38 @@ def _print_weights(policy: Any, what: str) -> None:
     print(f"trained {what}: {weights}")
 
 
+def _learner(args: argparse.Namespace, features: str, q: Any) -> Any:
+    """A fresh DQN learner for ``--learner dqn`` (None for the linear one)."""
+    if args.learner == "linear":
+        return None
+    if args.learner != "dqn":
+        raise BoidlabError(f"--learner must be linear or dqn, got {args.learner!r}")
+    from boidlab.features import get_feature_set
+    from boidlab.policies.deep import DQNConfig, DQNPolicy
+
+    dqn = DQNConfig(gamma=q.gamma, epsilon=q.epsilon)
+    fs = get_feature_set(features)
+    return DQNPolicy(fs, dqn, seed=args.seed, epsilon=dqn.epsilon, learning=True)
+
+
+def _save_dqn(out: Path, policy: Any, config: Any, seed: int, task: str, **extra: Any) -> int:
+    from boidlab.core.config import to_dict
+    from boidlab.policies.deep import save_dqn
+
+    save_dqn(
+        out / "model.json",
+        policy,
+        seed=seed,
+        config={"experiment": task, **to_dict(config), **extra},
+    )
+    print(
+        f"trained a DQN over {policy.feature_set.name} ({policy.n_parameters} parameters, "
+        f"{policy.n_updates_} gradient steps, {policy.n_transitions_} transitions)"
+    )
+    print(f"wrote {out / 'model.json'}, learning_curve.csv and learning_curve.png")
+    return 0
+
+
 def _train_follow(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -276,6 +321,7 @@ def _train_follow(args: argparse.Namespace) -> int:
 
     _check_training_length(args)
     config = _follow_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
+    learner = _learner(args, config.features, config.q)
     out = ensure_writable_folder(args.out or f"runs/train-follow-{config.features}-seed{args.seed}")
     with tqdm(total=config.episodes, desc="training", unit="episode", disable=args.quiet) as bar:
 
@@ -283,9 +329,11 @@ def _train_follow(args: argparse.Namespace) -> int:
             bar.set_postfix(reward=f"{reward:.0f}")
             bar.update()
 
-        result = train_follow(config, args.seed, progress)
-    save_weights(out / "weights.json", result.weights_file(config, args.seed))
+        result = train_follow(config, args.seed, progress, learner=learner)
     _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    if learner is not None:
+        return _save_dqn(out, learner, config, args.seed, "follow")
+    save_weights(out / "weights.json", result.weights_file(config, args.seed))
     _print_weights(result.policy, f"{config.features} over {config.episodes} episodes")
     print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
     return 0
@@ -300,6 +348,7 @@ def _train_flock(args: argparse.Namespace) -> int:
 
     _check_training_length(args)
     config = _flock_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
+    learner = _learner(args, config.features, config.q)
     follower = None
     if args.follower_weights is not None:
         follower = load_weights(args.follower_weights, task="follow")
@@ -317,10 +366,14 @@ def _train_flock(args: argparse.Namespace) -> int:
             bar.set_postfix(reward=f"{reward:.0f}")
             bar.update()
 
-        result = train_flock(config, args.seed, follower=follower, progress=progress)
-    save_weights(out / "weights.json", result.weights_file(config, args.seed))
+        result = train_flock(
+            config, args.seed, follower=follower, progress=progress, learner=learner
+        )
     save_weights(out / "follower.json", result.follower)
     _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    if learner is not None:
+        return _save_dqn(out, learner, config, args.seed, "flock")
+    save_weights(out / "weights.json", result.weights_file(config, args.seed))
     _print_weights(
         result.policy,
         f"{config.features} over {config.episodes} trio and {config.crowd_episodes} crowd episodes",
@@ -336,7 +389,7 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
     from boidlab.policies import POLICY_NAMES
     from boidlab.storage.weights import load_weights
 
-    require_choice("eval", "policy", args.policy, policies or POLICY_NAMES)
+    require_choice("eval", "policy", args.policy, (*(policies or POLICY_NAMES), "dqn"))
     require_probability("eval", epsilon=args.epsilon)
     if args.steps <= 0:
         raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
@@ -344,6 +397,15 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
     if args.features is not None:
         get_feature_set(args.features)
+    if args.policy == "dqn":
+        from boidlab.policies.deep import load_dqn
+
+        if args.weights is None:
+            raise BoidlabError(
+                f"the dqn policy needs --weights FILE (train one with: "
+                f"boidlab train {task} --learner dqn)"
+            )
+        return load_dqn(args.weights, task=task)
     if args.policy != "q":
         if args.weights is not None:
             raise BoidlabError(f"--weights is only used by the q policy, not {args.policy}")
@@ -353,6 +415,14 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
             f"the q policy needs --weights FILE (train one with: boidlab train {task})"
         )
     return load_weights(args.weights, features=args.features, task=task)
+
+
+def _made(args: argparse.Namespace, make: Any, config: Any, weights: Any) -> Any:
+    """The policy to evaluate: the loaded DQN as it is, else ``make``'s."""
+    if args.policy == "dqn":
+        weights.epsilon = args.epsilon
+        return weights
+    return make(args.policy, config, weights=weights, epsilon=args.epsilon)
 
 
 def _finish_eval(
@@ -393,7 +463,7 @@ def _eval_follow(args: argparse.Namespace) -> int:
     config = _follow_config(args)
     if weights is not None:
         config = replace(config, features=weights.feature_set.name)
-    policy = make_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    policy = _made(args, make_policy, config, weights)
     episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
     totals = summarize_follow(episode.metrics)
     _finish_eval(
@@ -430,11 +500,11 @@ def _eval_flock(args: argparse.Namespace) -> int:
         if args.follower_weights is not None:
             fw = load_weights(args.follower_weights, task="follow")
             follower = LinearQPolicy(fw.feature_set, fw.weights)
-        elif weights is not None:
+        elif weights is not None and args.policy == "q":
             follower = follower_from_weights(weights)
         if follower is None:
             follower = default_follower(config)
-    policy = make_flock_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    policy = _made(args, make_flock_policy, config, weights)
     episode = evaluate_flock(
         config,
         policy,
@@ -470,6 +540,7 @@ def _train_maze(args: argparse.Namespace) -> int:
     _check_training_length(args)
     config = _maze_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
     maze = resolve_maze(args.maze)
+    learner = _learner(args, config.features, config.q)
     out = ensure_writable_folder(args.out or f"runs/train-maze-seed{args.seed}")
     with tqdm(total=config.episodes, desc="training", unit="trial", disable=args.quiet) as bar:
 
@@ -477,7 +548,10 @@ def _train_maze(args: argparse.Namespace) -> int:
             bar.set_postfix(reward=f"{reward:.0f}")
             bar.update()
 
-        result = train_maze(config, args.seed, maze, progress)
+        result = train_maze(config, args.seed, maze, progress, learner=learner)
+    if learner is not None:
+        _write_curve(out, result.episode_rewards, result.episode_td_errors)
+        return _save_dqn(out, learner, config, args.seed, "maze", maze=maze.name)
     wf = result.weights_file(config, args.seed)
     wf.config["maze"] = maze.name
     save_weights(out / "weights.json", wf)
@@ -501,7 +575,7 @@ def _eval_maze(args: argparse.Namespace) -> int:
     weights = _eval_inputs(args, "maze", MAZE_POLICIES)
     config = _maze_config(args)
     maze = resolve_maze(args.maze)
-    policy = make_maze_policy(args.policy, config, weights=weights, epsilon=args.epsilon)
+    policy = _made(args, make_maze_policy, config, weights)
     episode = evaluate_maze(
         config, maze, policy, args.seed, steps=args.steps, record=bool(args.trajectory)
     )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -213,7 +214,7 @@ class FlockTrainResult:
     crowd stage's (``config.episodes`` and ``config.crowd_episodes`` of them).
     """
 
-    policy: LinearQPolicy
+    policy: Any
     follower: WeightsFile
     episode_rewards: NDArray[np.float64]
     episode_td_errors: NDArray[np.float64]
@@ -260,9 +261,15 @@ def train_flock(
     *,
     follower: WeightsFile | None = None,
     progress: Callable[[int, float], None] | None = None,
+    learner: Any = None,
 ) -> FlockTrainResult:
     """The curriculum: train (or take) the follower, Q-learn the third bird in the
-    trio, then let it go on learning in a crowd of copies of itself (:func:`crowd_stage`)."""
+    trio, then let it go on learning in a crowd of copies of itself (:func:`crowd_stage`).
+
+    ``learner``: a fresh learning policy to train instead of the linear
+    Q-learner (a :class:`boidlab.policies.deep.DQNPolicy`); the follower is
+    the linear one of the follow experiment either way.
+    """
     follower_rewards = np.zeros(0)
     if follower is None:
         trained = train_follow(config.follow_config, seed)
@@ -278,6 +285,7 @@ def train_flock(
         lambda p, streams: run_flock_episode(
             config, p, 3, streams, config.steps, follower=follower_policy, metrics=False
         ),
+        learner=learner,
         progress=progress,
     )
     if config.crowd_episodes:
@@ -289,31 +297,25 @@ def train_flock(
 
 def crowd_stage(
     config: FlockConfig,
-    policy: LinearQPolicy,
+    policy: Any,
     seed: int,
     *,
     progress: Callable[[int, float], None] | None = None,
-) -> tuple[LinearQPolicy, NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
     """Go on training ``policy`` where it will fly: among copies of itself.
 
     Beyond the paper. In each of ``config.crowd_episodes`` episodes one bird
     learns in a flock of ``config.crowd_size`` (the leader, the learner and
-    greedy copies of the learner's weights as they were at the episode's
-    start). In the trio a third bird seldom meets two others at once, so the
-    Crash-bird weights it learns vary from seed to seed; in the crowd it meets
-    them often. Episode e continues the training stream at index
-    ``config.episodes + e``; the step size keeps counting the trio's updates.
-    Returns the greedy policy and, per episode, the learner's reward and mean
-    |TD error|.
+    greedy copies of the learner as it was at the episode's start,
+    ``policy.frozen_copy()``). In the trio a third bird seldom meets two
+    others at once, so the Crash-bird weights it learns vary from seed to
+    seed; in the crowd it meets them often. Episode e continues the training
+    stream at index ``config.episodes + e``; the learner keeps what it has
+    learned (and, for the linear one, its step size keeps counting down).
+    Returns the policy, greedy again, and per episode the learner's reward and
+    mean |TD error|.
     """
-    learner = LinearQPolicy(
-        policy.feature_set,
-        policy.weights_,
-        epsilon=config.crowd_epsilon,
-        config=config.q,
-        learning=True,
-        n_updates=policy.n_updates_,
-    )
+    policy.learning, policy.epsilon = True, config.crowd_epsilon
     rewards = np.empty(config.crowd_episodes)
     td = np.empty(config.crowd_episodes)
     learner_bird = np.array([1])
@@ -321,18 +323,17 @@ def crowd_stage(
     for e in range(config.crowd_episodes):
         index = config.episodes + e
         streams = episode_stream(seed, Purpose.TRAIN, index)
-        copies = LinearQPolicy(learner.feature_set, learner.weights_.copy())
         state, path = start_flock(config, streams, [Role.LEARNER] * (config.crowd_size - 1))
-        teams = [Team(copies_birds, copies), Team(learner_bird, learner)]
+        teams = [Team(copies_birds, policy.frozen_copy()), Team(learner_bird, policy)]
         setup = Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
-        learner.reset_td_stats()
+        policy.reset_td_stats()
         episode = run_episode(setup, config.steps, metrics=False)
         rewards[e] = episode.team_rewards[:, -1].sum()
-        td[e] = learner.mean_abs_td
+        td[e] = policy.mean_abs_td
         if progress is not None:
             progress(index, float(rewards[e]))
-    trained = LinearQPolicy(learner.feature_set, learner.weights_, n_updates=learner.n_updates_)
-    return trained, rewards, td
+    policy.learning, policy.epsilon = False, 0.0
+    return policy, rewards, td
 
 
 def make_flock_policy(

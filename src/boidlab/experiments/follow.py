@@ -156,7 +156,7 @@ def run_follow_episode(
 class TrainResult:
     """A trained follower: its policy and learning curve (one row per episode)."""
 
-    policy: LinearQPolicy
+    policy: Any
     episode_rewards: NDArray[np.float64]
     episode_td_errors: NDArray[np.float64]
     experiment: str = "follow"
@@ -176,10 +176,14 @@ def train_follow(
     config: FollowConfig,
     seed: int,
     progress: Callable[[int, float], None] | None = None,
+    *,
+    learner: Any = None,
 ) -> TrainResult:
     """Q-learn a follower over ``config.episodes`` episodes; ``progress(e, reward)`` per episode.
 
-    Returns the trained policy, greedy (epsilon 0) and no longer learning.
+    ``learner``: a fresh learning policy to train instead of the linear one (a
+    :class:`boidlab.policies.deep.DQNPolicy`). Returns the trained policy,
+    greedy (epsilon 0) and no longer learning.
     """
     policy, rewards, td = q_learn(
         config.features,
@@ -187,6 +191,7 @@ def train_follow(
         config.episodes,
         seed,
         lambda p, streams: run_follow_episode(config, p, streams, config.steps, metrics=False),
+        learner=learner,
         progress=progress,
     )
     return TrainResult(policy, rewards, td)

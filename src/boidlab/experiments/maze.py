@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -174,8 +175,13 @@ def train_maze(
     seed: int,
     maze: Maze | None = None,
     progress: Callable[[int, float], None] | None = None,
+    *,
+    learner: Any = None,
 ) -> TrainResult:
-    """Q-learn the maze follower over ``config.episodes`` trials (default: the train maze)."""
+    """Q-learn the maze follower over ``config.episodes`` trials (default: the train maze).
+
+    ``learner``: a fresh learning policy to train instead of the linear one.
+    """
     maze = maze or resolve_maze("train")
     policy, rewards, td = q_learn(
         config.features,
@@ -183,6 +189,7 @@ def train_maze(
         config.episodes,
         seed,
         lambda p, streams: run_maze_episode(config, maze, p, streams, config.steps, metrics=False),
+        learner=learner,
         progress=progress,
     )
     return TrainResult(policy, rewards, td, experiment="maze")

@@ -14,6 +14,7 @@ import numpy as np
 
 from boidlab import __version__
 from boidlab.core.errors import BoidlabError
+from boidlab.experiments.deep_reproduce import reproduce_deep
 from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
 from boidlab.experiments.html import markdown_to_html
@@ -26,8 +27,19 @@ EXPERIMENTS: dict[str, Reproduction] = {
     "follow": reproduce_follow,
     "flock": reproduce_flock,
     "maze": reproduce_maze,
+    "deep": reproduce_deep,
 }
 """Experiments in report order."""
+
+
+def _torch_missing() -> str | None:
+    from boidlab.policies.deep import torch_available
+
+    return None if torch_available() else "PyTorch is not installed: pip install 'boidlab[deep]'"
+
+
+OPTIONAL: dict[str, Callable[[], str | None]] = {"deep": _torch_missing}
+"""Experiments that need an extra: name -> why it cannot run here (None when it can)."""
 
 
 def reproduce(
@@ -53,6 +65,14 @@ def reproduce(
             raise BoidlabError(
                 f"unknown experiment {name!r}; valid names are {', '.join(EXPERIMENTS)}"
             )
+    skipped: dict[str, str] = {}
+    for name, missing in OPTIONAL.items():
+        why = missing() if name in chosen else None
+        if why is not None:
+            if names:  # asked for by name: say so and stop
+                raise BoidlabError(f"boidlab reproduce {name} cannot run: {why}")
+            skipped[name] = why
+    chosen = [name for name in chosen if name not in skipped]
     if seeds < 1:
         raise BoidlabError(f"--seeds must be at least 1, got {seeds}")
     folder = ensure_writable_folder(out)
@@ -71,8 +91,10 @@ def reproduce(
         sections.append(section)
     total = time.perf_counter() - started
     top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
+    if skipped:
+        top = {**top, "skipped": skipped}
     write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
-    report = _report(sections, results, command, full, workers, total)
+    report = _report(sections, results, command, full, workers, total, skipped)
     write_text(folder / "report.md", report)
     write_text(folder / "report.html", markdown_to_html(report, folder))
     return top
@@ -85,6 +107,7 @@ def _report(
     full: bool,
     workers: int,
     total: float,
+    skipped: dict[str, str] | None = None,
 ) -> str:
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     timings = ", ".join(f"{k} {v['wall_time_s']:.0f} s" for k, v in results.items())
@@ -102,4 +125,6 @@ def _report(
         "and each seed's.",
         "",
     ]
+    for name, why in (skipped or {}).items():
+        head += [f"Skipped `{name}`: {why}.", ""]
     return "\n".join(head + sections) + "\n"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,7 +13,7 @@ from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import get_feature_set
 from boidlab.policies import LinearQPolicy, QConfig
 
-EpisodeRunner = Callable[[LinearQPolicy, Streams], Episode]
+EpisodeRunner = Callable[[Any, Streams], Episode]
 
 
 def q_learn(
@@ -23,15 +24,24 @@ def q_learn(
     run: EpisodeRunner,
     *,
     learner_team: int = -1,
+    learner: Any = None,
     progress: Callable[[int, float], None] | None = None,
-) -> tuple[LinearQPolicy, NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
     """Train a fresh learner over ``episodes`` episodes of ``run(policy, streams)``.
 
-    Each episode gets its own streams from ``seed``. Returns the policy, greedy
-    (epsilon 0) and no longer learning, and per episode the learner's total
-    reward (its team, ``learner_team``, alone) and mean |TD error|.
+    The learner is a linear Q-learner over ``features`` with the settings ``q``
+    unless ``learner`` is given: any policy that learns as it acts (learning,
+    epsilon, reset_td_stats and mean_abs_td, as :class:`LinearQPolicy` and
+    :class:`boidlab.policies.deep.DQNPolicy` have). Each episode gets its own
+    streams from ``seed``. Returns the policy, greedy (epsilon 0) and no longer
+    learning, and per episode the learner's total reward (its team,
+    ``learner_team``, alone) and mean |TD error|.
     """
-    policy = LinearQPolicy(get_feature_set(features), epsilon=q.epsilon, config=q, learning=True)
+    policy = learner
+    if policy is None:
+        policy = LinearQPolicy(
+            get_feature_set(features), epsilon=q.epsilon, config=q, learning=True
+        )
     rewards = np.empty(episodes)
     td = np.empty(episodes)
     for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, episodes)):

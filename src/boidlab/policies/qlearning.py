@@ -164,6 +164,10 @@ class LinearQPolicy(Policy):
         self._pending_phi = None
         self._pending_rewards = None
 
+    def frozen_copy(self) -> LinearQPolicy:
+        """A greedy copy of the current weights that does not learn."""
+        return LinearQPolicy(self.feature_set, self.weights_.copy(), n_updates=self.n_updates_)
+
     def reset_td_stats(self) -> None:
         """Forget the TD errors collected so far (call at the start of an episode)."""
         self._td_abs_sum = 0.0

@@ -279,3 +279,32 @@ def json_key(value: Any) -> Any:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return (0, value, "")
     return (1, 0, str(value))
+
+
+def plot_cost_curves(
+    path: str | os.PathLike[str],
+    curves: Mapping[str, tuple[NDArray[Any], NDArray[np.float64], NDArray[np.float64]]],
+    title: str = "Learning curves",
+) -> None:
+    """Reward per episode against environment steps (left) and wall-clock seconds (right).
+
+    curves: label -> (steps (E,) after each episode, seconds (K, E) since training
+    began, rewards (K, E)), K seeds. Lines are means over seeds, bands min to max.
+    """
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for label, (steps, seconds, rewards) in curves.items():
+        r = np.atleast_2d(rewards)
+        mean = r.mean(axis=0)
+        (line,) = left.plot(steps, mean, label=f"{label} (mean of {r.shape[0]} seeds)")
+        left.fill_between(steps, r.min(axis=0), r.max(axis=0), color=line.get_color(), alpha=0.2)
+        right.plot(np.atleast_2d(seconds).mean(axis=0), mean, color=line.get_color(), label=label)
+    left.set_xlabel("environment steps (learner decisions)")
+    right.set_xlabel("wall-clock seconds of training (mean over seeds)")
+    right.set_xscale("log")
+    left.set_ylabel("total reward per episode")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+    left.legend()
+    fig.suptitle(title)
+    _save(fig, path)

@@ -1,0 +1,47 @@
+"""``boidlab reproduce`` and the experiments that need an extra (deep needs PyTorch)."""
+
+import json
+
+from boidlab.cli.main import main
+from boidlab.experiments import reproduce as rp
+
+
+def fake(name):
+    def run(out, seeds, **_kwargs):
+        out.mkdir(parents=True, exist_ok=True)
+        return {"experiment": name, "seeds": seeds}, f"## {name} section\n"
+
+    return run
+
+
+def without_torch(monkeypatch):
+    monkeypatch.setattr(rp, "EXPERIMENTS", {"follow": fake("follow"), "deep": fake("deep")})
+    monkeypatch.setattr(rp, "OPTIONAL", {"deep": lambda: "PyTorch is not installed: pip it"})
+
+
+def test_reproduce_everything_skips_what_cannot_run_and_says_why(tmp_path, monkeypatch):
+    without_torch(monkeypatch)
+    top = rp.reproduce([], tmp_path / "run", seeds=1, progress=False)
+    assert top["experiment"] == "follow" and top["skipped"] == {
+        "deep": "PyTorch is not installed: pip it"
+    }
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert "Skipped `deep`: PyTorch is not installed: pip it." in report
+    assert "## follow section" in report and "## deep section" not in report
+    assert json.loads((tmp_path / "run" / "results.json").read_text())["skipped"]
+
+
+def test_reproduce_deep_by_name_without_its_extra_is_one_clear_error(tmp_path, monkeypatch, capsys):
+    without_torch(monkeypatch)
+    code = main(["reproduce", "deep", "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "boidlab reproduce deep cannot run: PyTorch is not installed" in err
+    assert "Traceback" not in err and not (tmp_path / "run" / "report.md").exists()
+
+
+def test_reproduce_runs_the_optional_experiment_when_its_extra_is_there(tmp_path, monkeypatch):
+    monkeypatch.setattr(rp, "EXPERIMENTS", {"follow": fake("follow"), "deep": fake("deep")})
+    monkeypatch.setattr(rp, "OPTIONAL", {"deep": lambda: None})
+    top = rp.reproduce([], tmp_path / "run", seeds=1, progress=False)
+    assert set(top["experiments"]) == {"follow", "deep"} and "skipped" not in top
