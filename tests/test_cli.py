@@ -132,7 +132,7 @@ def bad(capsys, *argv):
         (["train", "follow", "--episodes", "0"], "--episodes must be"),
         (
             ["eval", "follow", "--policy", "boids"],
-            "eval.policy must be one of q, random, rules, got 'boids'",
+            "eval.policy must be one of dqn, q, random, rules, got 'boids'",
         ),
         (
             ["train", "follow", "--features", "follow-v9"],

@@ -123,20 +123,27 @@ class Maze:
         return dist, near
 
 
-def collide(before: FlockState, after: FlockState, maze: Maze, samples: int = 8) -> FlockState:
+def collide(
+    before: FlockState,
+    after: FlockState,
+    maze: Maze,
+    samples: int = 8,
+    exempt: tuple[int, ...] = (),
+) -> FlockState:
     """Stop every bird whose move from ``before`` to ``after`` runs into a wall.
 
     Each move is checked as a segment, sampled at ``samples`` points (finer
     than a cell for any speed up to a cell per step): a bird that would enter
     a wall stays at the last free sample, its speed drops to 0 and it is
     marked ``touched``. Birds already inside a wall (never, unless placed
-    there) are left where they are.
+    there) are left where they are. Birds in ``exempt`` fly over the walls.
     """
     start = before.positions
     move = after.positions - start
     t = np.arange(1, samples + 1) / samples  # (S,)
     points = start[:, None, :] + t[None, :, None] * move[:, None, :]  # (N, S, 2)
     blocked = maze.is_wall(points)  # (N, S)
+    blocked[list(exempt)] = False
     touched = blocked.any(axis=1)
     first = np.where(touched, np.argmax(blocked, axis=1), samples)
     keep = (first / samples)[:, None]  # fraction of the move that stays free

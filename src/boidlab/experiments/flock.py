@@ -8,6 +8,7 @@ flock, each acting on its own.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -23,8 +24,9 @@ from boidlab.core.config import (
     to_dict,
 )
 from boidlab.core.errors import BoidlabError, ConfigError
-from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.geometry import distances, heading_vectors, signed_turn, vector_headings
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
+from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
@@ -33,7 +35,9 @@ from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episod
 from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
+from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
+from boidlab.planning.leader import WaypointPath
 from boidlab.policies import (
     POLICY_NAMES,
     FollowerRulesPolicy,
@@ -112,12 +116,17 @@ def check_size(size: int) -> None:
 
 
 class FlockTask:
-    """Reward and metrics of flocking."""
+    """Reward and metrics of flocking; with a maze (an obstacle course) also its walls.
 
-    metric_names = tuple(FLOCK_METRICS)
+    Among walls the reward adds ``reward.wall`` for a bird that touches one or
+    ends its step within the wall radius, and ``wall_touches`` (birds that ran
+    into a wall this step) joins the metrics.
+    """
 
-    def __init__(self, config: FlockConfig) -> None:
+    def __init__(self, config: FlockConfig, maze: Maze | None = None) -> None:
         self.config = config
+        self.maze = maze
+        self.metric_names = tuple(FLOCK_METRICS) + (("wall_touches",) if maze else ())
 
     def reward(
         self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
@@ -129,27 +138,43 @@ class FlockTask:
         c_after = distances(after.positions[birds], centroids_of_others(after.positions, birds))
         l_before = distances(before.positions[birds], before.positions[LEADER])
         l_after = distances(after.positions[birds], after.positions[LEADER])
-        return self.config.reward(crashes, c_before, c_after, l_before, l_after)
+        reward = self.config.reward(crashes, c_before, c_after, l_before, l_after)
+        if self.maze is not None:
+            close = self.maze.wall_distance(after.positions[birds], WALL_REACH) < WALL_RADIUS
+            if after.touched is not None:
+                close |= after.touched[birds]
+            reward = reward + np.where(close, self.config.reward.wall, 0.0)
+        return reward
 
     def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
-        return flock_step_metrics(
+        values = flock_step_metrics(
             after.positions,
             after.headings,
             after.roles == Role.LEADER,
             self.config.world.crash_radius,
             self.config.group_radius,
         )
+        if self.maze is not None:
+            touched = 0 if after.touched is None else int(after.touched.sum())
+            values["wall_touches"] = float(touched)
+        return values
 
 
 def start_flock(
-    config: FlockConfig, streams: Streams, roles: list[Role]
+    config: FlockConfig, streams: Streams, roles: list[Role], course: Course | None = None
 ) -> tuple[FlockState, LeaderPath]:
     """The leader at its path's start, the others in a disc behind it.
 
     roles: one per bird after the leader. Headings within 30 degrees of the
-    leader's, speeds the leader's.
+    leader's, speeds the leader's. On a course the leader flies its plan
+    (:func:`course_leader`), or straight over the walls to the goal.
     """
-    path = make_leader_path(config.leader, config.world)
+    if course is None:
+        path = make_leader_path(config.leader, config.world)
+    elif course.leader_over_walls:
+        path = StraightPath(config.leader, config.world, course.maze)
+    else:
+        path = course_leader(config, course.maze)
     leader_pos, leader_heading = path.start(streams.leader)
     rng = streams.init
     n_others = len(roles)
@@ -168,14 +193,63 @@ def start_flock(
     return state, path
 
 
+@dataclass(frozen=True)
+class Course:
+    """Walls for a flock to fly among, and how its leader crosses them.
+
+    ``leader_over_walls``: the leader flies straight from the maze's start to
+    its goal over every wall (a leader higher up, or a virtual one); else it
+    plans its way round them (:func:`course_leader`).
+    """
+
+    maze: Maze
+    leader_over_walls: bool = False
+
+
+class StraightPath(LeaderPath):
+    """Straight from a maze's start to its goal at the leader's speed; lands at the goal."""
+
+    def __init__(self, config: LeaderConfig, world: WorldConfig, maze: Maze) -> None:
+        super().__init__(config, world)
+        self.origin, self.goal = maze.centre(maze.start), maze.centre(maze.goal)
+
+    def start(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        return self.origin.copy(), float(vector_headings(self.goal - self.origin))
+
+    def control(
+        self, position: np.ndarray, heading: float, speed: float, rng: np.random.Generator
+    ) -> tuple[float, float]:
+        if np.linalg.norm(self.goal - position) <= max(speed, 1e-9):
+            return 0.0, -speed  # landed
+        turn = signed_turn(heading, float(vector_headings(self.goal - position)))
+        return float(np.clip(turn, -12.0, 12.0)), self._hold_speed(speed)
+
+
+def course_leader(config: FlockConfig, maze: Maze) -> LeaderPath:
+    """A leader that plans its way through ``maze`` (uniform cost search, smoothed),
+    keeping three cells from walls where it can; each maze is planned once."""
+    key = (id(maze), config.leader, config.world)
+    if key not in _PLANS or _PLANS[key][0] is not maze:
+        _PLANS[key] = (maze, WaypointPath(config.leader, config.world, maze, clearance=3))
+    return copy.copy(_PLANS[key][1])
+
+
+_PLANS: dict[tuple[int, LeaderConfig, WorldConfig], tuple[Maze, WaypointPath]] = {}
+
+
 def flock_setup(
     config: FlockConfig,
     policy: Policy,
     size: int,
     streams: Streams,
     follower: Policy | None = None,
+    course: Course | None = None,
 ) -> Setup:
-    """``size`` birds: the leader, the follower if given (bird 1), the rest ``policy``'s."""
+    """``size`` birds: the leader, the follower if given (bird 1), the rest ``policy``'s.
+
+    On a course (walls and obstacles) every move but an overflying leader's is
+    checked against the walls.
+    """
     check_size(size)
     n_follow = 1 if follower is not None else 0
     if size - 1 - n_follow < 1:
@@ -183,11 +257,26 @@ def flock_setup(
     roles = [Role.FOLLOWER] * n_follow + [_ROLES.get(policy.name, Role.LEARNER)] * (
         size - 1 - n_follow
     )
-    state, path = start_flock(config, streams, roles)
+    state, path = start_flock(config, streams, roles, course)
     teams = [Team(np.arange(1 + n_follow, size), policy)]
     if follower is not None:
         teams.insert(0, Team(np.array([1]), follower))
-    return Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
+    return _setup(config, state, path, teams, streams, course)
+
+
+def _setup(
+    config: FlockConfig,
+    state: FlockState,
+    path: LeaderPath,
+    teams: list[Team],
+    streams: Streams,
+    course: Course | None,
+) -> Setup:
+    if course is None:
+        return Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
+    exempt = (LEADER,) if course.leader_over_walls else ()
+    task = FlockTask(config, course.maze)
+    return Setup(state, path, LEADER, teams, task, config.world, streams, course.maze, exempt)
 
 
 def run_flock_episode(
@@ -200,9 +289,10 @@ def run_flock_episode(
     follower: Policy | None = None,
     record: bool = False,
     metrics: bool = True,
+    course: Course | None = None,
 ) -> Episode:
     """One flock episode (see :func:`flock_setup`)."""
-    setup = flock_setup(config, policy, size, streams, follower)
+    setup = flock_setup(config, policy, size, streams, follower, course)
     return run_episode(setup, steps, record=record, metrics=metrics)
 
 
@@ -262,13 +352,15 @@ def train_flock(
     follower: WeightsFile | None = None,
     progress: Callable[[int, float], None] | None = None,
     learner: Any = None,
+    course: Course | None = None,
 ) -> FlockTrainResult:
     """The curriculum: train (or take) the follower, Q-learn the third bird in the
     trio, then let it go on learning in a crowd of copies of itself (:func:`crowd_stage`).
 
     ``learner``: a fresh learning policy to train instead of the linear
     Q-learner (a :class:`boidlab.policies.deep.DQNPolicy`); the follower is
-    the linear one of the follow experiment either way.
+    the linear one of the follow experiment either way. ``course``: train
+    among its walls and obstacles (the trio and the crowd).
     """
     follower_rewards = np.zeros(0)
     if follower is None:
@@ -283,13 +375,22 @@ def train_flock(
         config.episodes,
         seed,
         lambda p, streams: run_flock_episode(
-            config, p, 3, streams, config.steps, follower=follower_policy, metrics=False
+            config,
+            p,
+            3,
+            streams,
+            config.steps,
+            follower=follower_policy,
+            metrics=False,
+            course=course,
         ),
         learner=learner,
         progress=progress,
     )
     if config.crowd_episodes:
-        policy, crowd_rewards, crowd_td = crowd_stage(config, policy, seed, progress=progress)
+        policy, crowd_rewards, crowd_td = crowd_stage(
+            config, policy, seed, progress=progress, course=course
+        )
         rewards = np.concatenate([rewards, crowd_rewards])
         td = np.concatenate([td, crowd_td])
     return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
@@ -301,6 +402,7 @@ def crowd_stage(
     seed: int,
     *,
     progress: Callable[[int, float], None] | None = None,
+    course: Course | None = None,
 ) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
     """Go on training ``policy`` where it will fly: among copies of itself.
 
@@ -323,9 +425,10 @@ def crowd_stage(
     for e in range(config.crowd_episodes):
         index = config.episodes + e
         streams = episode_stream(seed, Purpose.TRAIN, index)
-        state, path = start_flock(config, streams, [Role.LEARNER] * (config.crowd_size - 1))
+        roles = [Role.LEARNER] * (config.crowd_size - 1)
+        state, path = start_flock(config, streams, roles, course)
         teams = [Team(copies_birds, policy.frozen_copy()), Team(learner_bird, policy)]
-        setup = Setup(state, path, LEADER, teams, FlockTask(config), config.world, streams)
+        setup = _setup(config, state, path, teams, streams, course)
         policy.reset_td_stats()
         episode = run_episode(setup, config.steps, metrics=False)
         rewards[e] = episode.team_rewards[:, -1].sum()
@@ -359,10 +462,13 @@ def evaluate_flock(
     *,
     follower: Policy | None = None,
     record: bool = False,
+    course: Course | None = None,
 ) -> Episode:
     """One evaluation run of a flock of ``size``; the seed fixes the leader and the start."""
     (streams,) = episode_streams(seed, Purpose.EVAL, 1)
-    return run_flock_episode(config, policy, size, streams, steps, follower=follower, record=record)
+    return run_flock_episode(
+        config, policy, size, streams, steps, follower=follower, record=record, course=course
+    )
 
 
 def default_follower(config: FlockConfig) -> Policy:

@@ -19,6 +19,7 @@ from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
 from boidlab.experiments.html import markdown_to_html
 from boidlab.experiments.maze_reproduce import reproduce_maze
+from boidlab.experiments.split_reproduce import reproduce_split
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
 Reproduction = Callable[..., tuple[dict[str, Any], str]]
@@ -27,6 +28,7 @@ EXPERIMENTS: dict[str, Reproduction] = {
     "follow": reproduce_follow,
     "flock": reproduce_flock,
     "maze": reproduce_maze,
+    "split": reproduce_split,
     "deep": reproduce_deep,
 }
 """Experiments in report order."""

@@ -73,6 +73,8 @@ class Setup:
     world: WorldConfig
     streams: Streams
     maze: Maze | None = None
+    wall_exempt: tuple[int, ...] = ()
+    """Birds the walls do not stop (a leader that flies over them)."""
 
 
 class Simulation:
@@ -105,7 +107,7 @@ class Simulation:
             speed_changes[team.birds] = controls.speed_changes
         after = integrate(state, turns, speed_changes, su.world.max_speed)
         if su.maze is not None:
-            after = collide(state, after, su.maze)
+            after = collide(state, after, su.maze, exempt=su.wall_exempt)
         rewards = np.empty(len(su.teams))
         for k, team in enumerate(su.teams):
             r = su.task.reward(state, after, team.birds)

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.world import Candidates
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
+from boidlab.features.flock import FLOCK_V1
 from boidlab.features.follow import FOLLOW_V2
 
 WALL_RADIUS = 15.0
@@ -42,4 +43,21 @@ MAZE_V1 = FeatureSet(
     feature_names=(*FOLLOW_V2.feature_names, "wall_close_inverse"),
     compute=_maze_v1,
     description="follow-v2 plus inverse distance to the nearest wall inside the wall radius",
+)
+
+
+def _flock_walls_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    flock = FLOCK_V1(snapshot, birds)  # compiled where it can be
+    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
+
+
+FLOCK_WALLS_V1 = FeatureSet(
+    name="flock-walls-v1",
+    task="flock",
+    feature_names=(*FLOCK_V1.feature_names, "wall_close_inverse"),
+    compute=_flock_walls_v1,
+    description=(
+        "flock-v1 plus maze-v1's inverse distance to the nearest wall or obstacle inside the "
+        "wall radius: birds sense obstacles as they sense walls (0 where there are none)"
+    ),
 )

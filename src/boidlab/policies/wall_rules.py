@@ -34,14 +34,23 @@ class WallRulesConfig:
 
 
 class WallAwareFollowerPolicy(Policy):
-    """The Reynolds-style follower with wall separation; needs a maze in the snapshot."""
+    """The Reynolds-style follower with wall separation; needs a maze in the snapshot.
+
+    ``base`` puts the same wall urge on another rule-based policy instead (the
+    obstacle course's Reynolds flock).
+    """
 
     name = "rules-walls"
 
     def __init__(
-        self, follower: FollowerRulesConfig | None = None, walls: WallRulesConfig | None = None
+        self,
+        follower: FollowerRulesConfig | None = None,
+        walls: WallRulesConfig | None = None,
+        *,
+        base: Policy | None = None,
     ) -> None:
-        self.follower = FollowerRulesPolicy(follower)
+        # base: any rule-based policy to add the wall urge to (the Reynolds flock, say)
+        self.follower = base if base is not None else FollowerRulesPolicy(follower)
         self.walls = walls or WallRulesConfig()
 
     def act(

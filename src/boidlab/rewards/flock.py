@@ -25,6 +25,11 @@ class FlockReward:
     centroid: float = doc("Added when the step took it closer to the flock's centroid.", 2.0)
     closer: float = doc("Added when the step took it closer to the leader.", 5.0)
     farther: float = doc("Added when it did not.", -1.0)
+    wall: float = doc(
+        "Added when the bird touches a wall or obstacle, or ends the step within the wall "
+        "radius of one (only where there are walls: obstacle courses).",
+        -20.0,
+    )
     combine: str = doc(
         "'exclusive': a crash term replaces the centroid and leader terms; 'sum': all "
         "three add up, as Section 4.2.3 writes.",

@@ -184,11 +184,13 @@ def animate_flock(
     is_leader: NDArray[np.bool_],
     title: str,
     fps: int = 12,
+    obstacles: tuple[tuple[float, float, float], ...] = (),
 ) -> None:
     """A GIF of a flock (T frames): arrows along the headings, the leader in red.
 
-    positions: (T, N, 2); headings: (T, N) degrees. Drawn with matplotlib and
-    written by Pillow, so it needs nothing beyond the core install.
+    positions: (T, N, 2); headings: (T, N) degrees; obstacles: discs (x, y,
+    radius) drawn in grey. Drawn with matplotlib and written by Pillow, so it
+    needs nothing beyond the core install.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -197,6 +199,8 @@ def animate_flock(
 
     def draw(t: int) -> None:
         ax.clear()
+        for x, y, r in obstacles:
+            ax.add_patch(plt.Circle((x, y), r, color="0.6", zorder=0))
         _draw_flock(ax, positions[t], headings[t], is_leader, f"{title}, step {t + 1}")
 
     anim = FuncAnimation(fig, draw, frames=positions.shape[0])
@@ -302,9 +306,41 @@ def plot_cost_curves(
     left.set_xlabel("environment steps (learner decisions)")
     right.set_xlabel("wall-clock seconds of training (mean over seeds)")
     right.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    right.xaxis.set_minor_formatter(NullFormatter())
     left.set_ylabel("total reward per episode")
     for ax in (left, right):
         ax.grid(alpha=0.3)
     left.legend()
     fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_groups_over_time(
+    path: str | os.PathLike[str],
+    panels: Mapping[str, Mapping[str, NDArray[np.float64]]],
+    marks: Mapping[str, float] | None = None,
+) -> None:
+    """Number of groups against the step, one panel per flock.
+
+    panels: title -> label -> (K seeds, T) groups; lines are means, bands min to
+    max. marks: label -> step of a vertical dotted line (the obstacle).
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 3.8), squeeze=False)
+    for ax, (title, curves) in zip(axes[0], panels.items(), strict=True):
+        for label, values in curves.items():
+            v = np.atleast_2d(values)
+            t = np.arange(1, v.shape[1] + 1)
+            (line,) = ax.plot(t, v.mean(axis=0), label=f"{label} (mean of {v.shape[0]} seeds)")
+            ax.fill_between(t, v.min(axis=0), v.max(axis=0), color=line.get_color(), alpha=0.15)
+        for label, step in (marks or {}).items():
+            ax.axvline(step, color="0.4", ls=":", lw=1.2)
+            ax.text(step, ax.get_ylim()[1], f" {label}", va="top", fontsize="small")
+        ax.set_xlabel("step")
+        ax.set_ylabel("groups (birds within 60 of each other)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
     _save(fig, path)

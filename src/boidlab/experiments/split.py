@@ -1,0 +1,226 @@
+"""Splitting around an obstacle and merging again (the paper's Section 6.2, third question).
+
+An obstacle course: an open field walled round, with round obstacles in the
+leader's way. The leader plans its path through it with uniform cost search
+(as in the maze); the flock follows. An obstacle wider than the flock cannot
+be passed on one side without crowding, so the flock either splits around it
+and merges again behind it, or squeezes past on the leader's side. Birds
+sense obstacles as they sense walls: the learner through ``flock-walls-v1``
+(flock-v1 plus maze-v1's wall feature), the Reynolds flock through the
+``rules-walls`` urge. The learner is trained with the flocking curriculum
+(trio, then crowd stage) in the course itself.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_positive
+from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.core.maze import Maze
+from boidlab.experiments.flock import (
+    Course,
+    FlockConfig,
+    FlockTrainResult,
+    evaluate_flock,
+    train_flock,
+)
+from boidlab.experiments.runner import Episode
+from boidlab.policies import LinearQPolicy, Policy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
+
+Obstacle = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CourseConfig:
+    """An open field, walled round, with round obstacles; the leader flies start to goal."""
+
+    width: float = doc("Width of the field, world units.", 2400.0)
+    height: float = doc("Height of the field, world units.", 800.0)
+    cell_size: float = doc("Cell size of the wall grid, world units.", 20.0)
+    start: tuple[float, float] = doc("Where the leader starts (x, y).", (450.0, 400.0))
+    goal: tuple[float, float] = doc("Where the leader lands (x, y).", (2250.0, 400.0))
+    obstacles: tuple[Obstacle, ...] = doc(
+        "Round obstacles (x, y, radius), world units.", ((1000.0, 400.0, 80.0),)
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("start", "goal", "obstacles"):
+            value = getattr(self, name)
+            if isinstance(value, list):  # as read back from JSON or a --set
+                fixed = tuple(tuple(v) for v in value) if name == "obstacles" else tuple(value)
+                object.__setattr__(self, name, fixed)
+        require_positive("course", width=self.width, height=self.height, cell_size=self.cell_size)
+        for name in ("start", "goal"):
+            p = getattr(self, name)
+            if len(p) != 2 or not (0 < p[0] < self.width and 0 < p[1] < self.height):
+                raise ConfigError(f"course.{name} must be a point inside the field, got {p!r}")
+        if not self.obstacles:
+            raise ConfigError("course.obstacles must name at least one (x, y, radius)")
+        for ob in self.obstacles:
+            if len(ob) != 3 or not all(isinstance(v, int | float) for v in ob) or ob[2] <= 0:
+                raise ConfigError(f"course.obstacles: each must be (x, y, radius > 0), got {ob!r}")
+
+
+def obstacle_course(course: CourseConfig) -> Maze:
+    """The course as a wall grid: the border and every cell whose centre lies in an obstacle."""
+    s = course.cell_size
+    cols, rows = math.ceil(course.width / s), math.ceil(course.height / s)
+    x = (np.arange(cols) + 0.5) * s
+    y = (np.arange(rows) + 0.5) * s
+    walls = np.zeros((rows, cols), dtype=bool)
+    walls[[0, -1], :] = True
+    walls[:, [0, -1]] = True
+    for ox, oy, r in course.obstacles:
+        walls |= (x[None, :] - ox) ** 2 + (y[:, None] - oy) ** 2 <= r**2
+    start = (int(course.start[1] // s), int(course.start[0] // s))
+    goal = (int(course.goal[1] // s), int(course.goal[0] // s))
+    for name, cell in (("start", start), ("goal", goal)):
+        if walls[cell]:
+            raise ConfigError(f"course.{name} lies inside an obstacle or the border")
+    return Maze(walls, start, goal, s, name="course", source="<obstacle course>")
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """Everything that defines an obstacle-course run."""
+
+    flock: FlockConfig = doc(
+        "The flocking learner and its curriculum (features flock-walls-v1).",
+        FlockConfig(features="flock-walls-v1"),
+    )
+    course: CourseConfig = doc("The obstacle course.", CourseConfig())
+    walls: WallRulesConfig = doc("How the Reynolds flock keeps off obstacles.", WallRulesConfig())
+    leader_over_obstacles: bool = doc(
+        "The leader flies straight from start to goal over the obstacles (a leader higher "
+        "up, or a virtual one), so the flock meets each obstacle head on; false: it plans "
+        "its way round them as in the maze, and the flock mostly squeezes past on its side.",
+        True,
+    )
+    steps: int = doc("Steps of an evaluation run.", 850)
+    settle: int = doc("Steps one group must last to count as merged.", 10)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.steps, int) or self.steps < 1:
+            raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
+        if not isinstance(self.settle, int) or self.settle < 1:
+            raise ConfigError(f"split.settle must be a whole number >= 1, got {self.settle}")
+
+
+def make_split_policy(name: str, config: SplitConfig, weights: Any = None) -> Policy:
+    """``q`` (the learned flock, needs weights) or ``rules`` (Reynolds with the wall urge)."""
+    if name == "rules":
+        return WallAwareFollowerPolicy(
+            walls=config.walls, base=FlockRulesPolicy(config.flock.rules)
+        )
+    if name == "q":
+        if weights is None:
+            raise BoidlabError("the q policy needs a weights file (--weights FILE)")
+        return LinearQPolicy(weights.feature_set, weights.weights)
+    raise BoidlabError(f"split policy must be q or rules, got {name!r}")
+
+
+def split_course(config: SplitConfig) -> Course:
+    """The course's walls and how the leader crosses them."""
+    return Course(obstacle_course(config.course), config.leader_over_obstacles)
+
+
+def train_split(config: SplitConfig, seed: int, course: Course | None = None) -> FlockTrainResult:
+    """The flocking curriculum (trio, then crowd) flown in the obstacle course."""
+    return train_flock(config.flock, seed, course=course or split_course(config))
+
+
+def evaluate_split(
+    config: SplitConfig, policy: Policy, size: int, seed: int, *, course: Course | None = None
+) -> Episode:
+    """One run of a flock of ``size`` through the course, recorded."""
+    course = course or split_course(config)
+    flock = config.flock
+    return evaluate_flock(flock, policy, size, seed, config.steps, record=True, course=course)
+
+
+def passage(
+    positions: NDArray[np.float64], is_leader: NDArray[np.bool_], course: CourseConfig
+) -> tuple[int, int]:
+    """Steps (enter, clear) of the flock past the first obstacle: the first step any
+    bird is within 2 radii before its centre line, and the first step every bird is
+    past its far edge (T if never)."""
+    ox, _, r = course.obstacles[0]
+    x = positions[:, ~is_leader, 0]
+    t = positions.shape[0]
+    near = np.flatnonzero((x > ox - 2 * r).any(axis=1))
+    past = np.flatnonzero((x > ox + r).all(axis=1))
+    enter = int(near[0]) if near.size else t
+    clear = int(past[0]) if past.size else t
+    return enter, max(clear, enter)
+
+
+def merge_time(groups: NDArray[np.float64], clear: int, settle: int) -> float:
+    """Steps after ``clear`` until the flock is one group for ``settle`` steps in a row
+    (0 if it already is; nan if it never is)."""
+    one = np.asarray(groups) <= 1
+    run = 0
+    for t in range(clear, one.size):  # a scan over time steps, not birds
+        run = run + 1 if one[t] else 0
+        if run >= settle:
+            return float(t - settle + 1 - clear)
+    return float("nan")
+
+
+def summarize_split(
+    config: SplitConfig, episode: Episode, is_leader: NDArray[np.bool_], maze: Maze
+) -> dict[str, float]:
+    """A run's numbers: flock metrics (means over steps), obstacle touches, the most
+    groups while passing, whether it split, and the time to merge behind the obstacle."""
+    assert episode.positions is not None
+    m = episode.metrics
+    enter, clear = passage(episode.positions, is_leader, config.course)
+    groups = m["groups"]
+    during = groups[enter : clear + 1] if clear > enter else groups[enter : enter + 1]
+    inside = maze.is_wall(episode.positions[:, ~is_leader])
+    merged = merge_time(groups, min(clear, groups.size - 1), config.settle)
+    return {
+        "cohesion": float(m["cohesion"].mean()),
+        "separation": float(m["separation"].mean()),
+        "alignment": float(m["alignment"].mean()),
+        "groups": float(groups.mean()),
+        "wall_touches": float(m["wall_touches"].sum()),
+        "inside_obstacle": float(inside.sum()),
+        "max_groups_passing": float(during.max()) if during.size else 1.0,
+        "split": float(during.max() > 1) if during.size else 0.0,
+        "merge_time": merged,
+        "passage_steps": float(clear - enter),
+    }
+
+
+SPLIT_METRICS: dict[str, str] = {
+    "cohesion": "mean distance to the flock's centroid (lower is tighter)",
+    "separation": "pairs closer than the crash radius per step (lower is better)",
+    "alignment": "equation (2), degrees (lower is better)",
+    "groups": "groups of birds within 60 of each other, mean over the run",
+    "wall_touches": "moves stopped by an obstacle or the border, over the run",
+    "inside_obstacle": "bird-steps inside an obstacle or wall (0: no bird passes through)",
+    "max_groups_passing": "most groups while the flock passes the obstacle",
+    "split": "1 if the flock was in more than one group while passing",
+    "merge_time": "steps after the last bird passed until one group again (nan: never)",
+    "passage_steps": "steps from the first bird near the obstacle to the last past it",
+}
+HIGHER_IS_BETTER: dict[str, bool] = {
+    "cohesion": False,
+    "separation": False,
+    "alignment": False,
+    "groups": False,
+    "wall_touches": False,
+    "inside_obstacle": False,
+    "max_groups_passing": False,
+    "split": False,
+    "merge_time": False,
+    "passage_steps": False,
+}

@@ -1,0 +1,220 @@
+"""``boidlab reproduce split``: a flock splitting around an obstacle and merging again."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boidlab.core.config import to_dict
+from boidlab.experiments.flock import FlockTrainResult
+from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.split import (
+    HIGHER_IS_BETTER,
+    SPLIT_METRICS,
+    SplitConfig,
+    evaluate_split,
+    make_split_policy,
+    split_course,
+    summarize_split,
+    train_split,
+)
+from boidlab.experiments.stats import format_summary, summarize, verdict
+from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.viz.plots import animate_flock, plot_groups_over_time
+
+SIZES = (16, 64)
+POLICIES = ("q", "rules")
+LABELS = {"q": "learned", "rules": "rules"}
+GIF_EVERY = 5
+
+
+def _train_job(config: SplitConfig, seed: int) -> FlockTrainResult:
+    return train_split(config, seed)
+
+
+def _eval_job(
+    config: SplitConfig, name: str, weights: WeightsFile | None, size: int, seed: int, track: bool
+) -> tuple[dict[str, float], np.ndarray, np.ndarray | None]:
+    course = split_course(config)
+    policy = make_split_policy(name, config, weights)
+    episode = evaluate_split(config, policy, size, seed, course=course)
+    assert episode.positions is not None and episode.headings is not None
+    leader = episode.final.roles == 0
+    values = summarize_split(config, episode, leader, course.maze)
+    frames = None
+    if track:
+        pick = slice(0, None, GIF_EVERY)
+        frames = np.concatenate(
+            [episode.positions[pick], episode.headings[pick][..., None]], axis=-1
+        )
+    return values, episode.metrics["groups"], frames
+
+
+def _summary(values: list[float]) -> dict[str, Any]:
+    """summarize() over the finite values; never-merged runs count in ``missing``."""
+    finite = [v for v in values if math.isfinite(v)]
+    out: dict[str, Any] = dict(summarize(finite)) if finite else {"mean": None, "ci95": None}
+    out["per_seed"] = [v if math.isfinite(v) else None for v in values]
+    out["missing"] = len(values) - len(finite)
+    return out
+
+
+def reproduce_split(
+    out: Path,
+    seeds: list[int],
+    *,
+    full: bool = False,
+    workers: int = 1,
+    progress: bool = True,
+) -> tuple[dict[str, Any], str]:
+    """Train the flocking curriculum in the course over ``seeds``; fly 16 and 64 birds."""
+    config = SplitConfig()
+    if full:
+        config = replace(config, flock=replace(config.flock, episodes=100))
+    out.mkdir(parents=True, exist_ok=True)
+    trained = run_jobs(
+        _train_job,
+        [(config, s) for s in seeds],
+        workers=workers,
+        desc="split: training",
+        progress=progress,
+    )
+    weights = {}
+    (out / "weights").mkdir(exist_ok=True)
+    for s, result in zip(seeds, trained, strict=True):
+        weights[s] = result.weights_file(config.flock, s)
+        save_weights(out / "weights" / f"split_seed{s}.json", weights[s])
+    keys = [(size, p, s) for size in SIZES for p in POLICIES for s in seeds]
+    evaluated = run_jobs(
+        _eval_job,
+        [
+            (config, p, weights[s] if p == "q" else None, size, s, size == 16 and s == seeds[0])
+            for size, p, s in keys
+        ],
+        workers=workers,
+        desc="split: evaluation",
+        progress=progress,
+    )
+    per_seed: dict[int, dict[str, list[dict[str, float]]]] = {
+        size: {p: [] for p in POLICIES} for size in SIZES
+    }
+    groups: dict[int, dict[str, list[np.ndarray]]] = {
+        size: {p: [] for p in POLICIES} for size in SIZES
+    }
+    tracks: dict[str, np.ndarray] = {}
+    for (size, p, _s), (values, g, frames) in zip(keys, evaluated, strict=True):
+        per_seed[size][p].append(values)
+        groups[size][p].append(g)
+        if frames is not None:
+            tracks[p] = frames
+    sizes: dict[str, Any] = {}
+    for size in SIZES:
+        sizes[str(size)] = {}
+        for p in POLICIES:
+            rows = per_seed[size][p]
+            entry = {m: _summary([r[m] for r in rows]) for m in SPLIT_METRICS}
+            entry["merged"] = _summary([float(math.isfinite(r["merge_time"])) for r in rows])
+            sizes[str(size)][p] = entry
+    course = config.course
+    ox, _, _ = course.obstacles[0]
+    over = (ox - course.start[0]) / config.flock.leader.speed
+    results: dict[str, Any] = {
+        "experiment": "split",
+        "seeds": list(seeds),
+        "steps": config.steps,
+        "sizes": sizes,
+        "settings": {"full": full, "config": to_dict(config)},
+        "groups_over_time": {
+            str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
+            for size in SIZES
+        },
+    }
+    plot_groups_over_time(
+        out / "groups.png",
+        {
+            f"flock of {size}": {LABELS[p]: np.stack(groups[size][p]) for p in POLICIES}
+            for size in SIZES
+        },
+        marks={"leader over the obstacle": over},
+    )
+    for p, frames in tracks.items():
+        animate_flock(
+            out / f"split16_{p}.gif",
+            frames[..., :2],
+            frames[..., 2],
+            np.arange(frames.shape[1]) == 0,
+            f"{LABELS[p]} flock of 16 (seed {seeds[0]})",
+            obstacles=course.obstacles,
+        )
+    return results, split_report(results, out.name)
+
+
+def _cell(entry: dict[str, Any]) -> str:
+    if entry["mean"] is None:
+        return "never"
+    text = format_summary(entry, ".3g")  # type: ignore[arg-type]
+    return text + (f" ({entry['missing']} never)" if entry["missing"] else "")
+
+
+def split_report(results: dict[str, Any], folder: str) -> str:
+    """The obstacle section of report.md."""
+    seeds = results["seeds"]
+    cfg = results["settings"]["config"]
+    ox, oy, r = cfg["course"]["obstacles"][0]
+    lines = [
+        "## Splitting around an obstacle and merging again (the paper's Section 6.2)",
+        "",
+        f"An open field of {cfg['course']['width']:g} x {cfg['course']['height']:g} with a "
+        f"round obstacle of radius {r:g} at ({ox:g}, {oy:g}) on the leader's line. The "
+        "leader flies straight over it to the goal (a leader higher up), so the flock "
+        "meets the obstacle head on and must part to pass it. Birds sense the obstacle as "
+        "they sense walls: the learner through `flock-walls-v1` (flock-v1 plus the maze's "
+        "wall feature), trained with the flocking curriculum (trio, then crowd) in this "
+        "course with a wall penalty; the Reynolds flock through the `rules-walls` urge. "
+        f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
+        "`merge_time` counts the steps from the moment the last bird is past the obstacle "
+        "until the flock is one group for 10 steps, over the runs that merged.",
+        "",
+    ]
+    for size, by in results["sizes"].items():
+        lines += [
+            f"### Flock of {size}",
+            "",
+            "| metric | learned | rules | winner |",
+            "|---|---|---|---|",
+        ]
+        for m in [*SPLIT_METRICS, "merged"]:
+            a, b = by["q"][m], by["rules"][m]
+            win = "-"
+            if a["mean"] is not None and b["mean"] is not None and m not in ("split", "merged"):
+                win = {"a": "learned", "b": "rules", "tie": "tie"}[
+                    verdict(a, b, HIGHER_IS_BETTER[m])
+                ]
+            lines.append(f"| {m} | {_cell(a)} | {_cell(b)} | {win} |")
+        q, rl = by["q"], by["rules"]
+        lines += [
+            "",
+            f"The learned flock of {size} split in {_frac(q['split'])} runs and "
+            f"merged again within the run in {_frac(q['merged'])}; the Reynolds flock split "
+            f"in {_frac(rl['split'])} and merged in {_frac(rl['merged'])}. No bird of "
+            "either flew through the obstacle (`inside_obstacle` counts bird-steps inside "
+            "it).",
+            "",
+        ]
+    lines += [
+        f"![groups over time]({folder}/groups.png)",
+        "",
+        f"![learned flock of 16]({folder}/split16_q.gif) "
+        f"![Reynolds flock of 16]({folder}/split16_rules.gif)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _frac(entry: dict[str, Any]) -> str:
+    values = [v for v in entry["per_seed"] if v is not None]
+    return f"{int(sum(values))} of {len(entry['per_seed'])}"
