@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument(
         "experiments",
         nargs="*",
-        help="follow, flock, maze, split, deep (default: every one whose extras are installed)",
+        help="follow, flock, maze, split, noise, deep (default: all whose extras are installed)",
     )
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
     rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")

@@ -19,6 +19,7 @@ from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
 from boidlab.experiments.html import markdown_to_html
 from boidlab.experiments.maze_reproduce import reproduce_maze
+from boidlab.experiments.noise_reproduce import reproduce_noise
 from boidlab.experiments.split_reproduce import reproduce_split
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
@@ -29,6 +30,7 @@ EXPERIMENTS: dict[str, Reproduction] = {
     "flock": reproduce_flock,
     "maze": reproduce_maze,
     "split": reproduce_split,
+    "noise": reproduce_noise,
     "deep": reproduce_deep,
 }
 """Experiments in report order."""

@@ -344,3 +344,36 @@ def plot_groups_over_time(
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
     _save(fig, path)
+
+
+def plot_against_strength(
+    path: str | os.PathLike[str],
+    panels: Mapping[tuple[str, str], Mapping[str, tuple[NDArray[Any], NDArray[Any], NDArray[Any]]]],
+) -> None:
+    """A grid of panels (metric rows, noise columns): each flock's metric against the
+    noise strength, mean with its 95% interval as a band.
+
+    panels: (metric, noise) -> label -> (strengths (S,), mean (S,), [lo, hi] (S, 2)).
+    """
+    plt = _pyplot()
+    metrics = list(dict.fromkeys(m for m, _ in panels))
+    noises = list(dict.fromkeys(k for _, k in panels))
+    fig, axes = plt.subplots(
+        len(metrics), len(noises), figsize=(3.6 * len(noises), 2.8 * len(metrics)), squeeze=False
+    )
+    for r, metric in enumerate(metrics):
+        for c, noise in enumerate(noises):
+            ax = axes[r][c]
+            for label, (x, mean, ci) in panels[(metric, noise)].items():
+                (line,) = ax.plot(x, mean, marker="o", label=label)
+                ax.fill_between(x, ci[:, 0], ci[:, 1], color=line.get_color(), alpha=0.15)
+            if r == 0:
+                ax.set_title(noise)
+            if r == len(metrics) - 1:
+                ax.set_xlabel("strength")
+            if c == 0:
+                ax.set_ylabel(metric)
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize="small")
+    fig.tight_layout()
+    _save(fig, path)

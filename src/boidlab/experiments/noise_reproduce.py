@@ -1,0 +1,213 @@
+"""``boidlab reproduce noise``: the flock of 16 under sensor noise (the paper's Section 6.2).
+
+For each noise model (:mod:`boidlab.policies.noisy`) three flocks fly at
+increasing strengths: the learned flock trained without noise, the learned
+flock trained under that noise (at its middle strength), and the Reynolds
+flock. Each flock metric is plotted against the strength, mean and 95%
+interval over seeds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boidlab.experiments.flock import FlockConfig, evaluate_flock, train_flock
+from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.stats import format_summary, summarize, verdict
+from boidlab.features import get_feature_set
+from boidlab.metrics.flock import HIGHER_IS_BETTER
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
+from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.viz.plots import plot_against_strength
+
+SIZE = 16
+EVAL_STEPS = 1000
+STRENGTHS: dict[str, tuple[float, ...]] = {
+    "gaussian": (0.0, 0.1, 0.25, 0.5),
+    "dropout": (0.0, 0.25, 0.5, 0.75),
+    "delay": (0.0, 2.0, 5.0, 10.0),
+    "fov": (0.0, 90.0, 180.0, 270.0),
+}
+"""Strengths evaluated, per model (gaussian: relative distance error and bearing error
+in radians; dropout: probability; delay: steps; fov: blind angle in degrees)."""
+TRAIN_STRENGTH = {"gaussian": 0.25, "dropout": 0.5, "delay": 5.0, "fov": 180.0}
+METRICS = ("cohesion", "separation", "alignment", "polarization", "groups")
+FLOCKS = ("q", "q_noisy", "rules")
+LABELS = {"q": "learned", "q_noisy": "learned under noise", "rules": "rules"}
+
+
+def _train_job(config: FlockConfig, kind: str | None, seed: int) -> WeightsFile:
+    learner = None
+    if kind is not None:
+        q = config.q
+        base = LinearQPolicy(
+            get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True
+        )
+        learner = NoisyPolicy(base, NoiseConfig(kind, TRAIN_STRENGTH[kind]), seed)
+    result = train_flock(config, seed, learner=learner)
+    return result.weights_file(config, seed)
+
+
+def _eval_job(
+    config: FlockConfig,
+    flock: str,
+    weights: WeightsFile | None,
+    kind: str,
+    strength: float,
+    seed: int,
+) -> dict[str, float]:
+    base = (
+        FlockRulesPolicy(config.rules)
+        if flock == "rules"
+        else LinearQPolicy(weights.feature_set, weights.weights)  # type: ignore[union-attr]
+    )
+    policy = NoisyPolicy(base, NoiseConfig(kind, strength), seed)
+    episode = evaluate_flock(config, policy, SIZE, seed, EVAL_STEPS)
+    return {m: float(episode.metrics[m].mean()) for m in METRICS}
+
+
+def reproduce_noise(
+    out: Path,
+    seeds: list[int],
+    *,
+    full: bool = False,
+    workers: int = 1,
+    progress: bool = True,
+) -> tuple[dict[str, Any], str]:
+    """Train the clean and the noisy learners over ``seeds``; fly each at every strength."""
+    config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
+    out.mkdir(parents=True, exist_ok=True)
+    train_keys: list[tuple[str | None, int]] = [(k, s) for k in (None, *NOISE_KINDS) for s in seeds]
+    trained = run_jobs(
+        _train_job,
+        [(config, k, s) for k, s in train_keys],
+        workers=workers,
+        desc="noise: training",
+        progress=progress,
+    )
+    weights = dict(zip(train_keys, trained, strict=True))
+    (out / "weights").mkdir(exist_ok=True)
+    for (k, s), wf in weights.items():
+        save_weights(out / "weights" / f"{k or 'clean'}_seed{s}.json", wf)
+    keys = [
+        (kind, strength, flock, s)
+        for kind in NOISE_KINDS
+        for strength in STRENGTHS[kind]
+        for flock in FLOCKS
+        for s in seeds
+    ]
+
+    def trained_for(kind: str, flock: str, s: int) -> WeightsFile | None:
+        return {"q": weights[(None, s)], "q_noisy": weights[(kind, s)]}.get(flock)
+
+    evaluated = run_jobs(
+        _eval_job,
+        [(config, f, trained_for(k, f, s), k, st, s) for k, st, f, s in keys],
+        workers=workers,
+        desc="noise: evaluation",
+        progress=progress,
+    )
+    runs: dict[tuple[str, float, str], list[dict[str, float]]] = {}
+    for (kind, strength, flock, _s), values in zip(keys, evaluated, strict=True):
+        runs.setdefault((kind, strength, flock), []).append(values)
+    models: dict[str, Any] = {}
+    for kind in NOISE_KINDS:
+        models[kind] = {
+            "strengths": list(STRENGTHS[kind]),
+            "trained_at": TRAIN_STRENGTH[kind],
+            "flocks": {
+                flock: {
+                    m: [
+                        summarize([r[m] for r in runs[(kind, st, flock)]]) for st in STRENGTHS[kind]
+                    ]
+                    for m in METRICS
+                }
+                for flock in FLOCKS
+            },
+        }
+    results: dict[str, Any] = {
+        "experiment": "noise",
+        "seeds": list(seeds),
+        "size": SIZE,
+        "steps": EVAL_STEPS,
+        "models": models,
+        "settings": {"full": full},
+    }
+    plot_against_strength(
+        out / "noise.png",
+        {
+            (m, kind): {
+                LABELS[f]: (
+                    np.array(STRENGTHS[kind]),
+                    np.array([s["mean"] for s in models[kind]["flocks"][f][m]]),
+                    np.array([s["ci95"] for s in models[kind]["flocks"][f][m]]),
+                )
+                for f in FLOCKS
+            }
+            for m in ("cohesion", "separation", "polarization")
+            for kind in NOISE_KINDS
+        },
+    )
+    return results, noise_report(results, out.name)
+
+
+def noise_report(results: dict[str, Any], folder: str) -> str:
+    """The sensor-noise section of report.md."""
+    seeds = results["seeds"]
+    lines = [
+        "## Robustness to sensor noise (the paper's Section 6.2)",
+        "",
+        f"The flock of {results['size']} at increasing noise strengths, "
+        f"{results['steps']} steps a run, {len(seeds)} seeds, mean [95% interval]. "
+        "`learned` is the flock-v1 learner trained without noise; `learned under noise` "
+        "was trained (trio and crowd stage) under the same model at the strength marked "
+        "*; `rules` is the Reynolds flock sensing through the same model. Models: "
+        "`gaussian` (relative distance error and bearing error in radians, standard "
+        "deviations), `dropout` (probability of missing each other bird each step), "
+        "`delay` (steps), `fov` (blind angle behind, degrees). The leader is never missed.",
+        "",
+    ]
+    for kind, model in results["models"].items():
+        lines += [
+            f"### {kind}",
+            "",
+            "| strength | cohesion: learned | under noise | rules "
+            "| separation: learned | under noise | rules |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for i, st in enumerate(model["strengths"]):
+            mark = " *" if st == model["trained_at"] else ""
+            cells = [
+                format_summary(model["flocks"][f][m][i], ".3g")
+                for m in ("cohesion", "separation")
+                for f in FLOCKS
+            ]
+            lines.append(f"| {st:g}{mark} | " + " | ".join(cells) + " |")
+        last = -1
+        clean, noisy = model["flocks"]["q"], model["flocks"]["q_noisy"]
+        better = verdict(noisy["separation"][last], clean["separation"][last], False)
+        lines += [
+            "",
+            f"At the strongest {kind} ({model['strengths'][last]:g}) the learned flock's "
+            f"cohesion goes from {clean['cohesion'][0]['mean']:.3g} to "
+            f"{clean['cohesion'][last]['mean']:.3g} and its separation from "
+            f"{clean['separation'][0]['mean']:.3g} to {clean['separation'][last]['mean']:.3g}; "
+            f"the Reynolds flock's from {model['flocks']['rules']['cohesion'][0]['mean']:.3g} "
+            f"to {model['flocks']['rules']['cohesion'][last]['mean']:.3g} and "
+            f"{model['flocks']['rules']['separation'][0]['mean']:.3g} to "
+            f"{model['flocks']['rules']['separation'][last]['mean']:.3g}. Trained under the "
+            "noise, the learner crashes "
+            + {"a": "less", "b": "more", "tie": "neither more nor less (intervals overlap)"}[better]
+            + " than the one trained without it there.",
+            "",
+        ]
+    lines += [f"![flock metrics against noise strength]({folder}/noise.png)", ""]
+    return "\n".join(lines)
+
+
+__all__ = ["HIGHER_IS_BETTER", "reproduce_noise"]

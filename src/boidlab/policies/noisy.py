@@ -1,0 +1,256 @@
+"""Sensor noise: what a bird senses of the others, degraded by name and strength.
+
+The paper's Section 6.2 asks how robust the learned flock is to imperfect
+sensing. Here each bird (observer) gets its own view of the others each step,
+built for all observers at once as arrays (M observers, N birds):
+
+- ``gaussian``: the distance and bearing of each other bird are off by Gaussian
+  errors, the distance by ``strength`` times itself (relative), the bearing by
+  ``strength`` radians (standard deviations);
+- ``dropout``: each other bird is missed with probability ``strength``, anew
+  each step and for each observer;
+- ``delay``: the others are seen as they were ``strength`` steps ago (rounded
+  down; the bird's own state is current);
+- ``fov``: a blind sector of ``strength`` degrees behind the bird (0: sees all
+  round; 180: only the front half).
+
+The leader is a beacon: it is never missed (dropout and the blind sector spare
+it), but its position is as noisy and as late as the others'. With strength 0
+every model leaves the view exact, and the features and rules computed from it
+equal the noiseless ones.
+
+:class:`NoisyPolicy` puts a noise model between the world and a policy: the
+linear Q-learner (its ``flock-v1`` features are computed from the noisy view,
+so it can also learn under noise) or the Reynolds flock (its urges use the
+noisy view).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.config import doc, require_choice
+from boidlab.core.errors import ConfigError
+from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.world import FlockState, candidate_moves
+from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
+from boidlab.policies.base import Controls, Policy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.qlearning import LinearQPolicy
+from boidlab.policies.rules import limited_controls
+
+NOISE_KINDS = ("gaussian", "dropout", "delay", "fov")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """One noise model: its name and its strength (0: none)."""
+
+    kind: str = doc("gaussian, dropout, delay or fov (see boidlab.policies.noisy).", "gaussian")
+    strength: float = doc("How strong: its meaning depends on the kind.", 0.0)
+
+    def __post_init__(self) -> None:
+        require_choice("noise", "kind", self.kind, NOISE_KINDS)
+        s = self.strength
+        if not (isinstance(s, int | float) and np.isfinite(s) and s >= 0):
+            raise ConfigError(f"noise.strength must be a number of 0 or more, got {s!r}")
+        if self.kind == "dropout" and s > 1:
+            raise ConfigError(f"noise.strength of dropout is a probability, got {s!r}")
+        if self.kind == "fov" and s > 360:
+            raise ConfigError(f"noise.strength of fov is a blind angle of 0 to 360, got {s!r}")
+
+
+@dataclass
+class View:
+    """What M observers sense of N birds: positions now and one step on (M, N, 2),
+    velocities (M, N, 2), and which birds each sees (M, N; never itself)."""
+
+    positions: NDArray[np.float64]
+    predicted: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    seen: NDArray[np.bool_]
+
+
+class Sensor:
+    """Builds each step's :class:`View` under one noise model; keeps the past for delays."""
+
+    def __init__(self, noise: NoiseConfig, seed: int = 0) -> None:
+        self.noise = noise
+        self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(11,)))
+        self._past: deque[FlockState] = deque(maxlen=int(noise.strength) + 1)
+
+    def reset(self) -> None:
+        """Forget the past (a new episode)."""
+        self._past.clear()
+
+    def view(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> View:
+        """The observers ``birds``' view of every bird, this step."""
+        state, world = snapshot.state, snapshot.world
+        kind, s = self.noise.kind, float(self.noise.strength)
+        self._past.append(state)
+        seen_state = self._past[0] if kind == "delay" else state
+        m, n = birds.size, state.n
+        own = state.positions[birds]
+        vel = np.broadcast_to(seen_state.velocities, (m, n, 2)).copy()
+        rel = seen_state.positions[None, :, :] - own[:, None, :]  # (M, N, 2)
+        seen = np.ones((m, n), dtype=bool)
+        seen[np.arange(m), birds] = False
+        leader = snapshot.leader
+        if kind == "gaussian" and s > 0:
+            d = np.hypot(rel[..., 0], rel[..., 1])
+            angle = np.arctan2(rel[..., 1], rel[..., 0])
+            d = np.maximum(d * (1.0 + s * self.rng.standard_normal((m, n))), 0.0)
+            angle = angle + s * self.rng.standard_normal((m, n))
+            rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
+        elif kind == "dropout" and s > 0:
+            seen &= self.rng.random((m, n)) >= s
+            seen[:, leader] = True
+        elif kind == "fov" and s > 0:
+            ahead = heading_vectors(state.headings[birds])  # (M, 2)
+            d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
+            cos = np.einsum("mk,mnk->mn", ahead, rel) / d
+            behind = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))  # 0 ahead, 180 behind
+            seen &= (behind <= 180.0 - s / 2) & (s < 360.0)  # 360: blind all round
+            seen[:, leader] = True
+        seen[np.arange(m), birds] = False
+        positions = own[:, None, :] + rel
+        predicted = positions + vel if world.predict_others != "current" else positions
+        return View(positions, predicted, vel, seen)
+
+
+def perceived_flock_v1(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v1`` (M, 91, 4) computed from each bird's own view of the others."""
+    state, world = snapshot.state, snapshot.world
+    cand = candidate_moves(state, birds, world.max_speed)
+    radius = world.too_close_radius
+    gap = cand.positions[:, :, None, :] - view.predicted[:, None, :, :]  # (M, 91, N, 2)
+    d = np.where(view.seen[:, None, :], np.hypot(gap[..., 0], gap[..., 1]), np.inf)
+    d = np.where(d < radius, d, np.inf)
+    two = np.sort(d, axis=-1)[..., :2]
+    if two.shape[-1] < 2:
+        two = np.concatenate([two, np.full((*two.shape[:-1], 2 - two.shape[-1]), np.inf)], -1)
+    crash = np.where(
+        np.isfinite(two), inverse_distance(np.where(np.isfinite(two), two, 1.0), radius), 0.0
+    )
+    own = state.positions[birds]
+    leader = snapshot.leader
+    rows = np.arange(birds.size)
+    lead_now = np.linalg.norm(view.positions[rows, leader] - own, axis=-1)
+    lead_next = np.linalg.norm(cand.positions - view.predicted[rows, leader][:, None, :], axis=-1)
+    count = view.seen.sum(axis=1)
+    safe = np.maximum(count, 1)[:, None]
+    weights = view.seen[..., None]
+    centre_now = (view.positions * weights).sum(axis=1) / safe
+    centre_next = (view.predicted * weights).sum(axis=1) / safe
+    to_now = np.linalg.norm(own - centre_now, axis=-1)
+    to_next = np.linalg.norm(cand.positions - centre_next[:, None, :], axis=-1)
+    centroid_delta = np.where(count[:, None] > 0, to_next - to_now[:, None], 0.0)
+    return np.concatenate(
+        [crash, (lead_next - lead_now[:, None])[..., None], centroid_delta[..., None]], axis=-1
+    )
+
+
+def perceived_rules(
+    policy: FlockRulesPolicy, snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> Controls:
+    """The Reynolds flock's controls from each bird's own view (its urges as in
+    :class:`FlockRulesPolicy`, its own motion exact)."""
+    cfg = policy.config
+    state, world = snapshot.state, snapshot.world
+    rows = np.arange(birds.size)
+    leader = snapshot.leader
+    own_vel = state.velocities[birds]
+    own = state.positions[birds] + (own_vel if world.predict_others != "current" else 0.0)
+    rel = view.predicted - own[:, None, :]  # (M, N, 2)
+    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
+    near = view.seen & (dist <= world.neighbour_radius)
+    flock = near.copy()
+    flock[:, leader] = False
+    count = flock.sum(axis=1)
+    has = count > 0
+    safe = np.maximum(count, 1)[:, None]
+    mean_vel = np.where(has[:, None], (view.velocities * flock[..., None]).sum(1) / safe, 0.0)
+    centroid = (view.predicted * flock[..., None]).sum(axis=1) / safe
+    cohesion = np.where(has[:, None], cfg.cohesion_gain * (centroid - own), 0.0)
+    crowd = near & (dist < cfg.separation_distance)
+    push = np.where(crowd, cfg.separation_weight * (cfg.separation_distance / dist - 1.0), 0.0)
+    separation = (-rel / dist[..., None] * push[..., None]).sum(axis=1)
+    to_leader = rel[rows, leader]
+    gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
+    leader_vel = view.velocities[rows, leader]
+    pull = np.minimum(cfg.seek_gain * np.maximum(gap - cfg.follow_distance, 0.0), cfg.seek_max)
+    lead_w = np.where(has, cfg.leader_weight, cfg.leader_weight + cfg.alignment_weight)
+    desired = (
+        lead_w[:, None] * leader_vel
+        + (pull / gap)[:, None] * to_leader
+        + cfg.alignment_weight * mean_vel
+        + cohesion
+        + separation
+    )
+    speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
+    return limited_controls(
+        state.headings[birds], state.speeds[birds], vector_headings(desired), speed
+    )
+
+
+class NoisyPolicy(Policy):
+    """A flock policy that senses through a noise model.
+
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` (it may be learning:
+    it learns from what it senses) or a :class:`FlockRulesPolicy`. The learner's
+    attributes (learning, epsilon, weights_, the TD statistics) are the base's.
+    """
+
+    def __init__(self, base: Policy, noise: NoiseConfig, seed: int = 0) -> None:
+        if isinstance(base, LinearQPolicy):
+            if base.feature_set.name != "flock-v1":
+                raise ConfigError(
+                    f"noisy sensing computes flock-v1 features, not {base.feature_set.name}"
+                )
+        elif not isinstance(base, FlockRulesPolicy):
+            raise ConfigError(f"noisy sensing works with q and rules, not {base.name}")
+        self.base = base
+        self.noise = noise
+        self.seed = seed
+        self.sensor = Sensor(noise, seed)
+        self.name = base.name
+
+    def __getattr__(self, name: str) -> Any:  # learning, epsilon, weights_, mean_abs_td, ...
+        if name in ("base", "noise", "sensor", "seed"):
+            raise AttributeError(name)
+        return getattr(self.base, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in ("learning", "epsilon"):
+            setattr(self.base, name, value)
+        else:
+            super().__setattr__(name, value)
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        view = self.sensor.view(snapshot, birds)
+        if isinstance(self.base, FlockRulesPolicy):
+            return perceived_rules(self.base, snapshot, birds, view)
+        return self.base.act_on_features(perceived_flock_v1(snapshot, birds, view), rng)
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        self.base.observe(rewards)
+
+    def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
+        if isinstance(self.base, LinearQPolicy):
+            view = self.sensor.view(snapshot, birds)
+            self.base.end_episode_on_features(perceived_flock_v1(snapshot, birds, view))
+        self.sensor.reset()
+
+    def frozen_copy(self) -> NoisyPolicy:
+        """Greedy copies sense through the same noise (their own draws)."""
+        assert isinstance(self.base, LinearQPolicy)
+        return NoisyPolicy(self.base.frozen_copy(), self.noise, self.seed + 1)

@@ -1,0 +1,143 @@
+"""Sensor noise: each model changes what a bird senses as specified, and the experiment."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from boidlab.core.errors import ConfigError
+from boidlab.core.world import Role, WorldConfig, make_state
+from boidlab.experiments import noise_reproduce
+from boidlab.experiments.flock import FlockConfig, start_flock, train_flock
+from boidlab.experiments.seeding import Purpose, episode_streams
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.noisy import (
+    NOISE_KINDS,
+    NoiseConfig,
+    NoisyPolicy,
+    Sensor,
+    perceived_flock_v1,
+    perceived_rules,
+)
+
+CONFIG = FlockConfig()
+BIRDS = np.arange(1, 16)
+
+
+def snapshot(seed: int = 3) -> Snapshot:
+    (streams,) = episode_streams(seed, Purpose.EVAL, 1)
+    state, _ = start_flock(CONFIG, streams, [Role.LEARNER] * 15)
+    return Snapshot.of(state, CONFIG.world)
+
+
+@pytest.mark.parametrize("kind", NOISE_KINDS)
+def test_with_zero_strength_the_observations_are_unchanged(kind):
+    snap = snapshot()
+    view = Sensor(NoiseConfig(kind, 0.0)).view(snap, BIRDS)
+    exact = get_feature_set("flock-v1")(snap, BIRDS)
+    np.testing.assert_allclose(perceived_flock_v1(snap, BIRDS, view), exact, atol=1e-9)
+    rules = FlockRulesPolicy()
+    ours = perceived_rules(rules, snap, BIRDS, view)
+    ref = rules.act(snap, BIRDS, np.random.default_rng(0))
+    np.testing.assert_allclose(ours.turns, ref.turns, atol=1e-9)
+    np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
+
+
+def test_with_dropout_one_every_neighbour_is_missed_but_the_leader():
+    snap = snapshot()
+    view = Sensor(NoiseConfig("dropout", 1.0)).view(snap, BIRDS)
+    assert view.seen[:, 0].all() and not view.seen[:, 1:].any()
+    phi = perceived_flock_v1(snap, BIRDS, view)
+    exact = get_feature_set("flock-v1")(snap, BIRDS)
+    np.testing.assert_allclose(phi[..., 2], exact[..., 2], atol=1e-9)  # leader-delta intact
+
+
+def test_gaussian_noise_perturbs_distances_by_about_the_strength():
+    snap = snapshot()
+    sensor = Sensor(NoiseConfig("gaussian", 0.2), seed=1)
+    own = snap.state.positions[BIRDS][:, None, :]
+    true = np.linalg.norm(snap.state.positions[None] - own, axis=-1)
+    errors = []
+    for _ in range(50):
+        view = sensor.view(snap, BIRDS)
+        seen = np.linalg.norm(view.positions - own, axis=-1)
+        mask = true > 1.0
+        errors.append((seen[mask] - true[mask]) / true[mask])
+    spread = np.concatenate(errors).std()
+    assert 0.15 < spread < 0.25 and view.seen[:, 1:].sum() == 15 * 14
+
+
+def test_a_delay_of_k_steps_shows_the_others_as_they_were_k_steps_ago():
+    world = WorldConfig()
+    sensor = Sensor(NoiseConfig("delay", 2.0))
+    roles = [Role.LEADER, Role.LEARNER, Role.LEARNER]
+    states = [
+        make_state([[0.0 + t, 0.0], [50.0, 10.0 * t], [90.0, 0.0]], [90, 0, 0], [1, 1, 1], roles)
+        for t in range(4)
+    ]
+    views = [sensor.view(Snapshot.of(s, world), np.array([1])) for s in states]
+    assert np.allclose(views[3].positions[0, 0], states[1].positions[0])  # the leader, 2 ago
+    assert np.allclose(views[1].positions[0, 2], states[0].positions[2])  # all it has yet
+
+
+def test_a_blind_sector_hides_the_birds_behind_but_never_the_leader():
+    world = WorldConfig()
+    roles = [Role.LEADER, Role.LEARNER, Role.LEARNER, Role.LEARNER]
+    # bird 1 flies north (heading 0): bird 2 ahead of it, bird 3 and the leader behind
+    state = make_state([[0, 100], [0, 0], [0, -50], [0, 50]], [0, 0, 0, 0], [1] * 4, roles)
+    view = Sensor(NoiseConfig("fov", 180.0)).view(Snapshot.of(state, world), np.array([1]))
+    assert view.seen[0].tolist() == [True, False, True, False]
+    view = Sensor(NoiseConfig("fov", 360.0)).view(Snapshot.of(state, world), np.array([1]))
+    assert view.seen[0].tolist() == [True, False, False, False]
+
+
+@pytest.mark.parametrize(
+    ("kind", "strength", "message"),
+    [
+        ("sonar", 0.1, "noise.kind must be one of"),
+        ("gaussian", -1.0, "noise.strength must be a number of 0 or more"),
+        ("dropout", 1.5, "probability"),
+        ("fov", 400.0, "blind angle"),
+    ],
+)
+def test_bad_noise_settings_are_refused(kind, strength, message):
+    with pytest.raises(ConfigError, match=message):
+        NoiseConfig(kind, strength)
+
+
+def test_a_learner_trains_under_noise_and_the_same_seed_gives_the_same_weights():
+    config = replace(
+        CONFIG, episodes=2, steps=60, crowd_episodes=2, follow=replace(CONFIG.follow, episodes=2)
+    )
+
+    def run():
+        base = LinearQPolicy(
+            get_feature_set("flock-v1"), epsilon=0.2, config=config.q, learning=True
+        )
+        learner = NoisyPolicy(base, NoiseConfig("dropout", 0.5), seed=4)
+        return train_flock(config, 4, learner=learner)
+
+    a, b = run(), run()
+    assert np.array_equal(a.policy.weights_, b.policy.weights_)
+    assert a.policy.n_updates_ == 4 * 60 and not a.policy.learning
+    clean = train_flock(config, 4)
+    assert not np.array_equal(a.policy.weights_, clean.policy.weights_)
+
+
+def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatch):
+    tiny = replace(
+        CONFIG, episodes=1, steps=40, crowd_episodes=1, follow=replace(CONFIG.follow, episodes=1)
+    )
+    monkeypatch.setattr(noise_reproduce, "FlockConfig", lambda **_kw: tiny)
+    monkeypatch.setattr(noise_reproduce, "EVAL_STEPS", 30)
+    monkeypatch.setattr(
+        noise_reproduce, "STRENGTHS", {k: v[:2] for k, v in noise_reproduce.STRENGTHS.items()}
+    )
+    results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [0, 1], progress=False)
+    assert set(results["models"]) == set(NOISE_KINDS)
+    sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
+    assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
+    assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section
