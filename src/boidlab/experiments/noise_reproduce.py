@@ -149,7 +149,7 @@ def reproduce_noise(
                 )
                 for f in FLOCKS
             }
-            for m in ("cohesion", "separation", "polarization")
+            for m in METRICS
             for kind in NOISE_KINDS
         },
     )
