@@ -29,13 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab import __version__
-from boidlab.core.actions import N_ACTIONS, decode
+from boidlab.core.actions import N_ACTIONS
 from boidlab.core.config import doc, from_dict, require_positive, require_probability, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.features import get_feature_set
-from boidlab.features.base import FeatureSet, Snapshot
-from boidlab.policies.base import Controls, Policy
-from boidlab.policies.qlearning import epsilon_greedy
+from boidlab.features.base import FeatureSet
+from boidlab.policies.qlearning import FeatureLearner
 from boidlab.storage.atomic import write_text
 
 FORMAT = "boidlab-dqn"
@@ -109,7 +108,7 @@ def _network(torch: Any, n_features: int, hidden: tuple[int, ...]) -> Any:
     return torch.nn.Sequential(*layers)
 
 
-class DQNPolicy(Policy):
+class DQNPolicy(FeatureLearner):
     """Epsilon-greedy over Q(s, a) = MLP(phi(s, a)); learns from replay when ``learning``.
 
     Several birds may share one learner: each step adds one transition per bird.
@@ -160,8 +159,6 @@ class DQNPolicy(Policy):
         self._steps = 0
         self.n_updates_ = 0
         self.n_transitions_ = 0
-        self._pending_phi: NDArray[np.float64] | None = None
-        self._pending_rewards: NDArray[np.float64] | None = None
         self.reset_td_stats()
 
     # -- acting ---------------------------------------------------------------
@@ -173,43 +170,16 @@ class DQNPolicy(Policy):
             q = self.online(torch.from_numpy(np.ascontiguousarray(phi, dtype=np.float32)))
         return q.squeeze(-1).numpy().astype(np.float64)
 
-    def q_values(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-        """(M, 91) Q-values of every action for every bird."""
-        return self.q_from_features(self.feature_set(snapshot, birds))
+    # -- learning -------------------------------------------------------------
 
-    def act(
-        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
-    ) -> Controls:
-        return self.act_on_features(self.feature_set(snapshot, birds), rng)
-
-    def act_on_features(self, phi: NDArray[np.float64], rng: np.random.Generator) -> Controls:
-        """Controls from the features phi (M, 91, F); learns first from the last step."""
-        if self.learning and self._pending_rewards is not None:
-            self._remember(phi)
+    def _learn_from(self, next_phi: NDArray[np.float64], final: bool) -> None:
+        """Store the transitions; every ``train_every`` steps (not at an episode's
+        end) take a gradient step on a batch from the buffer."""
+        self._remember(next_phi)
+        if not final:
             self._steps += 1
             if self._steps % self.config.train_every == 0:
                 self._gradient_step()
-        actions = epsilon_greedy(self.q_from_features(phi), self.epsilon, rng)
-        if self.learning:
-            self._pending_phi = phi[np.arange(phi.shape[0]), actions]
-        turns, speed_changes = decode(actions)
-        return Controls(turns, speed_changes, actions)
-
-    def observe(self, rewards: NDArray[np.float64]) -> None:
-        if self.learning:
-            self._pending_rewards = np.asarray(rewards, dtype=np.float64)
-
-    def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
-        self.end_episode_on_features(self.feature_set(snapshot, birds))
-
-    def end_episode_on_features(self, phi: NDArray[np.float64]) -> None:
-        """Close the episode from the final features (it ends on time: bootstrapped)."""
-        if self.learning and self._pending_rewards is not None:
-            self._remember(phi)
-        self._pending_phi = None
-        self._pending_rewards = None
-
-    # -- learning -------------------------------------------------------------
 
     def _remember(self, next_phi: NDArray[np.float64]) -> None:
         assert self._pending_phi is not None and self._pending_rewards is not None
@@ -222,8 +192,6 @@ class DQNPolicy(Policy):
         self._pos = int((self._pos + m) % cap)
         self._size = min(cap, self._size + m)
         self.n_transitions_ += m
-        self._pending_phi = None
-        self._pending_rewards = None
 
     def _gradient_step(self) -> None:
         c = self.config
@@ -280,16 +248,6 @@ class DQNPolicy(Policy):
         return DQNPolicy(
             self.feature_set, self.config, seed=self.seed, state=self.online.state_dict()
         )
-
-    def reset_td_stats(self) -> None:
-        """Forget the TD errors collected so far (call at the start of an episode)."""
-        self._td_abs_sum = 0.0
-        self._td_count = 0
-
-    @property
-    def mean_abs_td(self) -> float:
-        """Mean |TD error| of the sampled transitions since :meth:`reset_td_stats`."""
-        return self._td_abs_sum / self._td_count if self._td_count else float("nan")
 
     @property
     def n_parameters(self) -> int:

@@ -73,7 +73,82 @@ def td_update(
     return weights - (step_sizes * td) @ phi_sa, td
 
 
-class LinearQPolicy(Policy):
+class FeatureLearner(Policy):
+    """A policy that picks epsilon-greedily over Q-values of per-action features phi
+    (M, 91, F) and, while ``learning``, learns from each transition as it goes.
+
+    The protocol every learner shares: :meth:`act_on_features` first learns from
+    the last step's transition (its features, the rewards :meth:`observe` got,
+    and these features as the next state's), then acts; :meth:`end_episode`
+    closes the episode from its final features (episodes end on time, so the
+    last transition bootstraps). Subclasses give :meth:`q_from_features` and
+    :meth:`_learn_from`, and set ``feature_set``, ``epsilon`` and ``learning``.
+    """
+
+    feature_set: FeatureSet
+    epsilon: float
+    learning: bool
+    _pending_phi: NDArray[np.float64] | None = None
+    _pending_rewards: NDArray[np.float64] | None = None
+
+    def q_from_features(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M, 91) Q-values from the features phi (M, 91, F)."""
+        raise NotImplementedError
+
+    def _learn_from(self, next_phi: NDArray[np.float64], final: bool) -> None:
+        """Learn from the pending transitions, ``next_phi`` (M, 91, F) being where they
+        led (``final``: the episode's last)."""
+        raise NotImplementedError
+
+    def q_values(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+        """(M, 91) Q-values of every action for every bird."""
+        return self.q_from_features(self.feature_set(snapshot, birds))
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        return self.act_on_features(self.feature_set(snapshot, birds), rng)
+
+    def act_on_features(self, phi: NDArray[np.float64], rng: np.random.Generator) -> Controls:
+        """Controls from the features phi (M, 91, F) of the birds' actions.
+
+        What :meth:`act` does once the features are computed; an environment
+        loop (``boidlab.envs``) calls it with the features the environment reports.
+        """
+        if self.learning and self._pending_rewards is not None:
+            self._learn_from(phi, final=False)
+        self._pending_phi = self._pending_rewards = None
+        actions = epsilon_greedy(self.q_from_features(phi), self.epsilon, rng)
+        if self.learning:
+            self._pending_phi = phi[np.arange(phi.shape[0]), actions]
+        turns, speed_changes = decode(actions)
+        return Controls(turns, speed_changes, actions)
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        if self.learning:
+            self._pending_rewards = np.asarray(rewards, dtype=np.float64)
+
+    def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
+        self.end_episode_on_features(self.feature_set(snapshot, birds))
+
+    def end_episode_on_features(self, phi: NDArray[np.float64]) -> None:
+        """Close the episode from the final features phi (M, 91, F)."""
+        if self.learning and self._pending_rewards is not None:
+            self._learn_from(phi, final=True)
+        self._pending_phi = self._pending_rewards = None
+
+    def reset_td_stats(self) -> None:
+        """Forget the TD errors collected so far (call at the start of an episode)."""
+        self._td_abs_sum = 0.0
+        self._td_count = 0
+
+    @property
+    def mean_abs_td(self) -> float:
+        """Mean |TD error| since the last :meth:`reset_td_stats` (nan if none)."""
+        return self._td_abs_sum / self._td_count if self._td_count else float("nan")
+
+
+class LinearQPolicy(FeatureLearner):
     """Epsilon-greedy over w . phi(s, a); learns online when ``learning`` is True.
 
     What training learns carries a trailing underscore: ``weights_`` (F,) and
@@ -102,48 +177,13 @@ class LinearQPolicy(Policy):
         if self.weights_.shape != (f,):
             raise ValueError(f"{feature_set.name} has {f} features, got weights {weights!r}")
         self.n_updates_ = int(n_updates)
-        self._pending_phi: NDArray[np.float64] | None = None
-        self._pending_rewards: NDArray[np.float64] | None = None
         self.reset_td_stats()
 
-    def q_values(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-        """(M, 91) Q-values of every action for every bird."""
-        return self.feature_set(snapshot, birds) @ self.weights_
+    def q_from_features(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
+        return phi @ self.weights_
 
-    def act(
-        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
-    ) -> Controls:
-        return self.act_on_features(self.feature_set(snapshot, birds), rng)
-
-    def act_on_features(self, phi: NDArray[np.float64], rng: np.random.Generator) -> Controls:
-        """Controls from the features phi (M, 91, F) of the birds' actions.
-
-        What :meth:`act` does once the features are computed; an environment
-        loop (``boidlab.envs``) calls it with the features the environment reports.
-        """
-        q = phi @ self.weights_
-        if self.learning and self._pending_rewards is not None:
-            self._learn(q.max(axis=1))
-            q = phi @ self.weights_
-        actions = epsilon_greedy(q, self.epsilon, rng)
-        if self.learning:
-            self._pending_phi = phi[np.arange(phi.shape[0]), actions]
-        turns, speed_changes = decode(actions)
-        return Controls(turns, speed_changes, actions)
-
-    def observe(self, rewards: NDArray[np.float64]) -> None:
-        if self.learning:
-            self._pending_rewards = np.asarray(rewards, dtype=np.float64)
-
-    def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
-        self.end_episode_on_features(self.feature_set(snapshot, birds))
-
-    def end_episode_on_features(self, phi: NDArray[np.float64]) -> None:
-        """Close the episode from the final features phi (M, 91, F)."""
-        if self.learning and self._pending_rewards is not None:
-            self._learn((phi @ self.weights_).max(axis=1))
-        self._pending_phi = None
-        self._pending_rewards = None
+    def _learn_from(self, next_phi: NDArray[np.float64], final: bool) -> None:
+        self._learn((next_phi @ self.weights_).max(axis=1))
 
     def _learn(self, next_values: NDArray[np.float64]) -> None:
         assert self._pending_phi is not None and self._pending_rewards is not None
@@ -161,19 +201,7 @@ class LinearQPolicy(Policy):
         self.n_updates_ += m
         self._td_abs_sum += float(np.abs(td).sum())
         self._td_count += m
-        self._pending_phi = None
-        self._pending_rewards = None
 
     def frozen_copy(self) -> LinearQPolicy:
         """A greedy copy of the current weights that does not learn."""
         return LinearQPolicy(self.feature_set, self.weights_.copy(), n_updates=self.n_updates_)
-
-    def reset_td_stats(self) -> None:
-        """Forget the TD errors collected so far (call at the start of an episode)."""
-        self._td_abs_sum = 0.0
-        self._td_count = 0
-
-    @property
-    def mean_abs_td(self) -> float:
-        """Mean |TD error| since the last :meth:`reset_td_stats` (nan if none)."""
-        return self._td_abs_sum / self._td_count if self._td_count else float("nan")
