@@ -18,7 +18,6 @@ from boidlab.experiments.flock import FlockConfig, evaluate_flock, train_flock
 from boidlab.experiments.parallel import run_jobs
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.features import get_feature_set
-from boidlab.metrics.flock import HIGHER_IS_BETTER
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
@@ -208,6 +207,3 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         ]
     lines += [f"![flock metrics against noise strength]({folder}/noise.png)", ""]
     return "\n".join(lines)
-
-
-__all__ = ["HIGHER_IS_BETTER", "reproduce_noise"]
