@@ -23,7 +23,7 @@ import numpy as np
 
 from boidlab import __version__
 from boidlab.core import neighbours
-from boidlab.core.world import FlockState, Role, WorldConfig, integrate, make_state
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.features import fast, get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
@@ -56,19 +56,13 @@ def _timed(step: Callable[[], None], seconds: float) -> tuple[int, float]:
 
 
 def rules_rate(state: FlockState, seconds: float) -> tuple[float, FlockState]:
-    """Agent-steps per second of the Reynolds flock step; also the state it reached."""
+    """Agent-steps per second of the Reynolds flock step (decide and move every bird;
+    the leader flies straight on); also the state it reached."""
     policy = FlockRulesPolicy()
-    birds = np.arange(1, state.n)
-    rng = np.random.default_rng(0)
     box = {"s": state}
 
     def step() -> None:
-        s = box["s"]
-        controls = policy.act(Snapshot.of(s, WORLD), birds, rng)
-        turns = np.zeros(s.n)
-        speeds = np.zeros(s.n)
-        turns[birds], speeds[birds] = controls.turns, controls.speed_changes
-        box["s"] = integrate(s, turns, speeds, WORLD.max_speed)
+        box["s"] = policy.step(box["s"], WORLD)
 
     count, elapsed = _timed(step, seconds)
     return state.n * count / elapsed, box["s"]
@@ -95,14 +89,8 @@ def q_rate(state: FlockState, seconds: float) -> float:
 def clustered(state: FlockState, steps: int = 200) -> FlockState:
     """The flock after ``steps`` steps of Reynolds flocking (its clumps are the hard case)."""
     policy = FlockRulesPolicy()
-    birds = np.arange(1, state.n)
-    rng = np.random.default_rng(0)
     for _ in range(steps):
-        controls = policy.act(Snapshot.of(state, WORLD), birds, rng)
-        turns = np.zeros(state.n)
-        speeds = np.zeros(state.n)
-        turns[birds], speeds[birds] = controls.turns, controls.speed_changes
-        state = integrate(state, turns, speeds, WORLD.max_speed)
+        state = policy.step(state, WORLD)
     return state
 
 
@@ -136,7 +124,7 @@ def run(
 def batch_rules_rate(worlds: int, size: int, seconds: float, method: str) -> float:
     """Agent-steps per second of the Reynolds step of ``worlds`` worlds of ``size`` birds,
     stepped as one batch (fast) or world by world with the NumPy reference."""
-    from boidlab.core.batch import FlockBatch, integrate_batch
+    from boidlab.core.batch import FlockBatch
 
     rng = np.random.default_rng(1)
     batch = FlockBatch.stack([uniform_flock(size, rng) for _ in range(worlds)])
@@ -147,9 +135,7 @@ def batch_rules_rate(worlds: int, size: int, seconds: float, method: str) -> flo
     fast.ENABLED = method != "reference"
 
     def step() -> None:
-        b = box["b"]
-        turns, dspeeds = policy.act_batch(b, WORLD)
-        box["b"] = integrate_batch(b, turns, dspeeds, WORLD.max_speed)
+        box["b"] = policy.step_batch(box["b"], WORLD)
 
     try:
         count, elapsed = _timed(step, seconds)

@@ -13,29 +13,76 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+MARGIN = 1e-9
+"""Cells are this much (relative) wider than the radius asked for, so that rounding in
+``(x - x0) * inv`` can never put two points closer than the radius two cells apart."""
+
 
 @njit(cache=True)
-def _grid(points, cell):
-    """Sort points by cell: (order, starts, nx, ny, x0, y0) with starts (nx*ny + 1,)."""
+def _grid(points, radius):
+    """Sort points by cell: (order, starts, cells, nx, ny, x0, y0, inv).
+
+    order (N,): point indices in cell order; starts (nx*ny + 1,): where each cell's run
+    begins in ``order``; cells (N,): the cell of each sorted point; the cell of (x, y)
+    is ``int((y - y0) * inv) * nx + int((x - x0) * inv)``. Cells are at least
+    ``radius`` wide, wider where the points are so spread out that more than 4 N + 64
+    cells would be needed (a stray bird far away costs candidates, not memory).
+    """
     n = points.shape[0]
-    x0 = points[:, 0].min()
-    y0 = points[:, 1].min()
-    nx = int((points[:, 0].max() - x0) // cell) + 1
-    ny = int((points[:, 1].max() - y0) // cell) + 1
+    if n == 0:
+        return (
+            np.zeros(0, np.int64),
+            np.zeros(2, np.int64),
+            np.zeros(0, np.int64),
+            1,
+            1,
+            0.0,
+            0.0,
+            1.0 / radius,
+        )
+    x0 = x1 = points[0, 0]
+    y0 = y1 = points[0, 1]
+    for p in range(1, n):
+        x, y = points[p, 0], points[p, 1]
+        x0 = min(x0, x)
+        x1 = max(x1, x)
+        y0 = min(y0, y)
+        y1 = max(y1, y)
+    inv = 1.0 / (radius * (1.0 + MARGIN))
+    cap = 4 * n + 64
+    while (int((x1 - x0) * inv) + 1) * (int((y1 - y0) * inv) + 1) > cap:
+        inv *= 0.5
+    nx = int((x1 - x0) * inv) + 1
+    ny = int((y1 - y0) * inv) + 1
     ids = np.empty(n, np.int64)
-    counts = np.zeros(nx * ny + 1, np.int64)
+    starts = np.zeros(nx * ny + 1, np.int64)
     for p in range(n):
-        cx = int((points[p, 0] - x0) // cell)
-        cy = int((points[p, 1] - y0) // cell)
-        ids[p] = cy * nx + cx
-        counts[ids[p] + 1] += 1
-    starts = np.cumsum(counts)
+        c = int((points[p, 1] - y0) * inv) * nx + int((points[p, 0] - x0) * inv)
+        ids[p] = c
+        starts[c + 1] += 1
+    for c in range(nx * ny):
+        starts[c + 1] += starts[c]
     fill = starts[:-1].copy()
     order = np.empty(n, np.int64)
+    cells = np.empty(n, np.int64)
     for p in range(n):
-        order[fill[ids[p]]] = p
-        fill[ids[p]] += 1
-    return order, starts, nx, ny, x0, y0
+        k = fill[ids[p]]
+        order[k] = p
+        cells[k] = ids[p]
+        fill[ids[p]] = k + 1
+    return order, starts, cells, nx, ny, x0, y0, inv
+
+
+@njit(cache=True, inline="always")
+def _query_cell(x, x0, inv, nx):
+    """The column (or row) of coordinate ``x`` for a query point that may lie off the grid:
+    -2 below it, ``nx + 1`` above (so that no adjacent column is on the grid)."""
+    t = (x - x0) * inv
+    if not t >= -1.0:  # also NaN
+        return -2
+    if t >= nx + 1.0:
+        return nx + 1
+    return int(np.floor(t))
 
 
 @njit(cache=True)
@@ -47,41 +94,49 @@ def _find(parent, p):
     return p
 
 
+@njit(cache=True, inline="always")
+def _sorted_copy(points, order):
+    """x and y of the points in cell order: a row of three adjacent cells is one run."""
+    n = order.shape[0]
+    sx = np.empty(n)
+    sy = np.empty(n)
+    for k in range(n):
+        sx[k] = points[order[k], 0]
+        sy[k] = points[order[k], 1]
+    return sx, sy
+
+
 @njit(cache=True)
 def _pairs(points, radius, count_only, out_i, out_j, out_d, parent):
     """Visit every unordered pair closer than radius once; count or fill the outputs, and
     join the two birds' trees in ``parent`` when it is not empty."""
-    order, starts, nx, ny, _, _ = _grid(points, radius)
+    order, starts, cells, nx, ny, _, _, _ = _grid(points, radius)
+    sx, sy = _sorted_copy(points, order)
     found = 0
     r2 = radius * radius
-    for cy in range(ny):
-        for cx in range(nx):
-            c = cy * nx + cx
-            for a in range(starts[c], starts[c + 1]):
-                p = order[a]
-                for dy in (-1, 0, 1):
-                    for dx in (-1, 0, 1):
-                        ox, oy = cx + dx, cy + dy
-                        if ox < 0 or oy < 0 or ox >= nx or oy >= ny:
-                            continue
-                        o = oy * nx + ox
-                        for b in range(starts[o], starts[o + 1]):
-                            q = order[b]
-                            if q <= p:
-                                continue
-                            ddx = points[p, 0] - points[q, 0]
-                            ddy = points[p, 1] - points[q, 1]
-                            d2 = ddx * ddx + ddy * ddy
-                            if d2 < r2:
-                                if parent.shape[0] > 0:
-                                    a, b = _find(parent, p), _find(parent, q)
-                                    if a != b:
-                                        parent[max(a, b)] = min(a, b)
-                                if not count_only:
-                                    out_i[found] = p
-                                    out_j[found] = q
-                                    out_d[found] = np.sqrt(d2)
-                                found += 1
+    for a in range(order.shape[0]):
+        p = order[a]
+        cy, cx = divmod(cells[a], nx)
+        lo = max(cx - 1, 0)
+        hi = min(cx + 1, nx - 1)
+        for oy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+            for b in range(starts[oy * nx + lo], starts[oy * nx + hi + 1]):
+                q = order[b]
+                if q <= p:
+                    continue
+                ddx = sx[a] - sx[b]
+                ddy = sy[a] - sy[b]
+                d2 = ddx * ddx + ddy * ddy
+                if d2 < r2:
+                    if parent.shape[0] > 0:
+                        ra, rb = _find(parent, p), _find(parent, q)
+                        if ra != rb:
+                            parent[max(ra, rb)] = min(ra, rb)
+                    if not count_only:
+                        out_i[found] = p
+                        out_j[found] = q
+                        out_d[found] = np.sqrt(d2)
+                    found += 1
     return found
 
 
@@ -128,7 +183,8 @@ def grid_components(points: NDArray[np.float64], radius: float) -> int:
 @njit(cache=True)
 def _nearest(queries, points, exclude, k, radius, out_d, out_i):
     """The k nearest points within radius of each query, skipping the excluded index."""
-    order, starts, nx, ny, x0, y0 = _grid(points, radius)
+    order, starts, _, nx, ny, x0, y0, inv = _grid(points, radius)
+    sx, sy = _sorted_copy(points, order)
     r2 = radius * radius
     for q in range(queries.shape[0]):
         for m in range(k):
@@ -136,36 +192,35 @@ def _nearest(queries, points, exclude, k, radius, out_d, out_i):
             out_i[q, m] = -1
         qx = queries[q, 0]
         qy = queries[q, 1]
-        cx = int(np.floor((qx - x0) / radius))
-        cy = int(np.floor((qy - y0) / radius))
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                ox, oy = cx + dx, cy + dy
-                if ox < 0 or oy < 0 or ox >= nx or oy >= ny:
+        cx = _query_cell(qx, x0, inv, nx)
+        cy = _query_cell(qy, y0, inv, ny)
+        lo = max(cx - 1, 0)
+        hi = min(cx + 1, nx - 1)
+        if lo > hi:
+            continue
+        for oy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+            for b in range(starts[oy * nx + lo], starts[oy * nx + hi + 1]):
+                p = order[b]
+                if p == exclude[q]:
                     continue
-                o = oy * nx + ox
-                for b in range(starts[o], starts[o + 1]):
-                    p = order[b]
-                    if p == exclude[q]:
-                        continue
-                    ddx = qx - points[p, 0]
-                    ddy = qy - points[p, 1]
-                    d2 = ddx * ddx + ddy * ddy
-                    if d2 >= r2:
-                        continue
-                    d = np.sqrt(d2)
-                    # insert (d, p) into the sorted row; ties go to the lower index
-                    m = k - 1
-                    if d > out_d[q, m] or (d == out_d[q, m] and p > out_i[q, m] >= 0):
-                        continue
-                    while m > 0 and (
-                        d < out_d[q, m - 1] or (d == out_d[q, m - 1] and p < out_i[q, m - 1])
-                    ):
-                        out_d[q, m] = out_d[q, m - 1]
-                        out_i[q, m] = out_i[q, m - 1]
-                        m -= 1
-                    out_d[q, m] = d
-                    out_i[q, m] = p
+                ddx = qx - sx[b]
+                ddy = qy - sy[b]
+                d2 = ddx * ddx + ddy * ddy
+                if d2 >= r2:
+                    continue
+                d = np.sqrt(d2)
+                # insert (d, p) into the sorted row; ties go to the lower index
+                m = k - 1
+                if d > out_d[q, m] or (d == out_d[q, m] and p > out_i[q, m] >= 0):
+                    continue
+                while m > 0 and (
+                    d < out_d[q, m - 1] or (d == out_d[q, m - 1] and p < out_i[q, m - 1])
+                ):
+                    out_d[q, m] = out_d[q, m - 1]
+                    out_i[q, m] = out_i[q, m - 1]
+                    m -= 1
+                out_d[q, m] = d
+                out_i[q, m] = p
 
 
 def grid_nearest(

@@ -41,11 +41,16 @@ class Snapshot:
     @classmethod
     def of(cls, state: FlockState, world: WorldConfig, maze: Maze | None = None) -> Snapshot:
         """The snapshot of ``state``; the leader is the first bird with the leader role."""
+        predicted = predicted_positions(state, world.predict_others)
+        return cls(state, predicted, cls.leader_of(state), world, maze)
+
+    @staticmethod
+    def leader_of(state: FlockState) -> int:
+        """The index of the first bird with the leader role."""
         leaders = np.flatnonzero(state.roles == Role.LEADER)
         if leaders.size == 0:
             raise ValueError("the flock has no leader")
-        predicted = predicted_positions(state, world.predict_others)
-        return cls(state, predicted, int(leaders[0]), world, maze)
+        return int(leaders[0])
 
 
 FeatureFunction = Callable[[Snapshot, NDArray[np.intp], Candidates], NDArray[np.float64]]

@@ -14,47 +14,164 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
-from boidlab.core.cells import _grid
+from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
+from boidlab.core.cells import _grid, _query_cell
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
 ENABLED = True
 
 
 @njit(cache=True)
-def _near_list(bx, by, reach, pred, skip, cell, order, starts, nx, ny, x0, y0, out):
-    """Birds whose predicted place is within ``reach`` of (bx, by), into ``out``; their count."""
+def _near_list(bx, by, reach, pred, skip, order, starts, nx, ny, x0, y0, inv, out):
+    """Birds whose predicted place is within ``reach`` of (bx, by), into ``out``; their count.
+    (bx, by) may lie off the grid; its cells are at least ``reach`` wide."""
     count = 0
-    gx = int(np.floor((bx - x0) / cell))
-    gy = int(np.floor((by - y0) / cell))
-    span = int(np.ceil(reach / cell))
+    gx = _query_cell(bx, x0, inv, nx)
+    gy = _query_cell(by, y0, inv, ny)
+    lo_x = max(gx - 1, 0)
+    hi_x = min(gx + 1, nx - 1)
+    if lo_x > hi_x:
+        return 0
     r2 = reach * reach
-    for dy in range(-span, span + 1):
-        for dx in range(-span, span + 1):
-            ox, oy = gx + dx, gy + dy
-            if ox < 0 or oy < 0 or ox >= nx or oy >= ny:
+    for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+        for k in range(starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]):
+            p = order[k]
+            if p == skip:
                 continue
-            o = oy * nx + ox
-            for k in range(starts[o], starts[o + 1]):
-                p = order[k]
-                if p == skip:
-                    continue
-                ex = bx - pred[p, 0]
-                ey = by - pred[p, 1]
-                if ex * ex + ey * ey < r2:
-                    if count < out.shape[0]:
-                        out[count] = p
-                    count += 1
+            ex = bx - pred[p, 0]
+            ey = by - pred[p, 1]
+            if ex * ex + ey * ey < r2:
+                if count < out.shape[0]:
+                    out[count] = p
+                count += 1
     return count
 
 
-@njit(cache=True, parallel=True)
-def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turns, dspeeds, out):
-    """flock-v1 for every bird and action into out (M, 91, 4): the reference's arithmetic."""
-    n = pos.shape[0]
+CHUNK = 32
+"""Birds per task of the parallel loop (each task allocates its scratch once)."""
+
+
+@njit(cache=True)
+def _flock_v1_bird(
+    b,
+    pos,
+    head,
+    speed,
+    pred,
+    leader,
+    radius,
+    max_speed,
+    sin_t,
+    cos_t,
+    dspeeds,
+    grid,
+    sums,
+    near,
+    qx,
+    qy,
+    cx,
+    cy,
+    m1,
+    m2,
+    phi,
+):
+    """flock-v1 of bird ``b`` for all 91 actions into ``phi`` (4, 91); the scratch arrays
+    (``near``, ``qx``, ``qy`` of any length, the rest (91,)) come from the caller.
+    Loops over the actions are the inner ones, so that they run on SIMD lanes.
+    Returns ``near`` (replaced when it was too short)."""
+    order, starts, nx, ny, x0, y0, inv = grid
+    sum_x, sum_y, sum_px, sum_py, others = sums
     reach = radius + max_speed
+    bx, by = pos[b, 0], pos[b, 1]
+    count = _near_list(bx, by, reach, pred, b, order, starts, nx, ny, x0, y0, inv, near)
+    if count > near.shape[0]:
+        near = np.empty(2 * count, np.int64)
+        count = _near_list(bx, by, reach, pred, b, order, starts, nx, ny, x0, y0, inv, near)
+    if count > qx.shape[0]:
+        qx = np.empty(near.shape[0])
+        qy = np.empty(near.shape[0])
+    # Every candidate lies within max_speed of the bird, so a near bird farther than the
+    # second-nearest plus twice that can never be one of a candidate's two nearest.
+    d0a = np.inf
+    d0b = np.inf
+    for k in range(count):
+        d0 = np.sqrt((bx - pred[near[k], 0]) ** 2 + (by - pred[near[k], 1]) ** 2)
+        if d0 < d0a:
+            d0a, d0b = d0, d0a
+        elif d0 < d0b:
+            d0b = d0
+    limit = d0b + 2.0 * max_speed + 1e-9
+    kept = 0
+    for k in range(count):
+        p = near[k]
+        if np.sqrt((bx - pred[p, 0]) ** 2 + (by - pred[p, 1]) ** 2) <= limit:
+            qx[kept] = pred[p, 0]
+            qy[kept] = pred[p, 1]
+            kept += 1
+    rad = np.deg2rad(head[b])
+    sh = np.sin(rad)
+    ch = np.cos(rad)
+    n_actions = dspeeds.shape[0]
+    for a in range(n_actions):  # where each action takes the bird (sin/cos of h + turn)
+        s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
+        cx[a] = bx + s * (sh * cos_t[a] + ch * sin_t[a])
+        cy[a] = by - s * (ch * cos_t[a] - sh * sin_t[a])
+    r2 = radius * radius
+    for a in range(n_actions):
+        m1[a] = r2
+        m2[a] = r2
+    for k in range(kept):  # the two smallest squared distances under r2, per action
+        ox = qx[k]
+        oy = qy[k]
+        for a in range(n_actions):
+            e2 = (cx[a] - ox) ** 2 + (cy[a] - oy) ** 2
+            m2[a] = min(m2[a], max(m1[a], e2))
+            m1[a] = min(m1[a], e2)
+    lx, ly = pos[leader, 0], pos[leader, 1]
+    plx, ply = pred[leader, 0], pred[leader, 1]
+    now_leader = np.sqrt((bx - lx) ** 2 + (by - ly) ** 2)
+    c0x = (sum_x - bx) / others
+    c0y = (sum_y - by) / others
+    c1x = (sum_px - pred[b, 0]) / others
+    c1y = (sum_py - pred[b, 1]) / others
+    now_centre = np.sqrt((bx - c0x) ** 2 + (by - c0y) ** 2)
+    for a in range(n_actions):
+        phi[0, a] = radius / max(np.sqrt(m1[a]), MIN_DISTANCE) if m1[a] < r2 else 0.0
+        phi[1, a] = radius / max(np.sqrt(m2[a]), MIN_DISTANCE) if m2[a] < r2 else 0.0
+        phi[2, a] = np.sqrt((cx[a] - plx) ** 2 + (cy[a] - ply) ** 2) - now_leader
+        phi[3, a] = np.sqrt((cx[a] - c1x) ** 2 + (cy[a] - c1y) ** 2) - now_centre
+    return near, qx, qy
+
+
+@njit(cache=True, parallel=True)
+def _flock_v1_all(
+    pos,
+    head,
+    speed,
+    pred,
+    birds,
+    leader,
+    radius,
+    max_speed,
+    sin_t,
+    cos_t,
+    dspeeds,
+    weights,
+    override,
+    out_phi,
+    out_chosen,
+    out_max,
+    out_arg,
+):
+    """flock-v1 of every bird in ``birds`` and each of its actions, and what a linear
+    Q-function with ``weights`` makes of them: the best value into ``out_max``, the best
+    action (lowest index among ties) into ``out_arg``, the features of the action taken
+    (``override[m]`` when that is >= 0, else the best) into ``out_chosen`` (M, 4), and,
+    when ``out_phi`` has rows, all features into it (M, 4, 91)."""
+    n = pos.shape[0]
     # Cells as wide as the reach: a bird's near birds lie in its own and the 8 adjacent.
-    order, starts, nx, ny, x0, y0 = _grid(pred, reach)
+    order, starts, _, nx, ny, x0, y0, inv = _grid(pred, radius + max_speed)
+    grid = (order, starts, nx, ny, x0, y0, inv)
     sum_x = 0.0
     sum_y = 0.0
     sum_px = 0.0
@@ -64,84 +181,90 @@ def _flock_v1_all(pos, head, speed, pred, birds, leader, radius, max_speed, turn
         sum_y += pos[p, 1]
         sum_px += pred[p, 0]
         sum_py += pred[p, 1]
-    others = max(n - 1, 1)
-    r2 = radius * radius
-    lx, ly = pos[leader, 0], pos[leader, 1]
-    plx, ply = pred[leader, 0], pred[leader, 1]
-    for m in prange(birds.shape[0]):
-        b = birds[m]
-        bx, by = pos[b, 0], pos[b, 1]
+    sums = (sum_x, sum_y, sum_px, sum_py, float(max(n - 1, 1)))
+    m_birds = birds.shape[0]
+    n_actions = dspeeds.shape[0]
+    keep_all = out_phi.shape[0] > 0
+    for c in prange((m_birds + CHUNK - 1) // CHUNK):
         near = np.empty(64, np.int64)
-        count = _near_list(bx, by, reach, pred, b, reach, order, starts, nx, ny, x0, y0, near)
-        if count > near.shape[0]:
-            near = np.empty(count, np.int64)
-            count = _near_list(bx, by, reach, pred, b, reach, order, starts, nx, ny, x0, y0, near)
-        # Every candidate lies within max_speed of the bird, so a near bird farther than
-        # the second-nearest plus twice that can never be one of a candidate's two
-        # nearest: drop it (exact; the order of the rest is kept).
-        d0a = np.inf
-        d0b = np.inf
-        for k in range(count):
-            d0 = np.sqrt((bx - pred[near[k], 0]) ** 2 + (by - pred[near[k], 1]) ** 2)
-            if d0 < d0a:
-                d0a, d0b = d0, d0a
-            elif d0 < d0b:
-                d0b = d0
-        limit = d0b + 2.0 * max_speed + 1e-9
-        qx = np.empty(count)  # the near birds' places, contiguous for the 91 scans
-        qy = np.empty(count)
-        kept = 0
-        for k in range(count):
-            p = near[k]
-            if np.sqrt((bx - pred[p, 0]) ** 2 + (by - pred[p, 1]) ** 2) <= limit:
-                near[kept] = p
-                qx[kept] = pred[p, 0]
-                qy[kept] = pred[p, 1]
-                kept += 1
-        count = kept
-        now_leader = np.sqrt((bx - lx) ** 2 + (by - ly) ** 2)
-        c0x = (sum_x - bx) / others
-        c0y = (sum_y - by) / others
-        c1x = (sum_px - pred[b, 0]) / others
-        c1y = (sum_py - pred[b, 1]) / others
-        now_centre = np.sqrt((bx - c0x) ** 2 + (by - c0y) ** 2)
-        sin_h = 0.0
-        cos_h = 0.0
-        for a in range(turns.shape[0]):
-            if a == 0 or turns[a] != turns[a - 1]:  # one heading per turn, shared by its speeds
-                rad = np.deg2rad((head[b] + turns[a]) % 360.0)
-                sin_h = np.sin(rad)
-                cos_h = -np.cos(rad)
-            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
-            cx = bx + s * sin_h
-            cy = by + s * cos_h
-            d1 = np.inf
-            d2 = np.inf
-            i1 = -1
-            i2 = -1
-            for k in range(count):
-                ex = cx - qx[k]
-                ey = cy - qy[k]
-                e2 = ex * ex + ey * ey
-                if e2 >= r2:
-                    continue
-                p = near[k]
-                d = np.sqrt(e2)
-                if d < d1 or (d == d1 and p < i1):
-                    d2, i2 = d1, i1
-                    d1, i1 = d, p
-                elif d < d2 or (d == d2 and p < i2):
-                    d2, i2 = d, p
-            out[m, a, 0] = radius / max(d1, MIN_DISTANCE) if d1 < np.inf else 0.0
-            out[m, a, 1] = radius / max(d2, MIN_DISTANCE) if d2 < np.inf else 0.0
-            out[m, a, 2] = np.sqrt((cx - plx) ** 2 + (cy - ply) ** 2) - now_leader
-            out[m, a, 3] = np.sqrt((cx - c1x) ** 2 + (cy - c1y) ** 2) - now_centre
+        qx = np.empty(64)
+        qy = np.empty(64)
+        cx = np.empty(n_actions)
+        cy = np.empty(n_actions)
+        m1 = np.empty(n_actions)
+        m2 = np.empty(n_actions)
+        phi = np.empty((4, n_actions))
+        q = np.empty(n_actions)
+        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
+            near, qx, qy = _flock_v1_bird(
+                birds[m],
+                pos,
+                head,
+                speed,
+                pred,
+                leader,
+                radius,
+                max_speed,
+                sin_t,
+                cos_t,
+                dspeeds,
+                grid,
+                sums,
+                near,
+                qx,
+                qy,
+                cx,
+                cy,
+                m1,
+                m2,
+                phi,
+            )
+            for a in range(n_actions):
+                q[a] = (
+                    weights[0] * phi[0, a]
+                    + weights[1] * phi[1, a]
+                    + weights[2] * phi[2, a]
+                    + weights[3] * phi[3, a]
+                )
+            best = 0
+            for a in range(1, n_actions):
+                if q[a] > q[best]:
+                    best = a
+            best_q = q[best]
+            out_max[m] = best_q
+            out_arg[m] = best
+            taken = override[m] if override[m] >= 0 else best
+            for f in range(4):
+                out_chosen[m, f] = phi[f, taken]
+            if keep_all:
+                for f in range(4):
+                    for a in range(n_actions):
+                        out_phi[m, f, a] = phi[f, a]
 
 
-def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    """flock-v1 phi (M, 91, 4), compiled."""
+_SIN_T = np.sin(np.deg2rad(ACTION_TURNS))
+_COS_T = np.cos(np.deg2rad(ACTION_TURNS))
+
+
+def _run_flock_v1(
+    snapshot: Snapshot,
+    birds: NDArray[np.intp],
+    weights: NDArray[np.float64],
+    override: NDArray[np.intp] | None,
+    keep_all: bool,
+    out: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
     s, w = snapshot.state, snapshot.world
-    out = np.empty((birds.shape[0], ACTION_TURNS.shape[0], 4))
+    m = birds.shape[0]
+    if not keep_all:
+        out_phi = np.empty((0, 4, N_ACTIONS))
+    elif out is not None and out.shape == (m, 4, N_ACTIONS):
+        out_phi = out
+    else:
+        out_phi = np.empty((m, 4, N_ACTIONS))
+    out_chosen = np.empty((m, 4))
+    out_max = np.empty(m)
+    out_arg = np.empty(m, np.int64)
     _flock_v1_all(
         np.ascontiguousarray(s.positions),
         s.headings,
@@ -151,8 +274,81 @@ def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
         snapshot.leader,
         float(w.too_close_radius),
         float(w.max_speed),
-        ACTION_TURNS,
+        _SIN_T,
+        _COS_T,
         ACTION_SPEED_CHANGES,
-        out,
+        np.ascontiguousarray(weights, dtype=np.float64),
+        np.full(m, -1, np.int64) if override is None else override.astype(np.int64),
+        out_phi,
+        out_chosen,
+        out_max,
+        out_arg,
     )
-    return out
+    return out_phi, out_chosen, out_max, out_arg.astype(np.intp)
+
+
+def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """flock-v1 phi (M, 91, 4), compiled."""
+    phi = _run_flock_v1(snapshot, birds, np.zeros(4), None, True)[0]
+    return np.ascontiguousarray(phi.transpose(0, 2, 1))
+
+
+def flock_v1_decide(
+    snapshot: Snapshot,
+    birds: NDArray[np.intp],
+    weights: NDArray[np.float64],
+    override: NDArray[np.intp] | None = None,
+    keep: bool = False,
+    out: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """What a linear Q-function on flock-v1 decides, in one pass over the birds:
+    the greedy actions (M,) (lowest index among ties), the features (M, 4) of the action
+    taken (``override[m]`` where that is >= 0, else the greedy one), the greedy values
+    max_a Q (M,), and, with ``keep``, every feature (M, 4, 91) for :func:`decide_again`
+    (else an empty array: nothing of size M x 91 is built), written into ``out`` when
+    that has the shape."""
+    phi, chosen, best, greedy = _run_flock_v1(snapshot, birds, weights, override, keep, out)
+    return greedy, chosen, best, phi
+
+
+@njit(cache=True, parallel=True)
+def _decide_again(phi, weights, override, out_chosen, out_max, out_arg):
+    """The greedy action, its value and the taken action's features from kept features
+    phi (M, F, 91) and (new) weights (F,)."""
+    m_birds, n_features, n_actions = phi.shape
+    for c in prange((m_birds + CHUNK - 1) // CHUNK):
+        q = np.empty(n_actions)
+        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
+            for a in range(n_actions):
+                q[a] = 0.0
+            for f in range(n_features):
+                for a in range(n_actions):
+                    q[a] += weights[f] * phi[m, f, a]
+            best = 0
+            for a in range(1, n_actions):
+                if q[a] > q[best]:
+                    best = a
+            out_max[m] = q[best]
+            out_arg[m] = best
+            taken = override[m] if override[m] >= 0 else best
+            for f in range(n_features):
+                out_chosen[m, f] = phi[m, f, taken]
+
+
+def decide_again(
+    phi: NDArray[np.float64], weights: NDArray[np.float64], override: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`flock_v1_decide`'s answer for other weights, from the features it kept."""
+    m, f, _ = phi.shape
+    out_chosen = np.empty((m, f))
+    out_max = np.empty(m)
+    out_arg = np.empty(m, np.int64)
+    _decide_again(
+        phi,
+        np.ascontiguousarray(weights, dtype=np.float64),
+        override.astype(np.int64),
+        out_chosen,
+        out_max,
+        out_arg,
+    )
+    return out_arg.astype(np.intp), out_chosen, out_max

@@ -2,7 +2,11 @@
 around it, the urges of :mod:`boidlab.policies.flock_rules` summed bird by bird.
 
 The arithmetic is the reference's; only the order of the sums differs, so the
-controls agree to rounding (the tests hold them to 1e-9).
+controls agree to rounding (the tests hold them to 1e-9). The scan over a run of
+candidates is written without branches and compiled with reassociation allowed
+(:data:`SCAN_MATH`), so that it runs on SIMD lanes; the order of every sum is
+fixed by the cell order, never by the number of threads, so a step is the same
+bit for bit on 1 thread or 16.
 """
 
 from __future__ import annotations
@@ -11,29 +15,39 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.cells import _grid
+from boidlab.core.world import FlockState, WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
+
+SCAN_MATH = {"reassoc", "contract", "nsz", "arcp"}
+"""LLVM fast-math flags of the scans: reorder and fuse sums, no NaN or inf assumptions."""
 
 
 @njit(cache=True, inline="always")
-def _meet(ex, ey, qvx, qvy, qx, qy, flock_with, r2, sep_d, sep_w, sums):
-    """Add one other bird, ``(ex, ey)`` away, to a bird's neighbour sums
-    (count, velocity x/y, position x/y, separation x/y); the sums come back updated."""
+def _scan(px, py, lo, hi, skip, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums):
+    """Add the birds ``lo..hi-1`` of the sorted arrays (all but ``skip``) that are closer
+    than sqrt(r2) to a bird's neighbour sums (count, velocity x/y, position x/y,
+    separation x/y); ``flock[k]`` is 1 for a bird flocked with, 0 for the leader.
+
+    Branchless: every candidate computes its terms and a far one adds zeros.
+    """
     count, svx, svy, spx, spy, sepx, sepy = sums
-    e2 = ex * ex + ey * ey
-    if e2 >= r2:
-        return sums
-    d = max(np.sqrt(e2), MIN_DISTANCE)
-    if flock_with:
-        count += 1.0
-        svx += qvx
-        svy += qvy
-        spx += qx
-        spy += qy
-    if d < sep_d:
-        push = sep_w * (sep_d / d - 1.0)
-        sepx += ex / d * push
-        sepy += ey / d * push
+    for k in range(lo, hi):
+        ex = px - sx[k]
+        ey = py - sy[k]
+        e2 = ex * ex + ey * ey
+        near = (e2 < r2) and (k != skip)
+        d = max(np.sqrt(e2), MIN_DISTANCE)
+        f = flock[k] if near else 0.0
+        count += f
+        svx += f * vx[k]
+        svy += f * vy[k]
+        spx += f * sx[k]
+        spy += f * sy[k]
+        push = sep_w * (sep_d / d - 1.0) / d if (near and d < sep_d) else 0.0
+        sepx += ex * push
+        sepy += ey * push
     return count, svx, svy, spx, spy, sepx, sepy
 
 
@@ -64,16 +78,15 @@ def _finish(
     )
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=SCAN_MATH)
 def _flock_rules(
     pos,
     vel,
     head,
     speed,
-    birds,
+    slot,
     leader,
     radius,
-    crash_radius,
     max_speed,
     params,
     max_turn,
@@ -81,53 +94,49 @@ def _flock_rules(
     out_turn,
     out_dspeed,
 ):
-    order, starts, nx, ny, x0, y0 = _grid(pos, radius)
-    # Copies in cell order: a row of three adjacent cells is one contiguous run.
+    """The controls of every bird with ``slot[b] >= 0`` into ``out_*[slot[b]]``.
+
+    Birds are visited in cell order (neighbours in memory are neighbours in space),
+    in parallel over that order; each scans the three runs (rows of three adjacent
+    cells) around it, in the same order whatever the number of threads.
+    """
+    order, starts, cells, nx, ny, _, _, _ = _grid(pos, radius)
     n = pos.shape[0]
-    spos = np.empty((n, 2))
-    svel = np.empty((n, 2))
+    sx = np.empty(n)
+    sy = np.empty(n)
+    vx = np.empty(n)
+    vy = np.empty(n)
+    flock = np.empty(n)
     for k in range(n):
-        spos[k, 0] = pos[order[k], 0]
-        spos[k, 1] = pos[order[k], 1]
-        svel[k, 0] = vel[order[k], 0]
-        svel[k, 1] = vel[order[k], 1]
+        o = order[k]
+        sx[k] = pos[o, 0]
+        sy[k] = pos[o, 1]
+        vx[k] = vel[o, 0]
+        vy[k] = vel[o, 1]
+        flock[k] = 0.0 if o == leader else 1.0  # the leader is followed, not flocked with
     sep_d, sep_w = params[6], params[7]
     r2 = radius * radius
-    lvx = vel[leader, 0]
-    lvy = vel[leader, 1]
-    for m in prange(birds.shape[0]):
-        b = birds[m]
-        px, py = pos[b, 0], pos[b, 1]
+    lx, ly = pos[leader, 0], pos[leader, 1]
+    lvx, lvy = vel[leader, 0], vel[leader, 1]
+    for a in prange(n):
+        b = order[a]
+        m = slot[b]
+        if m < 0:
+            continue
+        px, py = sx[a], sy[a]
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        gx = int((px - x0) // radius)
-        gy = int((py - y0) // radius)
+        gy, gx = divmod(cells[a], nx)
         lo_x = max(gx - 1, 0)
         hi_x = min(gx + 1, nx - 1)
         for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
-            for k in range(starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]):
-                q = order[k]
-                if q == b:
-                    continue
-                qx, qy = spos[k, 0], spos[k, 1]
-                sums = _meet(
-                    px - qx,
-                    py - qy,
-                    svel[k, 0],
-                    svel[k, 1],
-                    qx,
-                    qy,
-                    q != leader,
-                    r2,
-                    sep_d,
-                    sep_w,
-                    sums,
-                )
+            lo, hi = starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]
+            sums = _scan(px, py, lo, hi, a, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums)
         out_turn[m], out_dspeed[m] = _finish(
             sums,
             px,
             py,
-            pos[leader, 0],
-            pos[leader, 1],
+            lx,
+            ly,
             lvx,
             lvy,
             head[b],
@@ -137,6 +146,54 @@ def _flock_rules(
             max_turn,
             max_dspeed,
         )
+
+
+@njit(cache=True, inline="always")
+def _heading_vector(h):
+    """(sin h, -cos h) of a heading in degrees, as boidlab.core.geometry computes it."""
+    rad = np.deg2rad(h)
+    return np.sin(rad), -np.cos(rad)
+
+
+@njit(cache=True, parallel=True)
+def _motion(pos, head, speed, extrapolate):
+    """Velocities (N, 2) and the places the others are predicted at (N, 2)."""
+    n = head.shape[0]
+    vel = np.empty((n, 2))
+    pred = np.empty((n, 2))
+    for p in prange(n):
+        hx, hy = _heading_vector(head[p])
+        vel[p, 0] = speed[p] * hx
+        vel[p, 1] = speed[p] * hy
+        pred[p, 0] = pos[p, 0] + vel[p, 0] if extrapolate else pos[p, 0]
+        pred[p, 1] = pos[p, 1] + vel[p, 1] if extrapolate else pos[p, 1]
+    return vel, pred
+
+
+@njit(cache=True, inline="always")
+def _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p):
+    """boidlab.core.world.integrate for bird ``p``."""
+    h = (head[p] + turn[p]) % 360.0
+    s = min(max(speed[p] + dspeed[p], 0.0), max_speed)
+    hx, hy = _heading_vector(h)
+    out_head[p] = h
+    out_speed[p] = s
+    out_pos[p, 0] = pos[p, 0] + s * hx
+    out_pos[p, 1] = pos[p, 1] + s * hy
+
+
+@njit(cache=True, inline="always")
+def _move(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed):
+    """boidlab.core.world.integrate, bird by bird."""
+    for p in range(head.shape[0]):
+        _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p)
+
+
+@njit(cache=True, parallel=True)
+def _integrate(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed):
+    """boidlab.core.world.integrate, in parallel over birds."""
+    for p in prange(head.shape[0]):
+        _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p)
 
 
 def flock_rules_controls(
@@ -151,15 +208,16 @@ def flock_rules_controls(
     m = birds.shape[0]
     turns = np.empty(m)
     dspeeds = np.empty(m)
+    slot = np.full(state.n, -1, np.int64)
+    slot[birds] = np.arange(m)
     _flock_rules(
         np.ascontiguousarray(snapshot.predicted),
         np.ascontiguousarray(state.velocities),
         state.headings,
         state.speeds,
-        birds.astype(np.int64),
+        slot,
         snapshot.leader,
         float(world.neighbour_radius),
-        float(world.crash_radius),
         float(world.max_speed),
         params,
         float(max_turn),
@@ -170,68 +228,198 @@ def flock_rules_controls(
     return turns, dspeeds
 
 
-@njit(cache=True, parallel=True)
-def _batch_rules(
-    pos,
-    vel,
+def rules_step(
+    state: FlockState,
+    world: WorldConfig,
+    leader: int,
+    params: NDArray[np.float64],
+    max_turn: float,
+    max_dspeed: float,
+    leader_turn: float = 0.0,
+    leader_speed_change: float = 0.0,
+) -> FlockState:
+    """The next state of a Reynolds flock in one compiled call: every bird but the
+    leader flocks, the leader turns and changes speed as given, all move at once."""
+    n = state.n
+    head = np.ascontiguousarray(state.headings)
+    speed = np.ascontiguousarray(state.speeds)
+    vel, pred = _motion(
+        np.ascontiguousarray(state.positions), head, speed, world.predict_others != "current"
+    )
+    turn, dspeed = np.empty(n), np.empty(n)
+    slot = np.arange(n)
+    slot[leader] = -1
+    _flock_rules(
+        pred,
+        vel,
+        head,
+        speed,
+        slot,
+        int(leader),
+        float(world.neighbour_radius),
+        float(world.max_speed),
+        params,
+        float(max_turn),
+        float(max_dspeed),
+        turn,
+        dspeed,
+    )
+    turn[leader] = leader_turn
+    dspeed[leader] = leader_speed_change
+    pos, new_head, new_speed = np.empty((n, 2)), np.empty(n), np.empty(n)
+    _integrate(
+        state.positions,
+        head,
+        speed,
+        turn,
+        dspeed,
+        float(world.max_speed),
+        pos,
+        new_head,
+        new_speed,
+    )
+    return FlockState(pos, new_head, new_speed, state.roles)
+
+
+@njit(cache=True, inline="always")
+def _world_controls(
+    sx,
+    sy,
+    vx,
+    vy,
+    flock,
     head,
     speed,
     leader,
+    r2,
+    max_speed,
+    params,
+    max_turn,
+    max_dspeed,
+    turn,
+    dspeed,
+):
+    """The Reynolds controls of one small world, all pairs (the leader's left at 0)."""
+    n = head.shape[0]
+    sep_d, sep_w = params[6], params[7]
+    for b in range(n):
+        turn[b] = 0.0
+        dspeed[b] = 0.0
+        if b == leader:
+            continue
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        sums = _scan(sx[b], sy[b], 0, n, b, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums)
+        turn[b], dspeed[b] = _finish(
+            sums,
+            sx[b],
+            sy[b],
+            sx[leader],
+            sy[leader],
+            vx[leader],
+            vy[leader],
+            head[b],
+            speed[b],
+            params,
+            max_speed,
+            max_turn,
+            max_dspeed,
+        )
+
+
+@njit(cache=True, inline="always")
+def _world_motion(pos, head, speed, leader, extrapolate, sx, sy, vx, vy, flock):
+    """Velocities, predicted places and the flocking flags of one world, as arrays."""
+    for p in range(head.shape[0]):
+        hx, hy = _heading_vector(head[p])
+        vx[p] = speed[p] * hx
+        vy[p] = speed[p] * hy
+        sx[p] = pos[p, 0] + vx[p] if extrapolate else pos[p, 0]
+        sy[p] = pos[p, 1] + vy[p] if extrapolate else pos[p, 1]
+        flock[p] = 0.0 if p == leader else 1.0
+
+
+@njit(cache=True, parallel=True, fastmath=SCAN_MATH)
+def _batch_rules(
+    pos, vel, head, speed, leader, radius, max_speed, params, max_turn, max_dspeed, turn, dspeed
+):
+    """The Reynolds controls of B independent worlds (B, N, ...), in parallel over worlds."""
+    n_worlds, n = head.shape
+    r2 = radius * radius
+    for w in prange(n_worlds):
+        sx, sy = pos[w, :, 0].copy(), pos[w, :, 1].copy()
+        vx, vy = vel[w, :, 0].copy(), vel[w, :, 1].copy()
+        flock = np.ones(n)
+        flock[leader] = 0.0
+        _world_controls(
+            sx,
+            sy,
+            vx,
+            vy,
+            flock,
+            head[w],
+            speed[w],
+            leader,
+            r2,
+            max_speed,
+            params,
+            max_turn,
+            max_dspeed,
+            turn[w],
+            dspeed[w],
+        )
+
+
+@njit(cache=True, parallel=True, fastmath=SCAN_MATH)
+def _batch_step(
+    pos,
+    head,
+    speed,
+    leader,
+    extrapolate,
     radius,
     max_speed,
     params,
     max_turn,
     max_dspeed,
-    out_turn,
-    out_dspeed,
+    out_pos,
+    out_head,
+    out_speed,
 ):
-    """The Reynolds step of B independent worlds (B, N, ...): all pairs within each world,
-    in parallel over worlds; the leader's controls are left at 0."""
+    """One whole step of B independent Reynolds worlds (the leaders fly straight on)."""
     n_worlds, n = head.shape
-    sep_d, sep_w = params[6], params[7]
     r2 = radius * radius
     for w in prange(n_worlds):
-        lvx = vel[w, leader, 0]
-        lvy = vel[w, leader, 1]
-        for b in range(n):
-            out_turn[w, b] = 0.0
-            out_dspeed[w, b] = 0.0
-            if b == leader:
-                continue
-            px, py = pos[w, b, 0], pos[w, b, 1]
-            sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for q in range(n):
-                if q == b:
-                    continue
-                qx, qy = pos[w, q, 0], pos[w, q, 1]
-                sums = _meet(
-                    px - qx,
-                    py - qy,
-                    vel[w, q, 0],
-                    vel[w, q, 1],
-                    qx,
-                    qy,
-                    q != leader,
-                    r2,
-                    sep_d,
-                    sep_w,
-                    sums,
-                )
-            out_turn[w, b], out_dspeed[w, b] = _finish(
-                sums,
-                px,
-                py,
-                pos[w, leader, 0],
-                pos[w, leader, 1],
-                lvx,
-                lvy,
-                head[w, b],
-                speed[w, b],
-                params,
-                max_speed,
-                max_turn,
-                max_dspeed,
-            )
+        sx, sy, vx, vy, flock = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        turn, dspeed = np.empty(n), np.empty(n)
+        _world_motion(pos[w], head[w], speed[w], leader, extrapolate, sx, sy, vx, vy, flock)
+        _world_controls(
+            sx,
+            sy,
+            vx,
+            vy,
+            flock,
+            head[w],
+            speed[w],
+            leader,
+            r2,
+            max_speed,
+            params,
+            max_turn,
+            max_dspeed,
+            turn,
+            dspeed,
+        )
+        _move(
+            pos[w],
+            head[w],
+            speed[w],
+            turn,
+            dspeed,
+            max_speed,
+            out_pos[w],
+            out_head[w],
+            out_speed[w],
+        )
 
 
 def batch_rules_controls(
@@ -265,3 +453,31 @@ def batch_rules_controls(
         dspeeds,
     )
     return turns, dspeeds
+
+
+def batch_rules_step(
+    batch: FlockBatch,
+    world: WorldConfig,
+    params: NDArray[np.float64],
+    max_turn: float,
+    max_dspeed: float,
+) -> FlockBatch:
+    """The next state of B Reynolds worlds in one compiled call (the leaders fly on)."""
+    b, n = batch.shape
+    pos, head, speed = np.empty((b, n, 2)), np.empty((b, n)), np.empty((b, n))
+    _batch_step(
+        np.ascontiguousarray(batch.positions),
+        np.ascontiguousarray(batch.headings),
+        np.ascontiguousarray(batch.speeds),
+        int(batch.leader),
+        world.predict_others != "current",
+        float(world.neighbour_radius),
+        float(world.max_speed),
+        params,
+        float(max_turn),
+        float(max_dspeed),
+        pos,
+        head,
+        speed,
+    )
+    return FlockBatch(pos, head, speed, batch.leader)

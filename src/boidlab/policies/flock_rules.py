@@ -23,11 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
-from boidlab.core.batch import FlockBatch
+from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import pairs_within
-from boidlab.core.world import WorldConfig
+from boidlab.core.world import FlockState, WorldConfig, integrate
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import limited_controls
@@ -140,6 +140,47 @@ class FlockRulesPolicy(Policy):
             c = self.act(Snapshot.of(batch.world(w), world), birds, rng)
             turns[w, birds], dspeeds[w, birds] = c.turns, c.speed_changes
         return turns, dspeeds
+
+    def step(
+        self,
+        state: FlockState,
+        world: WorldConfig,
+        leader_turn: float = 0.0,
+        leader_speed_change: float = 0.0,
+    ) -> FlockState:
+        """The next state of a flock where every bird but the leader follows these rules
+        and the leader turns and changes speed as given: one compiled call (decide and
+        move) on the fast path, :meth:`act` then ``integrate`` on the reference."""
+        leader = Snapshot.leader_of(state)
+        if _fast_enabled():
+            from boidlab.policies.fast import rules_step
+
+            return rules_step(
+                state,
+                world,
+                leader,
+                self.kernel_params(),
+                MAX_TURN,
+                MAX_SPEED_CHANGE,
+                leader_turn,
+                leader_speed_change,
+            )
+        birds = np.flatnonzero(np.arange(state.n) != leader)
+        controls = self.act(Snapshot.of(state, world), birds, np.random.default_rng(0))
+        turns, dspeeds = np.zeros(state.n), np.zeros(state.n)
+        turns[birds], dspeeds[birds] = controls.turns, controls.speed_changes
+        turns[leader], dspeeds[leader] = leader_turn, leader_speed_change
+        return integrate(state, turns, dspeeds, world.max_speed)
+
+    def step_batch(self, batch: FlockBatch, world: WorldConfig) -> FlockBatch:
+        """The next state of every world of ``batch`` (the leaders fly straight on): one
+        compiled call on the fast path, :meth:`act_batch` then ``integrate_batch`` else."""
+        if _fast_enabled():
+            from boidlab.policies.fast import batch_rules_step
+
+            return batch_rules_step(batch, world, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE)
+        turns, dspeeds = self.act_batch(batch, world)
+        return integrate_batch(batch, turns, dspeeds, world.max_speed)
 
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator

@@ -11,7 +11,9 @@ text's "0.1 sqrt(t)" is a misprint). Actions are epsilon-greedy.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -177,10 +179,52 @@ class LinearQPolicy(FeatureLearner):
         if self.weights_.shape != (f,):
             raise ValueError(f"{feature_set.name} has {f} features, got weights {weights!r}")
         self.n_updates_ = int(n_updates)
+        self._kept: NDArray[np.float64] | None = None  # scratch of the compiled kernel
         self.reset_td_stats()
 
     def q_from_features(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
         return phi @ self.weights_
+
+    def act(
+        self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
+    ) -> Controls:
+        """As :meth:`FeatureLearner.act`; where the feature set has a compiled decision
+        kernel, features, choice and the TD target come from it without the (M, 91, F)
+        array (one pass, or two while learning: the target with the weights before the
+        update, the choice with the weights after it, as the reference does)."""
+        decide = self._fast_decide()
+        if decide is None:
+            return super().act(snapshot, birds, rng)
+        from boidlab.features.fast import decide_again
+
+        learn = self.learning and self._pending_rewards is not None
+        m = birds.shape[0]
+        explore = rng.random(m) < self.epsilon  # the draws of epsilon_greedy, in its order
+        uniform = rng.integers(0, N_ACTIONS, size=m)
+        override = np.where(explore, uniform, -1)
+        if learn:
+            _, _, best, kept = decide(
+                snapshot, birds, self.weights_, override, keep=True, out=self._kept
+            )
+            self._kept = kept
+            self._learn(best)
+            greedy, chosen, _ = decide_again(kept, self.weights_, override)
+        else:
+            greedy, chosen, _, _ = decide(snapshot, birds, self.weights_, override)
+        self._pending_phi = self._pending_rewards = None
+        actions = np.where(explore, uniform, greedy)
+        if self.learning:
+            self._pending_phi = chosen
+        turns, speed_changes = decode(actions)
+        return Controls(turns, speed_changes, actions)
+
+    def _fast_decide(self) -> Callable[..., Any] | None:
+        """The compiled decision kernel of this feature set, or None."""
+        if self.feature_set.kernel != "flock_v1" or self.feature_set.fast is None:
+            return None
+        from boidlab.features.fast import flock_v1_decide
+
+        return flock_v1_decide
 
     def _learn_from(self, next_phi: NDArray[np.float64], final: bool) -> None:
         self._learn((next_phi @ self.weights_).max(axis=1))
