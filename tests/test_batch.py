@@ -64,3 +64,36 @@ def test_a_batch_is_deterministic_with_one_or_two_threads():
         out.append(b.positions)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert np.array_equal(out[0], out[1])
+
+
+@pytest.mark.parametrize("n, spread", [(16, 120.0), (3, 60.0), (40, 300.0)])
+def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(n, spread, monkeypatch):
+    batch = random_batch(5, n, 7 + n, spread)
+    policy = FlockRulesPolicy()
+    moved = batch
+    for _ in range(3):
+        moved = policy.step_batch(moved, WORLD)  # one compiled call per step
+    monkeypatch.setattr(features_fast, "ENABLED", False)
+    for w in range(5):
+        alone = batch.world(w)
+        for _ in range(3):
+            alone = policy.step(alone, WORLD)  # the NumPy reference, world by world
+        np.testing.assert_allclose(moved.positions[w], alone.positions, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(moved.speeds[w], alone.speeds, rtol=0, atol=1e-9)
+
+
+def test_batch_steps_are_the_same_bit_for_bit_on_one_or_two_threads():
+    numba = pytest.importorskip("numba")
+    batch = random_batch(64, 16, 5, 100.0)
+    policy = FlockRulesPolicy()
+    out = []
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            b = batch
+            for _ in range(20):
+                b = policy.step_batch(b, WORLD)
+            out.append(b.positions)
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert np.array_equal(out[0], out[1])

@@ -129,3 +129,110 @@ def test_without_numba_everything_falls_back_to_the_reference_with_one_warning(m
     np.testing.assert_array_equal(i, expected[0])
     np.testing.assert_array_equal(j, expected[1])
     assert get_feature_set("flock-v1").fast is None  # features run in NumPy
+
+
+@pytest.mark.parametrize("n", [5, 64, 2000])
+@pytest.mark.parametrize("clustered", [False, True])
+def test_compiled_reynolds_world_step_matches_act_then_integrate(n, clustered):
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(11 * n + clustered)
+    state = flock(n, rng, clustered)
+    policy = FlockRulesPolicy()
+    moved = policy.step(state, WorldConfig(), leader_turn=5.0, leader_speed_change=0.1)
+    ref = reference(lambda: policy.step(state, WorldConfig(), 5.0, 0.1))
+    np.testing.assert_allclose(moved.positions, ref.positions, rtol=0, atol=1e-9)
+    gap = (moved.headings - ref.headings + 180.0) % 360.0 - 180.0
+    np.testing.assert_allclose(gap, 0.0, atol=1e-9)
+    np.testing.assert_allclose(moved.speeds, ref.speeds, rtol=0, atol=1e-9)
+    assert moved.headings[0] == pytest.approx((state.headings[0] + 5.0) % 360.0)
+
+
+def test_a_compiled_reynolds_run_is_the_same_bit_for_bit_on_one_or_two_threads():
+    import numba
+
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    start = flock(3000, np.random.default_rng(4), clustered=True)
+    policy = FlockRulesPolicy()
+    finals = []
+    threads = numba.get_num_threads()
+    try:
+        for k in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(k)
+            state = start
+            for _ in range(30):
+                state = policy.step(state, WorldConfig())
+            finals.append(state)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(finals[0].positions, finals[1].positions)
+    assert np.array_equal(finals[0].headings, finals[1].headings)
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.3])
+@pytest.mark.parametrize("clustered", [False, True])
+def test_the_decision_kernel_learns_and_chooses_as_the_reference(epsilon, clustered):
+    """Several learning steps of LinearQPolicy on flock-v1: the compiled decision (no
+    (M, 91, 4) array; TD target with the old weights, choice with the new) takes the
+    reference's actions and reaches its weights."""
+    from boidlab.core.world import integrate
+
+    rng = np.random.default_rng(21 + clustered)
+    start = flock(400, rng, clustered)
+    birds = np.arange(1, 400)
+    world = WorldConfig()
+
+    def run():
+        policy = LinearQPolicy(get_feature_set("flock-v1"), W, epsilon=epsilon, learning=True)
+        draws = np.random.default_rng(8)
+        state, actions = start, []
+        for step in range(6):
+            controls = policy.act(Snapshot.of(state, world), birds, draws)
+            actions.append(controls.actions)
+            policy.observe(np.linspace(-1.0, 1.0, birds.size) * (step + 1) * 0.01)
+            turns, dspeeds = np.zeros(state.n), np.zeros(state.n)
+            turns[birds], dspeeds[birds] = controls.turns, controls.speed_changes
+            state = integrate(state, turns, dspeeds, world.max_speed)
+        return np.array(actions), policy.weights_, policy.n_updates_
+
+    fast_actions, fast_w, fast_updates = run()
+    ref_actions, ref_w, ref_updates = reference(run)
+    np.testing.assert_array_equal(fast_actions, ref_actions)
+    np.testing.assert_allclose(fast_w, ref_w, rtol=1e-12, atol=1e-9)
+    assert fast_updates == ref_updates == 5 * birds.size
+
+
+def test_the_decision_kernel_is_used_only_where_it_applies():
+    from boidlab.features.base import with_bias
+
+    assert LinearQPolicy(get_feature_set("flock-v1"), W)._fast_decide() is not None
+    assert LinearQPolicy(with_bias(get_feature_set("flock-v1")), [*W, 0.0])._fast_decide() is None
+    assert LinearQPolicy(get_feature_set("follow-v2"), np.zeros(3))._fast_decide() is None
+    previous = fast.ENABLED
+    fast.ENABLED = False
+    try:
+        assert LinearQPolicy(get_feature_set("flock-v1"), W)._fast_decide() is None
+    finally:
+        fast.ENABLED = previous
+
+
+def test_flock_features_among_walls_match_the_reference():
+    """flock-walls-v1 in the obstacle course (compiled flock part, walls in NumPy)."""
+    from boidlab.experiments.split import CourseConfig, obstacle_course
+
+    course = CourseConfig()
+    maze = obstacle_course(course)
+    rng = np.random.default_rng(3)
+    n = 200
+    pos = np.column_stack(
+        [rng.uniform(850, 1150, n), rng.uniform(250, 550, n)]
+    )  # around the obstacle
+    state = make_state(pos, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
+    snap = Snapshot.of(state, WorldConfig(), maze)
+    birds = np.arange(1, n)
+    fs = get_feature_set("flock-walls-v1")
+    phi = fs(snap, birds)
+    ref = reference(lambda: fs(snap, birds))
+    assert np.count_nonzero(ref[..., 4]) > 0  # some candidates are close to the obstacle
+    np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-9)

@@ -87,6 +87,67 @@ def test_a_flock_of_65536_finds_its_pairs_without_an_n_by_n_array():
     assert peak < 1e9 and peak < n * n  # an N x N bool array alone would be 4.3 GB
 
 
+STEP_65536 = """
+import resource, numpy as np
+from boidlab.bench import uniform_flock, WORLD
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+state = uniform_flock(65536, np.random.default_rng(0))
+rules = FlockRulesPolicy()
+for _ in range(3):
+    state = rules.step(state, WORLD)
+q = LinearQPolicy(get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], learning=True)
+birds = np.arange(1, state.n)
+for _ in range(2):
+    q.act(Snapshot.of(state, WORLD), birds, np.random.default_rng(0))
+    q.observe(np.zeros(birds.size))
+assert np.isfinite(state.positions).all() and q.n_updates_ == birds.size
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def test_a_flock_of_65536_steps_and_learns_in_under_a_gigabyte():
+    """Reynolds steps and Q-learning steps (features of all 91 actions, choice, TD
+    update) of 65536 birds, in a fresh process: its peak memory stays under 1 GB (an
+    N x N float array alone would be 34 GB, the (M, 91, 4) features 190 MB)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", STEP_65536], capture_output=True, text=True, check=True
+    )
+    peak_kib = int(out.stdout.split()[-1])
+    assert peak_kib * 1024 < 1e9
+
+
+def test_bench_checks_its_targets():
+    from boidlab.bench import check_targets, flat_cost
+
+    rows = [
+        {"n": 4096, "layout": "uniform", "method": "fast", "rules_rate": 4e6, "q_rate": 1.2e6},
+        {"n": 4096, "layout": "clustered", "method": "fast", "rules_rate": 3e6, "q_rate": 2e5},
+        {"n": 65536, "layout": "uniform", "method": "fast", "rules_rate": 1e6, "q_rate": 1e6},
+    ]
+    batch = [{"worlds": 4096, "n": 16, "method": "fast", "rules_rate": 2e7}]
+    peers = [{"peer": "mesa", "n": 4096, "rules_rate": 1e4}]
+    assert flat_cost(rows) == {"small": 4096, "large": 65536, "rules": 4.0, "q": 1.2}
+    met = {
+        t["target"].split(" >=")[0].split(" <=")[0]: t["met"]
+        for t in check_targets(rows, batch, peers, 16)
+    }
+    assert met == {
+        "Reynolds agent-steps/s at 65536 uniform": False,
+        "Reynolds agent-steps/s, 4096 worlds of 16": True,
+        "Q-learning decisions/s at 4096 uniform": True,
+        "Reynolds at 4096 against Mesa": False,
+        "Q-learning decisions/s at 4096 clustered": False,
+        "Reynolds cost per agent-step, 65536 against 4096": False,
+        "Q-learning cost per agent-step, 65536 against 4096": True,
+    }
+
+
 def test_bench_prints_and_writes_figures(tmp_path, capsys):
     import json
 

@@ -169,6 +169,68 @@ def mesa_rate(n: int, seconds: float) -> tuple[float, str]:
     return n * count / elapsed, str(mesa.__version__)
 
 
+def _fast(rows: list[dict], n: int, layout: str) -> dict | None:
+    for r in rows:
+        if r["n"] == n and r["layout"] == layout and r["method"] == "fast":
+            return r
+    return None
+
+
+def flat_cost(rows: list[dict], small: int = 4096) -> dict | None:
+    """How much more a fast agent-step costs in the largest uniform flock than at
+    ``small`` birds (1: the step is O(N)); None without both sizes."""
+    large = max(r["n"] for r in rows)
+    a, b = _fast(rows, small, "uniform"), _fast(rows, large, "uniform")
+    if a is None or b is None or large <= small:
+        return None
+    return {
+        "small": small,
+        "large": large,
+        "rules": a["rules_rate"] / b["rules_rate"],
+        "q": a["q_rate"] / b["q_rate"],
+    }
+
+
+def check_targets(
+    rows: list[dict], batch: list[dict], peers: list[dict], world_size: int
+) -> list[dict]:
+    """The speed targets boidlab holds itself to (those this run measured), each with the
+    figure measured and whether it is met."""
+    targets: list[dict] = []
+
+    def add(target: str, measured: float, bound: float, at_most: bool = False) -> None:
+        met = measured <= bound if at_most else measured >= bound
+        targets.append({"target": target, "measured": measured, "bound": bound, "met": met})
+
+    big = _fast(rows, 65536, "uniform")
+    if big is not None:
+        add("Reynolds agent-steps/s at 65536 uniform >= 5,000,000", big["rules_rate"], 5e6)
+    fast_batch = [b for b in batch if b["method"] == "fast"]
+    if fast_batch and fast_batch[0]["worlds"] == 4096 and world_size == 16:
+        add(
+            "Reynolds agent-steps/s, 4096 worlds of 16 >= 10,000,000",
+            fast_batch[0]["rules_rate"],
+            1e7,
+        )
+    mid = _fast(rows, 4096, "uniform")
+    if mid is not None:
+        add("Q-learning decisions/s at 4096 uniform >= 1,000,000", mid["q_rate"], 1e6)
+        if peers and peers[0]["n"] == 4096:
+            add(
+                "Reynolds at 4096 against Mesa >= 500x",
+                mid["rules_rate"] / peers[0]["rules_rate"],
+                500,
+            )
+    clumped = _fast(rows, 4096, "clustered")
+    if clumped is not None:
+        add("Q-learning decisions/s at 4096 clustered >= 300,000", clumped["q_rate"], 3e5)
+    scaling = flat_cost(rows)
+    if scaling is not None and scaling["large"] == 65536:
+        add("Reynolds cost per agent-step, 65536 against 4096 <= 2", scaling["rules"], 2, True)
+        add("Q-learning cost per agent-step, 65536 against 4096 <= 2", scaling["q"], 2, True)
+    return targets
+
+
 def machine() -> dict[str, object]:
     """What ran the benchmark."""
     import scipy
@@ -277,9 +339,29 @@ def _run_and_report(args: argparse.Namespace) -> int:
             f"Mesa {version} boid flockers, {n} birds: {rate:,.0f} agent-steps/s; "
             f"boidlab's fast Reynolds step is {ours / rate:,.0f}x that"
         )
+    scaling = flat_cost(rows)
+    if scaling is not None:
+        print(
+            f"cost per agent-step (fast, uniform), {scaling['large']} birds against "
+            f"{scaling['small']}: Reynolds {scaling['rules']:.2f}x, Q-learning "
+            f"{scaling['q']:.2f}x (1.00x: O(N))"
+        )
+    targets = check_targets(rows, batch, peers, args.world_size)
+    if targets:
+        print("targets:")
+        for t in targets:
+            mark = "met" if t["met"] else "NOT met"
+            print(f"  {t['target']}: {t['measured']:,.2f} ({mark})")
     from boidlab.storage.atomic import write_text
 
-    payload = {"machine": info, "rows": rows, "batch": batch, "peers": peers}
+    payload = {
+        "machine": info,
+        "rows": rows,
+        "batch": batch,
+        "peers": peers,
+        "scaling": scaling,
+        "targets": targets,
+    }
     write_text(args.json, json.dumps(payload, indent=2) + "\n")
     print(f"wrote {args.json}")
     return 0
