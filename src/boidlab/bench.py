@@ -351,7 +351,8 @@ def _run_and_report(args: argparse.Namespace) -> int:
         print("targets:")
         for t in targets:
             mark = "met" if t["met"] else "NOT met"
-            print(f"  {t['target']}: {t['measured']:,.2f} ({mark})")
+            value = f"{t['measured']:,.0f}" if t["measured"] >= 100 else f"{t['measured']:.2f}"
+            print(f"  {t['target']}: {value} ({mark})")
     from boidlab.storage.atomic import write_text
 
     payload = {
