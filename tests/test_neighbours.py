@@ -122,6 +122,24 @@ def test_a_flock_of_65536_steps_and_learns_in_under_a_gigabyte():
     assert peak_kib * 1024 < 1e9
 
 
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["--sizes", "1"], "--sizes"),
+        (["--seconds", "0"], "--seconds"),
+        (["--worlds", "-1"], "--worlds"),
+    ],
+)
+def test_bench_refuses_bad_options_in_one_sentence(argv, word, tmp_path, capsys):
+    from boidlab.bench import main as bench
+
+    out = tmp_path / "b.json"
+    assert bench([*argv, "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert word in err and err.count("\n") == 1
+    assert not out.exists()
+
+
 def test_bench_checks_its_targets():
     from boidlab.bench import check_targets, flat_cost
 

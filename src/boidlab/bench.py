@@ -284,11 +284,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from boidlab.core.errors import BoidlabError
 
+    problem = _bad_arguments(args)
+    if problem:
+        print(f"boidlab bench: error: {problem}", file=sys.stderr)
+        return 2
     try:
         return _run_and_report(args)
     except BoidlabError as exc:
         print(f"boidlab bench: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _bad_arguments(args: argparse.Namespace) -> str | None:
+    """One sentence naming the first bad option, or None."""
+    if any(n < 2 for n in args.sizes):
+        return f"--sizes must all be at least 2 (a leader and one bird), got {args.sizes}"
+    if not args.seconds > 0:
+        return f"--seconds must be positive, got {args.seconds}"
+    if args.worlds < 0:
+        return f"--worlds must be 0 or more, got {args.worlds}"
+    if args.world_size < 2:
+        return f"--world-size must be at least 2, got {args.world_size}"
+    return None
 
 
 def _run_and_report(args: argparse.Namespace) -> int:
