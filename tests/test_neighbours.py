@@ -1,5 +1,7 @@
 """The neighbour module gives the same answers as a brute-force check, by either method."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -88,23 +90,33 @@ def test_a_flock_of_65536_finds_its_pairs_without_an_n_by_n_array():
 
 
 STEP_65536 = """
-import resource, numpy as np
+import numpy as np
 from boidlab.bench import uniform_flock, WORLD
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
-state = uniform_flock(65536, np.random.default_rng(0))
-rules = FlockRulesPolicy()
-for _ in range(3):
-    state = rules.step(state, WORLD)
-q = LinearQPolicy(get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], learning=True)
-birds = np.arange(1, state.n)
-for _ in range(2):
-    q.act(Snapshot.of(state, WORLD), birds, np.random.default_rng(0))
-    q.observe(np.zeros(birds.size))
-assert np.isfinite(state.positions).all() and q.n_updates_ == birds.size
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+
+
+def run(n):
+    state = uniform_flock(n, np.random.default_rng(0))
+    rules = FlockRulesPolicy()
+    for _ in range(3):
+        state = rules.step(state, WORLD)
+    q = LinearQPolicy(get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], learning=True)
+    birds = np.arange(1, state.n)
+    for _ in range(2):
+        q.act(Snapshot.of(state, WORLD), birds, np.random.default_rng(0))
+        q.observe(np.zeros(birds.size))
+    assert np.isfinite(state.positions).all() and q.n_updates_ == birds.size
+
+
+run(300)  # compile (or load) every kernel first: the compiler's memory is not the flock's
+with open("/proc/self/clear_refs", "w") as fh:
+    fh.write("5")  # reset the peak resident memory (VmHWM)
+run(65536)
+with open("/proc/self/status") as fh:
+    print([line.split()[1] for line in fh if line.startswith("VmHWM")][0])
 """
 
 
@@ -115,6 +127,8 @@ def test_a_flock_of_65536_steps_and_learns_in_under_a_gigabyte():
     import subprocess
     import sys
 
+    if not os.access("/proc/self/clear_refs", os.W_OK):
+        pytest.skip("needs Linux's /proc/self/clear_refs to reset the peak memory")
     out = subprocess.run(
         [sys.executable, "-c", STEP_65536], capture_output=True, text=True, check=True
     )
