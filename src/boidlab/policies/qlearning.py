@@ -50,10 +50,17 @@ def epsilon_greedy(
     Draws exactly 2 M numbers from ``rng`` whatever ``epsilon`` is, so runs at
     different epsilons consume the generator alike.
     """
-    m = q_values.shape[0]
-    explore = rng.random(m) < epsilon
-    uniform = rng.integers(0, N_ACTIONS, size=m)
+    explore, uniform = exploration_draws(q_values.shape[0], epsilon, rng)
     return np.where(explore, uniform, greedy_actions(q_values))
+
+
+def exploration_draws(
+    m: int, epsilon: float, rng: np.random.Generator
+) -> tuple[NDArray[np.bool_], NDArray[np.intp]]:
+    """The random part of epsilon-greedy for M birds: who explores (M,) and the uniform
+    action each would take (M,); always 2 M draws, in this order."""
+    explore = rng.random(m) < epsilon
+    return explore, rng.integers(0, N_ACTIONS, size=m)
 
 
 def td_update(
@@ -198,9 +205,7 @@ class LinearQPolicy(FeatureLearner):
         from boidlab.features.fast import decide_again
 
         learn = self.learning and self._pending_rewards is not None
-        m = birds.shape[0]
-        explore = rng.random(m) < self.epsilon  # the draws of epsilon_greedy, in its order
-        uniform = rng.integers(0, N_ACTIONS, size=m)
+        explore, uniform = exploration_draws(birds.shape[0], self.epsilon, rng)
         override = np.where(explore, uniform, -1)
         if learn:
             _, _, best, kept = decide(
