@@ -236,3 +236,51 @@ def test_flock_features_among_walls_match_the_reference():
     ref = reference(lambda: fs(snap, birds))
     assert np.count_nonzero(ref[..., 4]) > 0  # some candidates are close to the obstacle
     np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-9)
+
+
+def _random_maze(rng, rows, cols, cell_size):
+    from boidlab.core.maze import Maze
+
+    walls = rng.random((rows, cols)) < 0.3
+    walls[0, 0] = walls[-1, -1] = False
+    return Maze(walls, (0, 0), (rows - 1, cols - 1), cell_size)
+
+
+@pytest.mark.parametrize("reach", [5.0, 20.0, 35.5, 60.0])
+def test_compiled_wall_sensing_is_the_reference_bit_for_bit(reach):
+    """Points inside and outside the grid, on cell borders and corners, in walls."""
+    from boidlab.mazes import resolve_maze
+
+    rng = np.random.default_rng(int(reach))
+    for maze in (resolve_maze("train"), _random_maze(rng, 13, 17, 7.5)):
+        width, height = maze.size
+        pts = rng.uniform([-40, -40], [width + 40, height + 40], (4000, 2))
+        s = maze.cell_size
+        pts[:1000] = np.round(pts[:1000] / s) * s  # corners
+        pts[1000:1500, 0] = np.round(pts[1000:1500, 0] / s) * s  # vertical borders
+        pts[1500:2000, 1] = np.round(pts[1500:2000, 1] / s) * s  # horizontal borders
+        shaped = pts.reshape(40, 100, 2)
+        dist, near = maze.nearest_wall(shaped, reach)
+        ref_dist, ref_near = maze.nearest_wall_reference(shaped, reach)
+        assert dist.shape == (40, 100) and near.shape == (40, 100, 2)
+        assert np.isfinite(dist).any() and (dist == 0).any()
+        assert np.isinf(dist).any() or reach > 30  # far from every wall, at short reach
+        np.testing.assert_array_equal(dist, ref_dist)
+        np.testing.assert_array_equal(near, ref_near)
+
+
+def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
+    from boidlab.core import walls
+    from boidlab.mazes import resolve_maze
+
+    def broken(*args):
+        raise RuntimeError("no compiler")
+
+    monkeypatch.setattr(walls, "_USABLE", None)
+    monkeypatch.setattr(walls, "_nearest_wall", broken)
+    maze = resolve_maze("test")
+    pts = np.random.default_rng(1).uniform(0, 400, (50, 2))
+    with pytest.warns(RuntimeWarning, match="falls back to NumPy for wall sensing"):
+        dist, _ = maze.nearest_wall(pts, 60.0)
+    np.testing.assert_array_equal(dist, maze.nearest_wall_reference(pts, 60.0)[0])
+    maze.nearest_wall(pts, 60.0)  # warned once: this call is silent

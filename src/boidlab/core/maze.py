@@ -93,8 +93,20 @@ class Maze:
         """Distance (...) to the nearest wall point within ``reach`` and that point (..., 2).
 
         Where no wall is within reach the distance is inf and the point is the
-        query point itself.
+        query point itself. Compiled (:mod:`boidlab.core.walls`) unless numba is
+        unusable or the fast path is off; :meth:`nearest_wall_reference` is NumPy.
         """
+        from boidlab.core import walls
+        from boidlab.features import fast
+
+        if fast.ENABLED and walls.usable():
+            return walls.nearest_wall(self.walls, self.cell_size, points, reach)
+        return self.nearest_wall_reference(points, reach)
+
+    def nearest_wall_reference(
+        self, points: NDArray[np.float64], reach: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`nearest_wall` in NumPy: every cell within reach of every point at once."""
         p = np.asarray(points, dtype=np.float64)
         s = self.cell_size
         k = int(np.ceil(reach / s))

@@ -1,0 +1,86 @@
+"""Compiled wall sensing (numba): the nearest wall point within reach, per point.
+
+The same arithmetic as :meth:`boidlab.core.maze.Maze.nearest_wall`'s NumPy
+reference, cell by cell in the same order (rows, then columns, the first of
+equal distances kept), so the answers are the same to the last bit; the tests
+hold them to it. :func:`usable` says whether numba compiles here.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+_USABLE: bool | None = None
+
+
+@njit(cache=True)
+def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
+    h, w = walls.shape
+    s = cell_size
+    k = int(math.ceil(reach / s))
+    for i in range(points.shape[0]):
+        px = points[i, 0]
+        py = points[i, 1]
+        col = int(math.floor(px / s))
+        row = int(math.floor(py / s))
+        best = np.inf
+        bx = px
+        by = py
+        found = False
+        for oy in range(-k, k + 1):
+            rr = row + oy
+            lo_y = rr * s
+            hi_y = (rr + 1) * s
+            ny = min(max(py, lo_y), hi_y)
+            for ox in range(-k, k + 1):
+                cc = col + ox
+                if 0 <= rr < h and 0 <= cc < w and not walls[rr, cc]:
+                    continue
+                nx = min(max(px, cc * s), (cc + 1) * s)
+                d = math.hypot(nx - px, ny - py)
+                if not found or d < best:
+                    best, bx, by, found = d, nx, ny, True
+        if found and best <= reach:
+            out_dist[i] = best
+            out_near[i, 0] = bx
+            out_near[i, 1] = by
+        else:
+            out_dist[i] = np.inf
+            out_near[i, 0] = px
+            out_near[i, 1] = py
+
+
+def nearest_wall(
+    walls: NDArray[np.bool_], cell_size: float, points: NDArray[np.float64], reach: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Distance (...) from each point (..., 2) to the nearest wall point within ``reach``
+    (inf where none is) and that point (..., 2), the query point itself where none is."""
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    flat = p.reshape(-1, 2)
+    dist = np.empty(flat.shape[0])
+    near = np.empty_like(flat)
+    _nearest_wall(np.ascontiguousarray(walls), float(cell_size), float(reach), flat, dist, near)
+    return dist.reshape(p.shape[:-1]), near.reshape(p.shape)
+
+
+def usable() -> bool:
+    """True if the kernel compiles (or loads from the cache) here; else False, once warned."""
+    global _USABLE
+    if _USABLE is None:
+        try:
+            nearest_wall(np.ones((1, 1), bool), 1.0, np.zeros((1, 2)), 1.0)
+            _USABLE = True
+        except Exception as exc:  # numba failing to compile on this machine
+            warnings.warn(
+                f"numba is not usable here ({type(exc).__name__}: {exc}); "
+                "boidlab falls back to NumPy for wall sensing",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            _USABLE = False
+    return _USABLE
