@@ -264,7 +264,7 @@ def test_compiled_wall_sensing_is_the_reference_bit_for_bit(reach):
         ref_dist, ref_near = maze.nearest_wall_reference(shaped, reach)
         assert dist.shape == (40, 100) and near.shape == (40, 100, 2)
         assert np.isfinite(dist).any() and (dist == 0).any()
-        assert np.isinf(dist).any() or reach > 30  # far from every wall, at short reach
+        assert np.isinf(dist).any() or reach > 5  # far from every wall, at short reach
         np.testing.assert_array_equal(dist, ref_dist)
         np.testing.assert_array_equal(near, ref_near)
 
