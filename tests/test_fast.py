@@ -270,13 +270,13 @@ def test_compiled_wall_sensing_is_the_reference_bit_for_bit(reach):
 
 
 def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
-    from boidlab.core import walls
+    from boidlab.core import compiled, walls
     from boidlab.mazes import resolve_maze
 
     def broken(*args):
         raise RuntimeError("no compiler")
 
-    monkeypatch.setattr(walls, "_USABLE", None)
+    compiled.forget("walls")
     monkeypatch.setattr(walls, "_nearest_wall", broken)
     maze = resolve_maze("test")
     pts = np.random.default_rng(1).uniform(0, 400, (50, 2))
@@ -284,3 +284,4 @@ def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
         dist, _ = maze.nearest_wall(pts, 60.0)
     np.testing.assert_array_equal(dist, maze.nearest_wall_reference(pts, 60.0)[0])
     maze.nearest_wall(pts, 60.0)  # warned once: this call is silent
+    compiled.forget("walls")

@@ -57,7 +57,18 @@ def test_leader_distance_and_step_metrics():
     assert m["separation"] == 1 and m["groups"] == 1 and m["polarization"] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("n, spread, clusters", [(2, 50.0, 1), (16, 200.0, 1), (300, 900.0, 6)])
+@pytest.mark.parametrize(
+    "n, spread, clusters",
+    [
+        (2, 50.0, 1),
+        (16, 200.0, 1),
+        (64, 300.0, 1),  # the largest flock whose pairs are all visited
+        (65, 300.0, 1),  # the smallest through the cell grid
+        (300, 900.0, 6),
+        (400, 2e4, 1),  # lone birds: their nearest by looking at every other bird
+        (1500, 1e5, 1),  # so many lone birds that a k-d tree finds their nearest
+    ],
+)
 def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
     import boidlab.features.fast as features_fast
     from boidlab.metrics.flock import flock_step_metrics
@@ -66,7 +77,8 @@ def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
     centres = rng.uniform(0, 3000, (clusters, 2))
     positions = centres[rng.integers(0, clusters, n)] + rng.uniform(0, spread, (n, 2))
     positions[-1] = positions[0] + [60.0, 0.0]  # exactly the group radius: not linked
-    headings = rng.uniform(0, 360, n)
+    positions[-2] = positions[1] + [0.0, 30.0]  # exactly the crash radius: no crash
+    headings = rng.uniform(-720, 720, n)
     leader = np.arange(n) == 0
     fast = flock_step_metrics(positions, headings, leader)
     monkeypatch.setattr(features_fast, "ENABLED", False)
@@ -74,3 +86,22 @@ def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
     assert fast["groups"] == reference["groups"] and fast["separation"] == reference["separation"]
     for name, value in reference.items():
         assert fast[name] == pytest.approx(value, abs=1e-9)
+
+
+def test_metrics_fall_back_to_numpy_without_the_kernels(monkeypatch):
+    from boidlab.core import compiled
+    from boidlab.metrics import kernels
+
+    def broken(*args):
+        raise RuntimeError("no compiler")
+
+    compiled.forget("metrics")
+    monkeypatch.setattr(kernels, "flock_metrics", broken)
+    p = np.array([[0, 0], [30, 40.0], [0, 10.0]])
+    is_leader = np.array([True, False, False])
+    try:
+        with pytest.warns(RuntimeWarning, match="falls back to NumPy for the flock metrics"):
+            m = fm.flock_step_metrics(p, np.zeros(3), is_leader)
+        assert m == fm.flock_step_metrics_reference(p, np.zeros(3), is_leader)
+    finally:
+        compiled.forget("metrics")

@@ -9,25 +9,24 @@ hold them to it. :func:`usable` says whether numba compiles here.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-_USABLE: bool | None = None
+from boidlab.core import compiled
 
 
 @njit(cache=True)
 def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
     h, w = walls.shape
     s = cell_size
-    k = int(math.ceil(reach / s))
+    k = int(np.ceil(reach / s))
     for i in range(points.shape[0]):
         px = points[i, 0]
         py = points[i, 1]
-        col = int(math.floor(px / s))
-        row = int(math.floor(py / s))
+        col = int(np.floor(px / s))
+        row = int(np.floor(py / s))
         best = np.inf
         bx = px
         by = py
@@ -70,17 +69,8 @@ def nearest_wall(
 
 def usable() -> bool:
     """True if the kernel compiles (or loads from the cache) here; else False, once warned."""
-    global _USABLE
-    if _USABLE is None:
-        try:
-            nearest_wall(np.ones((1, 1), bool), 1.0, np.zeros((1, 2)), 1.0)
-            _USABLE = True
-        except Exception as exc:  # numba failing to compile on this machine
-            warnings.warn(
-                f"numba is not usable here ({type(exc).__name__}: {exc}); "
-                "boidlab falls back to NumPy for wall sensing",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            _USABLE = False
-    return _USABLE
+    return compiled.usable(
+        "walls",
+        lambda: nearest_wall(np.ones((1, 1), bool), 1.0, np.zeros((1, 2)), 1.0),
+        "NumPy for wall sensing",
+    )

@@ -115,7 +115,44 @@ def flock_step_metrics(
     crash_radius: float = 30.0,
     group_radius: float = 60.0,
 ) -> dict[str, float]:
-    """Every flock metric for one instant, by name."""
+    """Every flock metric for one instant, by name (compiled, :mod:`boidlab.metrics.kernels`,
+    where numba works and the fast path is on; :func:`flock_step_metrics_reference` else)."""
+    kernels = _kernels()
+    if kernels is None:
+        return flock_step_metrics_reference(
+            positions, headings, is_leader, crash_radius, group_radius
+        )
+    values = kernels.flock_metrics(positions, headings, is_leader, crash_radius, group_radius)
+    return dict(zip(FLOCK_METRICS, map(float, values), strict=True))
+
+
+def _kernels() -> Any:
+    from boidlab.core import compiled
+    from boidlab.features import fast
+
+    if not fast.ENABLED:
+        return None
+    try:
+        from boidlab.metrics import kernels
+    except Exception:  # numba missing: the probe below warns
+        kernels = None
+
+    def probe() -> None:
+        if kernels is None:
+            raise ImportError("boidlab.metrics.kernels did not import")
+        kernels.flock_metrics(np.zeros((2, 2)), np.zeros(2), np.array([True, False]), 1.0, 1.0)
+
+    return kernels if compiled.usable("metrics", probe, "NumPy for the flock metrics") else None
+
+
+def flock_step_metrics_reference(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    is_leader: NDArray[np.bool_],
+    crash_radius: float = 30.0,
+    group_radius: float = 60.0,
+) -> dict[str, float]:
+    """:func:`flock_step_metrics` by the NumPy functions above, one by one."""
     return {
         "cohesion": cohesion(positions),
         "separation": float(separation(positions, crash_radius)),
