@@ -280,8 +280,10 @@ def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
     monkeypatch.setattr(walls, "_nearest_wall", broken)
     maze = resolve_maze("test")
     pts = np.random.default_rng(1).uniform(0, 400, (50, 2))
-    with pytest.warns(RuntimeWarning, match="falls back to NumPy for wall sensing"):
-        dist, _ = maze.nearest_wall(pts, 60.0)
-    np.testing.assert_array_equal(dist, maze.nearest_wall_reference(pts, 60.0)[0])
-    maze.nearest_wall(pts, 60.0)  # warned once: this call is silent
-    compiled.forget("walls")
+    try:
+        with pytest.warns(RuntimeWarning, match="falls back to NumPy for wall sensing"):
+            dist, _ = maze.nearest_wall(pts, 60.0)
+        np.testing.assert_array_equal(dist, maze.nearest_wall_reference(pts, 60.0)[0])
+        maze.nearest_wall(pts, 60.0)  # warned once: this call is silent
+    finally:
+        compiled.forget("walls")
