@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pytest
 
+from boidlab.core import neighbours
 from boidlab.core.neighbours import nearest_others, pairs_within
 
 
@@ -72,6 +73,37 @@ def test_grid_nearest_matches_brute_force_on_borders(points):
     dg, ig = nearest_others(points, points, askers, k=2, radius=RADIUS, method="grid")
     np.testing.assert_allclose(dg, db)
     assert not np.any(ig == askers[:, None])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    arrays(np.float64, st.tuples(st.integers(2, 40), st.just(2)), elements=lattice),
+    st.integers(0, 3),
+)
+def test_counts_within_the_radius_agree_with_all_pairs_on_borders(points, moved):
+    """The compiled count, the all-pairs count and the k-d tree's, birds on cell borders
+    and exactly at the radius from each other; some queries off the birds' own places."""
+    from boidlab.core import cells
+
+    n = points.shape[0]
+    askers = np.arange(n)[::2]
+    queries = points[askers] + moved * RADIUS / 10
+    d = np.linalg.norm(queries[:, None, :] - points[None, :, :], axis=-1)
+    d[np.arange(askers.size), askers] = np.inf
+    expected = (d < RADIUS).sum(axis=1)
+    np.testing.assert_array_equal(
+        cells.grid_count_within(queries, points, askers, RADIUS), expected
+    )
+    np.testing.assert_array_equal(
+        neighbours.count_within(queries, points, askers, RADIUS), expected
+    )
+    previous = neighbours._GRID
+    neighbours._GRID = False  # numba missing: all pairs or the k-d tree
+    try:
+        counted = neighbours.count_within(queries, points, askers, RADIUS)
+    finally:
+        neighbours._GRID = previous
+    np.testing.assert_array_equal(counted, expected)
 
 
 def test_a_flock_of_65536_finds_its_pairs_without_an_n_by_n_array():

@@ -244,3 +244,39 @@ def grid_nearest(
         out_i,
     )
     return out_d, out_i.astype(np.intp)
+
+
+@njit(cache=True)
+def _count_within(queries, points, exclude, radius, out):
+    order, starts, _, nx, ny, x0, y0, inv = _grid(points, radius)
+    sx, sy = _sorted_copy(points, order)
+    for q in range(queries.shape[0]):
+        qx = queries[q, 0]
+        qy = queries[q, 1]
+        cx = _query_cell(qx, x0, inv, nx)
+        cy = _query_cell(qy, y0, inv, ny)
+        lo = max(cx - 1, 0)
+        hi = min(cx + 1, nx - 1)
+        count = 0
+        if lo <= hi:
+            for oy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+                for b in range(starts[oy * nx + lo], starts[oy * nx + hi + 1]):
+                    ddx = qx - sx[b]
+                    ddy = qy - sy[b]
+                    if order[b] != exclude[q] and np.sqrt(ddx * ddx + ddy * ddy) < radius:
+                        count += 1
+        out[q] = count
+
+
+def grid_count_within(
+    queries: NDArray[np.float64],
+    points: NDArray[np.float64],
+    exclude: NDArray[np.intp],
+    radius: float,
+) -> NDArray[np.intp]:
+    """How many points (not the excluded one) are closer than ``radius`` to each query (Q,)."""
+    q = np.ascontiguousarray(queries, dtype=np.float64)
+    out = np.empty(q.shape[0], np.int64)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    _count_within(q, pts, np.ascontiguousarray(exclude, dtype=np.int64), float(radius), out)
+    return out.astype(np.intp)

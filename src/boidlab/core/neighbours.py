@@ -144,3 +144,30 @@ def nearest_others(
         dist = np.pad(dist, ((0, 0), (0, pad)), constant_values=np.inf)
         idx = np.pad(idx, ((0, 0), (0, pad)), constant_values=-1)
     return dist.reshape(*lead, k), idx.reshape(*lead, k).astype(np.intp)
+
+
+def count_within(
+    queries: NDArray[np.float64],
+    points: NDArray[np.float64],
+    exclude: NDArray[np.intp],
+    radius: float,
+) -> NDArray[np.intp]:
+    """How many points are closer than ``radius`` (strictly) to each query, leaving out
+    one point per query: queries (M, 2), points (N, 2), exclude (M,) as in
+    :func:`nearest_others`. Returns counts (M,).
+
+    Compiled through the cell grid for any N (it answers as the all-pairs
+    reference does, the same distances compared the same way); without numba,
+    all pairs for a few birds and the k-d tree above.
+    """
+    grid = _grid_module() if np.isfinite(radius) else None
+    if grid is not None:
+        return grid.grid_count_within(queries, points, exclude, radius)
+    own = np.linalg.norm(queries - points[exclude], axis=1) < radius
+    if points.shape[0] <= BRUTE_LIMIT:
+        d = np.linalg.norm(queries[:, None, :] - points[None, :, :], axis=-1)
+        return ((d < radius).sum(axis=1) - own).astype(np.intp)
+    inside = cKDTree(points).query_ball_point(
+        queries, np.nextafter(radius, 0.0), return_length=True
+    )
+    return (np.asarray(inside) - own).astype(np.intp)

@@ -27,7 +27,7 @@ from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors, signed_turn, vector_headings
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.maze import Maze
-from boidlab.core.neighbours import nearest_others
+from boidlab.core.neighbours import count_within
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
@@ -132,8 +132,7 @@ class FlockTask:
         self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
     ) -> NDArray[np.float64]:
         radius = self.config.world.too_close_radius
-        near, _ = nearest_others(after.positions[birds], after.positions, birds, k=2, radius=radius)
-        crashes = np.isfinite(near).sum(axis=1)
+        crashes = count_within(after.positions[birds], after.positions, birds, radius)
         c_before = distances(before.positions[birds], centroids_of_others(before.positions, birds))
         c_after = distances(after.positions[birds], centroids_of_others(after.positions, birds))
         l_before = distances(before.positions[birds], before.positions[LEADER])
