@@ -23,7 +23,11 @@ def heading_vectors(headings: ArrayLike) -> NDArray[np.float64]:
     headings: (...) float, degrees, paper convention. Returns (..., 2).
     """
     rad = np.deg2rad(np.asarray(headings, dtype=np.float64))
-    return np.stack([np.sin(rad), -np.cos(rad)], axis=-1)
+    out = np.empty((*rad.shape, 2))
+    np.sin(rad, out=out[..., 0])
+    np.cos(rad, out=out[..., 1])
+    np.negative(out[..., 1], out=out[..., 1])
+    return out
 
 
 def vector_headings(vectors: ArrayLike) -> NDArray[np.float64]:
@@ -44,4 +48,6 @@ def signed_turn(from_heading: ArrayLike, to_heading: ArrayLike) -> NDArray[np.fl
 def distances(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Euclidean distances between points a (..., 2) and b (..., 2), broadcast."""
     diff = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
-    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+    x = diff[..., 0]
+    y = diff[..., 1]
+    return np.sqrt(x * x + y * y)
