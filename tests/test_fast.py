@@ -287,3 +287,33 @@ def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
         maze.nearest_wall(pts, 60.0)  # warned once: this call is silent
     finally:
         compiled.forget("walls")
+
+
+@pytest.mark.parametrize("n", [2, 3, 6, 16, 300])
+def test_compiled_reward_distances_are_the_reference_bit_for_bit(n):
+    from boidlab.experiments.flock import _centroid_and_leader_distances
+    from boidlab.rewards import kernels
+
+    rng = np.random.default_rng(n)
+    positions = rng.normal(500.0, 200.0, (n, 2))
+    birds = np.arange(1, n)[::-1]
+    got = kernels.centroid_and_leader_distances(positions, birds, 0)
+    expected = _centroid_and_leader_distances(positions, birds)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_flock_reward_is_the_same_with_the_fast_path_off():
+    from boidlab.experiments.flock import FlockConfig, FlockTask
+
+    rng = np.random.default_rng(7)
+    task = FlockTask(FlockConfig())
+    before = flock(40, rng)
+    after = make_state(
+        before.positions + rng.normal(0, 3, (40, 2)), before.headings, before.speeds, before.roles
+    )
+    birds = np.arange(1, 40)
+    fast_rewards = task.reward(before, after, birds)
+    reference_rewards = reference(lambda: task.reward(before, after, birds))
+    np.testing.assert_array_equal(fast_rewards, reference_rewards)
+    assert len(set(fast_rewards.tolist())) > 2  # crashes, and closer and farther birds

@@ -33,7 +33,7 @@ from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
-from boidlab.features import feature_set_names, get_feature_set
+from boidlab.features import fast, feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
@@ -47,6 +47,7 @@ from boidlab.policies import (
     RandomPolicy,
 )
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
 from boidlab.storage.weights import WeightsFile
 
@@ -133,10 +134,16 @@ class FlockTask:
     ) -> NDArray[np.float64]:
         radius = self.config.world.too_close_radius
         crashes = count_within(after.positions[birds], after.positions, birds, radius)
-        c_before = distances(before.positions[birds], centroids_of_others(before.positions, birds))
-        c_after = distances(after.positions[birds], centroids_of_others(after.positions, birds))
-        l_before = distances(before.positions[birds], before.positions[LEADER])
-        l_after = distances(after.positions[birds], after.positions[LEADER])
+        if fast.ENABLED and reward_kernels.usable():
+            c_before, l_before = reward_kernels.centroid_and_leader_distances(
+                before.positions, birds, LEADER
+            )
+            c_after, l_after = reward_kernels.centroid_and_leader_distances(
+                after.positions, birds, LEADER
+            )
+        else:
+            c_before, l_before = _centroid_and_leader_distances(before.positions, birds)
+            c_after, l_after = _centroid_and_leader_distances(after.positions, birds)
         reward = self.config.reward(crashes, c_before, c_after, l_before, l_after)
         if self.maze is not None:
             close = self.maze.wall_distance(after.positions[birds], WALL_REACH) < WALL_RADIUS
@@ -157,6 +164,16 @@ class FlockTask:
             touched = 0 if after.touched is None else int(after.touched.sum())
             values["wall_touches"] = float(touched)
         return values
+
+
+def _centroid_and_leader_distances(
+    positions: NDArray[np.float64], birds: NDArray[np.intp]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The reference of :func:`boidlab.rewards.kernels.centroid_and_leader_distances`."""
+    return (
+        distances(positions[birds], centroids_of_others(positions, birds)),
+        distances(positions[birds], positions[LEADER]),
+    )
 
 
 def start_flock(
