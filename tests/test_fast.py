@@ -309,9 +309,10 @@ def test_the_flock_reward_is_the_same_with_the_fast_path_off():
     rng = np.random.default_rng(7)
     task = FlockTask(FlockConfig())
     before = flock(40, rng)
-    after = make_state(
-        before.positions + rng.normal(0, 3, (40, 2)), before.headings, before.speeds, before.roles
-    )
+    spread = before.positions * 4  # about one other bird within the too-close radius
+    before = make_state(spread, before.headings, before.speeds, before.roles)
+    moved = spread + rng.normal(0, 3, (40, 2))
+    after = make_state(moved, before.headings, before.speeds, before.roles)
     birds = np.arange(1, 40)
     fast_rewards = task.reward(before, after, birds)
     reference_rewards = reference(lambda: task.reward(before, after, birds))
