@@ -30,6 +30,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.neighbours import count_within
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.experiments.memo import remembered
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
@@ -376,8 +377,25 @@ def train_flock(
     ``learner``: a fresh learning policy to train instead of the linear
     Q-learner (a :class:`boidlab.policies.deep.DQNPolicy`); the follower is
     the linear one of the follow experiment either way. ``course``: train
-    among its walls and obstacles (the trio and the crowd).
+    among its walls and obstacles (the trio and the crowd). The plain
+    curriculum's result (no learner, follower, course or progress given) is
+    shared inside a reproduction (:mod:`boidlab.experiments.memo`).
     """
+    if learner is None and follower is None and progress is None and course is None:
+        return remembered(
+            "flock", config, seed, lambda: _train_flock(config, seed, None, None, None, None)
+        )
+    return _train_flock(config, seed, follower, progress, learner, course)
+
+
+def _train_flock(
+    config: FlockConfig,
+    seed: int,
+    follower: WeightsFile | None,
+    progress: Callable[[int, float], None] | None,
+    learner: Any,
+    course: Course | None,
+) -> FlockTrainResult:
     follower_rewards = np.zeros(0)
     if follower is None:
         trained = train_follow(config.follow_config, seed)

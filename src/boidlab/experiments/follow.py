@@ -14,6 +14,7 @@ from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.experiments.memo import remembered
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.experiments.training import q_learn
@@ -183,18 +184,25 @@ def train_follow(
 
     ``learner``: a fresh learning policy to train instead of the linear one (a
     :class:`boidlab.policies.deep.DQNPolicy`). Returns the trained policy,
-    greedy (epsilon 0) and no longer learning.
+    greedy (epsilon 0) and no longer learning. The linear learner's result is shared
+    inside a reproduction (:mod:`boidlab.experiments.memo`).
     """
-    policy, rewards, td = q_learn(
-        config.features,
-        config.q,
-        config.episodes,
-        seed,
-        lambda p, streams: run_follow_episode(config, p, streams, config.steps, metrics=False),
-        learner=learner,
-        progress=progress,
-    )
-    return TrainResult(policy, rewards, td)
+
+    def train() -> TrainResult:
+        policy, rewards, td = q_learn(
+            config.features,
+            config.q,
+            config.episodes,
+            seed,
+            lambda p, streams: run_follow_episode(config, p, streams, config.steps, metrics=False),
+            learner=learner,
+            progress=progress,
+        )
+        return TrainResult(policy, rewards, td)
+
+    if learner is not None or progress is not None:
+        return train()
+    return remembered("follow", config, seed, train)
 
 
 def make_policy(

@@ -19,6 +19,7 @@ from boidlab.experiments.flock_reproduce import reproduce_flock
 from boidlab.experiments.follow_reproduce import reproduce_follow
 from boidlab.experiments.html import markdown_to_html
 from boidlab.experiments.maze_reproduce import reproduce_maze
+from boidlab.experiments.memo import training_cache
 from boidlab.experiments.noise_reproduce import reproduce_noise
 from boidlab.experiments.split_reproduce import reproduce_split
 from boidlab.storage.atomic import ensure_writable_folder, write_text
@@ -84,15 +85,16 @@ def reproduce(
     results: dict[str, Any] = {}
     sections: list[str] = []
     started = time.perf_counter()
-    for name in chosen:
-        t0 = time.perf_counter()
-        result, section = EXPERIMENTS[name](
-            folder / name, seed_list, full=full, workers=workers, progress=progress
-        )
-        result["wall_time_s"] = round(time.perf_counter() - t0, 2)
-        write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
-        results[name] = result
-        sections.append(section)
+    with training_cache(folder / ".training-cache"):  # what one experiment trains, others reuse
+        for name in chosen:
+            t0 = time.perf_counter()
+            result, section = EXPERIMENTS[name](
+                folder / name, seed_list, full=full, workers=workers, progress=progress
+            )
+            result["wall_time_s"] = round(time.perf_counter() - t0, 2)
+            write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
+            results[name] = result
+            sections.append(section)
     total = time.perf_counter() - started
     top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
     if skipped:

@@ -1,0 +1,110 @@
+"""Cost of one step of the experiments' own episodes, fast path against the reference.
+
+    python benchmarks/bench_episodes.py [--repeats 3] [--json FILE]
+
+What ``boidlab reproduce`` spends its time on: training the follower, the
+flocking trio and the crowd stage, the maze learner, and evaluating flocks of
+16, 64 and 256 and the maze followers. Each is a short real episode (the
+experiments' own functions), timed with the compiled kernels (the default) and
+with them switched off (the NumPy reference, the k-d tree for neighbours), in
+the same run; the figure is microseconds per step, the best of ``--repeats``.
+Printed, never asserted: these machines are noisy, compare the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+from boidlab.core import neighbours
+from boidlab.experiments.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
+from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.experiments.maze import MazeConfig, evaluate_maze, make_maze_policy, train_maze
+from boidlab.features import fast
+from boidlab.mazes import resolve_maze
+
+STEPS = 400
+
+
+def _best(run: Callable[[], object], steps: int, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times) / steps * 1e6
+
+
+def episodes() -> dict[str, tuple[Callable[[], object], int]]:
+    """name -> (a run of real episodes, the steps it takes)."""
+    flock = FlockConfig(episodes=2, crowd_episodes=0, steps=STEPS)
+    follow = FollowConfig(episodes=2, steps=STEPS)
+    follower = train_follow(follow, 0).weights_file(follow, 0)
+    crowd = replace(flock, episodes=1, crowd_episodes=2)
+    trained = train_flock(replace(flock, episodes=1), 0, follower=follower)
+    weights = trained.weights_file(flock, 0)
+    maze = MazeConfig(episodes=1, steps=STEPS)
+    maze_weights = train_maze(maze, 0).weights_file(maze, 0)
+    test_maze = resolve_maze("test")
+    runs: dict[str, tuple[Callable[[], object], int]] = {
+        "train follower (2 birds)": (lambda: train_follow(follow, 1), 2 * STEPS),
+        "train trio (3 birds)": (lambda: train_flock(flock, 1, follower=follower), 2 * STEPS),
+        "train crowd (6 birds, + trio)": (
+            lambda: train_flock(crowd, 1, follower=follower),
+            3 * STEPS,
+        ),
+        "train maze (2 birds)": (lambda: train_maze(maze, 1), STEPS),
+    }
+    for name, size in (("q", 16), ("rules", 16), ("q", 64), ("q", 256), ("rules", 256)):
+        policy = make_flock_policy(name, flock, weights=weights)
+        runs[f"evaluate flock {name} {size}"] = (
+            lambda p=policy, s=size: evaluate_flock(flock, p, s, 0, STEPS),
+            STEPS,
+        )
+    for name in ("q", "rules-walls"):
+        policy = make_maze_policy(name, maze, weights=maze_weights)
+        runs[f"evaluate maze {name}"] = (
+            lambda p=policy: evaluate_maze(maze, test_maze, p, 0, 0, steps=STEPS),
+            STEPS,
+        )
+    return runs
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
+    runs = episodes()
+    rows = []
+    for name, (run, steps) in runs.items():
+        run()  # compile, warm the caches
+        fast_us = _best(run, steps, args.repeats)
+        previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+        neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
+        try:
+            reference_us = _best(run, steps, args.repeats)
+        finally:
+            neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+        rows.append({"episode": name, "fast_us": fast_us, "reference_us": reference_us})
+        print(
+            f"{name:32s} {fast_us:8.0f} us/step   reference {reference_us:8.0f}"
+            f"   x{reference_us / fast_us:5.1f}",
+            flush=True,
+        )
+    machine = f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}"
+    print(f"machine: {machine}; Python {platform.python_version()}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine, "steps": STEPS, "episodes": rows}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
