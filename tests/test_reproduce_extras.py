@@ -45,3 +45,28 @@ def test_reproduce_runs_the_optional_experiment_when_its_extra_is_there(tmp_path
     monkeypatch.setattr(rp, "OPTIONAL", {"deep": lambda: None})
     top = rp.reproduce([], tmp_path / "run", seeds=1, progress=False)
     assert set(top["experiments"]) == {"follow", "deep"} and "skipped" not in top
+
+
+def test_the_report_page_shows_figures_side_by_side_and_the_cache_goes(tmp_path, monkeypatch):
+    """The split section puts two GIFs on one line; the page must come out (it once
+    looped for ever there), and the training cache of the run must not stay behind."""
+    from boidlab.experiments.memo import ENV
+
+    def split(out, seeds, **_kwargs):
+        import os
+
+        out.mkdir(parents=True, exist_ok=True)
+        assert ENV in os.environ  # the experiments share their trainings through it
+        return {"experiment": "split"}, "## split\n\n![a](split/a.gif) ![b](split/b.gif)\n"
+
+    monkeypatch.setattr(rp, "EXPERIMENTS", {"split": split})
+    monkeypatch.setattr(rp, "OPTIONAL", {})
+    rp.reproduce([], tmp_path / "run", seeds=1, progress=False)
+    page = (tmp_path / "run" / "report.html").read_text()
+    assert "missing figure: split/a.gif" in page and "missing figure: split/b.gif" in page
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
+        "report.html",
+        "report.md",
+        "results.json",
+        "split",
+    ]

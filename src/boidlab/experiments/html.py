@@ -33,13 +33,18 @@ def _inline(text: str) -> str:
     return "".join(out)
 
 
+IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
+IMAGES_LINE = re.compile(r"^(?:!\[[^\]]*\]\([^)]+\)\s*)+$")
+"""A line of nothing but images (side by side when there are several)."""
+
+
 def _image(alt: str, src: str, base: Path) -> str:
     path = base / src
     mime = MIME.get(path.suffix.lower())
     if mime is None or not path.is_file():
-        return f"<p><em>missing figure: {html.escape(src)}</em></p>"
+        return f"<em>missing figure: {html.escape(src)}</em>"
     data = base64.b64encode(path.read_bytes()).decode("ascii")
-    return f'<p><img alt="{html.escape(alt)}" src="data:{mime};base64,{data}"></p>'
+    return f'<img alt="{html.escape(alt)}" src="data:{mime};base64,{data}">'
 
 
 def markdown_to_html(markdown: str, base: Path, title: str = "boidlab report") -> str:
@@ -53,13 +58,13 @@ def markdown_to_html(markdown: str, base: Path, title: str = "boidlab report") -
             i += 1
             continue
         heading = re.match(r"^(#{1,6}) (.*)$", line)
-        image = re.match(r"^!\[([^\]]*)\]\(([^)]+)\)$", line.strip())
         if heading:
             level = len(heading.group(1))
             body.append(f"<h{level}>{_inline(heading.group(2))}</h{level}>")
             i += 1
-        elif image:
-            body.append(_image(image.group(1), image.group(2), base))
+        elif IMAGES_LINE.match(line.strip()):
+            figures = " ".join(_image(alt, src, base) for alt, src in IMAGE.findall(line))
+            body.append(f"<p>{figures}</p>")
             i += 1
         elif line.startswith("|"):
             rows = []
@@ -75,7 +80,8 @@ def markdown_to_html(markdown: str, base: Path, title: str = "boidlab report") -
             out.append("</tbody></table>")
             body.append("".join(out))
         else:
-            para = []
+            para = [line.strip()]  # whatever it starts with, a paragraph takes this line
+            i += 1
             while i < len(lines) and lines[i].strip() and not re.match(r"^(#|\||!\[)", lines[i]):
                 para.append(lines[i].strip())
                 i += 1
