@@ -318,3 +318,21 @@ def test_the_flock_reward_is_the_same_with_the_fast_path_off():
     reference_rewards = reference(lambda: task.reward(before, after, birds))
     np.testing.assert_array_equal(fast_rewards, reference_rewards)
     assert len(set(fast_rewards.tolist())) > 2  # crashes, and closer and farther birds
+
+
+@pytest.mark.parametrize("predict", ["current", "extrapolate"])
+@pytest.mark.parametrize("n", [2, 9, 300])
+def test_compiled_follow_features_are_the_reference_bit_for_bit(n, predict):
+    rng = np.random.default_rng(n)
+    world = WorldConfig(predict_others=predict)
+    state = flock(n, rng)
+    state.positions[-1] = state.positions[0] + [0.3, -0.4]  # inside the minimum distance
+    snap = Snapshot.of(state, world)
+    birds = np.arange(1, n)[::-1]
+    fs = get_feature_set("follow-v2")
+    assert fs.fast is not None
+    phi = fs(snap, birds)
+    ref = reference(lambda: fs(snap, birds))
+    assert (phi[..., 2] > 0).any()  # inside R
+    assert (phi[..., 2] == 0).any() or n == 2  # and outside it
+    np.testing.assert_array_equal(phi, ref)

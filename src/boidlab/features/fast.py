@@ -352,3 +352,49 @@ def decide_again(
         out_arg,
     )
     return out_arg.astype(np.intp), out_chosen, out_max
+
+
+@njit(cache=True)
+def _follow_v2_all(pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, crash, max_speed, out):
+    """follow-v2 for every bird and action: the reference's operations in its order
+    (candidate moves as ``candidate_moves``, distances as ``distances``), so the
+    features are the same to the last bit."""
+    to_rad = np.pi / 180.0
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        dx = pos[b, 0] - lead_x[0]
+        dy = pos[b, 1] - lead_y[0]
+        now = np.sqrt(dx * dx + dy * dy)
+        for a in range(turns.shape[0]):
+            h = (head[b] + turns[a]) % 360.0
+            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
+            rad = h * to_rad
+            x = pos[b, 0] + s * np.sin(rad)
+            y = pos[b, 1] + s * -np.cos(rad)
+            ex = x - lead_x[1]
+            ey = y - lead_y[1]
+            after = np.sqrt(ex * ex + ey * ey)
+            inv = crash / max(after, MIN_DISTANCE)
+            out[m, a, 0] = after - now
+            out[m, a, 1] = inv
+            out[m, a, 2] = inv if after < crash else 0.0
+
+
+def follow_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """follow-v2 phi (M, 91, 3), compiled (the same bits as the NumPy reference)."""
+    s, leader = snapshot.state, snapshot.leader
+    out = np.empty((birds.shape[0], N_ACTIONS, 3))
+    _follow_v2_all(
+        np.ascontiguousarray(s.positions),
+        np.ascontiguousarray(s.headings),
+        np.ascontiguousarray(s.speeds),
+        np.array([s.positions[leader, 0], snapshot.predicted[leader, 0]]),
+        np.array([s.positions[leader, 1], snapshot.predicted[leader, 1]]),
+        np.asarray(birds, dtype=np.int64),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        float(snapshot.world.crash_radius),
+        float(snapshot.world.max_speed),
+        out,
+    )
+    return out

@@ -51,6 +51,7 @@ FOLLOW_V2 = FeatureSet(
     task="follow",
     feature_names=("leader_delta", "leader_inverse_distance", "too_close_inverse"),
     compute=_follow_v2,
+    kernel="follow_v2",
     description=(
         "change in distance to the leader; inverse distance to the leader; "
         "inverse distance if inside the crash radius, else 0 (inverse distances in "
