@@ -20,6 +20,7 @@ from boidlab.policies.noisy import (
     NoisyPolicy,
     Sensor,
     perceived_flock_v1,
+    perceived_flock_v1_reference,
     perceived_rules,
 )
 
@@ -141,3 +142,25 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section
+
+
+@pytest.mark.parametrize(
+    "kind, strength", [("gaussian", 0.2), ("dropout", 0.4), ("fov", 120.0), ("delay", 2)]
+)
+@pytest.mark.parametrize("n", [3, 16, 40])
+def test_the_compiled_perceived_features_are_the_reference_bit_for_bit(kind, strength, n):
+    rng = np.random.default_rng(n)
+    state = make_state(
+        rng.uniform(0, np.sqrt(n * 800.0), (n, 2)),
+        rng.uniform(0, 360, n),
+        rng.uniform(0, 3, n),
+        [Role.LEADER] + [Role.LEARNER] * (n - 1),
+    )
+    snap = Snapshot.of(state, WorldConfig())
+    birds = np.arange(1, n)
+    sensor = Sensor(NoiseConfig(kind, strength), seed=1)
+    for _ in range(3):
+        view = sensor.view(snap, birds)
+    phi = perceived_flock_v1(snap, birds, view)
+    assert (phi[..., 0] > 0).any()  # some candidates come too close
+    np.testing.assert_array_equal(phi, perceived_flock_v1_reference(snap, birds, view))

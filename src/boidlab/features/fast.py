@@ -398,3 +398,92 @@ def follow_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[n
         out,
     )
     return out
+
+
+@njit(cache=True)
+def _perceived_flock_v1(
+    pos, head, speed, birds, seen_pos, seen_pred, seen, leader, radius, max_speed, turns, dspeeds,
+    out,
+):  # fmt: skip
+    """flock-v1 from each observer's own view (``boidlab.policies.noisy``), the
+    reference's operations in its order: the same features to the last bit."""
+    to_rad = np.pi / 180.0
+    n = seen.shape[1]
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        ox = pos[b, 0]
+        oy = pos[b, 1]
+        count = 0
+        cx_now = cy_now = cx_next = cy_next = 0.0
+        for j in range(n):
+            if seen[m, j]:
+                count += 1
+                cx_now += seen_pos[m, j, 0]
+                cy_now += seen_pos[m, j, 1]
+                cx_next += seen_pred[m, j, 0]
+                cy_next += seen_pred[m, j, 1]
+        safe = max(count, 1)
+        cx_now /= safe
+        cy_now /= safe
+        cx_next /= safe
+        cy_next /= safe
+        ex = seen_pos[m, leader, 0] - ox
+        ey = seen_pos[m, leader, 1] - oy
+        lead_now = np.sqrt(ex * ex + ey * ey)
+        ex = ox - cx_now
+        ey = oy - cy_now
+        to_now = np.sqrt(ex * ex + ey * ey)
+        for a in range(turns.shape[0]):
+            h = (head[b] + turns[a]) % 360.0
+            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
+            rad = h * to_rad
+            x = ox + s * np.sin(rad)
+            y = oy + s * -np.cos(rad)
+            first = np.inf
+            second = np.inf
+            for j in range(n):
+                if seen[m, j]:
+                    d = np.hypot(x - seen_pred[m, j, 0], y - seen_pred[m, j, 1])
+                    if d < radius:
+                        if d < first:
+                            second = first
+                            first = d
+                        elif d < second:
+                            second = d
+            out[m, a, 0] = radius / max(first, MIN_DISTANCE) if first < np.inf else 0.0
+            out[m, a, 1] = radius / max(second, MIN_DISTANCE) if second < np.inf else 0.0
+            ex = x - seen_pred[m, leader, 0]
+            ey = y - seen_pred[m, leader, 1]
+            out[m, a, 2] = np.sqrt(ex * ex + ey * ey) - lead_now
+            ex = x - cx_next
+            ey = y - cy_next
+            out[m, a, 3] = np.sqrt(ex * ex + ey * ey) - to_now if count > 0 else 0.0
+
+
+def perceived_flock_v1(
+    snapshot: Snapshot,
+    birds: NDArray[np.intp],
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    seen: NDArray[np.bool_],
+) -> NDArray[np.float64]:
+    """flock-v1 phi (M, 91, 4) from each observer's view: where it sees the others now
+    and one step on (M, N, 2) and which it sees (M, N); compiled."""
+    s, world = snapshot.state, snapshot.world
+    out = np.empty((birds.shape[0], N_ACTIONS, 4))
+    _perceived_flock_v1(
+        np.ascontiguousarray(s.positions),
+        np.ascontiguousarray(s.headings),
+        np.ascontiguousarray(s.speeds),
+        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(predicted),
+        np.ascontiguousarray(seen),
+        int(snapshot.leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out

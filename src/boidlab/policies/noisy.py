@@ -38,6 +38,7 @@ from boidlab.core.config import doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.world import FlockState, candidate_moves
+from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy
@@ -126,7 +127,19 @@ class Sensor:
 def perceived_flock_v1(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
-    """``flock-v1`` (M, 91, 4) computed from each bird's own view of the others."""
+    """``flock-v1`` (M, 91, 4) computed from each bird's own view of the others
+    (compiled where it can be, the same bits as :func:`perceived_flock_v1_reference`)."""
+    if get_feature_set("flock-v1").fast is not None:  # numba works and the fast path is on
+        from boidlab.features.fast import perceived_flock_v1 as compiled
+
+        return compiled(snapshot, birds, view.positions, view.predicted, view.seen)
+    return perceived_flock_v1_reference(snapshot, birds, view)
+
+
+def perceived_flock_v1_reference(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """:func:`perceived_flock_v1` in NumPy: every candidate against every bird at once."""
     state, world = snapshot.state, snapshot.world
     cand = candidate_moves(state, birds, world.max_speed)
     radius = world.too_close_radius
