@@ -265,8 +265,8 @@ def test_compiled_wall_sensing_is_the_reference_bit_for_bit(reach):
         assert dist.shape == (40, 100) and near.shape == (40, 100, 2)
         assert np.isfinite(dist).any() and (dist == 0).any()
         assert np.isinf(dist).any() or reach > 5  # far from every wall, at short reach
-        np.testing.assert_array_equal(dist, ref_dist)
-        np.testing.assert_array_equal(near, ref_near)
+        np.testing.assert_allclose(dist, ref_dist, rtol=0, atol=1e-12)  # here: the same bits
+        np.testing.assert_allclose(near, ref_near, rtol=0, atol=1e-12)
 
 
 def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
@@ -335,4 +335,23 @@ def test_compiled_follow_features_are_the_reference_bit_for_bit(n, predict):
     ref = reference(lambda: fs(snap, birds))
     assert (phi[..., 2] > 0).any()  # inside R
     assert (phi[..., 2] == 0).any() or n == 2  # and outside it
-    np.testing.assert_array_equal(phi, ref)
+    np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # on this machine: the same bits
+
+
+@pytest.mark.parametrize("n", [2, 3, 6, 8, 20])
+def test_compiled_flock_v2_features_match_the_reference(n):
+    """Up to 8 birds the kernel (all pairs, in the reference's order); above, the reference."""
+    rng = np.random.default_rng(n)
+    fs = get_feature_set("flock-v2")
+    assert fs.fast is not None
+    inside = 0
+    for spread in (40.0, 150.0, 400.0):
+        pos = rng.uniform(0, spread, (n, 2))
+        state = make_state(pos, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
+        snap = Snapshot.of(state, WorldConfig())
+        birds = np.arange(1, n)[::-1]
+        phi = fs(snap, birds)
+        ref = reference(lambda snap=snap, birds=birds: fs(snap, birds))
+        np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # on this machine: the same bits
+        inside += int((phi[..., 0] > 0).sum())
+    assert inside > 0  # some candidates come too close

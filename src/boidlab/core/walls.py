@@ -2,8 +2,9 @@
 
 The same arithmetic as :meth:`boidlab.core.maze.Maze.nearest_wall`'s NumPy
 reference, cell by cell in the same order (rows, then columns, the first of
-equal distances kept), so the answers are the same to the last bit; the tests
-hold them to it. :func:`usable` says whether numba compiles here.
+equal distances kept), so the answers are the same to the last bit wherever
+NumPy's ``hypot`` is the C library's, as on our machines (the tests allow
+1e-12). :func:`usable` says whether numba compiles here.
 """
 
 from __future__ import annotations

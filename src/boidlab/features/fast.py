@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.cells import _grid, _query_cell
+from boidlab.core.geometry import vector_headings
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
 ENABLED = True
@@ -358,7 +359,7 @@ def decide_again(
 def _follow_v2_all(pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, crash, max_speed, out):
     """follow-v2 for every bird and action: the reference's operations in its order
     (candidate moves as ``candidate_moves``, distances as ``distances``), so the
-    features are the same to the last bit."""
+    features agree to the last bit wherever NumPy's sine is the C library's."""
     to_rad = np.pi / 180.0
     for m in range(birds.shape[0]):
         b = birds[m]
@@ -381,7 +382,7 @@ def _follow_v2_all(pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, cras
 
 
 def follow_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    """follow-v2 phi (M, 91, 3), compiled (the same bits as the NumPy reference)."""
+    """follow-v2 phi (M, 91, 3), compiled (the NumPy reference's arithmetic)."""
     s, leader = snapshot.state, snapshot.leader
     out = np.empty((birds.shape[0], N_ACTIONS, 3))
     _follow_v2_all(
@@ -406,7 +407,7 @@ def _perceived_flock_v1(
     out,
 ):  # fmt: skip
     """flock-v1 from each observer's own view (``boidlab.policies.noisy``), the
-    reference's operations in its order: the same features to the last bit."""
+    reference's operations in its order."""
     to_rad = np.pi / 180.0
     n = seen.shape[1]
     for m in range(birds.shape[0]):
@@ -482,6 +483,132 @@ def perceived_flock_v1(
         int(snapshot.leader),
         float(world.too_close_radius),
         float(world.max_speed),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out
+
+
+@njit(cache=True)
+def _neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
+    """The sum of the unit heading vectors of each bird's neighbours (all pairs, as the
+    reference takes them up to ``BRUTE_LIMIT`` birds), in the order NumPy's ``bincount``
+    adds them over the sorted pairs: the birds after ``b``, then those before it."""
+    to_rad = np.pi / 180.0
+    n = pos.shape[0]
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        sx = 0.0
+        sy = 0.0
+        count = 0
+        for k in range(n - 1):
+            j = b + 1 + k if b + 1 + k < n else b + 1 + k - n
+            lo, hi = min(b, j), max(b, j)
+            ex = pos[lo, 0] - pos[hi, 0]
+            ey = pos[lo, 1] - pos[hi, 1]
+            if np.sqrt(ex * ex + ey * ey) < neighbour_radius:
+                rad = head[j] * to_rad
+                sx += np.sin(rad)
+                sy += -np.cos(rad)
+                count += 1
+        out_sum[m, 0] = sx
+        out_sum[m, 1] = sy
+        out_has[m] = count > 0
+
+
+@njit(cache=True)
+def _flock_v2_small(
+    pos, head, speed, pred, birds, leader, radius, max_speed, mean, has, turns, dspeeds, out
+):
+    """flock-v2 of a small flock (all pairs, as the reference takes them up to
+    ``BRUTE_LIMIT`` birds) given each bird's neighbours' mean heading, the reference's
+    operations in its order."""
+    to_rad = np.pi / 180.0
+    n = pos.shape[0]
+    tx = ty = px = py = 0.0
+    for i in range(n):
+        tx += pos[i, 0]
+        ty += pos[i, 1]
+        px += pred[i, 0]
+        py += pred[i, 1]
+    others = max(n - 1, 1)
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        bx = pos[b, 0]
+        by = pos[b, 1]
+        ex = bx - pos[leader, 0]
+        ey = by - pos[leader, 1]
+        lead_now = np.sqrt(ex * ex + ey * ey)
+        ex = bx - (tx - bx) / others
+        ey = by - (ty - by) / others
+        centre_now = np.sqrt(ex * ex + ey * ey)
+        c1x = (px - pred[b, 0]) / others
+        c1y = (py - pred[b, 1]) / others
+        d = (head[b] - mean[m]) % 360.0
+        now = min(d, 360.0 - d)
+        for a in range(turns.shape[0]):
+            h = (head[b] + turns[a]) % 360.0
+            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
+            rad = h * to_rad
+            x = bx + s * np.sin(rad)
+            y = by + s * -np.cos(rad)
+            first = np.inf
+            second = np.inf
+            for j in range(n):
+                if j != b:
+                    ex = x - pred[j, 0]
+                    ey = y - pred[j, 1]
+                    dj = np.sqrt(ex * ex + ey * ey)
+                    if dj < first:
+                        second = first
+                        first = dj
+                    elif dj < second:
+                        second = dj
+            out[m, a, 0] = radius / max(first, MIN_DISTANCE) if first < radius else 0.0
+            out[m, a, 1] = radius / max(second, MIN_DISTANCE) if second < radius else 0.0
+            ex = x - pred[leader, 0]
+            ey = y - pred[leader, 1]
+            out[m, a, 2] = np.sqrt(ex * ex + ey * ey) - lead_now
+            ex = x - c1x
+            ey = y - c1y
+            out[m, a, 3] = np.sqrt(ex * ex + ey * ey) - centre_now
+            d = (h - mean[m]) % 360.0
+            out[m, a, 4] = (min(d, 360.0 - d) - now) * to_rad if has[m] else 0.0
+
+
+def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """flock-v2 phi (M, 91, 5): compiled for a flock small enough that the reference takes
+    all pairs (the same operations in the same order), the NumPy reference above that.
+    The neighbours' mean heading is NumPy's own ``arctan2`` (its SIMD arctangent is not
+    the C library's), between the two compiled calls."""
+    from boidlab.core.neighbours import BRUTE_LIMIT
+    from boidlab.core.world import candidate_moves
+    from boidlab.features.flock import FLOCK_V2
+
+    s, world = snapshot.state, snapshot.world
+    if s.n > BRUTE_LIMIT:
+        return FLOCK_V2.compute(snapshot, birds, candidate_moves(s, birds, world.max_speed))
+    m = birds.shape[0]
+    pos = np.ascontiguousarray(s.positions)
+    head = np.ascontiguousarray(s.headings)
+    index = np.asarray(birds, dtype=np.int64)
+    summed = np.empty((m, 2))
+    has = np.empty(m, np.bool_)
+    _neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
+    mean = vector_headings(summed)
+    out = np.empty((m, N_ACTIONS, 5))
+    _flock_v2_small(
+        pos,
+        head,
+        np.ascontiguousarray(s.speeds),
+        np.ascontiguousarray(snapshot.predicted),
+        index,
+        int(snapshot.leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        mean,
+        has,
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
         out,

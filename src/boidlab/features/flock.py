@@ -104,6 +104,7 @@ FLOCK_V2 = FeatureSet(
     task="flock",
     feature_names=(*FLOCK_V1.feature_names, "heading_delta"),
     compute=_flock_v2,
+    kernel="flock_v2",
     description=(
         "flock-v1 plus the change, under the action, of the angle between the bird's "
         "heading and its neighbours' mean heading (radians); beyond the paper"

@@ -33,7 +33,7 @@ def wall_feature(snapshot: Snapshot, candidates: Candidates) -> NDArray[np.float
 
 
 def _maze_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    follow = FOLLOW_V2(snapshot, birds)  # compiled where it can be (the same bits)
+    follow = FOLLOW_V2(snapshot, birds)  # compiled where it can be (the same arithmetic)
     return np.concatenate([follow, wall_feature(snapshot, cand)[..., None]], axis=-1)
 
 

@@ -128,7 +128,8 @@ def perceived_flock_v1(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
     """``flock-v1`` (M, 91, 4) computed from each bird's own view of the others
-    (compiled where it can be, the same bits as :func:`perceived_flock_v1_reference`)."""
+    (compiled where it can be, the operations of :func:`perceived_flock_v1_reference`
+    in its order)."""
     if get_feature_set("flock-v1").fast is not None:  # numba works and the fast path is on
         from boidlab.features.fast import perceived_flock_v1 as compiled
 
