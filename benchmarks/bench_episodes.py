@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from boidlab.bench import machine
 from boidlab.core import neighbours
 from boidlab.experiments.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
 from boidlab.experiments.follow import FollowConfig, train_follow
@@ -99,11 +98,11 @@ def main(argv: list[str] | None = None) -> None:
             f"   x{reference_us / fast_us:5.1f}",
             flush=True,
         )
-    machine = f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}"
-    print(f"machine: {machine}; Python {platform.python_version()}")
+    info = machine()
+    print(", ".join(f"{k} {v}" for k, v in info.items()))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": machine, "steps": STEPS, "episodes": rows}, f, indent=1)
+            json.dump({"machine": info, "steps": STEPS, "episodes": rows}, f, indent=1)
 
 
 if __name__ == "__main__":
