@@ -56,3 +56,13 @@ def test_an_unreadable_stored_result_is_trained_again(tmp_path, monkeypatch):
         result = train_follow(SMALL, 3)
     assert calls == [3, 3]
     assert result.episode_rewards.shape == (2,)
+
+
+def test_a_cache_folder_that_cannot_be_written_only_costs_the_sharing(tmp_path, monkeypatch):
+    calls = counting(monkeypatch)
+    with training_cache(tmp_path / "cache") as folder:
+        folder.rmdir()
+        (tmp_path / "cache").write_text("a file where the folder was")
+        train_follow(SMALL, 3)
+        train_follow(SMALL, 3)
+    assert calls == [3, 3]

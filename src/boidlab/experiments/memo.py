@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 
 from boidlab import __version__
 from boidlab.core.config import to_dict
+from boidlab.core.errors import BoidlabError
 from boidlab.storage.atomic import atomic_path
 
 T = TypeVar("T")
@@ -59,6 +60,6 @@ def remembered(kind: str, config: Any, seed: int, train: Callable[[], T]) -> T:
         with contextlib.suppress(Exception):  # half-read, foreign or stale: train again
             return pickle.loads(path.read_bytes())  # type: ignore[no-any-return]
     result = train()
-    with contextlib.suppress(OSError), atomic_path(path) as tmp:
-        tmp.write_bytes(pickle.dumps(result))
+    with contextlib.suppress(OSError, BoidlabError), atomic_path(path) as tmp:
+        tmp.write_bytes(pickle.dumps(result))  # a cache that cannot be written: not shared
     return result
