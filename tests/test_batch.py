@@ -97,3 +97,45 @@ def test_batch_steps_are_the_same_bit_for_bit_on_one_or_two_threads():
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert np.array_equal(out[0], out[1])
+
+
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_a_batch_step_with_leader_controls_moves_each_leader_as_told(fast_path, monkeypatch):
+    monkeypatch.setattr(features_fast, "ENABLED", fast_path)
+    batch = random_batch(4, 9, 11, 150.0)
+    policy = FlockRulesPolicy()
+    turns, dspeeds = np.array([10.0, -5.0, 0.0, 3.0]), np.array([0.1, -0.2, 0.0, 0.3])
+    moved = policy.step_batch(batch, WORLD, turns, dspeeds)
+    for w in range(4):
+        alone = policy.step(batch.world(w), WORLD, turns[w], dspeeds[w])
+        np.testing.assert_allclose(moved.positions[w], alone.positions, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(moved.headings[w], alone.headings, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [3, 16, 64, 65, 300])
+def test_batch_metrics_are_each_worlds_metrics(n):
+    from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics_reference
+    from boidlab.metrics.kernels import batch_flock_metrics
+
+    batch = random_batch(5, n, n, np.sqrt(n * 3000.0))
+    got = batch_flock_metrics(batch.positions, batch.headings, 0, 30.0, 60.0)
+    is_leader = np.arange(n) == 0
+    for w in range(5):
+        ref = flock_step_metrics_reference(batch.positions[w], batch.headings[w], is_leader)
+        np.testing.assert_allclose(got[w], [ref[m] for m in FLOCK_METRICS], rtol=1e-12, atol=1e-9)
+
+
+def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():
+    """Same starts, leaders and metrics as evaluate_flock, seed by seed (to rounding while
+    the runs have not parted: chaos)."""
+    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_rules_seeds
+    from boidlab.metrics.flock import FLOCK_METRICS
+
+    config = FlockConfig()
+    seeds = [0, 3, 4]
+    batched = evaluate_rules_seeds(config, 16, seeds, 30)
+    for k, seed in enumerate(seeds):
+        alone = evaluate_flock(config, FlockRulesPolicy(config.rules), 16, seed, 30)
+        for m in FLOCK_METRICS:
+            assert batched[m].shape == (3, 30)
+            np.testing.assert_allclose(batched[m][k], alone.metrics[m], rtol=1e-9, atol=1e-9)

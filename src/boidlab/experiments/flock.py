@@ -9,7 +9,7 @@ flock, each acting on its own.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -503,6 +503,47 @@ def evaluate_flock(
     return run_flock_episode(
         config, policy, size, streams, steps, follower=follower, record=record, course=course
     )
+
+
+def evaluate_rules_seeds(
+    config: FlockConfig, size: int, seeds: Sequence[int], steps: int
+) -> dict[str, NDArray[np.float64]]:
+    """The Reynolds flock of ``size`` evaluated over ``seeds`` as one batch of worlds.
+
+    Each world starts as :func:`evaluate_flock` starts it for its seed (the same flock,
+    leader and path); each step the leaders' controls are drawn world by world from
+    their own streams, then one compiled call moves every bird of every world and one
+    more computes every world's metrics. Returns metric name -> (seeds, steps).
+    Chaos makes the runs part from :func:`evaluate_flock`'s after some steps (the
+    batch sums each bird's neighbours over all pairs, the world over its cells): the
+    same flocks, not the same last digits.
+    """
+    from boidlab.core.batch import FlockBatch
+    from boidlab.metrics.kernels import batch_flock_metrics
+
+    policy = FlockRulesPolicy(config.rules)
+    setups = [
+        flock_setup(config, policy, size, episode_streams(seed, Purpose.EVAL, 1)[0])
+        for seed in seeds
+    ]
+    batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
+    b = len(setups)
+    values = np.empty((b, steps, len(FLOCK_METRICS)))
+    turns, speed_changes = np.empty(b), np.empty(b)
+    world = config.world
+    for t in range(steps):
+        for w, su in enumerate(setups):  # each world's leader, from its own stream
+            turns[w], speed_changes[w] = su.leader_path.control(
+                batch.positions[w, LEADER],
+                batch.headings[w, LEADER],
+                batch.speeds[w, LEADER],
+                su.streams.leader,
+            )
+        batch = policy.step_batch(batch, world, turns, speed_changes)
+        values[:, t] = batch_flock_metrics(
+            batch.positions, batch.headings, LEADER, world.crash_radius, config.group_radius
+        )
+    return {name: values[..., k] for k, name in enumerate(FLOCK_METRICS)}
 
 
 def default_follower(config: FlockConfig) -> Policy:

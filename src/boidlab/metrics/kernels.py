@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
@@ -184,4 +184,43 @@ def flock_metrics(
             d, _ = cKDTree(pos).query(pos[alone], k=2)
             nearest[alone] = d[:, 1]
         out[NEAREST] = nearest.mean()
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _batch_metrics(pos, head, leader, crash_radius, group_radius, out):
+    """:func:`flock_metrics` of B worlds (B, N, ...) into ``out`` (B, 8), in parallel over
+    worlds; a lone bird's nearest neighbour by looking at every other bird."""
+    n_worlds, n = head.shape
+    is_leader = np.zeros(n, np.bool_)
+    is_leader[leader] = True
+    for w in prange(n_worlds):
+        _heading_metrics(pos[w], head[w], is_leader, leader, out[w])
+        if n <= ALL_PAIRS:
+            _pair_metrics(pos[w], crash_radius, group_radius, out[w])
+        else:
+            nearest = np.full(n, np.inf)
+            _grid_pair_metrics(pos[w], crash_radius, group_radius, nearest, out[w])
+            _nearest_of(pos[w], np.flatnonzero(np.isinf(nearest)), nearest)
+            out[w, NEAREST] = nearest.mean()
+
+
+def batch_flock_metrics(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    leader: int,
+    crash_radius: float,
+    group_radius: float,
+) -> NDArray[np.float64]:
+    """:func:`flock_metrics` of every world of a batch: positions (B, N, 2), headings
+    (B, N), bird ``leader`` each world's leader. Returns (B, 8)."""
+    out = np.empty((headings.shape[0], 8))
+    _batch_metrics(
+        np.ascontiguousarray(positions, dtype=np.float64),
+        np.ascontiguousarray(headings, dtype=np.float64),
+        int(leader),
+        float(crash_radius),
+        float(group_radius),
+        out,
+    )
     return out

@@ -381,11 +381,14 @@ def _batch_step(
     params,
     max_turn,
     max_dspeed,
+    leader_turn,
+    leader_dspeed,
     out_pos,
     out_head,
     out_speed,
 ):
-    """One whole step of B independent Reynolds worlds (the leaders fly straight on)."""
+    """One whole step of B independent Reynolds worlds, each leader turning and changing
+    speed as ``leader_turn`` and ``leader_dspeed`` (B,) say."""
     n_worlds, n = head.shape
     r2 = radius * radius
     for w in prange(n_worlds):
@@ -409,6 +412,8 @@ def _batch_step(
             turn,
             dspeed,
         )
+        turn[leader] = leader_turn[w]
+        dspeed[leader] = leader_dspeed[w]
         _move(
             pos[w],
             head[w],
@@ -461,8 +466,11 @@ def batch_rules_step(
     params: NDArray[np.float64],
     max_turn: float,
     max_dspeed: float,
+    leader_turns: NDArray[np.float64],
+    leader_speed_changes: NDArray[np.float64],
 ) -> FlockBatch:
-    """The next state of B Reynolds worlds in one compiled call (the leaders fly on)."""
+    """The next state of B Reynolds worlds in one compiled call; the leaders turn and
+    change speed by ``leader_turns`` and ``leader_speed_changes`` (B,)."""
     b, n = batch.shape
     pos, head, speed = np.empty((b, n, 2)), np.empty((b, n)), np.empty((b, n))
     _batch_step(
@@ -476,6 +484,8 @@ def batch_rules_step(
         params,
         float(max_turn),
         float(max_dspeed),
+        np.ascontiguousarray(leader_turns, dtype=np.float64),
+        np.ascontiguousarray(leader_speed_changes, dtype=np.float64),
         pos,
         head,
         speed,

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.batch import FlockBatch, integrate_batch
@@ -172,14 +172,27 @@ class FlockRulesPolicy(Policy):
         turns[leader], dspeeds[leader] = leader_turn, leader_speed_change
         return integrate(state, turns, dspeeds, world.max_speed)
 
-    def step_batch(self, batch: FlockBatch, world: WorldConfig) -> FlockBatch:
-        """The next state of every world of ``batch`` (the leaders fly straight on): one
-        compiled call on the fast path, :meth:`act_batch` then ``integrate_batch`` else."""
+    def step_batch(
+        self,
+        batch: FlockBatch,
+        world: WorldConfig,
+        leader_turns: ArrayLike | None = None,
+        leader_speed_changes: ArrayLike | None = None,
+    ) -> FlockBatch:
+        """The next state of every world of ``batch``, each leader turning and changing
+        speed as given (B,) (default: straight on at its speed): one compiled call on the
+        fast path, :meth:`act_batch` then ``integrate_batch`` else."""
+        b = batch.shape[0]
+        lt = np.zeros(b) if leader_turns is None else np.asarray(leader_turns, np.float64)
+        ls = np.zeros(b) if leader_speed_changes is None else np.asarray(leader_speed_changes)
         if _fast_enabled():
             from boidlab.policies.fast import batch_rules_step
 
-            return batch_rules_step(batch, world, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE)
+            return batch_rules_step(
+                batch, world, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE, lt, ls
+            )
         turns, dspeeds = self.act_batch(batch, world)
+        turns[:, batch.leader], dspeeds[:, batch.leader] = lt, ls
         return integrate_batch(batch, turns, dspeeds, world.max_speed)
 
     def act(
