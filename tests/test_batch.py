@@ -133,9 +133,13 @@ def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():
 
     config = FlockConfig()
     seeds = [0, 3, 4]
-    batched = evaluate_rules_seeds(config, 16, seeds, 30)
+    batched, recorded = evaluate_rules_seeds(config, 16, seeds, 30, record_at=(0, 29))
     for k, seed in enumerate(seeds):
-        alone = evaluate_flock(config, FlockRulesPolicy(config.rules), 16, seed, 30)
+        policy = FlockRulesPolicy(config.rules)
+        alone = evaluate_flock(config, policy, 16, seed, 30, record=True)
+        for t in (0, 29):
+            np.testing.assert_allclose(recorded[t][0][k], alone.positions[t], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(recorded[t][1][k], alone.headings[t], rtol=0, atol=1e-9)
         for m in FLOCK_METRICS:
             assert batched[m].shape == (3, 30)
             np.testing.assert_allclose(batched[m][k], alone.metrics[m], rtol=1e-9, atol=1e-9)

@@ -180,6 +180,8 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
                 "groups",
             }
     assert results["paper"]["16"]["q"]["separation"] == 0.164
+    rules = results["sizes"]["16"]["rules"]["cohesion"]["per_seed"]  # flown as one batch
+    assert len(rules) == 2 and rules[0] != rules[1]
     report = (tmp_path / "report.md").read_text()
     assert "| separation | 0.164 | 0.258 |" in report
     for fig in (

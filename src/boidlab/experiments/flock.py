@@ -506,14 +506,20 @@ def evaluate_flock(
 
 
 def evaluate_rules_seeds(
-    config: FlockConfig, size: int, seeds: Sequence[int], steps: int
-) -> dict[str, NDArray[np.float64]]:
+    config: FlockConfig,
+    size: int,
+    seeds: Sequence[int],
+    steps: int,
+    record_at: Sequence[int] = (),
+) -> tuple[dict[str, NDArray[np.float64]], dict[int, tuple[NDArray[np.float64], ...]]]:
     """The Reynolds flock of ``size`` evaluated over ``seeds`` as one batch of worlds.
 
     Each world starts as :func:`evaluate_flock` starts it for its seed (the same flock,
     leader and path); each step the leaders' controls are drawn world by world from
     their own streams, then one compiled call moves every bird of every world and one
-    more computes every world's metrics. Returns metric name -> (seeds, steps).
+    more computes every world's metrics. Returns metric name -> (seeds, steps), and
+    for each step t in ``record_at`` the worlds after it: positions (seeds, N, 2) and
+    headings (seeds, N) (an episode's ``positions[t]`` and ``headings[t]``).
     Chaos makes the runs part from :func:`evaluate_flock`'s after some steps (the
     batch sums each bird's neighbours over all pairs, the world over its cells): the
     same flocks, not the same last digits.
@@ -531,6 +537,8 @@ def evaluate_rules_seeds(
     values = np.empty((b, steps, len(FLOCK_METRICS)))
     turns, speed_changes = np.empty(b), np.empty(b)
     world = config.world
+    wanted = set(record_at)
+    recorded: dict[int, tuple[NDArray[np.float64], ...]] = {}
     for t in range(steps):
         for w, su in enumerate(setups):  # each world's leader, from its own stream
             turns[w], speed_changes[w] = su.leader_path.control(
@@ -543,7 +551,9 @@ def evaluate_rules_seeds(
         values[:, t] = batch_flock_metrics(
             batch.positions, batch.headings, LEADER, world.crash_radius, config.group_radius
         )
-    return {name: values[..., k] for k, name in enumerate(FLOCK_METRICS)}
+        if t in wanted:
+            recorded[t] = (batch.positions.copy(), batch.headings.copy())
+    return {name: values[..., k] for k, name in enumerate(FLOCK_METRICS)}, recorded
 
 
 def default_follower(config: FlockConfig) -> Policy:

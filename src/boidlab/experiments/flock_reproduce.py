@@ -13,6 +13,7 @@ from boidlab.experiments.flock import (
     FlockConfig,
     FlockTrainResult,
     evaluate_flock,
+    evaluate_rules_seeds,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -118,6 +119,21 @@ def _train_job(config: FlockConfig, seed: int) -> FlockTrainResult:
     return train_flock(config, seed)
 
 
+def _rules_batch_job(
+    config: FlockConfig, size: int, seeds: list[int], steps: int
+) -> list[tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], None]]:
+    """_eval_job's answer for the Reynolds flock of each seed, all seeds as one batch."""
+    shot = min(SNAPSHOT_STEP, steps) - 1
+    metrics, recorded = evaluate_rules_seeds(config, size, seeds, steps, record_at=(0, shot))
+    out = []
+    for k in range(len(seeds)):
+        per_step = {m: metrics[m][k] for m in FLOCK_METRICS}
+        totals = {m: float(v.mean()) for m, v in per_step.items()}
+        snaps = [recorded[0][0][k], recorded[0][1][k], recorded[shot][0][k], recorded[shot][1][k]]
+        out.append((totals, per_step, snaps, None))
+    return out
+
+
 def _eval_job(
     config: FlockConfig,
     variant: str,
@@ -174,10 +190,23 @@ def reproduce_flock(
         desc="flock: training",
     )
 
-    keys = [
-        (size, variant, s) for size, _ in scale.eval_steps for variant in VARIANTS for s in seeds
-    ]
     steps_of = dict(scale.eval_steps)
+    # The Reynolds flock without a follower flies all seeds as one batch of worlds.
+    batched_sizes = [size for size in scale.sizes if size != 3]
+    batched = run_jobs(
+        _rules_batch_job,
+        [(configs[LEARNED], size, list(seeds), steps_of[size]) for size in batched_sizes],
+        workers=workers,
+        desc="flock: Reynolds flocks, seeds as one batch",
+        progress=progress,
+    )
+    keys = [
+        (size, variant, s)
+        for size, _ in scale.eval_steps
+        for variant in VARIANTS
+        for s in seeds
+        if not (variant == "rules" and size in batched_sizes)
+    ]
     eval_jobs = [
         (
             configs[VARIANTS[variant][1] or LEARNED],
@@ -200,7 +229,17 @@ def reproduce_flock(
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
-    for (size, variant, s), (totals, per_step, snaps, kept) in zip(keys, evaluated, strict=True):
+    done = list(zip(keys, evaluated, strict=True))
+    for size, per_seed in zip(batched_sizes, batched, strict=True):
+        done += [((size, "rules", s), job) for s, job in zip(seeds, per_seed, strict=True)]
+    order = {
+        key: k
+        for k, key in enumerate(
+            (size, v, s) for size in scale.sizes for v in VARIANTS for s in seeds
+        )
+    }
+    done.sort(key=lambda item: order[item[0]])  # sizes, variants and seeds in their order
+    for (size, variant, s), (totals, per_step, snaps, kept) in done:
         runs[size][variant].append(totals)
         if kept is not None:
             track = kept
