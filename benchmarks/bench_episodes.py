@@ -4,7 +4,8 @@
 
 What ``boidlab reproduce`` spends its time on: training the follower, the
 flocking trio and the crowd stage, the maze learner, and evaluating flocks of
-16, 64 and 256 and the maze followers. Each is a short real episode (the
+16, 64 and 256 (the Reynolds flock also as 10 seeds in one batch, per world and
+step) and the maze followers. Each is a short real episode (the
 experiments' own functions), timed with the compiled kernels (the default) and
 with them switched off (the NumPy reference, the k-d tree for neighbours), in
 the same run; the figure is microseconds per step, the best of ``--repeats``.
@@ -21,7 +22,13 @@ from dataclasses import replace
 
 from boidlab.bench import machine
 from boidlab.core import neighbours
-from boidlab.experiments.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
+from boidlab.experiments.flock import (
+    FlockConfig,
+    evaluate_flock,
+    evaluate_rules_seeds,
+    make_flock_policy,
+    train_flock,
+)
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.maze import MazeConfig, evaluate_maze, make_maze_policy, train_maze
 from boidlab.features import fast
@@ -65,6 +72,10 @@ def episodes() -> dict[str, tuple[Callable[[], object], int]]:
             lambda p=policy, s=size: evaluate_flock(flock, p, s, 0, STEPS),
             STEPS,
         )
+    runs["evaluate flock rules 16, 10 seeds as one batch"] = (
+        lambda: evaluate_rules_seeds(flock, 16, range(10), STEPS),
+        10 * STEPS,  # per world-step, to compare with the row world by world
+    )
     for name in ("q", "rules-walls"):
         policy = make_maze_policy(name, maze, weights=maze_weights)
         runs[f"evaluate maze {name}"] = (

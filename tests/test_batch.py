@@ -119,10 +119,24 @@ def test_batch_metrics_are_each_worlds_metrics(n):
 
     batch = random_batch(5, n, n, np.sqrt(n * 3000.0))
     got = batch_flock_metrics(batch.positions, batch.headings, 0, 30.0, 60.0)
+    slow = reference_metrics(batch)
     is_leader = np.arange(n) == 0
     for w in range(5):
         ref = flock_step_metrics_reference(batch.positions[w], batch.headings[w], is_leader)
-        np.testing.assert_allclose(got[w], [ref[m] for m in FLOCK_METRICS], rtol=1e-12, atol=1e-9)
+        expected = [ref[m] for m in FLOCK_METRICS]
+        np.testing.assert_allclose(got[w], expected, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(slow[w], expected, rtol=0, atol=0)
+
+
+def reference_metrics(batch):
+    from boidlab.metrics.flock import batch_flock_metrics
+
+    previous = features_fast.ENABLED
+    features_fast.ENABLED = False  # world by world, in NumPy
+    try:
+        return batch_flock_metrics(batch.positions, batch.headings, 0, 30.0, 60.0)
+    finally:
+        features_fast.ENABLED = previous
 
 
 def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():

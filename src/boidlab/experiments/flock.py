@@ -525,7 +525,7 @@ def evaluate_rules_seeds(
     same flocks, not the same last digits.
     """
     from boidlab.core.batch import FlockBatch
-    from boidlab.metrics.kernels import batch_flock_metrics
+    from boidlab.metrics.flock import batch_flock_metrics
 
     policy = FlockRulesPolicy(config.rules)
     setups = [

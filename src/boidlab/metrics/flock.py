@@ -126,6 +126,28 @@ def flock_step_metrics(
     return dict(zip(FLOCK_METRICS, map(float, values), strict=True))
 
 
+def batch_flock_metrics(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    leader: int,
+    crash_radius: float = 30.0,
+    group_radius: float = 60.0,
+) -> NDArray[np.float64]:
+    """Every flock metric of every world of a batch, (B, 8) in :data:`FLOCK_METRICS`'s
+    order: positions (B, N, 2), headings (B, N), bird ``leader`` each world's leader.
+    One compiled call where numba works and the fast path is on; world by world else."""
+    kernels = _kernels()
+    if kernels is not None:
+        return kernels.batch_flock_metrics(positions, headings, leader, crash_radius, group_radius)
+    is_leader = np.arange(headings.shape[1]) == leader
+    return np.array(
+        [
+            list(flock_step_metrics_reference(p, h, is_leader, crash_radius, group_radius).values())
+            for p, h in zip(positions, headings, strict=True)
+        ]
+    )
+
+
 def _kernels() -> Any:
     from boidlab.core import compiled
     from boidlab.features import fast
