@@ -355,23 +355,30 @@ def decide_again(
     return out_arg.astype(np.intp), out_chosen, out_max
 
 
+@njit(cache=True, inline="always")
+def _candidate_move(x0, y0, heading, speed, turn, dspeed, max_speed):
+    """Heading and place (x, y) after the action (turn, dspeed): the operations of
+    :func:`boidlab.core.world.candidate_moves`, in its order."""
+    h = (heading + turn) % 360.0
+    s = min(max(speed + dspeed, 0.0), max_speed)
+    rad = h * (np.pi / 180.0)
+    return h, x0 + s * np.sin(rad), y0 + s * -np.cos(rad)
+
+
 @njit(cache=True)
 def _follow_v2_all(pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, crash, max_speed, out):
     """follow-v2 for every bird and action: the reference's operations in its order
     (candidate moves as ``candidate_moves``, distances as ``distances``), so the
     features agree to the last bit wherever NumPy's sine is the C library's."""
-    to_rad = np.pi / 180.0
     for m in range(birds.shape[0]):
         b = birds[m]
         dx = pos[b, 0] - lead_x[0]
         dy = pos[b, 1] - lead_y[0]
         now = np.sqrt(dx * dx + dy * dy)
         for a in range(turns.shape[0]):
-            h = (head[b] + turns[a]) % 360.0
-            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
-            rad = h * to_rad
-            x = pos[b, 0] + s * np.sin(rad)
-            y = pos[b, 1] + s * -np.cos(rad)
+            _, x, y = _candidate_move(
+                pos[b, 0], pos[b, 1], head[b], speed[b], turns[a], dspeeds[a], max_speed
+            )
             ex = x - lead_x[1]
             ey = y - lead_y[1]
             after = np.sqrt(ex * ex + ey * ey)
@@ -408,7 +415,6 @@ def _perceived_flock_v1(
 ):  # fmt: skip
     """flock-v1 from each observer's own view (``boidlab.policies.noisy``), the
     reference's operations in its order."""
-    to_rad = np.pi / 180.0
     n = seen.shape[1]
     for m in range(birds.shape[0]):
         b = birds[m]
@@ -435,11 +441,7 @@ def _perceived_flock_v1(
         ey = oy - cy_now
         to_now = np.sqrt(ex * ex + ey * ey)
         for a in range(turns.shape[0]):
-            h = (head[b] + turns[a]) % 360.0
-            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
-            rad = h * to_rad
-            x = ox + s * np.sin(rad)
-            y = oy + s * -np.cos(rad)
+            _, x, y = _candidate_move(ox, oy, head[b], speed[b], turns[a], dspeeds[a], max_speed)
             first = np.inf
             second = np.inf
             for j in range(n):
@@ -548,11 +550,7 @@ def _flock_v2_small(
         d = (head[b] - mean[m]) % 360.0
         now = min(d, 360.0 - d)
         for a in range(turns.shape[0]):
-            h = (head[b] + turns[a]) % 360.0
-            s = min(max(speed[b] + dspeeds[a], 0.0), max_speed)
-            rad = h * to_rad
-            x = bx + s * np.sin(rad)
-            y = by + s * -np.cos(rad)
+            h, x, y = _candidate_move(bx, by, head[b], speed[b], turns[a], dspeeds[a], max_speed)
             first = np.inf
             second = np.inf
             for j in range(n):
