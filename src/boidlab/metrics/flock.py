@@ -140,12 +140,11 @@ def batch_flock_metrics(
     if kernels is not None:
         return kernels.batch_flock_metrics(positions, headings, leader, crash_radius, group_radius)
     is_leader = np.arange(headings.shape[1]) == leader
-    return np.array(
-        [
-            list(flock_step_metrics_reference(p, h, is_leader, crash_radius, group_radius).values())
-            for p, h in zip(positions, headings, strict=True)
-        ]
-    )
+    worlds = [
+        flock_step_metrics_reference(p, h, is_leader, crash_radius, group_radius)
+        for p, h in zip(positions, headings, strict=True)
+    ]
+    return np.array([[values[m] for m in FLOCK_METRICS] for values in worlds])
 
 
 def _kernels() -> Any:
