@@ -157,3 +157,78 @@ def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():
         for m in FLOCK_METRICS:
             assert batched[m].shape == (3, 30)
             np.testing.assert_allclose(batched[m][k], alone.metrics[m], rtol=1e-9, atol=1e-9)
+
+
+def _learned(weights, epsilon):
+    from boidlab.features import get_feature_set
+    from boidlab.policies import LinearQPolicy
+
+    return LinearQPolicy(get_feature_set("flock-v1"), weights, epsilon=epsilon)
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.2])
+@pytest.mark.parametrize("fast", [True, False])
+def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(epsilon, fast, monkeypatch):
+    """Each seed with its own weights: the batch (compiled, or world by world where the
+    kernels are off) flies every seed bit for bit as evaluate_flock flies it, the explorers'
+    draws included; the metrics agree to rounding (one kernel for all worlds)."""
+    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_seeds
+    from boidlab.metrics.flock import FLOCK_METRICS
+
+    monkeypatch.setattr(features_fast, "ENABLED", fast)
+    config = FlockConfig()
+    seeds = [2, 5, 7]
+    rng = np.random.default_rng(9)
+    weights = [np.array([-38.0, -28.0, -5.0, 1.0]) + rng.normal(0, 3, 4) for _ in seeds]
+    policies = [_learned(w, epsilon) for w in weights]
+    steps = 40
+    batched, recorded = evaluate_seeds(config, policies, 16, seeds, steps, record_at=(0, steps - 1))
+    for k, seed in enumerate(seeds):
+        alone = evaluate_flock(config, _learned(weights[k], epsilon), 16, seed, steps, record=True)
+        for t in (0, steps - 1):
+            np.testing.assert_array_equal(recorded[t][0][k], alone.positions[t])
+            np.testing.assert_array_equal(recorded[t][1][k], alone.headings[t])
+        for m in FLOCK_METRICS:
+            assert batched[m].shape == (3, steps)
+            np.testing.assert_allclose(batched[m][k], alone.metrics[m], rtol=1e-12, atol=1e-12)
+
+
+def test_a_batch_needs_one_policy_per_seed():
+    from boidlab.core.errors import BoidlabError
+    from boidlab.experiments.flock import FlockConfig, evaluate_seeds
+
+    with pytest.raises(BoidlabError, match="3 seeds need as many policies, got 2"):
+        evaluate_seeds(FlockConfig(), [_learned(np.zeros(4), 0.0)] * 2, 16, [0, 1, 2], 5)
+
+
+@pytest.mark.parametrize("n, spread", [(16, 120.0), (64, 150.0), (200, 60.0)])
+def test_batched_flock_v1_actions_are_each_worlds_decision(n, spread):
+    """Per-world weights and explorers: the batch kernel takes, world by world, the action
+    flock_v1_decide takes (random and crowded flocks)."""
+    from boidlab.core.world import Role, make_state
+
+    batch = random_batch(4, n, 11, spread)
+    rng = np.random.default_rng(12)
+    weights = rng.normal(0, 10, (4, 4))
+    birds = np.arange(1, n)
+    override = np.where(rng.random((4, n - 1)) < 0.3, rng.integers(0, 91, (4, n - 1)), -1)
+    predicted = batch.positions + batch.velocities
+    actions = features_fast.batch_flock_v1_actions(
+        batch.positions,
+        batch.headings,
+        batch.speeds,
+        predicted,
+        birds,
+        0,
+        WORLD,
+        weights,
+        override,
+    )
+    for w in range(4):
+        state = make_state(
+            batch.positions[w], batch.headings[w], batch.speeds[w], [Role.LEADER] + [1] * (n - 1)
+        )
+        greedy, _, _, _ = features_fast.flock_v1_decide(
+            Snapshot.of(state, WORLD), birds, weights[w], override[w]
+        )
+        np.testing.assert_array_equal(actions[w], np.where(override[w] >= 0, override[w], greedy))

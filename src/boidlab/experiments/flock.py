@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.actions import decode
 from boidlab.core.config import (
     doc,
     require_choice,
@@ -35,6 +36,7 @@ from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
 from boidlab.features import fast, feature_set_names, get_feature_set
+from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
@@ -505,33 +507,43 @@ def evaluate_flock(
     )
 
 
-def evaluate_rules_seeds(
+def evaluate_seeds(
     config: FlockConfig,
+    policies: Sequence[Policy],
     size: int,
     seeds: Sequence[int],
     steps: int,
     record_at: Sequence[int] = (),
 ) -> tuple[dict[str, NDArray[np.float64]], dict[int, tuple[NDArray[np.float64], ...]]]:
-    """The Reynolds flock of ``size`` evaluated over ``seeds`` as one batch of worlds.
+    """The flock of ``size`` evaluated over ``seeds`` as one batch of worlds, the flock
+    of ``seeds[k]`` flown by ``policies[k]`` (every bird but the leader).
 
     Each world starts as :func:`evaluate_flock` starts it for its seed (the same flock,
-    leader and path); each step the leaders' controls are drawn world by world from
-    their own streams, then one compiled call moves every bird of every world and one
-    more computes every world's metrics. Returns metric name -> (seeds, steps), and
-    for each step t in ``record_at`` the worlds after it: positions (seeds, N, 2) and
-    headings (seeds, N) (an episode's ``positions[t]`` and ``headings[t]``).
-    Chaos makes the runs part from :func:`evaluate_flock`'s after some steps (the
-    batch sums each bird's neighbours over all pairs, the world over its cells): the
-    same flocks, not the same last digits.
+    leader and path); each step the leaders' controls (and the explorers' draws) come
+    world by world from their own streams, the birds of all worlds decide and move in
+    one or two calls, and one more computes every world's metrics. The Reynolds flock
+    (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call; a
+    linear Q-learner on flock-v1 in one compiled call, then ``integrate_batch``: world
+    by world the reference's arithmetic, so each seed flies exactly as
+    :func:`evaluate_flock` flies it. Any other policy acts world by world.
+
+    Returns metric name -> (seeds, steps), and for each step t in ``record_at`` the
+    worlds after it: positions (seeds, N, 2) and headings (seeds, N) (an episode's
+    ``positions[t]`` and ``headings[t]``). The Reynolds batch sums each bird's
+    neighbours over all pairs where a world alone goes over its cells, so chaos makes
+    its runs part from :func:`evaluate_flock`'s after some steps: the same flocks,
+    not the same last digits.
     """
     from boidlab.core.batch import FlockBatch
     from boidlab.metrics.flock import batch_flock_metrics
 
-    policy = FlockRulesPolicy(config.rules)
+    if len(policies) != len(seeds):
+        raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")
     setups = [
         flock_setup(config, policy, size, episode_streams(seed, Purpose.EVAL, 1)[0])
-        for seed in seeds
+        for policy, seed in zip(policies, seeds, strict=True)
     ]
+    move = _batch_mover(config, policies, setups)
     batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
     b = len(setups)
     values = np.empty((b, steps, len(FLOCK_METRICS)))
@@ -547,13 +559,99 @@ def evaluate_rules_seeds(
                 batch.speeds[w, LEADER],
                 su.streams.leader,
             )
-        batch = policy.step_batch(batch, world, turns, speed_changes)
+        batch = move(batch, turns, speed_changes)
         values[:, t] = batch_flock_metrics(
             batch.positions, batch.headings, LEADER, world.crash_radius, config.group_radius
         )
         if t in wanted:
             recorded[t] = (batch.positions.copy(), batch.headings.copy())
-    return {name: values[..., k] for k, name in enumerate(FLOCK_METRICS)}, recorded
+    # Each world's series contiguous, as an episode's: its mean sums in the same order.
+    return {
+        name: np.ascontiguousarray(values[..., k]) for k, name in enumerate(FLOCK_METRICS)
+    }, recorded
+
+
+BatchMove = Callable[[Any, NDArray[np.float64], NDArray[np.float64]], Any]
+
+
+def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[Setup]) -> BatchMove:
+    """``move(batch, leader_turns, leader_speed_changes) -> batch``: one step of every
+    world, its birds flown by its policy (see :func:`evaluate_seeds`)."""
+    from boidlab.core.batch import FlockBatch, integrate_batch
+    from boidlab.policies.qlearning import exploration_draws
+
+    world = config.world
+    birds = setups[0].teams[-1].birds
+    first = policies[0]
+    if isinstance(first, FlockRulesPolicy) and all(p is first for p in policies):
+
+        def rules(batch: FlockBatch, lt: NDArray[np.float64], ls: NDArray[np.float64]) -> Any:
+            return first.step_batch(batch, world, lt, ls)
+
+        return rules
+
+    def controls(batch: FlockBatch, lt: NDArray[np.float64], ls: NDArray[np.float64]) -> Any:
+        turns = np.zeros(batch.shape)
+        speed_changes = np.zeros(batch.shape)
+        turns[:, LEADER], speed_changes[:, LEADER] = lt, ls
+        turns[:, birds], speed_changes[:, birds] = decide(batch)
+        return integrate_batch(batch, turns, speed_changes, world.max_speed)
+
+    compiled = all(
+        isinstance(p, LinearQPolicy) and p.feature_set.name == first.feature_set.name
+        for p in policies
+    ) and (first.feature_set.kernel == "flock_v1" and first.feature_set.fast is not None)
+    if compiled:
+        weights = np.stack([p.weights_ for p in policies])  # type: ignore[attr-defined]
+        m = birds.shape[0]
+
+        def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            override = np.full((len(setups), m), -1, np.intp)
+            for w, (p, su) in enumerate(zip(policies, setups, strict=True)):
+                if p.epsilon > 0:  # type: ignore[attr-defined]
+                    explore, uniform = exploration_draws(m, p.epsilon, su.streams.policy)  # type: ignore[attr-defined]
+                    override[w] = np.where(explore, uniform, -1)
+            predicted = batch.positions
+            if world.predict_others != "current":
+                predicted = predicted + batch.velocities  # as predicted_positions places them
+            actions = fast.batch_flock_v1_actions(
+                batch.positions,
+                batch.headings,
+                batch.speeds,
+                predicted,
+                birds,
+                LEADER,
+                world,
+                weights,
+                override,
+            )
+            return decode(actions)
+
+    else:
+        roles = setups[0].state.roles
+
+        def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            b = len(setups)
+            turns, speed_changes = np.empty((b, birds.shape[0])), np.empty((b, birds.shape[0]))
+            for w, (p, su) in enumerate(zip(policies, setups, strict=True)):
+                snapshot = Snapshot.of(batch.world(w, roles), world)
+                c = p.act(snapshot, birds, su.streams.policy)
+                turns[w], speed_changes[w] = c.turns, c.speed_changes
+            return turns, speed_changes
+
+    return controls
+
+
+def evaluate_rules_seeds(
+    config: FlockConfig,
+    size: int,
+    seeds: Sequence[int],
+    steps: int,
+    record_at: Sequence[int] = (),
+) -> tuple[dict[str, NDArray[np.float64]], dict[int, tuple[NDArray[np.float64], ...]]]:
+    """The Reynolds flock of ``size`` over ``seeds`` as one batch (:func:`evaluate_seeds`)."""
+    policy = FlockRulesPolicy(config.rules)
+    return evaluate_seeds(config, [policy] * len(seeds), size, seeds, steps, record_at)
 
 
 def default_follower(config: FlockConfig) -> Policy:

@@ -13,7 +13,7 @@ from boidlab.experiments.flock import (
     FlockConfig,
     FlockTrainResult,
     evaluate_flock,
-    evaluate_rules_seeds,
+    evaluate_seeds,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -119,18 +119,46 @@ def _train_job(config: FlockConfig, seed: int) -> FlockTrainResult:
     return train_flock(config, seed)
 
 
-def _rules_batch_job(
-    config: FlockConfig, size: int, seeds: list[int], steps: int
-) -> list[tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], None]]:
-    """_eval_job's answer for the Reynolds flock of each seed, all seeds as one batch."""
+BATCHED = ("q", "q_eps0.2", "q_paper", "rules")
+"""Variants flown over all seeds as one batch of worlds at the sizes without a follower
+(:func:`boidlab.experiments.flock.evaluate_seeds`); the others fly seed by seed."""
+
+
+def _batch_job(
+    config: FlockConfig,
+    variant: str,
+    weights: list[WeightsFile] | None,
+    size: int,
+    seeds: list[int],
+    steps: int,
+    keep_track: bool = False,
+) -> list[tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], np.ndarray | None]]:
+    """_eval_job's answer for ``variant`` at each seed (weights: each seed's), all seeds
+    as one batch; ``keep_track``: the first seed's animation track too."""
+    name, _, epsilon = VARIANTS[variant]
+    if weights is None:
+        policies = [make_flock_policy(name, config)] * len(seeds)
+    else:
+        policies = [make_flock_policy(name, config, weights=w, epsilon=epsilon) for w in weights]
     shot = min(SNAPSHOT_STEP, steps) - 1
-    metrics, recorded = evaluate_rules_seeds(config, size, seeds, steps, record_at=(0, shot))
+    frames = range(0, min(GIF_STEPS, steps), GIF_EVERY) if keep_track else range(0)
+    metrics, recorded = evaluate_seeds(
+        config, policies, size, seeds, steps, record_at=(0, shot, *frames)
+    )
     out = []
     for k in range(len(seeds)):
         per_step = {m: metrics[m][k] for m in FLOCK_METRICS}
         totals = {m: float(v.mean()) for m, v in per_step.items()}
         snaps = [recorded[0][0][k], recorded[0][1][k], recorded[shot][0][k], recorded[shot][1][k]]
-        out.append((totals, per_step, snaps, None))
+        track = None
+        if keep_track and k == 0:
+            track = np.stack(
+                [
+                    np.concatenate([recorded[t][0][0], recorded[t][1][0][:, None]], axis=-1)
+                    for t in frames
+                ]
+            )
+        out.append((totals, per_step, snaps, track))
     return out
 
 
@@ -191,13 +219,26 @@ def reproduce_flock(
     )
 
     steps_of = dict(scale.eval_steps)
-    # The Reynolds flock without a follower flies all seeds as one batch of worlds.
+    # Where no follower flies (sizes but 3), the Reynolds flock and the learned flocks on
+    # flock-v1 fly all seeds as one batch of worlds.
     batched_sizes = [size for size in scale.sizes if size != 3]
+    batch_keys = [(size, v) for size in batched_sizes for v in BATCHED]
     batched = run_jobs(
-        _rules_batch_job,
-        [(configs[LEARNED], size, list(seeds), steps_of[size]) for size in batched_sizes],
+        _batch_job,
+        [
+            (
+                configs[VARIANTS[v][1] or LEARNED],
+                v,
+                [weights[(VARIANTS[v][1], s)] for s in seeds] if VARIANTS[v][1] else None,
+                size,
+                list(seeds),
+                steps_of[size],
+                size == GIF_SIZE and v == "q",
+            )
+            for size, v in batch_keys
+        ],
         workers=workers,
-        desc="flock: Reynolds flocks, seeds as one batch",
+        desc="flock: evaluation, seeds as one batch",
         progress=progress,
     )
     keys = [
@@ -205,7 +246,7 @@ def reproduce_flock(
         for size, _ in scale.eval_steps
         for variant in VARIANTS
         for s in seeds
-        if not (variant == "rules" and size in batched_sizes)
+        if not (variant in BATCHED and size in batched_sizes)
     ]
     eval_jobs = [
         (
@@ -230,8 +271,8 @@ def reproduce_flock(
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
     done = list(zip(keys, evaluated, strict=True))
-    for size, per_seed in zip(batched_sizes, batched, strict=True):
-        done += [((size, "rules", s), job) for s, job in zip(seeds, per_seed, strict=True)]
+    for (size, variant), per_seed in zip(batch_keys, batched, strict=True):
+        done += [((size, variant, s), job) for s, job in zip(seeds, per_seed, strict=True)]
     order = {
         key: k
         for k, key in enumerate(

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.cells import _grid, _query_cell
 from boidlab.core.geometry import vector_headings
+from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
 ENABLED = True
@@ -144,6 +145,50 @@ def _flock_v1_bird(
     return near, qx, qy
 
 
+@njit(cache=True)
+def _flock_v1_world(pos, pred, radius, max_speed):
+    """What flock-v1 needs of the whole world: the cell grid of the predicted places
+    (cells as wide as the reach, so a bird's near birds lie in its own and the 8
+    adjacent) and the sums of the positions and the predicted places."""
+    n = pos.shape[0]
+    order, starts, _, nx, ny, x0, y0, inv = _grid(pred, radius + max_speed)
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_px = 0.0
+    sum_py = 0.0
+    for p in range(n):
+        sum_x += pos[p, 0]
+        sum_y += pos[p, 1]
+        sum_px += pred[p, 0]
+        sum_py += pred[p, 1]
+    return (order, starts, nx, ny, x0, y0, inv), (
+        sum_x,
+        sum_y,
+        sum_px,
+        sum_py,
+        float(max(n - 1, 1)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _linear_greedy(phi, weights, q):
+    """The greedy action (lowest index among ties) of w . phi for flock-v1 phi (4, 91);
+    the values go into ``q``."""
+    n_actions = q.shape[0]
+    for a in range(n_actions):
+        q[a] = (
+            weights[0] * phi[0, a]
+            + weights[1] * phi[1, a]
+            + weights[2] * phi[2, a]
+            + weights[3] * phi[3, a]
+        )
+    best = 0
+    for a in range(1, n_actions):
+        if q[a] > q[best]:
+            best = a
+    return best
+
+
 @njit(cache=True, parallel=True)
 def _flock_v1_all(
     pos,
@@ -169,20 +214,7 @@ def _flock_v1_all(
     action (lowest index among ties) into ``out_arg``, the features of the action taken
     (``override[m]`` when that is >= 0, else the best) into ``out_chosen`` (M, 4), and,
     when ``out_phi`` has rows, all features into it (M, 4, 91)."""
-    n = pos.shape[0]
-    # Cells as wide as the reach: a bird's near birds lie in its own and the 8 adjacent.
-    order, starts, _, nx, ny, x0, y0, inv = _grid(pred, radius + max_speed)
-    grid = (order, starts, nx, ny, x0, y0, inv)
-    sum_x = 0.0
-    sum_y = 0.0
-    sum_px = 0.0
-    sum_py = 0.0
-    for p in range(n):
-        sum_x += pos[p, 0]
-        sum_y += pos[p, 1]
-        sum_px += pred[p, 0]
-        sum_py += pred[p, 1]
-    sums = (sum_x, sum_y, sum_px, sum_py, float(max(n - 1, 1)))
+    grid, sums = _flock_v1_world(pos, pred, radius, max_speed)
     m_birds = birds.shape[0]
     n_actions = dspeeds.shape[0]
     keep_all = out_phi.shape[0] > 0
@@ -220,19 +252,8 @@ def _flock_v1_all(
                 m2,
                 phi,
             )
-            for a in range(n_actions):
-                q[a] = (
-                    weights[0] * phi[0, a]
-                    + weights[1] * phi[1, a]
-                    + weights[2] * phi[2, a]
-                    + weights[3] * phi[3, a]
-                )
-            best = 0
-            for a in range(1, n_actions):
-                if q[a] > q[best]:
-                    best = a
-            best_q = q[best]
-            out_max[m] = best_q
+            best = _linear_greedy(phi, weights, q)
+            out_max[m] = q[best]
             out_arg[m] = best
             taken = override[m] if override[m] >= 0 else best
             for f in range(4):
@@ -310,6 +331,106 @@ def flock_v1_decide(
     that has the shape."""
     phi, chosen, best, greedy = _run_flock_v1(snapshot, birds, weights, override, keep, out)
     return greedy, chosen, best, phi
+
+
+@njit(cache=True, parallel=True)
+def _batch_flock_v1_actions(
+    pos,
+    head,
+    speed,
+    pred,
+    birds,
+    leader,
+    radius,
+    max_speed,
+    sin_t,
+    cos_t,
+    dspeeds,
+    weights,
+    override,
+    out_arg,
+):
+    """The actions (B, M) that a linear Q-function on flock-v1 takes in each of B worlds
+    (arrays (B, N, ...)), world ``w`` with its own ``weights[w]``: ``override[w, m]``
+    where that is >= 0, else the greedy one. In parallel over worlds; in each world
+    the arithmetic of :func:`_flock_v1_all`, so a world decides as it would alone."""
+    n_worlds = pos.shape[0]
+    m_birds = birds.shape[0]
+    n_actions = dspeeds.shape[0]
+    for w in prange(n_worlds):
+        grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
+        near = np.empty(64, np.int64)
+        qx = np.empty(64)
+        qy = np.empty(64)
+        cx = np.empty(n_actions)
+        cy = np.empty(n_actions)
+        m1 = np.empty(n_actions)
+        m2 = np.empty(n_actions)
+        phi = np.empty((4, n_actions))
+        q = np.empty(n_actions)
+        for m in range(m_birds):
+            if override[w, m] >= 0:
+                out_arg[w, m] = override[w, m]
+                continue
+            near, qx, qy = _flock_v1_bird(
+                birds[m],
+                pos[w],
+                head[w],
+                speed[w],
+                pred[w],
+                leader,
+                radius,
+                max_speed,
+                sin_t,
+                cos_t,
+                dspeeds,
+                grid,
+                sums,
+                near,
+                qx,
+                qy,
+                cx,
+                cy,
+                m1,
+                m2,
+                phi,
+            )
+            out_arg[w, m] = _linear_greedy(phi, weights[w], q)
+
+
+def batch_flock_v1_actions(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    weights: NDArray[np.float64],
+    override: NDArray[np.intp],
+) -> NDArray[np.intp]:
+    """The actions (B, M) of ``birds`` in B worlds (positions and predicted places
+    (B, N, 2), headings and speeds (B, N)), each world's linear Q-function on flock-v1
+    with its weights (B, 4): ``override`` (B, M) where that is >= 0 (the explorers'
+    actions), else the greedy one, as :func:`flock_v1_decide` chooses it."""
+    out = np.empty(override.shape, np.int64)
+    _batch_flock_v1_actions(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.ascontiguousarray(predicted),
+        birds.astype(np.int64),
+        int(leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        _SIN_T,
+        _COS_T,
+        ACTION_SPEED_CHANGES,
+        np.ascontiguousarray(weights, dtype=np.float64),
+        np.ascontiguousarray(override, dtype=np.int64),
+        out,
+    )
+    return out.astype(np.intp)
 
 
 @njit(cache=True, parallel=True)
