@@ -4,8 +4,8 @@
 
 What ``boidlab reproduce`` spends its time on: training the follower, the
 flocking trio and the crowd stage, the maze learner, and evaluating flocks of
-16, 64 and 256 (the Reynolds flock also as 10 seeds in one batch, per world and
-step) and the maze followers. Each is a short real episode (the
+16, 64 and 256 (the Reynolds and the learned flock also as 10 seeds in one batch,
+per world and step) and the maze followers. Each is a short real episode (the
 experiments' own functions), timed with the compiled kernels (the default) and
 with them switched off (the NumPy reference, the k-d tree for neighbours), in
 the same run; the figure is microseconds per step, the best of ``--repeats``.
@@ -26,6 +26,7 @@ from boidlab.experiments.flock import (
     FlockConfig,
     evaluate_flock,
     evaluate_rules_seeds,
+    evaluate_seeds,
     make_flock_policy,
     train_flock,
 )
@@ -76,6 +77,12 @@ def episodes() -> dict[str, tuple[Callable[[], object], int]]:
         lambda: evaluate_rules_seeds(flock, 16, range(10), STEPS),
         10 * STEPS,  # per world-step, to compare with the row world by world
     )
+    for size in (16, 256):
+        learned = [make_flock_policy("q", flock, weights=weights) for _ in range(10)]
+        runs[f"evaluate flock q {size}, 10 seeds as one batch"] = (
+            lambda p=learned, s=size: evaluate_seeds(flock, p, s, range(10), STEPS),
+            10 * STEPS,
+        )
     for name in ("q", "rules-walls"):
         policy = make_maze_policy(name, maze, weights=maze_weights)
         runs[f"evaluate maze {name}"] = (

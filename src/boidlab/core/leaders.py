@@ -112,8 +112,8 @@ class _EdgeAvoidingPath(LeaderPath):
 
     def _near_edge(self, position: np.ndarray) -> bool:
         m = self.config.margin
-        x, y = position
-        return bool(x < m or y < m or x > self.world.width - m or y > self.world.height - m)
+        x, y = float(position[0]), float(position[1])
+        return x < m or y < m or x > self.world.width - m or y > self.world.height - m
 
     def control(
         self, position: np.ndarray, heading: float, speed: float, rng: np.random.Generator
@@ -121,7 +121,8 @@ class _EdgeAvoidingPath(LeaderPath):
         cfg = self.config
         noise = cfg.turn_noise * self.turn_noise_scale
         self._turn_rate = cfg.turn_persistence * self._turn_rate + noise * rng.standard_normal()
-        self._turn_rate = float(np.clip(self._turn_rate, -cfg.max_turn, cfg.max_turn))
+        # np.clip's answer, without its cost on one number
+        self._turn_rate = float(min(max(self._turn_rate, -cfg.max_turn), cfg.max_turn))
         if self._near_edge(position):
             centre = np.array([self.world.width / 2, self.world.height / 2])
             to_centre = float(signed_turn(heading, vector_headings(centre - position)))

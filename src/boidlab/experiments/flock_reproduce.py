@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
+from boidlab.experiments.batch_training import train_flock_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
     FlockTrainResult,
@@ -216,6 +217,7 @@ def reproduce_flock(
         workers=workers,
         progress=progress,
         desc="flock: training",
+        train_seeds=train_flock_seeds,
     )
 
     steps_of = dict(scale.eval_steps)

@@ -48,18 +48,39 @@ def training_cache(folder: Path) -> Iterator[Path]:
 def remembered(kind: str, config: Any, seed: int, train: Callable[[], T]) -> T:
     """``train()``, or what it returned before for the same kind, configuration and seed
     inside the current :func:`training_cache` (a cache that cannot be read is ignored)."""
+    found = recall(kind, config, seed)
+    if found is not None:
+        return found  # type: ignore[no-any-return]
+    result = train()
+    keep(kind, config, seed, result)
+    return result
+
+
+def recall(kind: str, config: Any, seed: int) -> Any:
+    """What was kept for this kind, configuration and seed in the current cache, or None
+    (no cache, nothing kept, or a file that cannot be read)."""
+    path = _path(kind, config, seed)
+    if path is not None and path.is_file():
+        with contextlib.suppress(Exception):  # half-read, foreign or stale: train again
+            return pickle.loads(path.read_bytes())
+    return None
+
+
+def keep(kind: str, config: Any, seed: int, result: Any) -> None:
+    """Share ``result`` through the current cache, if there is one (and it is writable)."""
+    path = _path(kind, config, seed)
+    if path is None:
+        return
+    with contextlib.suppress(OSError, BoidlabError), atomic_path(path) as tmp:
+        tmp.write_bytes(pickle.dumps(result))  # a cache that cannot be written: not shared
+
+
+def _path(kind: str, config: Any, seed: int) -> Path | None:
     folder = os.environ.get(ENV)
     if not folder:
-        return train()
+        return None
     text = json.dumps(
         {"kind": kind, "config": to_dict(config), "seed": seed, "version": __version__},
         sort_keys=True,
     )
-    path = Path(folder) / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:32]}.pkl"
-    if path.is_file():
-        with contextlib.suppress(Exception):  # half-read, foreign or stale: train again
-            return pickle.loads(path.read_bytes())  # type: ignore[no-any-return]
-    result = train()
-    with contextlib.suppress(OSError, BoidlabError), atomic_path(path) as tmp:
-        tmp.write_bytes(pickle.dumps(result))  # a cache that cannot be written: not shared
-    return result
+    return Path(folder) / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:32]}.pkl"

@@ -95,17 +95,31 @@ def train_variants(
     workers: int,
     progress: bool,
     desc: str,
+    train_seeds: Callable[[Any, list[int]], list[Any]] | None = None,
 ) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
     """Train each named configuration over ``seeds``; save every policy's weights.
 
     ``train(config, seed)`` returns a result with ``weights_file(config, seed)``
-    and ``episode_rewards``. Returns the weights by (name, seed), saved as
-    ``NAME_seedS.json``, and the learning curves by name, (seeds, episodes).
+    and ``episode_rewards``; ``train_seeds(config, seeds)``, if given, returns
+    ``[train(config, s) for s in seeds]`` faster (seeds as one batch): each
+    configuration's seeds are then split into one share per worker. Returns the
+    weights by (name, seed), saved as ``NAME_seedS.json``, and the learning
+    curves by name, (seeds, episodes).
     """
     jobs = [(name, config, s) for name, config in configs.items() for s in seeds]
-    results = run_jobs(
-        train, [(c, s) for _, c, s in jobs], workers=workers, desc=desc, progress=progress
-    )
+    if train_seeds is None:
+        results = run_jobs(
+            train, [(c, s) for _, c, s in jobs], workers=workers, desc=desc, progress=progress
+        )
+    else:
+        shares = [
+            list(share) for share in np.array_split(list(seeds), max(1, workers)) if len(share)
+        ]
+        batches = [
+            (config, [int(s) for s in share]) for config in configs.values() for share in shares
+        ]
+        done = run_jobs(train_seeds, batches, workers=workers, desc=desc, progress=progress)
+        results = [result for batch in done for result in batch]  # configs, then seeds
     weights: dict[tuple[str, int], WeightsFile] = {}
     curves: dict[str, list[NDArray[np.float64]]] = {name: [] for name in configs}
     weights_folder.mkdir(parents=True, exist_ok=True)

@@ -334,7 +334,7 @@ def flock_v1_decide(
 
 
 @njit(cache=True, parallel=True)
-def _batch_flock_v1_actions(
+def _batch_flock_v1(
     pos,
     head,
     speed,
@@ -348,15 +348,21 @@ def _batch_flock_v1_actions(
     dspeeds,
     weights,
     override,
+    actions_only,
+    out_phi,
+    out_chosen,
+    out_max,
     out_arg,
 ):
-    """The actions (B, M) that a linear Q-function on flock-v1 takes in each of B worlds
-    (arrays (B, N, ...)), world ``w`` with its own ``weights[w]``: ``override[w, m]``
-    where that is >= 0, else the greedy one. In parallel over worlds; in each world
-    the arithmetic of :func:`_flock_v1_all`, so a world decides as it would alone."""
+    """:func:`_flock_v1_all` in each of B worlds (arrays (B, N, ...)), world ``w`` with
+    its own ``weights[w]`` and ``override[w]``; outputs (B, M, ...). In parallel over
+    worlds; in each world the arithmetic of :func:`_flock_v1_all`, so a world decides
+    as it would alone. ``actions_only``: only ``out_arg``, the action taken (the
+    override where there is one, its features left uncomputed, else the greedy one)."""
     n_worlds = pos.shape[0]
     m_birds = birds.shape[0]
     n_actions = dspeeds.shape[0]
+    keep_all = out_phi.shape[0] > 0
     for w in prange(n_worlds):
         grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
         near = np.empty(64, np.int64)
@@ -369,7 +375,7 @@ def _batch_flock_v1_actions(
         phi = np.empty((4, n_actions))
         q = np.empty(n_actions)
         for m in range(m_birds):
-            if override[w, m] >= 0:
+            if actions_only and override[w, m] >= 0:
                 out_arg[w, m] = override[w, m]
                 continue
             near, qx, qy = _flock_v1_bird(
@@ -395,7 +401,82 @@ def _batch_flock_v1_actions(
                 m2,
                 phi,
             )
-            out_arg[w, m] = _linear_greedy(phi, weights[w], q)
+            best = _linear_greedy(phi, weights[w], q)
+            if actions_only:
+                out_arg[w, m] = best
+                continue
+            out_max[w, m] = q[best]
+            out_arg[w, m] = best
+            taken = override[w, m] if override[w, m] >= 0 else best
+            for f in range(4):
+                out_chosen[w, m, f] = phi[f, taken]
+            if keep_all:
+                for f in range(4):
+                    for a in range(n_actions):
+                        out_phi[w, m, f, a] = phi[f, a]
+
+
+def _run_batch_flock_v1(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    weights: NDArray[np.float64],
+    override: NDArray[np.intp],
+    actions_only: bool,
+    keep_all: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    b, m = override.shape
+    out_phi = np.empty((b, m, 4, N_ACTIONS) if keep_all else (0, 0, 4, N_ACTIONS))
+    out_chosen = np.empty((b, m, 4))
+    out_max = np.empty((b, m))
+    out_arg = np.empty((b, m), np.int64)
+    _batch_flock_v1(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.ascontiguousarray(predicted),
+        birds.astype(np.int64),
+        int(leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        _SIN_T,
+        _COS_T,
+        ACTION_SPEED_CHANGES,
+        np.ascontiguousarray(weights, dtype=np.float64),
+        np.ascontiguousarray(override, dtype=np.int64),
+        actions_only,
+        out_phi,
+        out_chosen,
+        out_max,
+        out_arg,
+    )
+    return out_phi, out_chosen, out_max, out_arg.astype(np.intp)
+
+
+def batch_flock_v1_decide(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    weights: NDArray[np.float64],
+    override: NDArray[np.intp],
+    keep: bool = False,
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`flock_v1_decide` in each of B worlds (positions and predicted places
+    (B, N, 2), headings and speeds (B, N)), each with its weights (B, 4) and overrides
+    (B, M): the greedy actions (B, M), the taken actions' features (B, M, 4), the
+    greedy values (B, M) and, with ``keep``, every feature (B, M, 4, 91)."""
+    phi, chosen, best, greedy = _run_batch_flock_v1(
+        positions, headings, speeds, predicted, birds, leader, world, weights, override, False, keep
+    )
+    return greedy, chosen, best, phi
 
 
 def batch_flock_v1_actions(
@@ -413,24 +494,9 @@ def batch_flock_v1_actions(
     (B, N, 2), headings and speeds (B, N)), each world's linear Q-function on flock-v1
     with its weights (B, 4): ``override`` (B, M) where that is >= 0 (the explorers'
     actions), else the greedy one, as :func:`flock_v1_decide` chooses it."""
-    out = np.empty(override.shape, np.int64)
-    _batch_flock_v1_actions(
-        np.ascontiguousarray(positions),
-        np.ascontiguousarray(headings),
-        np.ascontiguousarray(speeds),
-        np.ascontiguousarray(predicted),
-        birds.astype(np.int64),
-        int(leader),
-        float(world.too_close_radius),
-        float(world.max_speed),
-        _SIN_T,
-        _COS_T,
-        ACTION_SPEED_CHANGES,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        np.ascontiguousarray(override, dtype=np.int64),
-        out,
-    )
-    return out.astype(np.intp)
+    return _run_batch_flock_v1(
+        positions, headings, speeds, predicted, birds, leader, world, weights, override, True, False
+    )[3]
 
 
 @njit(cache=True, parallel=True)
@@ -469,6 +535,50 @@ def decide_again(
         phi,
         np.ascontiguousarray(weights, dtype=np.float64),
         override.astype(np.int64),
+        out_chosen,
+        out_max,
+        out_arg,
+    )
+    return out_arg.astype(np.intp), out_chosen, out_max
+
+
+@njit(cache=True, parallel=True)
+def _batch_decide_again(phi, weights, override, out_chosen, out_max, out_arg):
+    """:func:`_decide_again` in each of B worlds: phi (B, M, F, 91), weights (B, F),
+    override (B, M); the same loops, world ``w`` with ``weights[w]``."""
+    n_worlds, m_birds, n_features, n_actions = phi.shape
+    for w in prange(n_worlds):
+        q = np.empty(n_actions)
+        for m in range(m_birds):
+            for a in range(n_actions):
+                q[a] = 0.0
+            for f in range(n_features):
+                for a in range(n_actions):
+                    q[a] += weights[w, f] * phi[w, m, f, a]
+            best = 0
+            for a in range(1, n_actions):
+                if q[a] > q[best]:
+                    best = a
+            out_max[w, m] = q[best]
+            out_arg[w, m] = best
+            taken = override[w, m] if override[w, m] >= 0 else best
+            for f in range(n_features):
+                out_chosen[w, m, f] = phi[w, m, f, taken]
+
+
+def batch_decide_again(
+    phi: NDArray[np.float64], weights: NDArray[np.float64], override: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`decide_again` in each of B worlds: kept features (B, M, F, 91), each
+    world's weights (B, F) and overrides (B, M)."""
+    b, m, f, _ = phi.shape
+    out_chosen = np.empty((b, m, f))
+    out_max = np.empty((b, m))
+    out_arg = np.empty((b, m), np.int64)
+    _batch_decide_again(
+        phi,
+        np.ascontiguousarray(weights, dtype=np.float64),
+        np.ascontiguousarray(override, dtype=np.int64),
         out_chosen,
         out_max,
         out_arg,
@@ -524,6 +634,54 @@ def follow_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[n
         ACTION_SPEED_CHANGES,
         float(snapshot.world.crash_radius),
         float(snapshot.world.max_speed),
+        out,
+    )
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _batch_follow_v2(
+    pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, crash, max_speed, out
+):
+    """:func:`_follow_v2_all` in each of B worlds, in parallel over worlds."""
+    for w in prange(pos.shape[0]):
+        _follow_v2_all(
+            pos[w],
+            head[w],
+            speed[w],
+            lead_x[w],
+            lead_y[w],
+            birds,
+            turns,
+            dspeeds,
+            crash,
+            max_speed,
+            out[w],
+        )
+
+
+def batch_follow_v2_features(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+) -> NDArray[np.float64]:
+    """:func:`follow_v2_features` (B, M, 91, 3) in each of B worlds (arrays (B, N, ...))."""
+    out = np.empty((positions.shape[0], birds.shape[0], N_ACTIONS, 3))
+    _batch_follow_v2(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.stack([positions[:, leader, 0], predicted[:, leader, 0]], axis=1),
+        np.stack([positions[:, leader, 1], predicted[:, leader, 1]], axis=1),
+        np.asarray(birds, dtype=np.int64),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        float(world.crash_radius),
+        float(world.max_speed),
         out,
     )
     return out

@@ -59,6 +59,8 @@ def exploration_draws(
 ) -> tuple[NDArray[np.bool_], NDArray[np.intp]]:
     """The random part of epsilon-greedy for M birds: who explores (M,) and the uniform
     action each would take (M,); always 2 M draws, in this order."""
+    if m == 1:  # the same two numbers as the size-1 draws, at a third of their cost
+        return np.array([rng.random() < epsilon]), np.array([rng.integers(0, N_ACTIONS)])
     explore = rng.random(m) < epsilon
     return explore, rng.integers(0, N_ACTIONS, size=m)
 
