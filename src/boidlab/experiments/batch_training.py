@@ -19,14 +19,16 @@ trained seed by seed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.batch import FlockBatch, integrate_batch
+from boidlab.core.geometry import distances
 from boidlab.core.world import Role
 from boidlab.experiments.flock import (
     LEADER,
@@ -38,7 +40,13 @@ from boidlab.experiments.flock import (
     start_flock,
     train_flock,
 )
-from boidlab.experiments.follow import train_follow
+from boidlab.experiments.follow import (
+    FollowConfig,
+    FollowTask,
+    TrainResult,
+    follow_setup,
+    train_follow,
+)
 from boidlab.experiments.memo import keep, recall
 from boidlab.experiments.runner import Setup, Team
 from boidlab.experiments.seeding import Purpose, episode_stream
@@ -70,25 +78,73 @@ def train_flock_seeds(config: FlockConfig, seeds: Sequence[int]) -> list[FlockTr
     """``[train_flock(config, s) for s in seeds]``, the same results, the seeds trained
     as one batch where :func:`batchable` (else seed by seed). Inside a reproduction
     each seed's result is shared as :func:`train_flock` shares it."""
-    seeds = list(seeds)
-    if not batchable(config) or len(seeds) < 2:
-        return [train_flock(config, s) for s in seeds]
-    done = {s: recall("flock", config, s) for s in seeds}
+    return _by_batch("flock", config, list(seeds), batchable, _flock_alone, _train_batch)
+
+
+def _flock_alone(config: FlockConfig, seed: int) -> FlockTrainResult:
+    return train_flock(config, seed)
+
+
+def batchable_follow(config: FollowConfig) -> bool:
+    """Whether :func:`train_follow_seeds` trains ``config`` as one batch here."""
+    features = get_feature_set(config.features)
+    return features.kernel == "follow_v2" and features.fast is not None
+
+
+def train_follow_seeds(config: FollowConfig, seeds: Sequence[int]) -> list[TrainResult]:
+    """``[train_follow(config, s) for s in seeds]``, the same results, the seeds trained
+    as one batch where :func:`batchable_follow` (else seed by seed); shared inside a
+    reproduction as :func:`train_follow` shares them."""
+    return _by_batch("follow", config, list(seeds), batchable_follow, train_follow, _follow_batch)
+
+
+def _by_batch(
+    kind: str,
+    config: Any,
+    seeds: list[int],
+    can_batch: Callable[[Any], bool],
+    alone: Callable[[Any, int], Any],
+    together: Callable[[Any, list[int]], list[Any]],
+) -> list[Any]:
+    """Each seed's result: kept in the reproduction's cache, or trained (one batch for
+    the missing seeds where ``can_batch``, else ``alone``), then kept."""
+    if not can_batch(config) or len(seeds) < 2:
+        return [alone(config, s) for s in seeds]
+    done = {s: recall(kind, config, s) for s in seeds}
     missing = [s for s in seeds if done[s] is None]
     if len(missing) == 1:
-        done[missing[0]] = train_flock(config, missing[0])
+        done[missing[0]] = alone(config, missing[0])
     elif missing:
-        for s, result in zip(missing, _train_batch(config, missing), strict=True):
-            keep("flock", config, s, result)
+        for s, result in zip(missing, together(config, missing), strict=True):
+            keep(kind, config, s, result)
             done[s] = result
     return [done[s] for s in seeds]
+
+
+def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
+    """q_learn's loop for every seed's follower, in lockstep."""
+    q = config.q
+    learners = [
+        LinearQPolicy(get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True)
+        for _ in seeds
+    ]
+    rewards, td = np.empty((len(seeds), config.episodes)), np.empty((len(seeds), config.episodes))
+    for e in range(config.episodes):
+        setups = [
+            follow_setup(config, learners[w], episode_stream(s, Purpose.TRAIN, e))
+            for w, s in enumerate(seeds)
+        ]
+        rewards[:, e], td[:, e] = _episode(setups, config.steps)
+    for learner in learners:
+        learner.learning, learner.epsilon = False, 0.0
+    return [TrainResult(learners[w], rewards[w], td[w]) for w in range(len(seeds))]
 
 
 def _train_batch(config: FlockConfig, seeds: list[int]) -> list[FlockTrainResult]:
     """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed,
     trio and crowd stage in lockstep."""
     b = len(seeds)
-    followers = [train_follow(config.follow_config, s) for s in seeds]
+    followers = train_follow_seeds(config.follow_config, seeds)
     follower_files = [
         f.weights_file(config.follow_config, s) for f, s in zip(followers, seeds, strict=True)
     ]
@@ -208,8 +264,7 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
     b = len(setups)
     world = setups[0].world
     teams = [_BatchTeam.of([su.teams[k] for su in setups]) for k in range(len(setups[0].teams))]
-    task: FlockTask = setups[0].task  # type: ignore[assignment]
-    config = task.config
+    task: FlockTask | FollowTask = setups[0].task  # type: ignore[assignment]
     batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
     for p in teams[-1].policies:
         p.reset_td_stats()
@@ -233,7 +288,7 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
         after = integrate_batch(batch, turns, speed_changes, world.max_speed)
         for k, team in enumerate(teams):
             if team.learning or k == len(teams) - 1:
-                r = _rewards(config, batch, after, team.birds)
+                r = _rewards(task, batch, after, team.birds)
                 if team.learning:
                     team.pending_rewards = r
                 if k == len(teams) - 1:
@@ -242,20 +297,14 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
     predicted = batch.positions + batch.velocities if extrapolate else batch.positions
     for team in teams:  # Simulation.finish: learn from the final snapshot
         if team.learning and team.pending_rewards is not None:
-            _, _, _, phi = fast.batch_flock_v1_decide(
-                batch.positions,
-                batch.headings,
-                batch.speeds,
-                predicted,
-                team.birds,
-                LEADER,
-                world,
-                team.weights,
-                np.full((b, team.birds.shape[0]), -1, np.intp),
-                keep=True,
-            )
+            args = (batch.positions, batch.headings, batch.speeds, predicted, team.birds, LEADER)
+            if team.kernel == "flock_v1":
+                none = np.full((b, team.birds.shape[0]), -1, np.intp)
+                kept = fast.batch_flock_v1_decide(*args, world, team.weights, none, keep=True)[3]
+                phi = np.ascontiguousarray(kept.transpose(0, 1, 3, 2))  # as flock_v1_features
+            else:
+                phi = fast.batch_follow_v2_features(*args, world)
             # FeatureLearner.end_episode: (phi @ w).max over the actions, phi (M, 91, F)
-            phi = np.ascontiguousarray(phi.transpose(0, 1, 3, 2))
             team.learn(np.matmul(phi, team.weights[:, None, :, None])[..., 0].max(axis=2))
         team.write_back()
     last = teams[-1].policies
@@ -305,10 +354,15 @@ def _act(
 
 
 def _rewards(
-    config: FlockConfig, before: FlockBatch, after: FlockBatch, birds: NDArray[np.intp]
+    task: FlockTask | FollowTask, before: FlockBatch, after: FlockBatch, birds: NDArray[np.intp]
 ) -> NDArray[np.float64]:
-    """FlockTask.reward (B, M) in every world."""
+    """``task.reward`` (B, M) in every world."""
+    if isinstance(task, FollowTask):
+        config = task.config
+        d_before = distances(before.positions[:, birds], before.positions[:, LEADER, None])
+        d_after = distances(after.positions[:, birds], after.positions[:, LEADER, None])
+        return config.reward(d_before, d_after, config.world.crash_radius)
     crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
-        before.positions, after.positions, birds, LEADER, config.world.too_close_radius
+        before.positions, after.positions, birds, LEADER, task.config.world.too_close_radius
     )
-    return config.reward(crashes, cb, ca, lb, la)
+    return task.config.reward(crashes, cb, ca, lb, la)

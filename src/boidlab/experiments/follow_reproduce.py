@@ -10,6 +10,7 @@ import numpy as np
 
 from boidlab.core.config import to_dict
 from boidlab.core.geometry import distances
+from boidlab.experiments.batch_training import train_follow_seeds
 from boidlab.experiments.follow import (
     FOLLOWER,
     LEADER,
@@ -111,6 +112,7 @@ def reproduce_follow(
         workers=workers,
         progress=progress,
         desc="follow: training",
+        train_seeds=train_follow_seeds,
     )
 
     variants: dict[str, tuple[str, str | None, float]] = {

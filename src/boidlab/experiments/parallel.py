@@ -78,11 +78,19 @@ def train_feature_sets(
     workers: int,
     progress: bool,
     desc: str,
+    train_seeds: Callable[[Any, list[int]], list[Any]] | None = None,
 ) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
     """Train ``base`` with each feature set over ``seeds`` (see :func:`train_variants`)."""
     configs = {fs: replace(base, features=fs) for fs in feature_sets}
     return train_variants(
-        train, configs, seeds, weights_folder, workers=workers, progress=progress, desc=desc
+        train,
+        configs,
+        seeds,
+        weights_folder,
+        workers=workers,
+        progress=progress,
+        desc=desc,
+        train_seeds=train_seeds,
     )
 
 

@@ -1,0 +1,163 @@
+"""Training over seeds as one batch learns, seed by seed, what training alone learns."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import boidlab.features.fast as features_fast
+from boidlab.core.batch import FlockBatch
+from boidlab.core.world import Role, WorldConfig, make_state
+from boidlab.experiments import batch_training
+from boidlab.experiments.batch_training import (
+    batchable,
+    batchable_follow,
+    train_flock_seeds,
+    train_follow_seeds,
+)
+from boidlab.experiments.flock import FlockConfig, FlockTask, train_flock
+from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.experiments.memo import training_cache
+from boidlab.features.base import Snapshot
+from boidlab.policies.qlearning import exploration_draws
+
+SMALL = FlockConfig(
+    episodes=3, steps=60, crowd_episodes=2, follow=FollowConfig(episodes=2, steps=50)
+)
+WORLD = WorldConfig()
+
+
+def assert_same_training(batched, alone):
+    np.testing.assert_array_equal(batched.policy.weights_, alone.policy.weights_)
+    assert batched.policy.n_updates_ == alone.policy.n_updates_
+    np.testing.assert_array_equal(batched.episode_rewards, alone.episode_rewards)
+    np.testing.assert_array_equal(batched.episode_td_errors, alone.episode_td_errors)
+    np.testing.assert_array_equal(batched.follower.weights, alone.follower.weights)
+    np.testing.assert_array_equal(batched.follower_rewards, alone.follower_rewards)
+    assert batched.policy.learning is False and batched.policy.epsilon == 0.0
+
+
+@pytest.mark.parametrize(
+    "config",
+    [SMALL, replace(SMALL, crowd_episodes=0), replace(SMALL, crowd_size=4, crowd_epsilon=0.3)],
+    ids=["trio and crowd", "trio alone", "small crowd"],
+)
+def test_seeds_trained_as_one_batch_learn_what_each_learns_alone(config):
+    seeds = [0, 3, 8]
+    assert batchable(config)
+    batched = train_flock_seeds(config, seeds)
+    for seed, result in zip(seeds, batched, strict=True):
+        assert_same_training(result, train_flock(config, seed))
+
+
+@pytest.mark.parametrize(
+    "config",
+    [FollowConfig(episodes=3, steps=80), FollowConfig(episodes=2, steps=40, start_spread=30.0)],
+)
+def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
+    seeds = [1, 2, 6]
+    assert batchable_follow(config)
+    for seed, result in zip(seeds, train_follow_seeds(config, seeds), strict=True):
+        alone = train_follow(config, seed)
+        np.testing.assert_array_equal(result.policy.weights_, alone.policy.weights_)
+        assert result.policy.n_updates_ == alone.policy.n_updates_
+        np.testing.assert_array_equal(result.episode_rewards, alone.episode_rewards)
+        np.testing.assert_array_equal(result.episode_td_errors, alone.episode_td_errors)
+    v1 = FollowConfig(features="follow-v1", episodes=1, steps=30)
+    assert not batchable_follow(v1)
+    (result,) = train_follow_seeds(v1, [3])
+    np.testing.assert_array_equal(result.policy.weights_, train_follow(v1, 3).policy.weights_)
+
+
+def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):
+    """flock-v2 has no batch kernel, and without numba nothing does; both still train."""
+    v2 = replace(SMALL, features="flock-v2", episodes=1, crowd_episodes=0)
+    assert not batchable(v2)
+    (result,) = train_flock_seeds(v2, [1])
+    assert_same_training(result, train_flock(v2, 1))
+    monkeypatch.setattr(features_fast, "ENABLED", False)
+    assert not batchable(SMALL)
+    calls = []
+    monkeypatch.setattr(batch_training, "_train_batch", lambda *a: calls.append(a))
+    train_flock_seeds(replace(SMALL, episodes=1, crowd_episodes=0), [0, 1])
+    assert calls == []
+
+
+def test_a_batch_takes_what_the_reproduction_already_trained(tmp_path, monkeypatch):
+    with training_cache(tmp_path / "cache"):
+        first = train_flock(SMALL, 4)
+        trained = []
+        real = batch_training._train_batch
+
+        def spy(config, seeds):
+            trained.append(list(seeds))
+            return real(config, seeds)
+
+        monkeypatch.setattr(batch_training, "_train_batch", spy)
+        results = train_flock_seeds(SMALL, [4, 5, 6])
+        assert trained == [[5, 6]]
+        assert_same_training(results[0], first)
+        again = train_flock_seeds(SMALL, [5, 6])  # now shared: nothing trains
+        assert trained == [[5, 6]]
+        assert_same_training(again[0], results[1])
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.3, 1.0])
+def test_one_birds_exploration_draws_are_the_size_one_draws(epsilon):
+    quick, general = np.random.default_rng(5), np.random.default_rng(5)
+    for _ in range(300):
+        explore, uniform = exploration_draws(1, epsilon, quick)
+        np.testing.assert_array_equal(explore, general.random(1) < epsilon)
+        np.testing.assert_array_equal(uniform, general.integers(0, 91, size=1))
+        assert explore.dtype == bool and uniform.shape == (1,)
+
+
+def _worlds(b, n, seed, spread=90.0):
+    rng = np.random.default_rng(seed)
+    return FlockBatch(
+        rng.uniform(0, spread, (b, n, 2)), rng.uniform(0, 360, (b, n)), rng.uniform(0, 3, (b, n))
+    )
+
+
+def _state(batch, w):
+    n = batch.shape[1]
+    return make_state(
+        batch.positions[w],
+        batch.headings[w],
+        batch.speeds[w],
+        [Role.LEADER] + [Role.LEARNER] * (n - 1),
+    )
+
+
+def test_batch_kernels_answer_each_world_as_alone():
+    """Decisions with kept features and new weights, follow-v2 and the rewards' terms."""
+    batch = _worlds(5, 6, 0)
+    rng = np.random.default_rng(1)
+    birds = np.array([1, 3, 4])
+    weights, new = rng.normal(0, 9, (5, 4)), rng.normal(0, 9, (5, 4))
+    override = np.where(rng.random((5, 3)) < 0.4, rng.integers(0, 91, (5, 3)), -1)
+    predicted = batch.positions + batch.velocities
+    args = (batch.positions, batch.headings, batch.speeds, predicted, birds, 0, WORLD)
+    greedy, chosen, best, kept = features_fast.batch_flock_v1_decide(
+        *args, weights, override, keep=True
+    )
+    again = features_fast.batch_decide_again(kept, new, override)
+    follow = features_fast.batch_follow_v2_features(*args)
+    moved = _worlds(5, 6, 2)
+    terms = batch_training.reward_kernels.batch_flock_terms(
+        batch.positions, moved.positions, birds, 0, WORLD.too_close_radius
+    )
+    task = FlockTask(FlockConfig())
+    rewards = batch_training._rewards(task, batch, moved, birds)
+    for w in range(5):
+        snap = Snapshot.of(_state(batch, w), WORLD)
+        g, c, b, k = features_fast.flock_v1_decide(snap, birds, weights[w], override[w], keep=True)
+        for ours, theirs in zip((greedy, chosen, best, kept), (g, c, b, k), strict=True):
+            np.testing.assert_array_equal(ours[w], theirs)
+        alone_again = features_fast.decide_again(k, new[w], override[w])
+        for ours, theirs in zip(again, alone_again, strict=True):
+            np.testing.assert_array_equal(ours[w], theirs)
+        np.testing.assert_array_equal(follow[w], features_fast.follow_v2_features(snap, birds))
+        alone = task.reward(_state(batch, w), _state(moved, w), birds)
+        np.testing.assert_array_equal(rewards[w], alone)
+        assert terms[0][w].dtype.kind == "i"
