@@ -14,11 +14,15 @@ from boidlab.experiments.batch_training import (
     batchable_follow,
     train_flock_seeds,
     train_follow_seeds,
+    train_noisy_seeds,
 )
 from boidlab.experiments.flock import FlockConfig, FlockTask, train_flock
 from boidlab.experiments.follow import FollowConfig, train_follow
 from boidlab.experiments.memo import training_cache
+from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
 
 SMALL = FlockConfig(
@@ -161,3 +165,34 @@ def test_batch_kernels_answer_each_world_as_alone():
         alone = task.reward(_state(batch, w), _state(moved, w), birds)
         np.testing.assert_array_equal(rewards[w], alone)
         assert terms[0][w].dtype.kind == "i"
+
+
+@pytest.mark.parametrize(
+    "noise",
+    [
+        NoiseConfig("gaussian", 0.25),
+        NoiseConfig("dropout", 0.5),
+        NoiseConfig("delay", 3.0),
+        NoiseConfig("fov", 180.0),
+        NoiseConfig("gaussian", 0.0),
+    ],
+    ids=lambda n: f"{n.kind}-{n.strength}",
+)
+def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise):
+    """Every world's sensor draws from its own generator, the copies' from theirs."""
+    config = replace(SMALL, crowd_size=4)
+    seeds = [0, 5]
+    batched = train_noisy_seeds(config, noise, seeds)
+    for seed, result in zip(seeds, batched, strict=True):
+        learner = NoisyPolicy(
+            LinearQPolicy(
+                get_feature_set("flock-v1"),
+                epsilon=config.q.epsilon,
+                config=config.q,
+                learning=True,
+            ),
+            noise,
+            seed,
+        )
+        assert_same_training(result, train_flock(config, seed, learner=learner))
+        assert isinstance(result.policy, NoisyPolicy)

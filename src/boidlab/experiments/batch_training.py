@@ -19,6 +19,7 @@ trained seed by seed.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.batch import FlockBatch, integrate_batch
-from boidlab.core.geometry import distances
+from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.world import Role
 from boidlab.experiments.flock import (
     LEADER,
@@ -51,7 +52,9 @@ from boidlab.experiments.memo import keep, recall
 from boidlab.experiments.runner import Setup, Team
 from boidlab.experiments.seeding import Purpose, episode_stream
 from boidlab.features import fast, get_feature_set
+from boidlab.features.base import MIN_DISTANCE
 from boidlab.policies import LinearQPolicy
+from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.rewards import kernels as reward_kernels
 
@@ -140,19 +143,43 @@ def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
     return [TrainResult(learners[w], rewards[w], td[w]) for w in range(len(seeds))]
 
 
-def _train_batch(config: FlockConfig, seeds: list[int]) -> list[FlockTrainResult]:
+def train_noisy_seeds(
+    config: FlockConfig, noise: NoiseConfig, seeds: Sequence[int]
+) -> list[FlockTrainResult]:
+    """The curriculum under sensor noise for each seed, as one batch where
+    :func:`batchable`: the same results as ``train_flock(config, s, learner=learner)``
+    with a fresh linear learner behind a :class:`NoisyPolicy` of ``noise`` seeded ``s``
+    (the noise experiment's learners)."""
+    seeds = list(seeds)
+    if not batchable(config) or len(seeds) < 2:
+        return [train_flock(config, s, learner=_noisy_learner(config, noise, s)) for s in seeds]
+    return _train_batch(config, seeds, lambda s: _noisy_learner(config, noise, s))
+
+
+def _noisy_learner(config: FlockConfig, noise: NoiseConfig, seed: int) -> NoisyPolicy:
+    return NoisyPolicy(_learner(config), noise, seed)
+
+
+def _learner(config: FlockConfig) -> LinearQPolicy:
+    """A fresh linear learner as q_learn makes one."""
+    q = config.q
+    return LinearQPolicy(
+        get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True
+    )
+
+
+def _train_batch(
+    config: FlockConfig, seeds: list[int], make_learner: Callable[[int], Any] | None = None
+) -> list[FlockTrainResult]:
     """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed,
-    trio and crowd stage in lockstep."""
+    trio and crowd stage in lockstep; ``make_learner(seed)``: the learning policy
+    (default: a fresh linear learner)."""
     b = len(seeds)
     followers = train_follow_seeds(config.follow_config, seeds)
     follower_files = [
         f.weights_file(config.follow_config, s) for f, s in zip(followers, seeds, strict=True)
     ]
-    q = config.q
-    learners = [
-        LinearQPolicy(get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True)
-        for _ in seeds
-    ]
+    learners = [make_learner(s) if make_learner else _learner(config) for s in seeds]
     flyers = [LinearQPolicy(f.feature_set, f.weights) for f in follower_files]
     total = config.training_episodes
     rewards, td = np.empty((b, total)), np.empty((b, total))
@@ -214,20 +241,30 @@ class _BatchTeam:
     td_sums: list[float] = field(default_factory=list)
     td_counts: list[int] = field(default_factory=list)
 
+    noise: NoiseConfig | None = None
+    sensors: list[Sensor] = field(default_factory=list)
+    past: deque[FlockBatch] = field(default_factory=deque)
+
     @classmethod
     def of(cls, teams: list[Team]) -> _BatchTeam:
-        policies: list[LinearQPolicy] = [t.policy for t in teams]  # type: ignore[misc]
+        wrapped = [t.policy for t in teams]
+        noisy = isinstance(wrapped[0], NoisyPolicy)
+        policies: list[LinearQPolicy] = [p.base if noisy else p for p in wrapped]  # type: ignore[attr-defined,misc]
         first = policies[0]
         team = cls(
             teams[0].birds,
             policies,
-            str(first.feature_set.kernel),
+            "perceived" if noisy else str(first.feature_set.kernel),
             first.learning,
             np.stack([p.weights_ for p in policies]),
         )
         team.n_updates = np.array([p.n_updates_ for p in policies], np.int64)
         team.td_sums = [0.0] * len(policies)
         team.td_counts = [0] * len(policies)
+        if noisy:
+            team.noise = wrapped[0].noise  # type: ignore[attr-defined]
+            team.sensors = [p.sensor for p in wrapped]  # type: ignore[attr-defined]
+            team.past = deque(maxlen=int(team.noise.strength) + 1)
         return team
 
     def learn(self, next_values: NDArray[np.float64]) -> None:
@@ -256,6 +293,8 @@ class _BatchTeam:
             if self.learning:
                 p._td_abs_sum, p._td_count = self.td_sums[w], self.td_counts[w]
             p._pending_phi = p._pending_rewards = None
+        for sensor in self.sensors:  # NoisyPolicy.end_episode
+            sensor.reset()
 
 
 def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -296,15 +335,10 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
         batch = after
     predicted = batch.positions + batch.velocities if extrapolate else batch.positions
     for team in teams:  # Simulation.finish: learn from the final snapshot
-        if team.learning and team.pending_rewards is not None:
-            args = (batch.positions, batch.headings, batch.speeds, predicted, team.birds, LEADER)
-            if team.kernel == "flock_v1":
-                none = np.full((b, team.birds.shape[0]), -1, np.intp)
-                kept = fast.batch_flock_v1_decide(*args, world, team.weights, none, keep=True)[3]
-                phi = np.ascontiguousarray(kept.transpose(0, 1, 3, 2))  # as flock_v1_features
-            else:
-                phi = fast.batch_follow_v2_features(*args, world)
-            # FeatureLearner.end_episode: (phi @ w).max over the actions, phi (M, 91, F)
+        learns = team.learning and team.pending_rewards is not None
+        if learns or team.kernel == "perceived":  # a sensor senses even to learn nothing
+            phi = _features(team, batch, predicted, world)
+        if learns:  # FeatureLearner.end_episode: (phi @ w).max over the actions
             team.learn(np.matmul(phi, team.weights[:, None, :, None])[..., 0].max(axis=2))
         team.write_back()
     last = teams[-1].policies
@@ -340,8 +374,8 @@ def _act(
             greedy, chosen, _, _ = fast.batch_flock_v1_decide(*args, team.weights, override)  # type: ignore[arg-type]
         team.pending_phi, team.pending_rewards = chosen, None
         return np.where(explore, uniform, greedy)
-    # follow-v2: FeatureLearner.act_on_features on the (M, 91, F) features
-    phi = fast.batch_follow_v2_features(*args)  # type: ignore[arg-type]
+    # FeatureLearner.act_on_features on the (M, 91, F) features
+    phi = _features(team, batch, predicted, world)
     values = np.matmul(phi, team.weights[:, None, :, None])[..., 0]
     if team.learning and team.pending_rewards is not None:
         team.learn(values.max(axis=2))
@@ -351,6 +385,73 @@ def _act(
         rows = np.arange(b)[:, None], np.arange(m)[None, :]
         team.pending_phi, team.pending_rewards = phi[rows[0], rows[1], actions], None
     return actions
+
+
+def _features(
+    team: _BatchTeam, batch: FlockBatch, predicted: NDArray[np.float64], world: Any
+) -> NDArray[np.float64]:
+    """The team's features (B, M, 91, F): follow-v2, or flock-v1 through its sensors
+    (:class:`boidlab.policies.noisy.NoisyPolicy`), or plain flock-v1 (kept features)."""
+    args = (batch.positions, batch.headings, batch.speeds)
+    if team.kernel == "follow_v2":
+        return fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+    if team.kernel == "perceived":
+        seen_pos, seen_pred, seen = _view(team, batch, world)
+        return fast.batch_perceived_flock_v1(
+            *args, team.birds, seen_pos, seen_pred, seen, LEADER, world
+        )
+    none = np.full((batch.shape[0], team.birds.shape[0]), -1, np.intp)
+    kept = fast.batch_flock_v1_decide(
+        *args, predicted, team.birds, LEADER, world, team.weights, none, keep=True
+    )[3]
+    return np.ascontiguousarray(kept.transpose(0, 1, 3, 2))  # as flock_v1_features
+
+
+def _view(
+    team: _BatchTeam, batch: FlockBatch, world: Any
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:meth:`boidlab.policies.noisy.Sensor.view` in every world, each world's draws
+    from its own sensor: where each observer sees the others now and one step on
+    (B, M, N, 2) and which it sees (B, M, N)."""
+    assert team.noise is not None
+    kind, s = team.noise.kind, float(team.noise.strength)
+    team.past.append(batch)
+    seen_batch = team.past[0] if kind == "delay" else batch
+    birds = team.birds
+    (b, n), m = batch.shape, birds.shape[0]
+    rows = np.arange(m)
+    own = batch.positions[:, birds]
+    vel = np.broadcast_to(seen_batch.velocities[:, None], (b, m, n, 2)).copy()
+    rel = seen_batch.positions[:, None, :, :] - own[:, :, None, :]  # (B, M, N, 2)
+    seen = np.ones((b, m, n), dtype=bool)
+    seen[:, rows, birds] = False
+    if kind == "gaussian" and s > 0:
+        d = np.hypot(rel[..., 0], rel[..., 1])
+        angle = np.arctan2(rel[..., 1], rel[..., 0])
+        scale, turn = np.empty((b, m, n)), np.empty((b, m, n))
+        for w, sensor in enumerate(team.sensors):
+            scale[w] = sensor.rng.standard_normal((m, n))
+            turn[w] = sensor.rng.standard_normal((m, n))
+        d = np.maximum(d * (1.0 + s * scale), 0.0)
+        angle = angle + s * turn
+        rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
+    elif kind == "dropout" and s > 0:
+        missed = np.empty((b, m, n))
+        for w, sensor in enumerate(team.sensors):
+            missed[w] = sensor.rng.random((m, n))
+        seen &= missed >= s
+        seen[:, :, LEADER] = True
+    elif kind == "fov" and s > 0:
+        ahead = heading_vectors(batch.headings[:, birds])  # (B, M, 2)
+        d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
+        cos = np.einsum("bmk,bmnk->bmn", ahead, rel) / d
+        behind = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))
+        seen &= (behind <= 180.0 - s / 2) & (s < 360.0)
+        seen[:, :, LEADER] = True
+    seen[:, rows, birds] = False
+    positions = own[:, :, None, :] + rel
+    predicted = positions + vel if world.predict_others != "current" else positions
+    return positions, predicted, seen
 
 
 def _rewards(

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from boidlab.experiments.flock import FlockConfig, evaluate_flock, train_flock
-from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_seeds
+from boidlab.experiments.flock import FlockConfig, evaluate_flock
+from boidlab.experiments.parallel import run_jobs, seed_shares
 from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.features import get_feature_set
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
@@ -40,16 +40,14 @@ FLOCKS = ("q", "q_noisy", "rules")
 LABELS = {"q": "learned", "q_noisy": "learned under noise", "rules": "rules"}
 
 
-def _train_job(config: FlockConfig, kind: str | None, seed: int) -> WeightsFile:
-    learner = None
-    if kind is not None:
-        q = config.q
-        base = LinearQPolicy(
-            get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True
-        )
-        learner = NoisyPolicy(base, NoiseConfig(kind, TRAIN_STRENGTH[kind]), seed)
-    result = train_flock(config, seed, learner=learner)
-    return result.weights_file(config, seed)
+def _train_share(config: FlockConfig, kind: str | None, seeds: list[int]) -> list[WeightsFile]:
+    """The learners of ``seeds`` trained clean (``kind`` None) or under that noise at its
+    training strength, the seeds as one batch."""
+    if kind is None:
+        results = train_flock_seeds(config, seeds)
+    else:
+        results = train_noisy_seeds(config, NoiseConfig(kind, TRAIN_STRENGTH[kind]), seeds)
+    return [r.weights_file(config, s) for r, s in zip(results, seeds, strict=True)]
 
 
 def _eval_job(
@@ -81,14 +79,14 @@ def reproduce_noise(
     """Train the clean and the noisy learners over ``seeds``; fly each at every strength."""
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
     out.mkdir(parents=True, exist_ok=True)
-    train_keys: list[tuple[str | None, int]] = [(k, s) for k in (None, *NOISE_KINDS) for s in seeds]
+    jobs = [
+        (config, k, share) for k in (None, *NOISE_KINDS) for share in seed_shares(seeds, workers)
+    ]
     trained = run_jobs(
-        _train_job,
-        [(config, k, s) for k, s in train_keys],
-        workers=workers,
-        desc="noise: training",
-        progress=progress,
+        _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
+    train_keys = [(k, s) for _, k, share in jobs for s in share]
+    trained = [wf for share in trained for wf in share]
     weights = dict(zip(train_keys, trained, strict=True))
     (out / "weights").mkdir(exist_ok=True)
     for (k, s), wf in weights.items():

@@ -68,6 +68,16 @@ def run_jobs(
         bar.close()
 
 
+def seed_shares(seeds: Sequence[int], workers: int) -> list[list[int]]:
+    """``seeds`` in order, split into one share per worker (no empty share): the batches
+    of worlds that train side by side."""
+    return [
+        [int(s) for s in share]
+        for share in np.array_split(list(seeds), max(1, workers))
+        if len(share)
+    ]
+
+
 def train_feature_sets(
     train: Callable[[Any, int], Any],
     base: Any,
@@ -120,11 +130,8 @@ def train_variants(
             train, [(c, s) for _, c, s in jobs], workers=workers, desc=desc, progress=progress
         )
     else:
-        shares = [
-            list(share) for share in np.array_split(list(seeds), max(1, workers)) if len(share)
-        ]
         batches = [
-            (config, [int(s) for s in share]) for config in configs.values() for share in shares
+            (config, share) for config in configs.values() for share in seed_shares(seeds, workers)
         ]
         done = run_jobs(train_seeds, batches, workers=workers, desc=desc, progress=progress)
         results = [result for batch in done for result in batch]  # configs, then seeds

@@ -771,6 +771,51 @@ def perceived_flock_v1(
     return out
 
 
+@njit(cache=True, parallel=True)
+def _batch_perceived_flock_v1(
+    pos, head, speed, birds, seen_pos, seen_pred, seen, leader, radius, max_speed, turns, dspeeds,
+    out,
+):  # fmt: skip
+    """:func:`_perceived_flock_v1` in each of B worlds, in parallel over worlds."""
+    for w in prange(pos.shape[0]):
+        _perceived_flock_v1(
+            pos[w], head[w], speed[w], birds, seen_pos[w], seen_pred[w], seen[w], leader, radius,
+            max_speed, turns, dspeeds, out[w],
+        )  # fmt: skip
+
+
+def batch_perceived_flock_v1(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    seen_positions: NDArray[np.float64],
+    seen_predicted: NDArray[np.float64],
+    seen: NDArray[np.bool_],
+    leader: int,
+    world: WorldConfig,
+) -> NDArray[np.float64]:
+    """:func:`perceived_flock_v1` (B, M, 91, 4) in each of B worlds: the birds' arrays
+    (B, N, ...) and each world's views (B, M, N, 2) and (B, M, N)."""
+    out = np.empty((positions.shape[0], birds.shape[0], N_ACTIONS, 4))
+    _batch_perceived_flock_v1(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(seen_positions),
+        np.ascontiguousarray(seen_predicted),
+        np.ascontiguousarray(seen),
+        int(leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out
+
+
 @njit(cache=True)
 def _neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
     """The sum of the unit heading vectors of each bird's neighbours (all pairs, as the
