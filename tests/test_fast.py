@@ -338,9 +338,10 @@ def test_compiled_follow_features_are_the_reference_bit_for_bit(n, predict):
     np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # on this machine: the same bits
 
 
-@pytest.mark.parametrize("n", [2, 3, 6, 8, 20])
+@pytest.mark.parametrize("n", [2, 3, 6, 8, 20, 90])
 def test_compiled_flock_v2_features_match_the_reference(n):
-    """Up to 8 birds the kernel (all pairs, in the reference's order); above, the reference."""
+    """Up to 8 birds one kernel (all pairs, in the reference's order), the same bits here;
+    above, the flock-v1 kernel (to rounding) and the reference's heading feature."""
     rng = np.random.default_rng(n)
     fs = get_feature_set("flock-v2")
     assert fs.fast is not None
@@ -352,6 +353,10 @@ def test_compiled_flock_v2_features_match_the_reference(n):
         birds = np.arange(1, n)[::-1]
         phi = fs(snap, birds)
         ref = reference(lambda snap=snap, birds=birds: fs(snap, birds))
-        np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # on this machine: the same bits
+        if n <= 8:
+            np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # here: the same bits
+        else:
+            np.testing.assert_allclose(phi, ref, rtol=1e-9, atol=1e-9)
+            np.testing.assert_array_equal(phi[..., 4], ref[..., 4])
         inside += int((phi[..., 0] > 0).sum())
     assert inside > 0  # some candidates come too close

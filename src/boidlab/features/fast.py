@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.cells import _grid, _query_cell
-from boidlab.core.geometry import vector_headings
+from boidlab.core.geometry import vector_headings, wrap_degrees
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
@@ -900,17 +900,22 @@ def _flock_v2_small(
 
 
 def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    """flock-v2 phi (M, 91, 5): compiled for a flock small enough that the reference takes
-    all pairs (the same operations in the same order), the NumPy reference above that.
-    The neighbours' mean heading is NumPy's own ``arctan2`` (its SIMD arctangent is not
-    the C library's), between the two compiled calls."""
+    """flock-v2 phi (M, 91, 5). For a flock small enough that the reference takes all
+    pairs, one kernel does the reference's operations in its order; the neighbours' mean
+    heading is NumPy's own ``arctan2`` (its SIMD arctangent is not the C library's),
+    between the two compiled calls. Above that, the flock-v1 kernel (:func:`flock_v1_features`,
+    to rounding the reference) and the reference's heading feature, whose cost is the
+    neighbour pairs and a few array operations."""
     from boidlab.core.neighbours import BRUTE_LIMIT
-    from boidlab.core.world import candidate_moves
-    from boidlab.features.flock import FLOCK_V2
+    from boidlab.features.flock import heading_change
 
     s, world = snapshot.state, snapshot.world
     if s.n > BRUTE_LIMIT:
-        return FLOCK_V2.compute(snapshot, birds, candidate_moves(s, birds, world.max_speed))
+        after = wrap_degrees(s.headings[birds, None] + ACTION_TURNS[None, :])  # as candidate_moves
+        return np.concatenate(
+            [flock_v1_features(snapshot, birds), heading_change(snapshot, birds, after)[..., None]],
+            axis=-1,
+        )
     m = birds.shape[0]
     pos = np.ascontiguousarray(s.positions)
     head = np.ascontiguousarray(s.headings)

@@ -64,6 +64,13 @@ def heading_delta(
 ) -> NDArray[np.float64]:
     """(M, 91): change, under each action, of the angle (radians) between the bird's
     heading and the mean heading of the others within the neighbour radius; 0 with none."""
+    return heading_change(snapshot, birds, candidates.headings)
+
+
+def heading_change(
+    snapshot: Snapshot, birds: NDArray[np.intp], headings_after: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`heading_delta` from the headings (M, 91) each action leaves the birds with."""
     state = snapshot.state
     n = state.n
     i, j, _ = pairs_within(state.positions, snapshot.world.neighbour_radius)
@@ -76,7 +83,7 @@ def heading_delta(
     has = np.bincount(src, minlength=n)[birds] > 0
     mean_heading = vector_headings(summed)
     now = circular_heading_difference(state.headings[birds], mean_heading)
-    after = circular_heading_difference(candidates.headings, mean_heading[:, None])
+    after = circular_heading_difference(headings_after, mean_heading[:, None])
     return np.where(has[:, None], np.deg2rad(after - now[:, None]), 0.0)
 
 
