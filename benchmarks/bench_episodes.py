@@ -4,12 +4,13 @@
 
 What ``boidlab reproduce`` spends its time on: training the follower, the
 flocking trio and the crowd stage, the maze learner, and evaluating flocks of
-16, 64 and 256 (the Reynolds and the learned flock also as 10 seeds in one batch,
-per world and step) and the maze followers. Each is a short real episode (the
-experiments' own functions), timed with the compiled kernels (the default) and
-with them switched off (the NumPy reference, the k-d tree for neighbours), in
-the same run; the figure is microseconds per step, the best of ``--repeats``.
-Printed, never asserted: these machines are noisy, compare the ratios.
+16, 64 and 256 and the maze followers; the Reynolds and the learned flock of 16,
+and the trio and crowd training, also as 10 seeds in one batch (per world and
+step). Each is a short real episode (the experiments' own functions), timed
+with the compiled kernels (the default) and with them switched off (the NumPy
+reference, the k-d tree for neighbours), in the same run; the figure is
+microseconds per step, the best of ``--repeats``. Printed, never asserted:
+these machines are noisy, compare the ratios.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dataclasses import replace
 
 from boidlab.bench import machine
 from boidlab.core import neighbours
+from boidlab.experiments.batch_training import train_flock_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
     evaluate_flock,
@@ -77,12 +79,16 @@ def episodes() -> dict[str, tuple[Callable[[], object], int]]:
         lambda: evaluate_rules_seeds(flock, 16, range(10), STEPS),
         10 * STEPS,  # per world-step, to compare with the row world by world
     )
-    for size in (16, 256):
-        learned = [make_flock_policy("q", flock, weights=weights) for _ in range(10)]
-        runs[f"evaluate flock q {size}, 10 seeds as one batch"] = (
-            lambda p=learned, s=size: evaluate_seeds(flock, p, s, range(10), STEPS),
-            10 * STEPS,
-        )
+    learned = [make_flock_policy("q", flock, weights=weights) for _ in range(10)]
+    runs["evaluate flock q 16, 10 seeds as one batch"] = (
+        lambda: evaluate_seeds(flock, learned, 16, range(10), STEPS),
+        10 * STEPS,
+    )
+    batch = replace(crowd, follow=replace(follow, episodes=1, steps=1))
+    runs["train trio + crowd, 10 seeds as one batch"] = (
+        lambda: train_flock_seeds(batch, range(10)),
+        10 * 3 * STEPS,  # per world-step; the follower's 1 step is negligible
+    )
     for name in ("q", "rules-walls"):
         policy = make_maze_policy(name, maze, weights=maze_weights)
         runs[f"evaluate maze {name}"] = (

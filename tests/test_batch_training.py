@@ -196,3 +196,55 @@ def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(
         )
         assert_same_training(result, train_flock(config, seed, learner=learner))
         assert isinstance(result.policy, NoisyPolicy)
+
+
+def test_seeds_are_shared_out_in_order_without_empty_shares():
+    from boidlab.experiments.parallel import seed_shares
+
+    assert seed_shares([4, 5, 6, 7, 8], 2) == [[4, 5, 6], [7, 8]]
+    assert seed_shares([3], 2) == [[3]]
+    assert seed_shares([1, 2], 1) == [[1, 2]]
+    assert all(isinstance(s, int) for share in seed_shares(range(6), 4) for s in share)
+
+
+def test_train_variants_in_batches_saves_what_seed_by_seed_saves(tmp_path):
+    from boidlab.experiments.parallel import train_variants
+
+    configs = {"a": replace(SMALL, crowd_episodes=0), "b": replace(SMALL, episodes=2)}
+    seeds = [0, 1, 2]
+    one, curves_one = train_variants(
+        train_flock, configs, seeds, tmp_path / "one", workers=1, progress=False, desc=""
+    )
+    two, curves_two = train_variants(
+        train_flock,
+        configs,
+        seeds,
+        tmp_path / "two",
+        workers=2,
+        progress=False,
+        desc="",
+        train_seeds=train_flock_seeds,
+    )
+    assert one.keys() == two.keys()
+    for key in one:
+        np.testing.assert_array_equal(one[key].weights, two[key].weights)
+        name, seed = key
+        a = (tmp_path / "one" / f"{name}_seed{seed}.json").read_text()
+        assert a == (tmp_path / "two" / f"{name}_seed{seed}.json").read_text()
+    for name in configs:
+        np.testing.assert_array_equal(curves_one[name], curves_two[name])
+
+
+def test_workers_start_clean_after_parallel_kernels_ran_here(monkeypatch):
+    """A worker forked from a process whose compiled kernels had started their threads
+    could die; workers now come from a clean server, with this process's switches."""
+    from boidlab.experiments.parallel import run_jobs
+
+    train_flock_seeds(replace(SMALL, episodes=1, crowd_episodes=0), [7, 8])  # threads up
+    monkeypatch.setattr(features_fast, "ENABLED", False)
+    results = run_jobs(_worker_switch, [(), ()], workers=2, progress=False)
+    assert results == [False, False]
+
+
+def _worker_switch():
+    return features_fast.ENABLED

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -26,7 +27,60 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _one_thread_each() -> None:
+PRELOAD = (
+    "boidlab.experiments.batch_training",
+    "boidlab.experiments.flock_reproduce",
+    "boidlab.experiments.follow_reproduce",
+    "boidlab.experiments.maze_reproduce",
+    "boidlab.experiments.noise_reproduce",
+    "boidlab.experiments.split_reproduce",
+    "boidlab.sweeps.trials",
+)
+"""Imported once by the server the workers are forked from (not by each worker)."""
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """Where workers come from: forked from a clean server process (``forkserver``) where
+    there is one, else spawned. Never forked from this process: once compiled parallel
+    kernels have run here their threads exist, and a worker forked from them can die
+    (numba's thread pool is not safe across ``fork``)."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(list(PRELOAD))
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def _switches() -> dict[str, Any]:
+    """What a worker must share with this process: the reproduction's training cache and
+    the fast-path switches (a worker is not a copy of this process)."""
+    from boidlab.core import neighbours
+    from boidlab.experiments.memo import ENV
+    from boidlab.features import fast
+
+    return {
+        "cache": os.environ.get(ENV),
+        "fast": fast.ENABLED,
+        "neighbours": neighbours.DEFAULT_METHOD,
+    }
+
+
+def _worker_start(switches: dict[str, Any]) -> None:
+    """In a worker process: this process's switches, and one thread each."""
+    from boidlab.core import neighbours
+    from boidlab.experiments.memo import ENV
+    from boidlab.features import fast
+
+    if switches["cache"] is None:
+        os.environ.pop(ENV, None)
+    else:
+        os.environ[ENV] = switches["cache"]
+    fast.ENABLED = switches["fast"]
+    neighbours.DEFAULT_METHOD = switches["neighbours"]
+    one_thread_each()
+
+
+def one_thread_each() -> None:
     """In a worker process: the processes share the cores, so compiled kernels take one."""
     try:
         import numba
@@ -34,6 +88,17 @@ def _one_thread_each() -> None:
         numba.set_num_threads(1)
     except Exception:  # numba missing or unusable: nothing to limit
         pass
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes that start as this process stands (see
+    :func:`_pool_context`): what every job runner of boidlab uses."""
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=_pool_context(),
+        initializer=_worker_start,
+        initargs=(_switches(),),
+    )
 
 
 def run_jobs(
@@ -57,9 +122,7 @@ def run_jobs(
                 out.append(fn(*job))
                 bar.update()
             return out
-        with ProcessPoolExecutor(
-            max_workers=min(workers, len(jobs)), initializer=_one_thread_each
-        ) as pool:
+        with process_pool(min(workers, len(jobs))) as pool:
             futures = [pool.submit(fn, *job) for job in jobs]
             for f in futures:
                 f.add_done_callback(lambda _f: bar.update())

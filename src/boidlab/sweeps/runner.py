@@ -14,7 +14,7 @@ import logging
 import os
 import shutil
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -22,7 +22,7 @@ from typing import Any
 from tqdm import tqdm
 
 from boidlab.core.errors import BoidlabError
-from boidlab.experiments.parallel import _one_thread_each
+from boidlab.experiments.parallel import one_thread_each, process_pool
 from boidlab.experiments.stats import format_summary, summarize
 from boidlab.storage.atomic import atomic_path, write_text
 from boidlab.sweeps.spec import SweepSpec, Trial, metric_names
@@ -59,7 +59,7 @@ def _run_local(
         for trial in pending:
             on_done(run_trial(trial))
         return
-    with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_each) as pool:
+    with process_pool(workers) as pool:
         futures: set[Future[dict[str, Any]]] = {pool.submit(run_trial, t) for t in pending}
         try:
             while futures:
@@ -79,7 +79,7 @@ def _run_local(
 
 def _ray_trainable(config: dict[str, Any]) -> dict[str, Any]:
     """A Ray Tune function trainable: one trial, its record as JSON."""
-    _one_thread_each()
+    one_thread_each()
     trial = Trial(**config["trial"])
     return {"record": json.dumps(run_trial(trial))}
 
