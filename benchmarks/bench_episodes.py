@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> None:
             neighbours.DEFAULT_METHOD, fast.ENABLED = previous
         rows.append({"episode": name, "fast_us": fast_us, "reference_us": reference_us})
         print(
-            f"{name:32s} {fast_us:8.0f} us/step   reference {reference_us:8.0f}"
+            f"{name:46s} {fast_us:8.0f} us/step   reference {reference_us:8.0f}"
             f"   x{reference_us / fast_us:5.1f}",
             flush=True,
         )

@@ -43,8 +43,13 @@ def assert_same_training(batched, alone):
 
 @pytest.mark.parametrize(
     "config",
-    [SMALL, replace(SMALL, crowd_episodes=0), replace(SMALL, crowd_size=4, crowd_epsilon=0.3)],
-    ids=["trio and crowd", "trio alone", "small crowd"],
+    [
+        SMALL,
+        replace(SMALL, crowd_episodes=0),
+        replace(SMALL, crowd_size=4, crowd_epsilon=0.3),
+        replace(SMALL, features="flock-v2"),
+    ],
+    ids=["trio and crowd", "trio alone", "small crowd", "flock-v2"],
 )
 def test_seeds_trained_as_one_batch_learn_what_each_learns_alone(config):
     seeds = [0, 3, 8]
@@ -74,11 +79,12 @@ def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
 
 
 def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):
-    """flock-v2 has no batch kernel, and without numba nothing does; both still train."""
-    v2 = replace(SMALL, features="flock-v2", episodes=1, crowd_episodes=0)
+    """flock-v2 in a crowd of 9 has no batch kernel, and without numba nothing does; both
+    still train, seed by seed."""
+    v2 = replace(SMALL, features="flock-v2", episodes=1, crowd_episodes=1, crowd_size=9)
     assert not batchable(v2)
-    (result,) = train_flock_seeds(v2, [1])
-    assert_same_training(result, train_flock(v2, 1))
+    for seed, result in zip([1, 2], train_flock_seeds(v2, [1, 2]), strict=True):
+        assert_same_training(result, train_flock(v2, seed))
     monkeypatch.setattr(features_fast, "ENABLED", False)
     assert not batchable(SMALL)
     calls = []
@@ -134,7 +140,8 @@ def _state(batch, w):
 
 
 def test_batch_kernels_answer_each_world_as_alone():
-    """Decisions with kept features and new weights, follow-v2 and the rewards' terms."""
+    """Decisions with kept features and new weights, follow-v2, flock-v2 and the rewards'
+    terms; worlds too big for batched flock-v2 are refused."""
     batch = _worlds(5, 6, 0)
     rng = np.random.default_rng(1)
     birds = np.array([1, 3, 4])
@@ -147,6 +154,7 @@ def test_batch_kernels_answer_each_world_as_alone():
     )
     again = features_fast.batch_decide_again(kept, new, override)
     follow = features_fast.batch_follow_v2_features(*args)
+    heading = features_fast.batch_flock_v2_features(*args)
     moved = _worlds(5, 6, 2)
     terms = batch_training.reward_kernels.batch_flock_terms(
         batch.positions, moved.positions, birds, 0, WORLD.too_close_radius
@@ -162,9 +170,15 @@ def test_batch_kernels_answer_each_world_as_alone():
         for ours, theirs in zip(again, alone_again, strict=True):
             np.testing.assert_array_equal(ours[w], theirs)
         np.testing.assert_array_equal(follow[w], features_fast.follow_v2_features(snap, birds))
+        np.testing.assert_array_equal(heading[w], features_fast.flock_v2_features(snap, birds))
         alone = task.reward(_state(batch, w), _state(moved, w), birds)
         np.testing.assert_array_equal(rewards[w], alone)
         assert terms[0][w].dtype.kind == "i"
+    big = _worlds(2, 9, 3)
+    with pytest.raises(ValueError, match="up to 8 birds, not 9"):
+        features_fast.batch_flock_v2_features(
+            big.positions, big.headings, big.speeds, big.positions, birds, 0, WORLD
+        )
 
 
 @pytest.mark.parametrize(

@@ -1,20 +1,23 @@
-"""The flocking curriculum trained over many seeds at once, as one batch of worlds.
+"""Learners trained over many seeds at once, as one batch of worlds.
 
-:func:`train_flock_seeds` trains the trio and the crowd stage of B seeds in
-lockstep: world ``w`` is seed ``w``'s episode, its birds' arrays stacked
-(B, N, ...). Each step every world draws from its own streams, world by world
-and in the order its episode alone draws (the leader's turn, then each team's
-explorers); everything else is one call for all worlds: the features, the
-choices and the TD updates of every team (compiled kernels that loop over the
-worlds around the per-world code, and NumPy's stacked matrix products, which
-multiply world by world as the plain ones do), the move and the rewards. So
-each seed learns the same weights, bit for bit, as :func:`train_flock` learns
-alone (the tests hold it to that), in a fraction of the time: the cost of a
-step of a small world is mostly the calls, and here B worlds share them.
+:func:`train_follow_seeds` (the follower), :func:`train_flock_seeds` (the flocking
+curriculum: the follower, the trio, the crowd stage) and :func:`train_noisy_seeds`
+(the curriculum under sensor noise) fly the episodes of B seeds in lockstep:
+world ``w`` is seed ``w``'s episode, its birds' arrays stacked (B, N, ...). Each
+step every world draws from its own streams, world by world and in the order its
+episode alone draws (the leader's turn, each team's explorers, each sensor's
+noise); everything else is one call for all worlds: the features, the choices
+and the TD updates of every team (compiled kernels that loop over the worlds
+around the per-world code, and NumPy's stacked matrix products, which multiply
+world by world as the plain ones do), the move and the rewards. So each seed
+learns the same weights, bit for bit, as it learns alone (the tests hold it to
+that), in a fraction of the time: a step of a small world costs mostly calls,
+and here B worlds share them.
 
-It applies to the plain curriculum on the compiled path (the linear learner on
-flock-v1 beside a linear follower on follow-v2, no walls); anything else is
-trained seed by seed.
+It applies to the linear learners on the compiled path, on follow-v2, flock-v1
+and flock-v2 (in flocks of up to 8 birds), without walls; anything else
+(follow-v1, the DQN, the maze, the obstacle course, numba missing) is trained
+seed by seed.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from numpy.typing import NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.neighbours import BRUTE_LIMIT
 from boidlab.core.world import Role
 from boidlab.experiments.flock import (
     LEADER,
@@ -58,19 +62,17 @@ from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.rewards import kernels as reward_kernels
 
-KERNELS = ("flock_v1", "follow_v2")
-"""Feature sets a batched team may use."""
-
 
 def batchable(config: FlockConfig) -> bool:
     """Whether :func:`train_flock_seeds` trains ``config`` as one batch here: the
-    compiled path is on and usable, the learner is on flock-v1 and the follower on a
-    feature set with a batch kernel."""
+    compiled path is on and usable, the learner is on flock-v1 (or on flock-v2 in
+    flocks of up to ``BRUTE_LIMIT`` birds) and the follower on follow-v2."""
     learner = get_feature_set(config.features)
     follower = get_feature_set(config.follow_config.features)
+    small = config.crowd_size <= BRUTE_LIMIT or not config.crowd_episodes
     return (
-        learner.kernel == "flock_v1"
-        and follower.kernel in KERNELS
+        (learner.kernel == "flock_v1" or (learner.kernel == "flock_v2" and small))
+        and follower.kernel == "follow_v2"
         and learner.fast is not None
         and follower.fast is not None
         and reward_kernels.usable()
@@ -126,11 +128,7 @@ def _by_batch(
 
 def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
     """q_learn's loop for every seed's follower, in lockstep."""
-    q = config.q
-    learners = [
-        LinearQPolicy(get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True)
-        for _ in seeds
-    ]
+    learners = [_learner(config) for _ in seeds]
     rewards, td = np.empty((len(seeds), config.episodes)), np.empty((len(seeds), config.episodes))
     for e in range(config.episodes):
         setups = [
@@ -160,8 +158,8 @@ def _noisy_learner(config: FlockConfig, noise: NoiseConfig, seed: int) -> NoisyP
     return NoisyPolicy(_learner(config), noise, seed)
 
 
-def _learner(config: FlockConfig) -> LinearQPolicy:
-    """A fresh linear learner as q_learn makes one."""
+def _learner(config: FlockConfig | FollowConfig) -> LinearQPolicy:
+    """A fresh linear learner on ``config``'s features, as q_learn makes one."""
     q = config.q
     return LinearQPolicy(
         get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True
@@ -395,6 +393,8 @@ def _features(
     args = (batch.positions, batch.headings, batch.speeds)
     if team.kernel == "follow_v2":
         return fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+    if team.kernel == "flock_v2":
+        return fast.batch_flock_v2_features(*args, predicted, team.birds, LEADER, world)
     if team.kernel == "perceived":
         seen_pos, seen_pred, seen = _view(team, batch, world)
         return fast.batch_perceived_flock_v1(

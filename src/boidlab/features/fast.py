@@ -941,3 +941,64 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
         out,
     )
     return out
+
+
+@njit(cache=True, parallel=True)
+def _batch_neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
+    """:func:`_neighbour_headings` in each of B worlds, in parallel over worlds."""
+    for w in prange(pos.shape[0]):
+        _neighbour_headings(pos[w], head[w], birds, neighbour_radius, out_sum[w], out_has[w])
+
+
+@njit(cache=True, parallel=True)
+def _batch_flock_v2_small(
+    pos, head, speed, pred, birds, leader, radius, max_speed, mean, has, turns, dspeeds, out
+):
+    """:func:`_flock_v2_small` in each of B worlds, in parallel over worlds."""
+    for w in prange(pos.shape[0]):
+        _flock_v2_small(
+            pos[w], head[w], speed[w], pred[w], birds, leader, radius, max_speed, mean[w],
+            has[w], turns, dspeeds, out[w],
+        )  # fmt: skip
+
+
+def batch_flock_v2_features(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+) -> NDArray[np.float64]:
+    """:func:`flock_v2_features` (B, M, 91, 5) in each of B worlds of at most
+    ``BRUTE_LIMIT`` birds (arrays (B, N, ...)), as each world alone computes them."""
+    from boidlab.core.neighbours import BRUTE_LIMIT
+
+    (b, n), m = headings.shape, birds.shape[0]
+    if n > BRUTE_LIMIT:
+        raise ValueError(f"batched flock-v2 takes worlds of up to {BRUTE_LIMIT} birds, not {n}")
+    pos = np.ascontiguousarray(positions)
+    head = np.ascontiguousarray(headings)
+    index = np.asarray(birds, dtype=np.int64)
+    summed = np.empty((b, m, 2))
+    has = np.empty((b, m), np.bool_)
+    _batch_neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
+    mean = vector_headings(summed)  # NumPy's arctangent, as alone
+    out = np.empty((b, m, N_ACTIONS, 5))
+    _batch_flock_v2_small(
+        pos,
+        head,
+        np.ascontiguousarray(speeds),
+        np.ascontiguousarray(predicted),
+        index,
+        int(leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
+        mean,
+        has,
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out
