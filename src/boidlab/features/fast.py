@@ -189,6 +189,54 @@ def _linear_greedy(phi, weights, q):
     return best
 
 
+@njit(cache=True)
+def _flock_v1_scratch(n_actions):
+    """One task's scratch arrays for :func:`_flock_v1_choice` (near, qx, qy grow)."""
+    return (
+        np.empty(64, np.int64),
+        np.empty(64),
+        np.empty(64),
+        np.empty(n_actions),
+        np.empty(n_actions),
+        np.empty(n_actions),
+        np.empty(n_actions),
+        np.empty((4, n_actions)),
+        np.empty(n_actions),
+    )
+
+
+@njit(cache=True, inline="always")
+def _flock_v1_choice(
+    b, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds, grid, sums,
+    weights, scratch,
+):  # fmt: skip
+    """Bird ``b``'s flock-v1 features (into the scratch's ``phi`` (4, 91)) and Q-values
+    (its ``q``), and its greedy action; returns the action and the scratch (near, qx and
+    qy replaced when they were too short)."""
+    near, qx, qy, cx, cy, m1, m2, phi, q = scratch
+    near, qx, qy = _flock_v1_bird(
+        b, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds, grid,
+        sums, near, qx, qy, cx, cy, m1, m2, phi,
+    )  # fmt: skip
+    return _linear_greedy(phi, weights, q), (near, qx, qy, cx, cy, m1, m2, phi, q)
+
+
+@njit(cache=True, inline="always")
+def _write_choice(phi, q, best, override, out_max, out_arg, out_chosen, out_phi, m):
+    """A bird's greedy value and action into ``out_max[m]`` and ``out_arg[m]``, the
+    features of the action taken (``override`` when >= 0) into ``out_chosen[m]`` and,
+    when ``out_phi`` has rows, all its features into ``out_phi[m]``."""
+    out_max[m] = q[best]
+    out_arg[m] = best
+    taken = override if override >= 0 else best
+    for f in range(4):
+        out_chosen[m, f] = phi[f, taken]
+    if out_phi.shape[0] > 0:
+        for f in range(4):
+            for a in range(phi.shape[1]):
+                out_phi[m, f, a] = phi[f, a]
+
+
 @njit(cache=True, parallel=True)
 def _flock_v1_all(
     pos,
@@ -216,52 +264,15 @@ def _flock_v1_all(
     when ``out_phi`` has rows, all features into it (M, 4, 91)."""
     grid, sums = _flock_v1_world(pos, pred, radius, max_speed)
     m_birds = birds.shape[0]
-    n_actions = dspeeds.shape[0]
-    keep_all = out_phi.shape[0] > 0
     for c in prange((m_birds + CHUNK - 1) // CHUNK):
-        near = np.empty(64, np.int64)
-        qx = np.empty(64)
-        qy = np.empty(64)
-        cx = np.empty(n_actions)
-        cy = np.empty(n_actions)
-        m1 = np.empty(n_actions)
-        m2 = np.empty(n_actions)
-        phi = np.empty((4, n_actions))
-        q = np.empty(n_actions)
+        scratch = _flock_v1_scratch(dspeeds.shape[0])
         for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
-            near, qx, qy = _flock_v1_bird(
-                birds[m],
-                pos,
-                head,
-                speed,
-                pred,
-                leader,
-                radius,
-                max_speed,
-                sin_t,
-                cos_t,
-                dspeeds,
-                grid,
-                sums,
-                near,
-                qx,
-                qy,
-                cx,
-                cy,
-                m1,
-                m2,
-                phi,
-            )
-            best = _linear_greedy(phi, weights, q)
-            out_max[m] = q[best]
-            out_arg[m] = best
-            taken = override[m] if override[m] >= 0 else best
-            for f in range(4):
-                out_chosen[m, f] = phi[f, taken]
-            if keep_all:
-                for f in range(4):
-                    for a in range(n_actions):
-                        out_phi[m, f, a] = phi[f, a]
+            best, scratch = _flock_v1_choice(
+                birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
+                dspeeds, grid, sums, weights, scratch,
+            )  # fmt: skip
+            phi, q = scratch[7], scratch[8]
+            _write_choice(phi, q, best, override[m], out_max, out_arg, out_chosen, out_phi, m)
 
 
 _SIN_T = np.sin(np.deg2rad(ACTION_TURNS))
@@ -359,61 +370,26 @@ def _batch_flock_v1(
     worlds; in each world the arithmetic of :func:`_flock_v1_all`, so a world decides
     as it would alone. ``actions_only``: only ``out_arg``, the action taken (the
     override where there is one, its features left uncomputed, else the greedy one)."""
-    n_worlds = pos.shape[0]
     m_birds = birds.shape[0]
-    n_actions = dspeeds.shape[0]
-    keep_all = out_phi.shape[0] > 0
-    for w in prange(n_worlds):
+    for w in prange(pos.shape[0]):
         grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
-        near = np.empty(64, np.int64)
-        qx = np.empty(64)
-        qy = np.empty(64)
-        cx = np.empty(n_actions)
-        cy = np.empty(n_actions)
-        m1 = np.empty(n_actions)
-        m2 = np.empty(n_actions)
-        phi = np.empty((4, n_actions))
-        q = np.empty(n_actions)
+        scratch = _flock_v1_scratch(dspeeds.shape[0])
         for m in range(m_birds):
             if actions_only and override[w, m] >= 0:
                 out_arg[w, m] = override[w, m]
                 continue
-            near, qx, qy = _flock_v1_bird(
-                birds[m],
-                pos[w],
-                head[w],
-                speed[w],
-                pred[w],
-                leader,
-                radius,
-                max_speed,
-                sin_t,
-                cos_t,
-                dspeeds,
-                grid,
-                sums,
-                near,
-                qx,
-                qy,
-                cx,
-                cy,
-                m1,
-                m2,
-                phi,
-            )
-            best = _linear_greedy(phi, weights[w], q)
+            best, scratch = _flock_v1_choice(
+                birds[m], pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
+                sin_t, cos_t, dspeeds, grid, sums, weights[w], scratch,
+            )  # fmt: skip
             if actions_only:
                 out_arg[w, m] = best
-                continue
-            out_max[w, m] = q[best]
-            out_arg[w, m] = best
-            taken = override[w, m] if override[w, m] >= 0 else best
-            for f in range(4):
-                out_chosen[w, m, f] = phi[f, taken]
-            if keep_all:
-                for f in range(4):
-                    for a in range(n_actions):
-                        out_phi[w, m, f, a] = phi[f, a]
+            else:
+                _write_choice(
+                    scratch[7], scratch[8], best, override[w, m], out_max[w], out_arg[w],
+                    out_chosen[w], out_phi[w] if out_phi.shape[0] > 0 else out_phi[0:0, 0],
+                    m,
+                )  # fmt: skip
 
 
 def _run_batch_flock_v1(
