@@ -232,3 +232,34 @@ def test_batched_flock_v1_actions_are_each_worlds_decision(n, spread):
             Snapshot.of(state, WORLD), birds, weights[w], override[w]
         )
         np.testing.assert_array_equal(actions[w], np.where(override[w] >= 0, override[w], greedy))
+
+
+@pytest.mark.parametrize(
+    "noise", [("gaussian", 0.25), ("dropout", 0.5), ("delay", 3.0), ("fov", 180.0)]
+)
+def test_learned_flocks_under_noise_over_seeds_fly_as_each_seed_alone(noise, monkeypatch):
+    """Each world's sensor draws from its own generator, as alone: bit for bit."""
+    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_seeds
+    from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
+
+    calls = []
+    batched_features = features_fast.batch_perceived_flock_v1
+    monkeypatch.setattr(
+        features_fast,
+        "batch_perceived_flock_v1",
+        lambda *a: calls.append(1) or batched_features(*a),
+    )
+
+    config = FlockConfig()
+    seeds = [1, 4]
+
+    def policies():
+        w = np.array([-38.0, -28.0, -5.0, 1.0])
+        return [NoisyPolicy(_learned(w, 0.1), NoiseConfig(*noise), s) for s in seeds]
+
+    _, recorded = evaluate_seeds(config, policies(), 16, seeds, 25, record_at=(24,))
+    assert len(calls) == 25  # one call a step for both worlds
+    for k, (seed, policy) in enumerate(zip(seeds, policies(), strict=True)):
+        alone = evaluate_flock(config, policy, 16, seed, 25, record=True)
+        np.testing.assert_array_equal(recorded[24][0][k], alone.positions[24])
+        np.testing.assert_array_equal(recorded[24][1][k], alone.headings[24])

@@ -344,6 +344,44 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
     return scored.sum(axis=1), td
 
 
+def batch_team(teams: list[Team], size: int) -> _BatchTeam | None:
+    """Team ``k`` of every world (``teams``, one a world, flocks of ``size``) as one
+    batched team, when its policies can act as one: linear Q-learners on one feature
+    set with a batch kernel (follow-v2, flock-v1, flock-v2 up to ``BRUTE_LIMIT`` birds),
+    or such learners on flock-v1 behind one noise model; else None."""
+    wrapped = [t.policy for t in teams]
+    noisy = isinstance(wrapped[0], NoisyPolicy)
+    if noisy:
+        if not all(isinstance(p, NoisyPolicy) and p.noise == wrapped[0].noise for p in wrapped):
+            return None
+        bases = [p.base for p in wrapped]  # type: ignore[attr-defined]
+    else:
+        bases = wrapped
+    if not all(isinstance(p, LinearQPolicy) for p in bases):
+        return None
+    features = bases[0].feature_set  # type: ignore[attr-defined]
+    if features.fast is None or any(p.feature_set.name != features.name for p in bases):  # type: ignore[attr-defined]
+        return None
+    kernel = "perceived" if noisy else features.kernel
+    if kernel in ("flock_v1", "follow_v2", "perceived") or (
+        kernel == "flock_v2" and size <= BRUTE_LIMIT
+    ):
+        return _BatchTeam.of(teams)
+    return None
+
+
+def team_actions(
+    team: _BatchTeam,
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    setups: list[Setup],
+    world: Any,
+) -> NDArray[np.intp]:
+    """The actions (B, M) of a :func:`batch_team` in every world, each world's draws from
+    its own streams (learning as it goes where its policies learn)."""
+    return _act(team, batch, predicted, setups, world)
+
+
 def _act(
     team: _BatchTeam,
     batch: FlockBatch,

@@ -522,10 +522,12 @@ def evaluate_seeds(
     leader and path); each step the leaders' controls (and the explorers' draws) come
     world by world from their own streams, the birds of all worlds decide and move in
     one or two calls, and one more computes every world's metrics. The Reynolds flock
-    (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call; a
-    linear Q-learner on flock-v1 in one compiled call, then ``integrate_batch``: world
-    by world the reference's arithmetic, so each seed flies exactly as
-    :func:`evaluate_flock` flies it. Any other policy acts world by world.
+    (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call;
+    linear Q-learners with a batch kernel (flock-v1, flock-v2 up to 8 birds, flock-v1
+    behind a noise model: :func:`boidlab.experiments.batch_training.batch_team`) decide
+    in one or a few calls, then ``integrate_batch``, world by world the arithmetic of
+    the world alone, so each seed flies exactly as :func:`evaluate_flock` flies it.
+    Any other policy acts world by world.
 
     Returns metric name -> (seeds, steps), and for each step t in ``record_at`` the
     worlds after it: positions (seeds, N, 2) and headings (seeds, N) (an episode's
@@ -578,7 +580,6 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
     """``move(batch, leader_turns, leader_speed_changes) -> batch``: one step of every
     world, its birds flown by its policy (see :func:`evaluate_seeds`)."""
     from boidlab.core.batch import FlockBatch, integrate_batch
-    from boidlab.policies.qlearning import exploration_draws
 
     world = config.world
     birds = setups[0].teams[-1].birds
@@ -597,35 +598,16 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
         turns[:, birds], speed_changes[:, birds] = decide(batch)
         return integrate_batch(batch, turns, speed_changes, world.max_speed)
 
-    compiled = all(
-        isinstance(p, LinearQPolicy) and p.feature_set.name == first.feature_set.name
-        for p in policies
-    ) and (first.feature_set.kernel == "flock_v1" and first.feature_set.fast is not None)
-    if compiled:
-        weights = np.stack([p.weights_ for p in policies])  # type: ignore[attr-defined]
-        m = birds.shape[0]
+    from boidlab.experiments import batch_training
+
+    team = batch_training.batch_team([su.teams[-1] for su in setups], setups[0].state.n)
+    if team is not None:
 
         def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            override = np.full((len(setups), m), -1, np.intp)
-            for w, (p, su) in enumerate(zip(policies, setups, strict=True)):
-                if p.epsilon > 0:  # type: ignore[attr-defined]
-                    explore, uniform = exploration_draws(m, p.epsilon, su.streams.policy)  # type: ignore[attr-defined]
-                    override[w] = np.where(explore, uniform, -1)
             predicted = batch.positions
             if world.predict_others != "current":
                 predicted = predicted + batch.velocities  # as predicted_positions places them
-            actions = fast.batch_flock_v1_actions(
-                batch.positions,
-                batch.headings,
-                batch.speeds,
-                predicted,
-                birds,
-                LEADER,
-                world,
-                weights,
-                override,
-            )
-            return decode(actions)
+            return decode(batch_training.team_actions(team, batch, predicted, setups, world))
 
     else:
         roles = setups[0].state.roles

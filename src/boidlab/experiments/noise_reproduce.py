@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_seeds
-from boidlab.experiments.flock import FlockConfig, evaluate_flock
+from boidlab.experiments.flock import FlockConfig, evaluate_seeds
 from boidlab.experiments.parallel import run_jobs, seed_shares
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
@@ -50,22 +50,29 @@ def _train_share(config: FlockConfig, kind: str | None, seeds: list[int]) -> lis
     return [r.weights_file(config, s) for r, s in zip(results, seeds, strict=True)]
 
 
-def _eval_job(
+def _eval_share(
     config: FlockConfig,
     flock: str,
-    weights: WeightsFile | None,
+    weights: list[WeightsFile | None],
     kind: str,
     strength: float,
-    seed: int,
-) -> dict[str, float]:
-    base = (
-        FlockRulesPolicy(config.rules)
-        if flock == "rules"
-        else LinearQPolicy(weights.feature_set, weights.weights)  # type: ignore[union-attr]
-    )
-    policy = NoisyPolicy(base, NoiseConfig(kind, strength), seed)
-    episode = evaluate_flock(config, policy, SIZE, seed, EVAL_STEPS)
-    return {m: float(episode.metrics[m].mean()) for m in METRICS}
+    seeds: list[int],
+) -> list[dict[str, float]]:
+    """Each seed's flock (``weights``: each seed's learner, None for the rules) under
+    the noise, all seeds as one batch of worlds; the mean of every metric per seed."""
+    noise = NoiseConfig(kind, strength)
+    policies = [
+        NoisyPolicy(
+            FlockRulesPolicy(config.rules)
+            if w is None
+            else LinearQPolicy(w.feature_set, w.weights),
+            noise,
+            s,
+        )
+        for w, s in zip(weights, seeds, strict=True)
+    ]
+    metrics, _ = evaluate_seeds(config, policies, SIZE, seeds, EVAL_STEPS)
+    return [{m: float(metrics[m][k].mean()) for m in METRICS} for k in range(len(seeds))]
 
 
 def reproduce_noise(
@@ -92,26 +99,26 @@ def reproduce_noise(
     for (k, s), wf in weights.items():
         save_weights(out / "weights" / f"{k or 'clean'}_seed{s}.json", wf)
     keys = [
-        (kind, strength, flock, s)
+        (kind, strength, flock)
         for kind in NOISE_KINDS
         for strength in STRENGTHS[kind]
         for flock in FLOCKS
-        for s in seeds
     ]
 
     def trained_for(kind: str, flock: str, s: int) -> WeightsFile | None:
         return {"q": weights[(None, s)], "q_noisy": weights[(kind, s)]}.get(flock)
 
     evaluated = run_jobs(
-        _eval_job,
-        [(config, f, trained_for(k, f, s), k, st, s) for k, st, f, s in keys],
+        _eval_share,
+        [
+            (config, f, [trained_for(k, f, s) for s in seeds], k, st, list(seeds))
+            for k, st, f in keys
+        ],
         workers=workers,
-        desc="noise: evaluation",
+        desc="noise: evaluation, seeds as one batch",
         progress=progress,
     )
-    runs: dict[tuple[str, float, str], list[dict[str, float]]] = {}
-    for (kind, strength, flock, _s), values in zip(keys, evaluated, strict=True):
-        runs.setdefault((kind, strength, flock), []).append(values)
+    runs = dict(zip(keys, evaluated, strict=True))
     models: dict[str, Any] = {}
     for kind in NOISE_KINDS:
         models[kind] = {
