@@ -193,12 +193,16 @@ def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(epsilon, 
             np.testing.assert_allclose(batched[m][k], alone.metrics[m], rtol=1e-12, atol=1e-12)
 
 
-def test_a_batch_needs_one_policy_per_seed():
+def test_a_batch_needs_one_policy_per_seed_that_does_not_learn():
     from boidlab.core.errors import BoidlabError
     from boidlab.experiments.flock import FlockConfig, evaluate_seeds
 
     with pytest.raises(BoidlabError, match="3 seeds need as many policies, got 2"):
         evaluate_seeds(FlockConfig(), [_learned(np.zeros(4), 0.0)] * 2, 16, [0, 1, 2], 5)
+    learner = _learned(np.zeros(4), 0.0)
+    learner.learning = True
+    with pytest.raises(BoidlabError, match="policies that do not learn"):
+        evaluate_seeds(FlockConfig(), [learner], 16, [0], 5)
 
 
 @pytest.mark.parametrize("n, spread", [(16, 120.0), (64, 150.0), (200, 60.0)])

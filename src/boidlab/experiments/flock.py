@@ -516,7 +516,8 @@ def evaluate_seeds(
     record_at: Sequence[int] = (),
 ) -> tuple[dict[str, NDArray[np.float64]], dict[int, tuple[NDArray[np.float64], ...]]]:
     """The flock of ``size`` evaluated over ``seeds`` as one batch of worlds, the flock
-    of ``seeds[k]`` flown by ``policies[k]`` (every bird but the leader).
+    of ``seeds[k]`` flown by ``policies[k]`` (every bird but the leader; policies that
+    do not learn).
 
     Each world starts as :func:`evaluate_flock` starts it for its seed (the same flock,
     leader and path); each step the leaders' controls (and the explorers' draws) come
@@ -541,6 +542,8 @@ def evaluate_seeds(
 
     if len(policies) != len(seeds):
         raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")
+    if any(getattr(p, "learning", False) for p in policies):
+        raise BoidlabError("evaluate_seeds flies policies that do not learn (learning=False)")
     setups = [
         flock_setup(config, policy, size, episode_streams(seed, Purpose.EVAL, 1)[0])
         for policy, seed in zip(policies, seeds, strict=True)
