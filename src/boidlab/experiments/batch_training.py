@@ -236,8 +236,8 @@ class _BatchTeam:
     pending_phi: NDArray[np.float64] | None = None
     pending_rewards: NDArray[np.float64] | None = None
     n_updates: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
-    td_sums: list[float] = field(default_factory=list)
-    td_counts: list[int] = field(default_factory=list)
+    td_sums: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    td_counts: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
     noise: NoiseConfig | None = None
     sensors: list[Sensor] = field(default_factory=list)
@@ -257,8 +257,8 @@ class _BatchTeam:
             np.stack([p.weights_ for p in policies]),
         )
         team.n_updates = np.array([p.n_updates_ for p in policies], np.int64)
-        team.td_sums = [0.0] * len(policies)
-        team.td_counts = [0] * len(policies)
+        team.td_sums = np.zeros(len(policies))  # |TD| summed update by update, as alone
+        team.td_counts = np.zeros(len(policies), np.int64)
         if noisy:
             team.noise = wrapped[0].noise  # type: ignore[attr-defined]
             team.sensors = [p.sensor for p in wrapped]  # type: ignore[attr-defined]
@@ -279,18 +279,18 @@ class _BatchTeam:
         )
         self.weights = self.weights - np.matmul((steps * errors)[:, None, :], phi)[:, 0, :]
         self.n_updates += m
-        for w in range(len(self.policies)):
-            self.td_sums[w] += float(np.abs(errors[w]).sum())
-            self.td_counts[w] += m
+        self.td_sums += np.abs(errors).sum(axis=1)
+        self.td_counts += m
 
     def write_back(self) -> None:
-        """Leave each policy as its episode alone would have left it."""
-        for w, p in enumerate(self.policies):
-            p.weights_ = self.weights[w].copy()
-            p.n_updates_ = int(self.n_updates[w])
-            if self.learning:
-                p._td_abs_sum, p._td_count = self.td_sums[w], self.td_counts[w]
-            p._pending_phi = p._pending_rewards = None
+        """Leave each policy as its episode alone would have left it (a team that does
+        not learn changed nothing but its sensors' past)."""
+        if self.learning:
+            for w, p in enumerate(self.policies):
+                p.weights_ = self.weights[w].copy()
+                p.n_updates_ = int(self.n_updates[w])
+                p._td_abs_sum, p._td_count = float(self.td_sums[w]), int(self.td_counts[w])
+                p._pending_phi = p._pending_rewards = None
         for sensor in self.sensors:  # NoisyPolicy.end_episode
             sensor.reset()
 
