@@ -171,8 +171,9 @@ def _eval_job(
     size: int,
     seed: int,
     steps: int,
-    keep_track: bool = False,
-) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], np.ndarray | None]:
+) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], None]:
+    """One seed's evaluation of ``variant``, as :func:`_batch_job` answers for a seed
+    (the variants and sizes that do not fly as one batch)."""
     name, _, epsilon = VARIANTS[variant]
     policy = make_flock_policy(name, config, weights=weights, epsilon=epsilon)
     follower = follower_from_weights(follower_weights) if size == 3 else None
@@ -186,13 +187,7 @@ def _eval_job(
         episode.positions[shot],
         episode.headings[shot],
     ]
-    track = None
-    if keep_track:  # every GIF_EVERY-th step of the first GIF_STEPS, for the animation
-        frames = slice(0, min(GIF_STEPS, steps), GIF_EVERY)
-        track = np.concatenate(
-            [episode.positions[frames], episode.headings[frames][..., None]], axis=-1
-        )
-    return totals, episode.metrics, snaps, track
+    return totals, episode.metrics, snaps, None
 
 
 def reproduce_flock(
@@ -259,7 +254,6 @@ def reproduce_flock(
             size,
             s,
             steps_of[size],
-            size == GIF_SIZE and variant == "q" and s == seeds[0],
         )
         for size, variant, s in keys
     ]
