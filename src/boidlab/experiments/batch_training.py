@@ -319,7 +319,7 @@ def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDAr
                 su.streams.leader,
             )
         for team in teams:
-            actions = _act(team, batch, predicted, setups, world)
+            actions = team_actions(team, batch, predicted, setups, world)
             turns[:, team.birds] = ACTION_TURNS[actions]
             speed_changes[:, team.birds] = ACTION_SPEED_CHANGES[actions]
         after = integrate_batch(batch, turns, speed_changes, world.max_speed)
@@ -378,18 +378,8 @@ def team_actions(
     world: Any,
 ) -> NDArray[np.intp]:
     """The actions (B, M) of a :func:`batch_team` in every world, each world's draws from
-    its own streams (learning as it goes where its policies learn)."""
-    return _act(team, batch, predicted, setups, world)
-
-
-def _act(
-    team: _BatchTeam,
-    batch: FlockBatch,
-    predicted: NDArray[np.float64],
-    setups: list[Setup],
-    world: object,
-) -> NDArray[np.intp]:
-    """The team's actions (B, M) in every world: LinearQPolicy.act world by world."""
+    its own streams, learning as it goes where its policies learn: LinearQPolicy.act
+    world by world."""
     b, m = batch.shape[0], team.birds.shape[0]
     explore = np.empty((b, m), bool)
     uniform = np.empty((b, m), np.intp)
