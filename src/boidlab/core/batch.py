@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.geometry import heading_vectors
+from boidlab.core.maze import Maze, collide
 from boidlab.core.world import FlockState, Role, integrate, make_state
 
 
@@ -53,6 +54,17 @@ class FlockBatch:
             roles[self.leader] = Role.LEADER
         return make_state(self.positions[w], self.headings[w], self.speeds[w], roles)
 
+    def flat(self) -> FlockState:
+        """Every bird of every world as one flock of B N birds (roles unset), for the
+        steps that treat each bird alone (moving, the walls, candidate moves)."""
+        b, n = self.shape
+        return FlockState(
+            self.positions.reshape(b * n, 2),
+            self.headings.reshape(b * n),
+            self.speeds.reshape(b * n),
+            np.zeros(b * n, dtype=np.int8),
+        )
+
     @classmethod
     def stack(cls, states: list[FlockState], leader: int = 0) -> FlockBatch:
         """A batch of flocks of the same size."""
@@ -69,14 +81,8 @@ def integrate_batch(
 ) -> FlockBatch:
     """Every world's step at once; turns and speed changes (B, N)."""
     b, n = batch.shape
-    flat = FlockState(
-        batch.positions.reshape(b * n, 2),
-        batch.headings.reshape(b * n),
-        batch.speeds.reshape(b * n),
-        np.zeros(b * n, dtype=np.int8),
-    )
     moved = integrate(
-        flat,
+        batch.flat(),
         np.asarray(turns, dtype=np.float64).reshape(b * n),
         np.asarray(speed_changes, dtype=np.float64).reshape(b * n),
         max_speed,
@@ -86,4 +92,25 @@ def integrate_batch(
         moved.headings.reshape(b, n),
         moved.speeds.reshape(b, n),
         batch.leader,
+    )
+
+
+def collide_batch(
+    before: FlockBatch, after: FlockBatch, maze: Maze, exempt: tuple[int, ...] = ()
+) -> tuple[FlockBatch, NDArray[np.bool_]]:
+    """:func:`boidlab.core.maze.collide` in every world (the same walls; ``exempt``: the
+    birds of each world the walls do not stop); returns the batch and who touched a
+    wall (B, N). Each move is checked alone, so each world comes out as it would alone."""
+    b, n = before.shape
+    exempt_all = tuple(int(w * n + e) for w in range(b) for e in exempt)
+    moved = collide(before.flat(), after.flat(), maze, exempt=exempt_all)
+    assert moved.touched is not None
+    return (
+        FlockBatch(
+            moved.positions.reshape(b, n, 2),
+            moved.headings.reshape(b, n),
+            moved.speeds.reshape(b, n),
+            before.leader,
+        ),
+        moved.touched.reshape(b, n),
     )

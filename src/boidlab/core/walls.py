@@ -23,6 +23,17 @@ def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
     h, w = walls.shape
     s = cell_size
     k = int(np.ceil(reach / s))
+    side = 2 * k + 1
+    # Offsets nearest first (0, -1, 1, -2, 2, ...): the first walls met are the near
+    # ones, and every cell farther on one axis than the nearest so far is skipped
+    # unmeasured (hypot(x, y) >= max(|x|, |y|), rounded too), as is every cell beyond
+    # reach on one axis. Equal distances go to the cell first in row-major order, as
+    # the reference's scan keeps it, so the answer is the reference's.
+    order = np.empty(side, np.int64)
+    order[0] = 0
+    for j in range(1, k + 1):
+        order[2 * j - 1] = -j
+        order[2 * j] = j
     for i in range(points.shape[0]):
         px = points[i, 0]
         py = points[i, 1]
@@ -32,19 +43,27 @@ def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
         bx = px
         by = py
         found = False
-        for oy in range(-k, k + 1):
+        rank = side * side
+        bound = reach
+        for a in range(side):
+            oy = order[a]
             rr = row + oy
-            lo_y = rr * s
-            hi_y = (rr + 1) * s
-            ny = min(max(py, lo_y), hi_y)
-            for ox in range(-k, k + 1):
+            ny = min(max(py, rr * s), (rr + 1) * s)
+            if abs(ny - py) > bound:
+                continue
+            for c in range(side):
+                ox = order[c]
                 cc = col + ox
                 if 0 <= rr < h and 0 <= cc < w and not walls[rr, cc]:
                     continue
                 nx = min(max(px, cc * s), (cc + 1) * s)
+                if abs(nx - px) > bound:
+                    continue
                 d = math.hypot(nx - px, ny - py)
-                if not found or d < best:
-                    best, bx, by, found = d, nx, ny, True
+                here = (oy + k) * side + (ox + k)
+                if not found or d < best or (d == best and here < rank):
+                    best, bx, by, found, rank = d, nx, ny, True, here
+                    bound = min(best, reach)
         if found and best <= reach:
             out_dist[i] = best
             out_near[i, 0] = bx

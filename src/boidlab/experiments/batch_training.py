@@ -24,17 +24,18 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
-from boidlab.core.batch import FlockBatch, integrate_batch
+from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
+from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
 from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.maze import Maze
 from boidlab.core.neighbours import BRUTE_LIMIT
-from boidlab.core.world import Role
+from boidlab.core.world import FlockState, Role, candidate_moves
 from boidlab.experiments.flock import (
     LEADER,
     FlockConfig,
@@ -52,14 +53,19 @@ from boidlab.experiments.follow import (
     follow_setup,
     train_follow,
 )
+from boidlab.experiments.maze import MazeConfig, MazeTask, maze_setup, train_maze
 from boidlab.experiments.memo import keep, recall
 from boidlab.experiments.runner import Setup, Team
 from boidlab.experiments.seeding import Purpose, episode_stream
-from boidlab.features import fast, get_feature_set
-from boidlab.features.base import MIN_DISTANCE
-from boidlab.policies import LinearQPolicy
+from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
+from boidlab.features.base import MIN_DISTANCE, Snapshot
+from boidlab.features.maze import wall_closeness
+from boidlab.mazes import resolve_maze
+from boidlab.planning.leader import fly_as_one, one_flight
+from boidlab.policies import FollowerRulesPolicy, LinearQPolicy, Policy, RandomPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
+from boidlab.policies.wall_rules import WallAwareFollowerPolicy
 from boidlab.rewards import kernels as reward_kernels
 
 
@@ -141,6 +147,43 @@ def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
     return [TrainResult(learners[w], rewards[w], td[w]) for w in range(len(seeds))]
 
 
+def batchable_maze(config: MazeConfig) -> bool:
+    """Whether :func:`train_maze_seeds` trains ``config`` as one batch here: the learner
+    is on maze-v1 (with or without the bias) and follow-v2's kernel is usable."""
+    plain = config.features.removesuffix(BIAS_SUFFIX)
+    return plain == "maze-v1" and get_feature_set("follow-v2").fast is not None
+
+
+def train_maze_seeds(config: MazeConfig, seeds: Sequence[int]) -> list[TrainResult]:
+    """``[train_maze(config, s) for s in seeds]`` on the train maze, the same results,
+    the seeds trained as one batch where :func:`batchable_maze` (else seed by seed):
+    every world's follower senses and avoids the walls, every world's leader flies the
+    same plan."""
+    return _by_batch("maze", config, list(seeds), batchable_maze, _maze_alone, _maze_batch)
+
+
+def _maze_alone(config: MazeConfig, seed: int) -> TrainResult:
+    return train_maze(config, seed)
+
+
+def _maze_batch(config: MazeConfig, seeds: list[int]) -> list[TrainResult]:
+    """q_learn's loop of :func:`train_maze` for every seed, in lockstep."""
+    maze = resolve_maze("train")
+    learners = [_learner(config) for _ in seeds]
+    rewards, td = np.empty((len(seeds), config.episodes)), np.empty((len(seeds), config.episodes))
+    for e in range(config.episodes):
+        setups = [
+            maze_setup(config, maze, learners[w], episode_stream(s, Purpose.TRAIN, e))
+            for w, s in enumerate(seeds)
+        ]
+        rewards[:, e], td[:, e] = _episode(setups, config.steps)
+    for learner in learners:
+        learner.learning, learner.epsilon = False, 0.0
+    return [
+        TrainResult(learners[w], rewards[w], td[w], experiment="maze") for w in range(len(seeds))
+    ]
+
+
 def train_noisy_seeds(
     config: FlockConfig, noise: NoiseConfig, seeds: Sequence[int]
 ) -> list[FlockTrainResult]:
@@ -158,7 +201,7 @@ def _noisy_learner(config: FlockConfig, noise: NoiseConfig, seed: int) -> NoisyP
     return NoisyPolicy(_learner(config), noise, seed)
 
 
-def _learner(config: FlockConfig | FollowConfig) -> LinearQPolicy:
+def _learner(config: FlockConfig | FollowConfig | MazeConfig) -> LinearQPolicy:
     """A fresh linear learner on ``config``'s features, as q_learn makes one."""
     q = config.q
     return LinearQPolicy(
@@ -242,6 +285,8 @@ class _BatchTeam:
     noise: NoiseConfig | None = None
     sensors: list[Sensor] = field(default_factory=list)
     past: deque[FlockBatch] = field(default_factory=deque)
+    maze: Maze | None = None
+    bias: bool = False
 
     @classmethod
     def of(cls, teams: list[Team]) -> _BatchTeam:
@@ -282,6 +327,37 @@ class _BatchTeam:
         self.td_sums += np.abs(errors).sum(axis=1)
         self.td_counts += m
 
+    def controls(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        setups: list[Setup],
+        world: Any,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Turns and speed changes (B, M) of the team's birds (:func:`team_actions`)."""
+        actions = team_actions(self, batch, predicted, setups, world)
+        return ACTION_TURNS[actions], ACTION_SPEED_CHANGES[actions]
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        """The rewards (B, M) of the last controls."""
+        if self.learning:
+            self.pending_rewards = rewards
+
+    def finish(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        setups: list[Setup],
+        world: Any,
+    ) -> None:
+        """Simulation.finish: learn from the final snapshot, then write back."""
+        learns = self.learning and self.pending_rewards is not None
+        if learns or self.kernel == "perceived":  # a sensor senses even to learn nothing
+            phi = _features(self, batch, predicted, world)
+        if learns:  # FeatureLearner.end_episode: (phi @ w).max over the actions
+            self.learn(np.matmul(phi, self.weights[:, None, :, None])[..., 0].max(axis=2))
+        self.write_back()
+
     def write_back(self) -> None:
         """Leave each policy as its episode alone would have left it (a team that does
         not learn changed nothing but its sensors' past)."""
@@ -296,59 +372,284 @@ class _BatchTeam:
 
 
 def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Every world's episode, in lockstep (see the module's text); returns per world the
-    last team's summed reward and its mean |TD error|, as q_learn records them."""
-    b = len(setups)
-    world = setups[0].world
-    teams = [_BatchTeam.of([su.teams[k] for su in setups]) for k in range(len(setups[0].teams))]
-    task: FlockTask | FollowTask = setups[0].task  # type: ignore[assignment]
-    batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
-    for p in teams[-1].policies:
+    """Every world's training episode, in lockstep (see the module's text); returns per
+    world the last team's summed reward and its mean |TD error|, as q_learn records them."""
+    learners = [_base(su.teams[-1].policy) for su in setups]
+    for p in learners:
         p.reset_td_stats()
-    scored = np.zeros((b, steps))
+    flown = fly_batch(setups, steps)
+    return flown.rewards.sum(axis=1), np.array([p.mean_abs_td for p in learners])
+
+
+def _base(policy: Any) -> Any:
+    """The learner of a policy (behind its noise model, if it has one)."""
+    return policy.base if isinstance(policy, NoisyPolicy) else policy
+
+
+@dataclass
+class BatchEpisode:
+    """What :func:`fly_batch` flew: per world and step the scored teams' summed reward
+    (B, T) and the task's metrics (name -> (B, T)); world 0's birds after each step
+    (positions (T, N, 2), headings and speeds (T, N)) when recorded; the last batch."""
+
+    rewards: NDArray[np.float64]
+    metrics: dict[str, NDArray[np.float64]]
+    final: FlockBatch
+    positions: NDArray[np.float64] | None = None
+    headings: NDArray[np.float64] | None = None
+    speeds: NDArray[np.float64] | None = None
+
+
+def fly_batch(
+    setups: list[Setup],
+    steps: int,
+    *,
+    metrics: bool = False,
+    record: bool = False,
+    score_all: bool = False,
+) -> BatchEpisode:
+    """The episodes of ``setups`` (one a world: the same flock size, teams, task, world
+    and maze) flown in lockstep, each world as :func:`boidlab.experiments.runner.run_episode`
+    flies it alone.
+
+    Each step: the leaders' controls (from each world's path and stream, or once for all
+    where they fly one maze plan: :func:`boidlab.planning.leader.one_flight`), each team's
+    controls for every world (linear Q-learners through the batch kernels, rule-based
+    followers in one array call, anything else world by world), one move, in a maze one
+    wall check, then the rewards of the teams that learn and of the scored ones (the last
+    team, or every team with ``score_all``) and, with ``metrics``, the task's metrics.
+    """
+    b = len(setups)
+    first = setups[0]
+    world, maze, task = first.world, first.maze, first.task
+    teams = [
+        _batch_team_of([su.teams[k] for su in setups], first.state.n, maze)
+        for k in range(len(first.teams))
+    ]
+    scored = range(len(teams)) if score_all else (len(teams) - 1,)
+    roles = first.state.roles
+    leaders = _Leaders(setups)
+    batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
+    rewards = np.zeros((b, steps))
+    names = tuple(task.metric_names) if metrics else ()
+    values = np.empty((b, steps, len(names)))
+    if record:
+        track = np.empty((steps, first.state.n, 2)), np.empty((steps, first.state.n))
+        track_speeds = np.empty((steps, first.state.n))
     extrapolate = world.predict_others != "current"
+    touched = None
     for t in range(steps):
         predicted = batch.positions + batch.velocities if extrapolate else batch.positions
         turns = np.zeros(batch.shape)
         speed_changes = np.zeros(batch.shape)
-        for w, su in enumerate(setups):  # each world's leader, from its own stream
-            turns[w, LEADER], speed_changes[w, LEADER] = su.leader_path.control(
-                batch.positions[w, LEADER],
-                batch.headings[w, LEADER],
-                batch.speeds[w, LEADER],
-                su.streams.leader,
-            )
+        turns[:, LEADER], speed_changes[:, LEADER] = leaders.controls(batch)
         for team in teams:
-            actions = team_actions(team, batch, predicted, setups, world)
-            turns[:, team.birds] = ACTION_TURNS[actions]
-            speed_changes[:, team.birds] = ACTION_SPEED_CHANGES[actions]
+            turns[:, team.birds], speed_changes[:, team.birds] = team.controls(
+                batch, predicted, setups, world
+            )
         after = integrate_batch(batch, turns, speed_changes, world.max_speed)
+        if maze is not None:
+            after, touched = collide_batch(batch, after, maze, first.wall_exempt)
         for k, team in enumerate(teams):
-            if team.learning or k == len(teams) - 1:
-                r = _rewards(task, batch, after, team.birds)
-                if team.learning:
-                    team.pending_rewards = r
-                if k == len(teams) - 1:
-                    scored[:, t] = r.sum(axis=1)
+            if team.learning or k in scored:
+                r = _rewards(task, batch, after, team.birds, touched, roles)
+                team.observe(r)
+                if k in scored:
+                    rewards[:, t] += r.sum(axis=1)
+        if metrics:
+            values[:, t] = _metrics(task, batch, after, touched, roles)
+        if record:
+            track[0][t], track[1][t], track_speeds[t] = (
+                after.positions[0],
+                after.headings[0],
+                after.speeds[0],
+            )
         batch = after
     predicted = batch.positions + batch.velocities if extrapolate else batch.positions
-    for team in teams:  # Simulation.finish: learn from the final snapshot
-        learns = team.learning and team.pending_rewards is not None
-        if learns or team.kernel == "perceived":  # a sensor senses even to learn nothing
-            phi = _features(team, batch, predicted, world)
-        if learns:  # FeatureLearner.end_episode: (phi @ w).max over the actions
-            team.learn(np.matmul(phi, team.weights[:, None, :, None])[..., 0].max(axis=2))
-        team.write_back()
-    last = teams[-1].policies
-    td = np.array([p.mean_abs_td for p in last])
-    return scored.sum(axis=1), td
+    for team in teams:  # Simulation.finish: the learners close the episode
+        team.finish(batch, predicted, setups, world)
+    # Each world's series contiguous, as an episode's: its sums run in the same order.
+    flown = BatchEpisode(
+        rewards,
+        {name: np.ascontiguousarray(values[..., k]) for k, name in enumerate(names)},
+        batch,
+    )
+    if record:
+        flown.positions, flown.headings, flown.speeds = track[0], track[1], track_speeds
+    return flown
 
 
-def batch_team(teams: list[Team], size: int) -> _BatchTeam | None:
-    """Team ``k`` of every world (``teams``, one a world, flocks of ``size``) as one
-    batched team, when its policies can act as one: linear Q-learners on one feature
-    set with a batch kernel (follow-v2, flock-v1, flock-v2 up to ``BRUTE_LIMIT`` birds),
-    or such learners on flock-v1 behind one noise model; else None."""
+class _Leaders:
+    """Every world's leader control, each step: from its own path and stream, or one
+    control for all while the worlds fly one maze plan from the same state."""
+
+    def __init__(self, setups: list[Setup]) -> None:
+        self.setups = setups
+        self.paths = [su.leader_path for su in setups]
+        self.shared = len(setups) > 1 and one_flight(self.paths)
+
+    def controls(self, batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Turns and speed changes (B,) of the leaders of ``batch``."""
+        pos = batch.positions[:, LEADER]
+        head = batch.headings[:, LEADER]
+        speed = batch.speeds[:, LEADER]
+        b = len(self.setups)
+        if (
+            self.shared
+            and (pos == pos[0]).all()
+            and (head == head[0]).all()
+            and (speed == speed[0]).all()
+        ):
+            rng = self.setups[0].streams.leader
+            turn, change = fly_as_one(self.paths, pos[0], head[0], speed[0], rng)  # type: ignore[arg-type]
+            return np.full(b, turn), np.full(b, change)
+        self.shared = False
+        turns, changes = np.empty(b), np.empty(b)
+        for w, su in enumerate(self.setups):  # each world's leader, from its own stream
+            turns[w], changes[w] = su.leader_path.control(
+                pos[w], head[w], speed[w], su.streams.leader
+            )
+        return turns, changes
+
+
+def _batch_team_of(teams: list[Team], size: int, maze: Maze | None) -> Any:
+    """Team ``k`` of every world as one team of :func:`fly_batch`: batched linear
+    learners (:func:`batch_team`), rule-based followers, random birds, or else the
+    policies world by world."""
+    return (
+        batch_team(teams, size, maze)
+        or _RulesTeam.of(teams, maze)
+        or _RandomTeam.of(teams)
+        or _WorldTeam(teams[0].birds, [t.policy for t in teams], maze)
+    )
+
+
+@dataclass
+class _RulesTeam:
+    """Rule-based followers in every world (one follower rule, with the wall urge or
+    without), decided in one array call: ``FollowerRulesPolicy.controls``."""
+
+    birds: NDArray[np.intp]
+    policy: FollowerRulesPolicy | WallAwareFollowerPolicy
+    maze: Maze | None
+    learning: bool = False
+
+    @classmethod
+    def of(cls, teams: list[Team], maze: Maze | None) -> _RulesTeam | None:
+        first = teams[0].policy
+
+        def same(p: Any) -> bool:
+            if type(p) is not type(first):
+                return False
+            if isinstance(p, FollowerRulesPolicy):
+                return p.config == first.config  # type: ignore[attr-defined]
+            return (
+                isinstance(p, WallAwareFollowerPolicy)
+                and type(p.follower) is FollowerRulesPolicy
+                and p.follower.config == first.follower.config  # type: ignore[attr-defined]
+                and p.walls == first.walls  # type: ignore[attr-defined]
+            )
+
+        if isinstance(first, FollowerRulesPolicy | WallAwareFollowerPolicy) and all(
+            same(t.policy) for t in teams
+        ):
+            return cls(teams[0].birds, first, maze)
+        return None
+
+    def controls(
+        self, batch: FlockBatch, predicted: NDArray[np.float64], setups: list[Setup], world: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        b, m = batch.shape[0], self.birds.shape[0]
+        pos = batch.positions[:, self.birds].reshape(b * m, 2)
+        head = batch.headings[:, self.birds].reshape(b * m)
+        speed = batch.speeds[:, self.birds].reshape(b * m)
+        leader = (
+            np.repeat(predicted[:, LEADER], m, axis=0),
+            np.repeat(batch.headings[:, LEADER], m),
+            np.repeat(batch.speeds[:, LEADER], m),
+        )
+        if isinstance(self.policy, WallAwareFollowerPolicy):
+            base = self.policy.follower.controls(world, pos, head, speed, *leader)  # type: ignore[attr-defined]
+            c = self.policy.away_from_walls(world, self.maze, pos, head, speed, base)
+        else:
+            c = self.policy.controls(world, pos, head, speed, *leader)
+        return c.turns.reshape(b, m), c.speed_changes.reshape(b, m)
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        """Rules learn nothing."""
+
+    def finish(self, *args: Any) -> None:
+        """Nothing to close."""
+
+
+@dataclass
+class _RandomTeam:
+    """Birds taking uniform actions in every world, each world's from its own stream."""
+
+    birds: NDArray[np.intp]
+    learning: bool = False
+
+    @classmethod
+    def of(cls, teams: list[Team]) -> _RandomTeam | None:
+        if all(type(t.policy) is RandomPolicy for t in teams):
+            return cls(teams[0].birds)
+        return None
+
+    def controls(
+        self, batch: FlockBatch, predicted: NDArray[np.float64], setups: list[Setup], world: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        m = self.birds.shape[0]
+        actions = np.empty((len(setups), m), np.intp)
+        for w, su in enumerate(setups):  # RandomPolicy.act's draws
+            actions[w] = su.streams.policy.integers(0, N_ACTIONS, size=m)
+        return ACTION_TURNS[actions], ACTION_SPEED_CHANGES[actions]
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        """Random birds learn nothing."""
+
+    def finish(self, *args: Any) -> None:
+        """Nothing to close."""
+
+
+@dataclass
+class _WorldTeam:
+    """Any other policies: each world's acts on its own snapshot, as in the world alone."""
+
+    birds: NDArray[np.intp]
+    policies: list[Policy]
+    maze: Maze | None
+    learning: bool = True  # its policies observe every reward, as the runner gives them
+
+    def _snapshot(self, batch: FlockBatch, setups: list[Setup], w: int, world: Any) -> Snapshot:
+        return Snapshot.of(batch.world(w, setups[w].state.roles), world, self.maze)
+
+    def controls(
+        self, batch: FlockBatch, predicted: NDArray[np.float64], setups: list[Setup], world: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        b, m = batch.shape[0], self.birds.shape[0]
+        turns, speed_changes = np.empty((b, m)), np.empty((b, m))
+        for w, (p, su) in enumerate(zip(self.policies, setups, strict=True)):
+            c = p.act(self._snapshot(batch, setups, w, world), self.birds, su.streams.policy)
+            turns[w], speed_changes[w] = c.turns, c.speed_changes
+        return turns, speed_changes
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        for p, r in zip(self.policies, rewards, strict=True):
+            p.observe(r)
+
+    def finish(
+        self, batch: FlockBatch, predicted: NDArray[np.float64], setups: list[Setup], world: Any
+    ) -> None:
+        for w, p in enumerate(self.policies):
+            p.end_episode(self._snapshot(batch, setups, w, world), self.birds)
+
+
+def batch_team(teams: list[Team], size: int, maze: Maze | None = None) -> _BatchTeam | None:
+    """Team ``k`` of every world (``teams``, one a world, flocks of ``size``, in ``maze``
+    if any) as one batched team, when its policies can act as one: linear Q-learners on
+    one feature set with a batch kernel (follow-v2, flock-v1, flock-v2 up to
+    ``BRUTE_LIMIT`` birds, maze-v1: follow-v2's kernel and the walls sensed for every
+    action at once), or such learners on flock-v1 behind one noise model; else None."""
     wrapped = [t.policy for t in teams]
     noisy = isinstance(wrapped[0], NoisyPolicy)
     if noisy:
@@ -360,7 +661,14 @@ def batch_team(teams: list[Team], size: int) -> _BatchTeam | None:
     if not all(isinstance(p, LinearQPolicy) for p in bases):
         return None
     features = bases[0].feature_set  # type: ignore[attr-defined]
-    if features.fast is None or any(p.feature_set.name != features.name for p in bases):  # type: ignore[attr-defined]
+    if any(p.feature_set.name != features.name for p in bases):  # type: ignore[attr-defined]
+        return None
+    plain = features.name.removesuffix(BIAS_SUFFIX)
+    if not noisy and plain == "maze-v1" and get_feature_set("follow-v2").fast is not None:
+        team = _BatchTeam.of(teams)
+        team.kernel, team.maze, team.bias = "maze", maze, plain != features.name
+        return team
+    if features.fast is None:
         return None
     kernel = "perceived" if noisy else features.kernel
     if kernel in ("flock_v1", "follow_v2", "perceived") or (
@@ -423,6 +731,12 @@ def _features(
         return fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
     if team.kernel == "flock_v2":
         return fast.batch_flock_v2_features(*args, predicted, team.birds, LEADER, world)
+    if team.kernel == "maze":  # maze-v1: follow-v2, the walls after each action, the bias
+        follow = fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+        parts = [follow, _wall_closeness(team, batch, world)[..., None]]
+        if team.bias:
+            parts.append(np.ones((*follow.shape[:-1], 1)))
+        return np.concatenate(parts, axis=-1)
     if team.kernel == "perceived":
         seen_pos, seen_pred, seen = _view(team, batch, world)
         return fast.batch_perceived_flock_v1(
@@ -433,6 +747,18 @@ def _features(
         *args, predicted, team.birds, LEADER, world, team.weights, none, keep=True
     )[3]
     return np.ascontiguousarray(kept.transpose(0, 1, 3, 2))  # as flock_v1_features
+
+
+def _wall_closeness(team: _BatchTeam, batch: FlockBatch, world: Any) -> NDArray[np.float64]:
+    """maze-v1's wall feature (B, M, 91): where each action takes each bird, as
+    ``candidate_moves`` places it (every bird of every world as one flock)."""
+    b, n = batch.shape
+    m = team.birds.shape[0]
+    if team.maze is None:
+        return np.zeros((b, m, N_ACTIONS))
+    birds = (np.arange(b)[:, None] * n + team.birds[None, :]).ravel()
+    moves = candidate_moves(batch.flat(), birds, world.max_speed)
+    return wall_closeness(team.maze, moves.positions).reshape(b, m, N_ACTIONS)
 
 
 def _view(
@@ -483,15 +809,69 @@ def _view(
 
 
 def _rewards(
-    task: FlockTask | FollowTask, before: FlockBatch, after: FlockBatch, birds: NDArray[np.intp]
+    task: Any,
+    before: FlockBatch,
+    after: FlockBatch,
+    birds: NDArray[np.intp],
+    touched: NDArray[np.bool_] | None = None,
+    roles: NDArray[np.int8] | None = None,
 ) -> NDArray[np.float64]:
-    """``task.reward`` (B, M) in every world."""
-    if isinstance(task, FollowTask):
+    """``task.reward`` (B, M) in every world (``touched``: who a wall stopped, in a maze;
+    ``roles``: the birds' roles, for a task that reads them)."""
+    if isinstance(task, FollowTask | MazeTask):
         config = task.config
         d_before = distances(before.positions[:, birds], before.positions[:, LEADER, None])
         d_after = distances(after.positions[:, birds], after.positions[:, LEADER, None])
-        return config.reward(d_before, d_after, config.world.crash_radius)
-    crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
-        before.positions, after.positions, birds, LEADER, task.config.world.too_close_radius
-    )
-    return task.config.reward(crashes, cb, ca, lb, la)
+        if isinstance(task, FollowTask):
+            return config.reward(d_before, d_after, config.world.crash_radius)
+        hit = np.zeros(d_after.shape, bool) if touched is None else touched[:, birds]
+        return config.reward(hit, d_before, d_after, config.world.crash_radius)
+    if isinstance(task, FlockTask):
+        crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
+            before.positions, after.positions, birds, LEADER, task.config.world.too_close_radius
+        )
+        return task.config.reward(crashes, cb, ca, lb, la)
+    out = np.empty((before.shape[0], birds.shape[0]))
+    for w in range(before.shape[0]):  # any other task, world by world
+        state_before, state_after = _world_states(before, after, touched, w, roles)
+        out[w] = task.reward(state_before, state_after, birds)
+    return out
+
+
+def _metrics(
+    task: Any,
+    before: FlockBatch,
+    after: FlockBatch,
+    touched: NDArray[np.bool_] | None,
+    roles: NDArray[np.int8],
+) -> NDArray[np.float64]:
+    """``task.step_metrics`` in every world (B, metrics), in ``task.metric_names``' order."""
+    if isinstance(task, MazeTask):
+        followers = np.flatnonzero(roles != Role.LEADER)
+        d = distances(after.positions[:, followers], after.positions[:, LEADER, None])
+        band = task.config.metrics
+        hits = 0 if touched is None else touched[:, followers].sum(axis=1)
+        out = np.empty((before.shape[0], 3))
+        out[:, 0] = hits
+        out[:, 1] = np.sum((d >= band.ideal_min) & (d <= band.ideal_max), axis=1)
+        out[:, 2] = d.mean(axis=1)
+        return out
+    rows = []
+    for w in range(before.shape[0]):
+        values = task.step_metrics(*_world_states(before, after, touched, w, roles))
+        rows.append([values[name] for name in task.metric_names])
+    return np.array(rows, dtype=np.float64).reshape(before.shape[0], len(task.metric_names))
+
+
+def _world_states(
+    before: FlockBatch,
+    after: FlockBatch,
+    touched: NDArray[np.bool_] | None,
+    w: int,
+    roles: NDArray[np.int8] | None = None,
+) -> tuple[FlockState, FlockState]:
+    """World ``w`` before and after the step, as the runner hands them to a task."""
+    state_after = after.world(w, roles)
+    if touched is not None:
+        state_after = replace(state_after, touched=touched[w].copy())
+    return before.world(w, roles), state_after

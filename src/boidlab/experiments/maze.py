@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -224,6 +224,53 @@ def evaluate_maze(
     """Evaluation run number ``run`` of seed ``seed`` (its own start and exploration)."""
     streams = episode_streams(seed, Purpose.EVAL, run + 1)[run]
     return run_maze_episode(config, maze, policy, streams, steps or config.steps, record=record)
+
+
+def evaluate_maze_runs(
+    config: MazeConfig,
+    maze: Maze,
+    policies: Sequence[Policy],
+    runs: Sequence[tuple[int, int]],
+    *,
+    steps: int | None = None,
+    record: bool = False,
+) -> list[Episode]:
+    """``[evaluate_maze(config, maze, p, seed, run) for p, (seed, run) in ...]``, the
+    same episodes, flown as one batch of worlds (one a run): the leader's plan once for
+    all, linear followers through the batch kernels, rule-based ones in one array call,
+    any other policy world by world (see
+    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: the first run's
+    positions, headings and speeds too."""
+    from boidlab.experiments.batch_training import fly_batch
+
+    if len(policies) != len(runs):
+        raise BoidlabError(f"{len(runs)} runs need as many policies, got {len(policies)}")
+    if not runs:
+        return []
+    if any(getattr(p, "learning", False) for p in policies):
+        raise BoidlabError("evaluate_maze_runs flies policies that do not learn (learning=False)")
+    setups = [
+        maze_setup(config, maze, p, episode_streams(seed, Purpose.EVAL, run + 1)[run])
+        for p, (seed, run) in zip(policies, runs, strict=True)
+    ]
+    flown = fly_batch(setups, steps or config.steps, metrics=True, record=record, score_all=True)
+    roles = setups[0].state.roles
+    episodes = []
+    for w in range(len(setups)):
+        rewards = flown.rewards[w]
+        episodes.append(
+            Episode(
+                float(rewards.sum()),
+                {name: values[w] for name, values in flown.metrics.items()},
+                flown.final.world(w, roles),
+                rewards=rewards,
+                team_rewards=rewards[:, None],
+            )
+        )
+    if record:
+        episodes[0].positions = flown.positions
+        episodes[0].headings, episodes[0].speeds = flown.headings, flown.speeds
+    return episodes
 
 
 def summarize_maze_run(config: MazeConfig, episode: Episode) -> dict[str, float]:

@@ -9,18 +9,19 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
+from boidlab.experiments.batch_training import train_maze_seeds
 from boidlab.experiments.follow import TrainResult
 from boidlab.experiments.maze import (
     FOLLOWER,
     LEADER,
     MazeConfig,
-    evaluate_maze,
+    evaluate_maze_runs,
     leader_path,
     make_maze_policy,
     summarize_maze_run,
     train_maze,
 )
-from boidlab.experiments.parallel import run_jobs, train_feature_sets
+from boidlab.experiments.parallel import run_jobs, seed_shares, train_feature_sets
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.mazes import builtin_maze
 from boidlab.metrics.maze import HIGHER_IS_BETTER, MAZE_METRICS
@@ -60,22 +61,33 @@ def _eval_job(
     config: MazeConfig,
     maze_name: str,
     policy_name: str,
-    weights: WeightsFile | None,
-    seed: int,
+    weights: list[WeightsFile | None],
+    seeds: list[int],
     runs: int,
-) -> tuple[dict[str, float], np.ndarray]:
+    record: bool,
+) -> list[tuple[dict[str, float], np.ndarray | None]]:
+    """Each seed's mean metrics over its ``runs`` runs of ``policy_name`` (``weights``:
+    each seed's) on ``maze_name``, every run of every seed as one batch of worlds; with
+    ``record``, the first seed's first run's positions too."""
     maze = builtin_maze(maze_name)
-    totals: dict[str, list[float]] = {m: [] for m in MAZE_METRICS}
-    first_run = np.zeros((0, 2, 2))
-    for run in range(runs):
-        policy = make_maze_policy(policy_name, config, weights=weights)
-        episode = evaluate_maze(config, maze, policy, seed, run, record=run == 0)
-        if run == 0:
-            assert episode.positions is not None
-            first_run = episode.positions
-        for name, value in summarize_maze_run(config, episode).items():
-            totals[name].append(value)
-    return {m: float(np.mean(v)) for m, v in totals.items()}, first_run
+    runs_of = [(s, run) for s in seeds for run in range(runs)]
+    policies = [
+        make_maze_policy(policy_name, config, weights=w) for w in weights for _ in range(runs)
+    ]
+    episodes = evaluate_maze_runs(config, maze, policies, runs_of, record=record)
+    out = []
+    for k in range(len(seeds)):
+        totals: dict[str, list[float]] = {m: [] for m in MAZE_METRICS}
+        for episode in episodes[k * runs : (k + 1) * runs]:
+            for name, value in summarize_maze_run(config, episode).items():
+                totals[name].append(value)
+        out.append(
+            (
+                {m: float(np.mean(v)) for m, v in totals.items()},
+                episodes[0].positions if record and k == 0 else None,
+            )
+        )
+    return out
 
 
 def reproduce_maze(
@@ -99,15 +111,33 @@ def reproduce_maze(
         workers=workers,
         progress=progress,
         desc="maze: training",
+        train_seeds=train_maze_seeds,
     )
-    keys = [(m, p, s) for m in MAZES for p in POLICIES for s in seeds]
+    # Every run of a share of the seeds as one batch of worlds, a job per maze, policy
+    # and share.
+    shares = seed_shares(seeds, workers)
+    keys = [(m, p, share) for m in MAZES for p in POLICIES for share in shares]
     jobs = [
-        (base, m, p, weights[(LEARNED, s)] if p == "q" else None, s, scale.runs_per_seed)
-        for m, p, s in keys
+        (
+            base,
+            m,
+            p,
+            [weights[(LEARNED, s)] if p == "q" else None for s in share],
+            share,
+            scale.runs_per_seed,
+            share[0] == seeds[0],
+        )
+        for m, p, share in keys
     ]
-    evaluated = run_jobs(
-        _eval_job, jobs, workers=workers, desc="maze: evaluation", progress=progress
+    batches = run_jobs(
+        _eval_job,
+        jobs,
+        workers=workers,
+        desc="maze: evaluation, runs as batches",
+        progress=progress,
     )
+    evaluated = [job for batch in batches for job in batch]
+    keys = [(m, p, s) for m, p, share in keys for s in share]
     per_seed: dict[str, dict[str, list[dict[str, float]]]] = {
         m: {p: [] for p in POLICIES} for m in MAZES
     }
@@ -115,6 +145,7 @@ def reproduce_maze(
     for (m, p, s), (totals, positions) in zip(keys, evaluated, strict=True):
         per_seed[m][p].append(totals)
         if s == seeds[0]:
+            assert positions is not None
             if p == "q":
                 tracks[m]["leader"] = positions[:, LEADER]
             if p != "random":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.flock import FLOCK_V1
@@ -27,7 +28,12 @@ def wall_feature(snapshot: Snapshot, candidates: Candidates) -> NDArray[np.float
     """(M, 91): W / d to the nearest wall after each action if d < W, else 0 (0 with no maze)."""
     if snapshot.maze is None:
         return np.zeros(candidates.positions.shape[:-1])
-    d = snapshot.maze.wall_distance(candidates.positions, WALL_REACH)
+    return wall_closeness(snapshot.maze, candidates.positions)
+
+
+def wall_closeness(maze: Maze, points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(...): W / d from each point (..., 2) to the nearest wall if d < W, else 0."""
+    d = maze.wall_distance(points, WALL_REACH)
     near = d < WALL_RADIUS
     return np.where(near, inverse_distance(np.where(near, d, 1.0), WALL_RADIUS), 0.0)
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import NDArray
 
 from boidlab.core.geometry import signed_turn, vector_headings
 from boidlab.core.leaders import LeaderConfig, LeaderPath
@@ -31,8 +34,7 @@ class WaypointPath(LeaderPath):
         super().__init__(config, world)
         self.maze = maze
         self.turn_limit = turn_limit
-        cells, self.cost, self.clearance = plan(maze, clearance)
-        self.waypoints = smooth(maze, cells, self.clearance)
+        self.waypoints, self.cost, self.clearance = _planned(maze, clearance)
         self._next = 1
 
     @property
@@ -65,3 +67,56 @@ class WaypointPath(LeaderPath):
             )
         )
         return turn, self.config.speed - speed
+
+
+_PLANS: dict[tuple[object, ...], tuple[NDArray[np.float64], float, int]] = {}
+
+
+def _planned(maze: Maze, clearance: int) -> tuple[NDArray[np.float64], float, int]:
+    """The smoothed plan through ``maze`` (waypoints, read-only), its cost and the
+    clearance kept: searched once per maze and clearance in a process, since every run
+    of a maze flies the same plan."""
+    key = (maze.walls.tobytes(), maze.shape, maze.start, maze.goal, maze.cell_size, clearance)
+    if key not in _PLANS:
+        cells, cost, kept = plan(maze, clearance)
+        waypoints = smooth(maze, cells, kept)
+        waypoints.flags.writeable = False
+        if len(_PLANS) >= 16:
+            _PLANS.clear()
+        _PLANS[key] = (waypoints, cost, kept)
+    return _PLANS[key]
+
+
+def one_flight(paths: Sequence[object]) -> bool:
+    """Whether the leaders of ``paths`` (one a world) fly one flight from the same state:
+    every path a :class:`WaypointPath` on the same plan and limits, at the same waypoint.
+    In a batch of runs through one maze the leader flies its plan whatever the followers
+    do, so while the leaders' states agree, :func:`fly_as_one` gives every world its
+    control."""
+    first = paths[0]
+    return isinstance(first, WaypointPath) and all(
+        isinstance(p, WaypointPath)
+        and p._next == first._next
+        and p.turn_limit == first.turn_limit
+        and p.config == first.config
+        and p.maze.cell_size == first.maze.cell_size
+        and (p.waypoints is first.waypoints or np.array_equal(p.waypoints, first.waypoints))
+        for p in paths[1:]
+    )
+
+
+def fly_as_one(
+    paths: Sequence[WaypointPath],
+    position: NDArray[np.float64],
+    heading: float,
+    speed: float,
+    rng: np.random.Generator,
+) -> tuple[float, float]:
+    """The control of every path of :func:`one_flight` whose leaders all stand at
+    ``position``, ``heading``, ``speed``: the first one's, the others advancing along
+    the plan with it."""
+    first = paths[0]
+    control = first.control(position, heading, speed, rng)
+    for p in paths[1:]:
+        p._next = first._next
+    return control

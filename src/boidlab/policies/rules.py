@@ -16,11 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
+from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.policies.base import Controls, Policy
 
@@ -82,20 +83,41 @@ class FollowerRulesPolicy(Policy):
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
+        state, leader = snapshot.state, snapshot.leader
+        return self.controls(
+            snapshot.world,
+            state.positions[birds],
+            state.headings[birds],
+            state.speeds[birds],
+            snapshot.predicted[leader],
+            state.headings[leader],
+            state.speeds[leader],
+        )
+
+    def controls(
+        self,
+        world: WorldConfig,
+        positions: NDArray[np.float64],
+        headings: NDArray[np.float64],
+        speeds: NDArray[np.float64],
+        leader_at: NDArray[np.float64],
+        leader_heading: ArrayLike,
+        leader_speed: ArrayLike,
+    ) -> Controls:
+        """:meth:`act` from arrays: K birds (positions (K, 2), headings, speeds (K,)) and
+        the leader each follows (its predicted position, heading and speed: one for all,
+        (2,) and scalars, or one each, (K, 2) and (K,)), so that birds of many worlds
+        decide in one call, each as in its world alone."""
         cfg = self.config
-        state, world = snapshot.state, snapshot.world
-        leader = snapshot.leader
-        to_leader = snapshot.predicted[leader] - state.positions[birds]  # (M, 2)
+        to_leader = leader_at - positions  # (K, 2)
         gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
         towards = to_leader / gap[:, None]
         depth = np.clip((world.crash_radius - gap) / world.crash_radius, 0.0, 1.0)
-        leader_velocity = state.speeds[leader] * heading_vectors(state.headings[leader])
+        leader_velocity = np.asarray(leader_speed)[..., None] * heading_vectors(leader_heading)
         desired = (
-            cfg.align_weight * leader_velocity[None, :]
+            cfg.align_weight * leader_velocity
             + (cfg.seek_gain * (gap - cfg.follow_distance))[:, None] * towards
             - (cfg.separation_weight * depth)[:, None] * towards
         )
         desired_speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
-        return limited_controls(
-            state.headings[birds], state.speeds[birds], vector_headings(desired), desired_speed
-        )
+        return limited_controls(headings, speeds, vector_headings(desired), desired_speed)

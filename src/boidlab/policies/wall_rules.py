@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.maze import Maze
+from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.features.maze import WALL_REACH
 from boidlab.policies.base import Controls, Policy
@@ -56,23 +58,40 @@ class WallAwareFollowerPolicy(Policy):
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
-        state, world = snapshot.state, snapshot.world
-        base = self.follower.act(snapshot, birds, rng)
+        state = snapshot.state
+        return self.away_from_walls(
+            snapshot.world,
+            snapshot.maze,
+            state.positions[birds],
+            state.headings[birds],
+            state.speeds[birds],
+            self.follower.act(snapshot, birds, rng),
+        )
+
+    def away_from_walls(
+        self,
+        world: WorldConfig,
+        maze: Maze | None,
+        positions: NDArray[np.float64],
+        headings: NDArray[np.float64],
+        speeds: NDArray[np.float64],
+        base: Controls,
+    ) -> Controls:
+        """The controls of K birds (positions (K, 2), headings, speeds (K,)) that the
+        follower's controls ``base`` (K,) become with the wall urge (none without a maze):
+        :meth:`act` from arrays, for birds of many worlds in one call."""
         # The follower's own desired velocity, before its turn and speed limits.
-        heading = state.headings[birds] + base.turns
-        speed = state.speeds[birds] + base.speed_changes
+        heading = headings + base.turns
+        speed = speeds + base.speed_changes
         desired = speed[:, None] * heading_vectors(heading)
-        if snapshot.maze is not None:
-            pos = state.positions[birds]
-            d, nearest = snapshot.maze.nearest_wall(pos, WALL_REACH)
+        if maze is not None:
+            d, nearest = maze.nearest_wall(positions, WALL_REACH)
             close = d < self.walls.wall_distance
             gap = np.maximum(np.where(close, d, 1.0), MIN_DISTANCE)
-            away = (pos - nearest) / gap[:, None]
+            away = (positions - nearest) / gap[:, None]
             push = np.where(
                 close, self.walls.wall_weight * (self.walls.wall_distance / gap - 1), 0.0
             )
             desired = desired + push[:, None] * away
         target_speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
-        return limited_controls(
-            state.headings[birds], state.speeds[birds], vector_headings(desired), target_speed
-        )
+        return limited_controls(headings, speeds, vector_headings(desired), target_speed)
