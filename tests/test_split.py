@@ -118,3 +118,24 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     assert "merged" in by["rules"] and "### Flock of 16" in section
     for name in ("groups.png", "split16_q.gif", "split16_rules.gif", "weights/split_seed1.json"):
         assert (tmp_path / "split" / name).exists()
+
+
+def test_a_flock_animation_has_a_frame_a_step_that_follows_the_flock(tmp_path):
+    from PIL import Image
+
+    from boidlab.viz.plots import animate_flock
+
+    rng = np.random.default_rng(0)
+    steps, n = 6, 5
+    positions = np.cumsum(rng.normal(3.0, 1.0, (steps, n, 2)), axis=0)
+    headings = rng.uniform(0.0, 360.0, (steps, n))
+    leader = np.arange(n) == 0
+    path = tmp_path / "flock.gif"
+    animate_flock(path, positions, headings, leader, "test", fps=10, obstacles=((5, 5, 3),))
+    with Image.open(path) as gif:
+        assert gif.n_frames == steps and gif.size == (350, 280)
+        assert gif.info["duration"] == 100
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(steps - 1)
+        assert not np.array_equal(first, np.asarray(gif.convert("RGB")))
+    assert [p.name for p in tmp_path.iterdir()] == ["flock.gif"]  # nothing half-written left

@@ -9,9 +9,11 @@ fixes the leader's whole flight whatever the other birds do.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from boidlab.core.config import doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
@@ -73,8 +75,42 @@ class LeaderPath(ABC):
     ) -> tuple[float, float]:
         """Turn (degrees) and speed change for the next step."""
 
+    def flies_as(self, other: LeaderPath) -> bool:
+        """Whether this path gives the controls ``other`` gives from the same leader
+        state, drawing nothing, whatever the other birds do: then the leaders of many
+        worlds that stand alike share one control (:func:`fly_as_one`). False unless a
+        path knows it."""
+        return False
+
+    def catch_up(self, other: LeaderPath) -> None:  # noqa: B027 - optional hook
+        """Take ``other``'s progress along the flight they share (after its control)."""
+
     def _hold_speed(self, speed: float) -> float:
         return self.config.speed - speed
+
+
+def one_flight(paths: Sequence[LeaderPath]) -> bool:
+    """Whether the leaders of ``paths`` (one a world) fly one flight: each path
+    :meth:`LeaderPath.flies_as` the first. In a batch of runs of one maze or course the
+    leader flies its plan whatever the followers do, so while the leaders' states agree,
+    :func:`fly_as_one` gives every world its control."""
+    return len(paths) > 1 and all(p.flies_as(paths[0]) for p in paths)
+
+
+def fly_as_one(
+    paths: Sequence[LeaderPath],
+    position: NDArray[np.float64],
+    heading: float,
+    speed: float,
+    rng: np.random.Generator,
+) -> tuple[float, float]:
+    """The control of every path of :func:`one_flight` whose leaders all stand at
+    ``position``, ``heading``, ``speed``: the first one's, the others catching up."""
+    first = paths[0]
+    control = first.control(position, heading, speed, rng)
+    for p in paths[1:]:
+        p.catch_up(first)
+    return control
 
 
 class CirclePath(LeaderPath):

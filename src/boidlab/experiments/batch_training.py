@@ -33,11 +33,13 @@ from numpy.typing import NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
 from boidlab.core.geometry import distances, heading_vectors
+from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import BRUTE_LIMIT
 from boidlab.core.world import FlockState, Role, candidate_moves
 from boidlab.experiments.flock import (
     LEADER,
+    Course,
     FlockConfig,
     FlockTask,
     FlockTrainResult,
@@ -59,9 +61,8 @@ from boidlab.experiments.runner import Setup, Team
 from boidlab.experiments.seeding import Purpose, episode_stream
 from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot
-from boidlab.features.maze import wall_closeness
+from boidlab.features.maze import WALL_RADIUS, WALL_REACH, wall_closeness
 from boidlab.mazes import resolve_maze
-from boidlab.planning.leader import fly_as_one, one_flight
 from boidlab.policies import FollowerRulesPolicy, LinearQPolicy, Policy, RandomPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
@@ -76,6 +77,8 @@ def batchable(config: FlockConfig) -> bool:
     learner = get_feature_set(config.features)
     follower = get_feature_set(config.follow_config.features)
     small = config.crowd_size <= BRUTE_LIMIT or not config.crowd_episodes
+    if config.features.removesuffix(BIAS_SUFFIX) == "flock-walls-v1":
+        learner = get_feature_set("flock-v1")  # its kernel, and the walls sensed beside it
     return (
         (learner.kernel == "flock_v1" or (learner.kernel == "flock_v2" and small))
         and follower.kernel == "follow_v2"
@@ -85,11 +88,19 @@ def batchable(config: FlockConfig) -> bool:
     )
 
 
-def train_flock_seeds(config: FlockConfig, seeds: Sequence[int]) -> list[FlockTrainResult]:
-    """``[train_flock(config, s) for s in seeds]``, the same results, the seeds trained
-    as one batch where :func:`batchable` (else seed by seed). Inside a reproduction
-    each seed's result is shared as :func:`train_flock` shares it."""
-    return _by_batch("flock", config, list(seeds), batchable, _flock_alone, _train_batch)
+def train_flock_seeds(
+    config: FlockConfig, seeds: Sequence[int], course: Course | None = None
+) -> list[FlockTrainResult]:
+    """``[train_flock(config, s, course=course) for s in seeds]``, the same results, the
+    seeds trained as one batch where :func:`batchable` (else seed by seed). Inside a
+    reproduction each seed's result is shared as :func:`train_flock` shares it (on no
+    course)."""
+    seeds = list(seeds)
+    if course is None:
+        return _by_batch("flock", config, seeds, batchable, _flock_alone, _train_batch)
+    if not batchable(config) or len(seeds) < 2:
+        return [train_flock(config, s, course=course) for s in seeds]
+    return _train_batch(config, seeds, course=course)
 
 
 def _flock_alone(config: FlockConfig, seed: int) -> FlockTrainResult:
@@ -210,11 +221,14 @@ def _learner(config: FlockConfig | FollowConfig | MazeConfig) -> LinearQPolicy:
 
 
 def _train_batch(
-    config: FlockConfig, seeds: list[int], make_learner: Callable[[int], Any] | None = None
+    config: FlockConfig,
+    seeds: list[int],
+    make_learner: Callable[[int], Any] | None = None,
+    course: Course | None = None,
 ) -> list[FlockTrainResult]:
     """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed,
     trio and crowd stage in lockstep; ``make_learner(seed)``: the learning policy
-    (default: a fresh linear learner)."""
+    (default: a fresh linear learner); ``course``: among its walls."""
     b = len(seeds)
     followers = train_follow_seeds(config.follow_config, seeds)
     follower_files = [
@@ -232,6 +246,7 @@ def _train_batch(
                 3,
                 episode_stream(s, Purpose.TRAIN, e),
                 follower=flyers[w],
+                course=course,
             )
             for w, s in enumerate(seeds)
         ]
@@ -249,12 +264,12 @@ def _train_batch(
             setups = []
             for w, s in enumerate(seeds):
                 streams = episode_stream(s, Purpose.TRAIN, index)
-                state, path = start_flock(config, streams, roles)
+                state, path = start_flock(config, streams, roles, course)
                 teams = [
                     Team(copies_birds, learners[w].frozen_copy()),
                     Team(learner_bird, learners[w]),
                 ]
-                setups.append(_setup(config, state, path, teams, streams, None))
+                setups.append(_setup(config, state, path, teams, streams, course))
             rewards[:, index], td[:, index] = _episode(setups, config.steps)
         for learner in learners:
             learner.learning, learner.epsilon = False, 0.0
@@ -486,7 +501,7 @@ class _Leaders:
     def __init__(self, setups: list[Setup]) -> None:
         self.setups = setups
         self.paths = [su.leader_path for su in setups]
-        self.shared = len(setups) > 1 and one_flight(self.paths)
+        self.shared = one_flight(self.paths)
 
     def controls(self, batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Turns and speed changes (B,) of the leaders of ``batch``."""
@@ -501,7 +516,7 @@ class _Leaders:
             and (speed == speed[0]).all()
         ):
             rng = self.setups[0].streams.leader
-            turn, change = fly_as_one(self.paths, pos[0], head[0], speed[0], rng)  # type: ignore[arg-type]
+            turn, change = fly_as_one(self.paths, pos[0], head[0], speed[0], rng)
             return np.full(b, turn), np.full(b, change)
         self.shared = False
         turns, changes = np.empty(b), np.empty(b)
@@ -664,9 +679,10 @@ def batch_team(teams: list[Team], size: int, maze: Maze | None = None) -> _Batch
     if any(p.feature_set.name != features.name for p in bases):  # type: ignore[attr-defined]
         return None
     plain = features.name.removesuffix(BIAS_SUFFIX)
-    if not noisy and plain == "maze-v1" and get_feature_set("follow-v2").fast is not None:
+    walled = {"maze-v1": ("maze", "follow-v2"), "flock-walls-v1": ("flock_walls", "flock-v1")}
+    if not noisy and plain in walled and get_feature_set(walled[plain][1]).fast is not None:
         team = _BatchTeam.of(teams)
-        team.kernel, team.maze, team.bias = "maze", maze, plain != features.name
+        team.kernel, team.maze, team.bias = walled[plain][0], maze, plain != features.name
         return team
     if features.fast is None:
         return None
@@ -731,20 +747,43 @@ def _features(
         return fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
     if team.kernel == "flock_v2":
         return fast.batch_flock_v2_features(*args, predicted, team.birds, LEADER, world)
-    if team.kernel == "maze":  # maze-v1: follow-v2, the walls after each action, the bias
-        follow = fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
-        parts = [follow, _wall_closeness(team, batch, world)[..., None]]
+    if team.kernel in ("maze", "flock_walls"):
+        # maze-v1 (follow-v2) or flock-walls-v1 (flock-v1), the walls after each action,
+        # the bias
+        if team.kernel == "maze":
+            base = fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+        else:
+            base = _flock_v1_features(team, batch, predicted, world)
+        parts = [base, _wall_closeness(team, batch, world)[..., None]]
         if team.bias:
-            parts.append(np.ones((*follow.shape[:-1], 1)))
+            parts.append(np.ones((*base.shape[:-1], 1)))
         return np.concatenate(parts, axis=-1)
     if team.kernel == "perceived":
         seen_pos, seen_pred, seen = _view(team, batch, world)
         return fast.batch_perceived_flock_v1(
             *args, team.birds, seen_pos, seen_pred, seen, LEADER, world
         )
+    return _flock_v1_features(team, batch, predicted, world)
+
+
+def _flock_v1_features(
+    team: _BatchTeam, batch: FlockBatch, predicted: NDArray[np.float64], world: Any
+) -> NDArray[np.float64]:
+    """flock-v1 (B, M, 91, 4) of the team's birds: the batch decision kernel's kept
+    features, as ``flock_v1_features`` answers them."""
     none = np.full((batch.shape[0], team.birds.shape[0]), -1, np.intp)
+    weights = np.zeros((batch.shape[0], 4))  # the choice is not wanted, only the features
     kept = fast.batch_flock_v1_decide(
-        *args, predicted, team.birds, LEADER, world, team.weights, none, keep=True
+        batch.positions,
+        batch.headings,
+        batch.speeds,
+        predicted,
+        team.birds,
+        LEADER,
+        world,
+        weights,
+        none,
+        keep=True,
     )[3]
     return np.ascontiguousarray(kept.transpose(0, 1, 3, 2))  # as flock_v1_features
 
@@ -830,7 +869,13 @@ def _rewards(
         crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
             before.positions, after.positions, birds, LEADER, task.config.world.too_close_radius
         )
-        return task.config.reward(crashes, cb, ca, lb, la)
+        reward = task.config.reward(crashes, cb, ca, lb, la)
+        if task.maze is not None:  # FlockTask.reward among walls
+            close = task.maze.wall_distance(after.positions[:, birds], WALL_REACH) < WALL_RADIUS
+            if touched is not None:
+                close |= touched[:, birds]
+            reward = reward + np.where(close, task.config.reward.wall, 0.0)
+        return reward
     out = np.empty((before.shape[0], birds.shape[0]))
     for w in range(before.shape[0]):  # any other task, world by world
         state_before, state_after = _world_states(before, after, touched, w, roles)

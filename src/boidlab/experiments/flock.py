@@ -243,6 +243,15 @@ class StraightPath(LeaderPath):
         turn = signed_turn(heading, float(vector_headings(self.goal - position)))
         return float(np.clip(turn, -12.0, 12.0)), self._hold_speed(speed)
 
+    def flies_as(self, other: LeaderPath) -> bool:
+        """The same start, goal and speed (the flight draws nothing)."""
+        return (
+            isinstance(other, StraightPath)
+            and other.config == self.config
+            and np.array_equal(other.origin, self.origin)
+            and np.array_equal(other.goal, self.goal)
+        )
+
 
 def course_leader(config: FlockConfig, maze: Maze) -> LeaderPath:
     """A leader that plans its way through ``maze`` (uniform cost search, smoothed),

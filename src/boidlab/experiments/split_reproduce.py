@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
+from boidlab.experiments.batch_training import train_flock_seeds
 from boidlab.experiments.flock import FlockTrainResult
-from boidlab.experiments.parallel import run_jobs
+from boidlab.experiments.parallel import run_jobs, seed_shares
 from boidlab.experiments.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
@@ -20,7 +21,6 @@ from boidlab.experiments.split import (
     make_split_policy,
     split_course,
     summarize_split,
-    train_split,
 )
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.storage.weights import WeightsFile, save_weights
@@ -32,8 +32,10 @@ LABELS = {"q": "learned", "rules": "rules"}
 GIF_EVERY = 5
 
 
-def _train_job(config: SplitConfig, seed: int) -> FlockTrainResult:
-    return train_split(config, seed)
+def _train_share(config: SplitConfig, seeds: list[int]) -> list[FlockTrainResult]:
+    """:func:`train_split` for each of ``seeds``, trained as one batch of worlds where
+    it can be (:func:`boidlab.experiments.batch_training.train_flock_seeds`)."""
+    return train_flock_seeds(config.flock, seeds, course=split_course(config))
 
 
 def _eval_job(
@@ -76,13 +78,14 @@ def reproduce_split(
     if full:
         config = replace(config, flock=replace(config.flock, episodes=100))
     out.mkdir(parents=True, exist_ok=True)
-    trained = run_jobs(
-        _train_job,
-        [(config, s) for s in seeds],
+    shares = run_jobs(
+        _train_share,
+        [(config, share) for share in seed_shares(seeds, workers)],
         workers=workers,
-        desc="split: training",
+        desc="split: training, seeds as batches",
         progress=progress,
     )
+    trained = [result for share in shares for result in share]
     weights = {}
     (out / "weights").mkdir(exist_ok=True)
     for s, result in zip(seeds, trained, strict=True):
@@ -141,15 +144,24 @@ def reproduce_split(
         },
         marks={"leader over the obstacle": over},
     )
-    for p, frames in tracks.items():
-        animate_flock(
-            out / f"split16_{p}.gif",
-            frames[..., :2],
-            frames[..., 2],
-            np.arange(frames.shape[1]) == 0,
-            f"{LABELS[p]} flock of 16 (seed {seeds[0]})",
-            obstacles=course.obstacles,
-        )
+    run_jobs(  # the animations side by side
+        animate_flock,
+        [
+            (
+                out / f"split16_{p}.gif",
+                frames[..., :2],
+                frames[..., 2],
+                np.arange(frames.shape[1]) == 0,
+                f"{LABELS[p]} flock of 16 (seed {seeds[0]})",
+                12,
+                course.obstacles,
+            )
+            for p, frames in tracks.items()
+        ],
+        workers=workers,
+        desc="split: animations",
+        progress=progress,
+    )
     return results, split_report(results, out.name)
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -68,6 +66,23 @@ class WaypointPath(LeaderPath):
         )
         return turn, self.config.speed - speed
 
+    def flies_as(self, other: LeaderPath) -> bool:
+        """The same plan and limits, at the same waypoint (the flight draws nothing)."""
+        return (
+            isinstance(other, WaypointPath)
+            and other._next == self._next
+            and other.turn_limit == self.turn_limit
+            and other.config == self.config
+            and other.maze.cell_size == self.maze.cell_size
+            and (
+                other.waypoints is self.waypoints or np.array_equal(other.waypoints, self.waypoints)
+            )
+        )
+
+    def catch_up(self, other: LeaderPath) -> None:
+        assert isinstance(other, WaypointPath)
+        self._next = other._next
+
 
 _PLANS: dict[tuple[object, ...], tuple[NDArray[np.float64], float, int]] = {}
 
@@ -85,38 +100,3 @@ def _planned(maze: Maze, clearance: int) -> tuple[NDArray[np.float64], float, in
             _PLANS.clear()
         _PLANS[key] = (waypoints, cost, kept)
     return _PLANS[key]
-
-
-def one_flight(paths: Sequence[object]) -> bool:
-    """Whether the leaders of ``paths`` (one a world) fly one flight from the same state:
-    every path a :class:`WaypointPath` on the same plan and limits, at the same waypoint.
-    In a batch of runs through one maze the leader flies its plan whatever the followers
-    do, so while the leaders' states agree, :func:`fly_as_one` gives every world its
-    control."""
-    first = paths[0]
-    return isinstance(first, WaypointPath) and all(
-        isinstance(p, WaypointPath)
-        and p._next == first._next
-        and p.turn_limit == first.turn_limit
-        and p.config == first.config
-        and p.maze.cell_size == first.maze.cell_size
-        and (p.waypoints is first.waypoints or np.array_equal(p.waypoints, first.waypoints))
-        for p in paths[1:]
-    )
-
-
-def fly_as_one(
-    paths: Sequence[WaypointPath],
-    position: NDArray[np.float64],
-    heading: float,
-    speed: float,
-    rng: np.random.Generator,
-) -> tuple[float, float]:
-    """The control of every path of :func:`one_flight` whose leaders all stand at
-    ``position``, ``heading``, ``speed``: the first one's, the others advancing along
-    the plan with it."""
-    first = paths[0]
-    control = first.control(position, heading, speed, rng)
-    for p in paths[1:]:
-        p._next = first._next
-    return control

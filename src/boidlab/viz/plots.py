@@ -192,21 +192,29 @@ def animate_flock(
     radius) drawn in grey. Drawn with matplotlib and written by Pillow, so it
     needs nothing beyond the core install.
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(5, 4))
-
-    def draw(t: int) -> None:
-        ax.clear()
-        for x, y, r in obstacles:
-            ax.add_patch(plt.Circle((x, y), r, color="0.6", zorder=0))
-        _draw_flock(ax, positions[t], headings[t], is_leader, f"{title}, step {t + 1}")
-
-    anim = FuncAnimation(fig, draw, frames=positions.shape[0])
-    with atomic_path(path) as tmp:
-        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+    fig, ax = plt.subplots(figsize=(5, 4), dpi=70)
+    for x, y, r in obstacles:
+        ax.add_patch(plt.Circle((x, y), r, color="0.6", zorder=0))
+    arrows = _draw_flock(ax, positions[0], headings[0], is_leader, f"{title}, step 1")
+    frames = []
+    for t in range(positions.shape[0]):
+        # The arrows move, the view follows the flock; one draw a frame, read off the canvas.
+        _draw_flock(ax, positions[t], headings[t], is_leader, f"{title}, step {t + 1}", arrows)
+        fig.canvas.draw()
+        frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB"))
     plt.close(fig)
+    with atomic_path(path) as tmp:
+        frames[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=frames[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        )
 
 
 def _draw_flock(
@@ -215,30 +223,40 @@ def _draw_flock(
     head: NDArray[np.float64],
     leader: NDArray[np.bool_],
     title: str,
-) -> None:
-    """Arrows along the headings (the leader red), framed on the flock, y axis down."""
+    arrows: list[Any] | None = None,
+) -> list[Any]:
+    """Arrows along the headings (the leader red), framed on the flock, y axis down;
+    ``arrows``: the ones an earlier call drew, moved instead of drawn anew. Returns them."""
     v = heading_vectors(head)
-    for mask, colour, scale, width in (
-        (~leader, "tab:blue", 25, 0.006),
-        (leader, "tab:red", 18, 0.01),
-    ):
-        ax.quiver(
-            pos[mask, 0],
-            pos[mask, 1],
-            v[mask, 0],
-            v[mask, 1],
-            color=colour,
-            angles="xy",
-            scale=scale,
-            width=width,
-        )
+    masks = (~leader, leader)
+    if arrows is None:
+        arrows = [
+            ax.quiver(
+                pos[mask, 0],
+                pos[mask, 1],
+                v[mask, 0],
+                v[mask, 1],
+                color=colour,
+                angles="xy",
+                scale=scale,
+                width=width,
+            )
+            for mask, colour, scale, width in zip(
+                masks, ("tab:blue", "tab:red"), (25, 18), (0.006, 0.01), strict=True
+            )
+        ]
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+    else:
+        for quiver, mask in zip(arrows, masks, strict=True):
+            quiver.set_offsets(pos[mask])
+            quiver.set_UVC(v[mask, 0], v[mask, 1])
     centre = np.median(pos, axis=0)
     half = max(100.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] + half, centre[1] - half)
-    ax.set_aspect("equal")
     ax.set_title(title, fontsize="small")
-    ax.grid(alpha=0.3)
+    return arrows
 
 
 def plot_sweep(path: str | os.PathLike[str], result: Mapping[str, Any]) -> None:

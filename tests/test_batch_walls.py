@@ -1,6 +1,9 @@
-"""Maze runs as one batch of worlds: the same episodes, bit for bit, as one run at a time."""
+"""Worlds with walls as one batch (maze runs, the obstacle course): the same episodes, bit
+for bit, as one world at a time."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,10 +11,18 @@ import pytest
 import boidlab.features.fast as features_fast
 from boidlab.core.batch import FlockBatch, collide_batch
 from boidlab.core.errors import BoidlabError
+from boidlab.core.leaders import one_flight
 from boidlab.core.maze import collide
 from boidlab.core.world import make_state
 from boidlab.experiments import batch_training
-from boidlab.experiments.batch_training import batchable_maze, fly_batch, train_maze_seeds
+from boidlab.experiments.batch_training import (
+    batchable,
+    batchable_maze,
+    fly_batch,
+    train_flock_seeds,
+    train_maze_seeds,
+)
+from boidlab.experiments.flock import StraightPath
 from boidlab.experiments.follow import FollowConfig, follow_setup
 from boidlab.experiments.maze import (
     MAZE_POLICIES,
@@ -25,9 +36,9 @@ from boidlab.experiments.maze import (
 )
 from boidlab.experiments.runner import run_episode
 from boidlab.experiments.seeding import Purpose, episode_stream
+from boidlab.experiments.split import SplitConfig, split_course, train_split
 from boidlab.features.base import Snapshot
 from boidlab.mazes import resolve_maze
-from boidlab.planning.leader import one_flight
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import FollowerRulesPolicy
 
@@ -182,6 +193,40 @@ def test_walls_stop_every_world_as_they_stop_a_world_alone():
         np.testing.assert_array_equal(moved.positions[w], alone.positions)
         np.testing.assert_array_equal(moved.speeds[w], alone.speeds)
         np.testing.assert_array_equal(touched[w], alone.touched)
+
+
+@pytest.mark.parametrize("over", [True, False], ids=["leader over the walls", "planned leader"])
+def test_flocks_trained_on_the_course_as_one_batch_learn_what_each_learns_alone(over):
+    config = SplitConfig()
+    config = replace(
+        config,
+        flock=replace(
+            config.flock,
+            episodes=2,
+            crowd_episodes=1,
+            steps=80,
+            follow=FollowConfig(episodes=2, steps=40),
+        ),
+    )
+    course = replace(split_course(config), leader_over_walls=over)
+    assert batchable(config.flock)
+    seeds = [0, 4]
+    batched = train_flock_seeds(config.flock, seeds, course=course)
+    for seed, result in zip(seeds, batched, strict=True):
+        alone = train_split(config, seed, course=course)
+        np.testing.assert_array_equal(result.policy.weights_, alone.policy.weights_)
+        np.testing.assert_array_equal(result.episode_rewards, alone.episode_rewards)
+        np.testing.assert_array_equal(result.episode_td_errors, alone.episode_td_errors)
+
+
+def test_straight_leaders_fly_as_one():
+    config = SplitConfig()
+    course = split_course(config)
+    flock = config.flock
+    a, b = (StraightPath(flock.leader, flock.world, course.maze) for _ in range(2))
+    assert one_flight([a, b]) and not one_flight([a])
+    other = replace(course.maze, goal=(course.maze.goal[0] - 2, course.maze.goal[1]))
+    assert not one_flight([a, StraightPath(flock.leader, flock.world, other)])
 
 
 def test_maze_runs_need_a_policy_each_that_does_not_learn(trained):
