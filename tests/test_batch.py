@@ -115,7 +115,7 @@ def test_a_batch_step_with_leader_controls_moves_each_leader_as_told(fast_path, 
 @pytest.mark.parametrize("n", [3, 16, 64, 65, 300])
 def test_batch_metrics_are_each_worlds_metrics(n):
     from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics_reference
-    from boidlab.metrics.kernels import batch_flock_metrics
+    from boidlab.metrics.kernels import batch_flock_metrics, flock_metrics
 
     batch = random_batch(5, n, n, np.sqrt(n * 3000.0))
     got = batch_flock_metrics(batch.positions, batch.headings, 0, 30.0, 60.0)
@@ -126,6 +126,9 @@ def test_batch_metrics_are_each_worlds_metrics(n):
         expected = [ref[m] for m in FLOCK_METRICS]
         np.testing.assert_allclose(got[w], expected, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(slow[w], expected, rtol=0, atol=0)
+        # and to the bit what the compiled metrics give the world alone
+        alone = flock_metrics(batch.positions[w], batch.headings[w], is_leader, 30.0, 60.0)
+        np.testing.assert_array_equal(got[w], alone)
 
 
 def reference_metrics(batch):

@@ -7,7 +7,7 @@ import pytest
 
 import boidlab.features.fast as features_fast
 from boidlab.core.batch import FlockBatch
-from boidlab.core.world import Role, WorldConfig, make_state
+from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
 from boidlab.experiments import batch_training
 from boidlab.experiments.batch_training import (
     batchable,
@@ -48,8 +48,9 @@ def assert_same_training(batched, alone):
         replace(SMALL, crowd_episodes=0),
         replace(SMALL, crowd_size=4, crowd_epsilon=0.3),
         replace(SMALL, features="flock-v2"),
+        replace(SMALL, features="flock-v2", episodes=1, crowd_size=12),
     ],
-    ids=["trio and crowd", "trio alone", "small crowd", "flock-v2"],
+    ids=["trio and crowd", "trio alone", "small crowd", "flock-v2", "flock-v2 crowd of 12"],
 )
 def test_seeds_trained_as_one_batch_learn_what_each_learns_alone(config):
     seeds = [0, 3, 8]
@@ -79,12 +80,14 @@ def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
 
 
 def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):
-    """flock-v2 in a crowd of 9 has no batch kernel, and without numba nothing does; both
+    """A follower on follow-v1 has no batch kernel, and without numba nothing does; both
     still train, seed by seed."""
-    v2 = replace(SMALL, features="flock-v2", episodes=1, crowd_episodes=1, crowd_size=9)
-    assert not batchable(v2)
-    for seed, result in zip([1, 2], train_flock_seeds(v2, [1, 2]), strict=True):
-        assert_same_training(result, train_flock(v2, seed))
+    v1 = replace(
+        SMALL, episodes=1, crowd_episodes=1, follow=replace(SMALL.follow, features="follow-v1")
+    )
+    assert not batchable(v1)
+    for seed, result in zip([1, 2], train_flock_seeds(v1, [1, 2]), strict=True):
+        assert_same_training(result, train_flock(v1, seed))
     monkeypatch.setattr(features_fast, "ENABLED", False)
     assert not batchable(SMALL)
     calls = []
@@ -140,8 +143,8 @@ def _state(batch, w):
 
 
 def test_batch_kernels_answer_each_world_as_alone():
-    """Decisions with kept features and new weights, follow-v2, flock-v2 and the rewards'
-    terms; worlds too big for batched flock-v2 are refused."""
+    """Decisions with kept features and new weights, follow-v2, flock-v2 (all pairs and
+    past them) and the rewards' terms."""
     batch = _worlds(5, 6, 0)
     rng = np.random.default_rng(1)
     birds = np.array([1, 3, 4])
@@ -174,11 +177,20 @@ def test_batch_kernels_answer_each_world_as_alone():
         alone = task.reward(_state(batch, w), _state(moved, w), birds)
         np.testing.assert_array_equal(rewards[w], alone)
         assert terms[0][w].dtype.kind == "i"
-    big = _worlds(2, 9, 3)
-    with pytest.raises(ValueError, match="up to 8 birds, not 9"):
-        features_fast.batch_flock_v2_features(
-            big.positions, big.headings, big.speeds, big.positions, birds, 0, WORLD
+    for n, spread in ((9, 40.0), (40, 60.0), (120, 300.0)):  # past all pairs: the grid
+        big = _worlds(3, n, 3, spread)
+        many = np.arange(1, n)
+        ahead = big.positions + big.velocities
+        heading = features_fast.batch_flock_v2_features(
+            big.positions, big.headings, big.speeds, ahead, many, 0, WORLD
         )
+        for w in range(3):
+            snap = Snapshot.of(_state(big, w), WORLD)
+            np.testing.assert_array_equal(heading[w], features_fast.flock_v2_features(snap, many))
+            reference = get_feature_set("flock-v2").compute(
+                snap, many, candidate_moves(snap.state, many, WORLD.max_speed)
+            )
+            np.testing.assert_allclose(heading[w], reference, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -35,7 +35,6 @@ from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
-from boidlab.core.neighbours import BRUTE_LIMIT
 from boidlab.core.world import FlockState, Role, candidate_moves
 from boidlab.experiments.flock import (
     LEADER,
@@ -63,6 +62,7 @@ from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH, wall_closeness
 from boidlab.mazes import resolve_maze
+from boidlab.metrics.flock import batch_flock_metrics
 from boidlab.policies import FollowerRulesPolicy, LinearQPolicy, Policy, RandomPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
@@ -76,11 +76,10 @@ def batchable(config: FlockConfig) -> bool:
     flocks of up to ``BRUTE_LIMIT`` birds) and the follower on follow-v2."""
     learner = get_feature_set(config.features)
     follower = get_feature_set(config.follow_config.features)
-    small = config.crowd_size <= BRUTE_LIMIT or not config.crowd_episodes
     if config.features.removesuffix(BIAS_SUFFIX) == "flock-walls-v1":
         learner = get_feature_set("flock-v1")  # its kernel, and the walls sensed beside it
     return (
-        (learner.kernel == "flock_v1" or (learner.kernel == "flock_v2" and small))
+        learner.kernel in ("flock_v1", "flock_v2")
         and follower.kernel == "follow_v2"
         and learner.fast is not None
         and follower.fast is not None
@@ -687,9 +686,7 @@ def batch_team(teams: list[Team], size: int, maze: Maze | None = None) -> _Batch
     if features.fast is None:
         return None
     kernel = "perceived" if noisy else features.kernel
-    if kernel in ("flock_v1", "follow_v2", "perceived") or (
-        kernel == "flock_v2" and size <= BRUTE_LIMIT
-    ):
+    if kernel in ("flock_v1", "flock_v2", "follow_v2", "perceived"):
         return _BatchTeam.of(teams)
     return None
 
@@ -891,6 +888,18 @@ def _metrics(
     roles: NDArray[np.int8],
 ) -> NDArray[np.float64]:
     """``task.step_metrics`` in every world (B, metrics), in ``task.metric_names``' order."""
+    if isinstance(task, FlockTask):
+        values = batch_flock_metrics(
+            after.positions,
+            after.headings,
+            LEADER,
+            task.config.world.crash_radius,
+            task.config.group_radius,
+        )
+        if task.maze is None:
+            return values
+        hits = np.zeros(before.shape[0]) if touched is None else touched.sum(axis=1)
+        return np.concatenate([values, hits[:, None]], axis=1)
     if isinstance(task, MazeTask):
         followers = np.flatnonzero(roles != Role.LEADER)
         d = distances(after.positions[:, followers], after.positions[:, LEADER, None])

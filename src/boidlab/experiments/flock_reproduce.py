@@ -9,17 +9,18 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
-from boidlab.experiments.batch_training import train_flock_seeds
+from boidlab.experiments.batch_training import fly_batch, train_flock_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
     FlockTrainResult,
-    evaluate_flock,
     evaluate_seeds,
+    flock_setup,
     follower_from_weights,
     make_flock_policy,
     train_flock,
 )
 from boidlab.experiments.parallel import run_jobs, train_variants
+from boidlab.experiments.seeding import Purpose, episode_streams
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
 from boidlab.storage.weights import WeightsFile
@@ -120,22 +121,21 @@ def _train_job(config: FlockConfig, seed: int) -> FlockTrainResult:
     return train_flock(config, seed)
 
 
-BATCHED = ("q", "q_eps0.2", "q_paper", "rules")
-"""Variants flown over all seeds as one batch of worlds at the sizes without a follower
-(:func:`boidlab.experiments.flock.evaluate_seeds`); the others fly seed by seed."""
-
-
 def _batch_job(
     config: FlockConfig,
     variant: str,
     weights: list[WeightsFile] | None,
+    trio_weights: list[WeightsFile],
     size: int,
     seeds: list[int],
     steps: int,
     keep_track: bool = False,
 ) -> list[tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], np.ndarray | None]]:
-    """_eval_job's answer for ``variant`` at each seed (weights: each seed's), all seeds
-    as one batch; ``keep_track``: the first seed's animation track too."""
+    """``variant`` at ``size`` for each seed (weights: each seed's; in the trio the
+    follower inside each seed's ``trio_weights`` beside it), all seeds as one batch of
+    worlds, each as :func:`evaluate_flock` flies it alone: per seed the mean of each
+    metric, the series, and for the first seed its snapshots (and with ``keep_track``,
+    its animation)."""
     name, _, epsilon = VARIANTS[variant]
     if weights is None:
         policies = [make_flock_policy(name, config)] * len(seeds)
@@ -143,51 +143,43 @@ def _batch_job(
         policies = [make_flock_policy(name, config, weights=w, epsilon=epsilon) for w in weights]
     shot = min(SNAPSHOT_STEP, steps) - 1
     frames = range(0, min(GIF_STEPS, steps), GIF_EVERY) if keep_track else range(0)
-    metrics, recorded = evaluate_seeds(
-        config, policies, size, seeds, steps, record_at=(0, shot, *frames)
-    )
+    if size == 3:  # the trio: the follower (bird 1) flies too
+        setups = [
+            flock_setup(
+                config,
+                policy,
+                size,
+                episode_streams(seed, Purpose.EVAL, 1)[0],
+                follower=follower_from_weights(fw),
+            )
+            for policy, seed, fw in zip(policies, seeds, trio_weights, strict=True)
+        ]
+        flown = fly_batch(setups, steps, metrics=True, record=True)
+        assert flown.positions is not None and flown.headings is not None
+        metrics = flown.metrics
+        first = [flown.positions[t] for t in (0, shot)], [flown.headings[t] for t in (0, shot)]
+        track_of = {t: (flown.positions[t], flown.headings[t]) for t in frames}
+    else:
+        metrics, recorded = evaluate_seeds(
+            config, policies, size, seeds, steps, record_at=(0, shot, *frames)
+        )
+        first = (
+            [recorded[t][0][0] for t in (0, shot)],
+            [recorded[t][1][0] for t in (0, shot)],
+        )
+        track_of = {t: (recorded[t][0][0], recorded[t][1][0]) for t in frames}
     out = []
     for k in range(len(seeds)):
         per_step = {m: metrics[m][k] for m in FLOCK_METRICS}
         totals = {m: float(v.mean()) for m, v in per_step.items()}
-        snaps = [recorded[0][0][k], recorded[0][1][k], recorded[shot][0][k], recorded[shot][1][k]]
+        snaps = [first[0][0], first[1][0], first[0][1], first[1][1]] if k == 0 else []
         track = None
         if keep_track and k == 0:
             track = np.stack(
-                [
-                    np.concatenate([recorded[t][0][0], recorded[t][1][0][:, None]], axis=-1)
-                    for t in frames
-                ]
+                [np.concatenate([track_of[t][0], track_of[t][1][:, None]], axis=-1) for t in frames]
             )
         out.append((totals, per_step, snaps, track))
     return out
-
-
-def _eval_job(
-    config: FlockConfig,
-    variant: str,
-    weights: WeightsFile | None,
-    follower_weights: WeightsFile,
-    size: int,
-    seed: int,
-    steps: int,
-) -> tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], None]:
-    """One seed's evaluation of ``variant``, as :func:`_batch_job` answers for a seed
-    (the variants and sizes that do not fly as one batch)."""
-    name, _, epsilon = VARIANTS[variant]
-    policy = make_flock_policy(name, config, weights=weights, epsilon=epsilon)
-    follower = follower_from_weights(follower_weights) if size == 3 else None
-    episode = evaluate_flock(config, policy, size, seed, steps, follower=follower, record=True)
-    assert episode.positions is not None and episode.headings is not None
-    totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
-    shot = min(SNAPSHOT_STEP, steps) - 1
-    snaps = [
-        episode.positions[0],
-        episode.headings[0],
-        episode.positions[shot],
-        episode.headings[shot],
-    ]
-    return totals, episode.metrics, snaps, None
 
 
 def reproduce_flock(
@@ -216,10 +208,9 @@ def reproduce_flock(
     )
 
     steps_of = dict(scale.eval_steps)
-    # Where no follower flies (sizes but 3), the Reynolds flock and the learned flocks on
-    # flock-v1 fly all seeds as one batch of worlds.
-    batched_sizes = [size for size in scale.sizes if size != 3]
-    batch_keys = [(size, v) for size in batched_sizes for v in BATCHED]
+    # Every variant at every size flies all seeds as one batch of worlds; the largest
+    # flocks first, so that the workers finish together.
+    batch_keys = [(size, v) for size in sorted(scale.sizes, reverse=True) for v in VARIANTS]
     batched = run_jobs(
         _batch_job,
         [
@@ -227,6 +218,7 @@ def reproduce_flock(
                 configs[VARIANTS[v][1] or LEARNED],
                 v,
                 [weights[(VARIANTS[v][1], s)] for s in seeds] if VARIANTS[v][1] else None,
+                [weights[(LEARNED, s)] for s in seeds] if size == 3 else [],
                 size,
                 list(seeds),
                 steps_of[size],
@@ -238,35 +230,13 @@ def reproduce_flock(
         desc="flock: evaluation, seeds as one batch",
         progress=progress,
     )
-    keys = [
-        (size, variant, s)
-        for size, _ in scale.eval_steps
-        for variant in VARIANTS
-        for s in seeds
-        if not (variant in BATCHED and size in batched_sizes)
-    ]
-    eval_jobs = [
-        (
-            configs[VARIANTS[variant][1] or LEARNED],
-            variant,
-            weights[(VARIANTS[variant][1], s)] if VARIANTS[variant][1] else None,
-            weights[(LEARNED, s)],
-            size,
-            s,
-            steps_of[size],
-        )
-        for size, variant, s in keys
-    ]
-    evaluated = run_jobs(
-        _eval_job, eval_jobs, workers=workers, desc="flock: evaluation", progress=progress
-    )
     runs: dict[int, dict[str, list[dict[str, float]]]] = {
         size: {v: [] for v in VARIANTS} for size in scale.sizes
     }
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
-    done = list(zip(keys, evaluated, strict=True))
+    done = []
     for (size, variant), per_seed in zip(batch_keys, batched, strict=True):
         done += [((size, variant, s), job) for s, job in zip(seeds, per_seed, strict=True)]
     order = {

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.cells import _grid, _query_cell
-from boidlab.core.geometry import vector_headings, wrap_degrees
+from boidlab.core.geometry import vector_headings
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
@@ -880,19 +880,29 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
     pairs, one kernel does the reference's operations in its order; the neighbours' mean
     heading is NumPy's own ``arctan2`` (its SIMD arctangent is not the C library's),
     between the two compiled calls. Above that, the flock-v1 kernel (:func:`flock_v1_features`,
-    to rounding the reference) and the reference's heading feature, whose cost is the
-    neighbour pairs and a few array operations."""
+    to rounding the reference) and the heading feature from the neighbours the grid of
+    cells finds, summed in the reference's order."""
     from boidlab.core.neighbours import BRUTE_LIMIT
-    from boidlab.features.flock import heading_change
 
     s, world = snapshot.state, snapshot.world
-    if s.n > BRUTE_LIMIT:
-        after = wrap_degrees(s.headings[birds, None] + ACTION_TURNS[None, :])  # as candidate_moves
-        return np.concatenate(
-            [flock_v1_features(snapshot, birds), heading_change(snapshot, birds, after)[..., None]],
-            axis=-1,
-        )
     m = birds.shape[0]
+    if s.n > BRUTE_LIMIT:
+        index = np.asarray(birds, dtype=np.int64)
+        head = np.ascontiguousarray(s.headings)
+        summed = np.empty((m, 2))
+        has = np.empty(m, np.bool_)
+        _grid_neighbour_headings(
+            np.ascontiguousarray(s.positions),
+            head,
+            index,
+            float(world.neighbour_radius),
+            summed,
+            has,
+        )
+        phi4 = _run_flock_v1(snapshot, birds, np.zeros(4), None, True)[0]
+        out = np.empty((m, N_ACTIONS, 5))
+        _with_heading_feature(phi4, head, index, vector_headings(summed), has, ACTION_TURNS, out)
+        return out
     pos = np.ascontiguousarray(s.positions)
     head = np.ascontiguousarray(s.headings)
     index = np.asarray(birds, dtype=np.int64)
@@ -917,6 +927,99 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
         out,
     )
     return out
+
+
+@njit(cache=True)
+def _grid_neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
+    """:func:`_neighbour_headings` for a flock the reference takes from the grid of cells
+    (above ``BRUTE_LIMIT`` birds): the same neighbours (squared distance against the
+    squared radius, as ``grid_pairs`` keeps a pair) and their heading vectors summed in
+    the reference's order (``np.bincount`` over the sorted pairs: the neighbours after
+    the bird, then those before it, each in index order)."""
+    to_rad = np.pi / 180.0
+    n = pos.shape[0]
+    ux = np.empty(n)
+    uy = np.empty(n)
+    for j in range(n):  # each bird's heading vector, once (heading_vectors' operations)
+        rad = head[j] * to_rad
+        ux[j] = np.sin(rad)
+        uy[j] = -np.cos(rad)
+    order, starts, _, nx, ny, x0, y0, inv = _grid(pos, neighbour_radius)
+    r2 = neighbour_radius * neighbour_radius
+    found = np.empty(n, np.int64)
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        cx = _query_cell(pos[b, 0], x0, inv, nx)
+        cy = _query_cell(pos[b, 1], y0, inv, ny)
+        lo = max(cx - 1, 0)
+        hi = min(cx + 1, nx - 1)
+        count = 0
+        for oy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+            for k in range(starts[oy * nx + lo], starts[oy * nx + hi + 1]):
+                j = order[k]
+                if j == b:
+                    continue
+                first, last = min(b, j), max(b, j)
+                ex = pos[first, 0] - pos[last, 0]
+                ey = pos[first, 1] - pos[last, 1]
+                if ex * ex + ey * ey < r2:
+                    found[count] = j
+                    count += 1
+        near = np.sort(found[:count])
+        sx = 0.0
+        sy = 0.0
+        for after in (True, False):
+            for k in range(count):
+                j = near[k]
+                if (j > b) == after:
+                    sx += ux[j]
+                    sy += uy[j]
+        out_sum[m, 0] = sx
+        out_sum[m, 1] = sy
+        out_has[m] = count > 0
+
+
+@njit(cache=True)
+def _with_heading_feature(phi4, head, birds, mean, has, turns, out):
+    """flock-v2 (M, 91, 5) from flock-v1's features (M, 4, 91) and each bird's
+    neighbours' mean heading: the reference's heading feature, its operations in order."""
+    to_rad = np.pi / 180.0
+    for m in range(birds.shape[0]):
+        b = birds[m]
+        d = _mod360(head[b] - mean[m])
+        now = min(d, 360.0 - d)
+        for a in range(turns.shape[0]):
+            for f in range(4):
+                out[m, a, f] = phi4[m, f, a]
+            d = _mod360(_mod360(head[b] + turns[a]) - mean[m])
+            out[m, a, 4] = (min(d, 360.0 - d) - now) * to_rad if has[m] else 0.0
+
+
+@njit(cache=True, inline="always")
+def _mod360(x):
+    """``x % 360.0`` (Python's and ``np.mod``'s, to the bit and the sign of zero) without
+    the division where x lies in (-360, 720), as headings and their differences do."""
+    if 0.0 <= x < 360.0:
+        return x + 0.0  # -0.0 becomes 0.0, as the modulo makes it
+    if 360.0 <= x < 720.0:
+        return x - 360.0  # exact (the two are within a factor 2)
+    if -360.0 < x < 0.0:
+        return x + 360.0  # the modulo's own last step: fmod leaves x, then adds 360
+    return x % 360.0
+
+
+@njit(cache=True, parallel=True)
+def _batch_grid_neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
+    """:func:`_grid_neighbour_headings` in each of B worlds, in parallel over worlds."""
+    for w in prange(pos.shape[0]):
+        _grid_neighbour_headings(pos[w], head[w], birds, neighbour_radius, out_sum[w], out_has[w])
+
+
+@njit(cache=True, parallel=True)
+def _batch_with_heading_feature(phi4, head, birds, mean, has, turns, out):
+    """:func:`_with_heading_feature` in each of B worlds, in parallel over worlds."""
+    for w in prange(phi4.shape[0]):
+        _with_heading_feature(phi4[w], head[w], birds, mean[w], has[w], turns, out[w])
 
 
 @njit(cache=True, parallel=True)
@@ -947,21 +1050,29 @@ def batch_flock_v2_features(
     leader: int,
     world: WorldConfig,
 ) -> NDArray[np.float64]:
-    """:func:`flock_v2_features` (B, M, 91, 5) in each of B worlds of at most
-    ``BRUTE_LIMIT`` birds (arrays (B, N, ...)), as each world alone computes them."""
+    """:func:`flock_v2_features` (B, M, 91, 5) in each of B worlds (arrays (B, N, ...)),
+    as each world alone computes them."""
     from boidlab.core.neighbours import BRUTE_LIMIT
 
     (b, n), m = headings.shape, birds.shape[0]
-    if n > BRUTE_LIMIT:
-        raise ValueError(f"batched flock-v2 takes worlds of up to {BRUTE_LIMIT} birds, not {n}")
     pos = np.ascontiguousarray(positions)
     head = np.ascontiguousarray(headings)
     index = np.asarray(birds, dtype=np.int64)
     summed = np.empty((b, m, 2))
     has = np.empty((b, m), np.bool_)
+    out = np.empty((b, m, N_ACTIONS, 5))
+    if n > BRUTE_LIMIT:
+        _batch_grid_neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
+        none = np.full((b, m), -1, np.intp)
+        phi4 = batch_flock_v1_decide(
+            positions, headings, speeds, predicted, birds, leader, world, np.zeros((b, 4)), none,
+            keep=True,
+        )[3]  # fmt: skip
+        mean = vector_headings(summed)  # NumPy's arctangent, as alone
+        _batch_with_heading_feature(phi4, head, index, mean, has, ACTION_TURNS, out)
+        return out
     _batch_neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
     mean = vector_headings(summed)  # NumPy's arctangent, as alone
-    out = np.empty((b, m, N_ACTIONS, 5))
     _batch_flock_v2_small(
         pos,
         head,

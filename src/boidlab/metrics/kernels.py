@@ -188,9 +188,11 @@ def flock_metrics(
 
 
 @njit(cache=True, parallel=True)
-def _batch_metrics(pos, head, leader, crash_radius, group_radius, out):
+def _batch_metrics(pos, head, leader, crash_radius, group_radius, out, nearest):
     """:func:`flock_metrics` of B worlds (B, N, ...) into ``out`` (B, 8), in parallel over
-    worlds; a lone bird's nearest neighbour by looking at every other bird."""
+    worlds; a lone bird's nearest neighbour by looking at every other bird. Above
+    ``ALL_PAIRS`` birds each bird's nearest distance goes into ``nearest`` (B, N) for
+    NumPy to average, as :func:`flock_metrics` does (its pairwise sum)."""
     n_worlds, n = head.shape
     is_leader = np.zeros(n, np.bool_)
     is_leader[leader] = True
@@ -199,10 +201,10 @@ def _batch_metrics(pos, head, leader, crash_radius, group_radius, out):
         if n <= ALL_PAIRS:
             _pair_metrics(pos[w], crash_radius, group_radius, out[w])
         else:
-            nearest = np.full(n, np.inf)
-            _grid_pair_metrics(pos[w], crash_radius, group_radius, nearest, out[w])
-            _nearest_of(pos[w], np.flatnonzero(np.isinf(nearest)), nearest)
-            out[w, NEAREST] = nearest.mean()
+            near = nearest[w]
+            near[:] = np.inf
+            _grid_pair_metrics(pos[w], crash_radius, group_radius, near, out[w])
+            _nearest_of(pos[w], np.flatnonzero(np.isinf(near)), near)
 
 
 def batch_flock_metrics(
@@ -214,7 +216,9 @@ def batch_flock_metrics(
 ) -> NDArray[np.float64]:
     """:func:`flock_metrics` of every world of a batch: positions (B, N, 2), headings
     (B, N), bird ``leader`` each world's leader. Returns (B, 8)."""
-    out = np.empty((headings.shape[0], 8))
+    b, n = headings.shape
+    out = np.empty((b, 8))
+    nearest = np.empty((b, n) if n > ALL_PAIRS else (b, 0))
     _batch_metrics(
         np.ascontiguousarray(positions, dtype=np.float64),
         np.ascontiguousarray(headings, dtype=np.float64),
@@ -222,5 +226,8 @@ def batch_flock_metrics(
         float(crash_radius),
         float(group_radius),
         out,
+        nearest,
     )
+    if n > ALL_PAIRS:
+        out[:, NEAREST] = nearest.mean(axis=1)
     return out
