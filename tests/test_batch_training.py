@@ -17,10 +17,17 @@ from boidlab.experiments.batch_training import (
     train_noisy_seeds,
 )
 from boidlab.experiments.flock import FlockConfig, FlockTask, train_flock
-from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.experiments.follow import (
+    FollowConfig,
+    evaluate_follow,
+    evaluate_follow_seeds,
+    make_policy,
+    train_follow,
+)
 from boidlab.experiments.memo import training_cache
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
+from boidlab.metrics.follow import summarize_follow
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
@@ -62,7 +69,12 @@ def test_seeds_trained_as_one_batch_learn_what_each_learns_alone(config):
 
 @pytest.mark.parametrize(
     "config",
-    [FollowConfig(episodes=3, steps=80), FollowConfig(episodes=2, steps=40, start_spread=30.0)],
+    [
+        FollowConfig(episodes=3, steps=80),
+        FollowConfig(episodes=2, steps=40, start_spread=30.0),
+        FollowConfig(features="follow-v1", episodes=3, steps=80),
+    ],
+    ids=["follow-v2", "follow-v2 spread", "follow-v1"],
 )
 def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
     seeds = [1, 2, 6]
@@ -73,10 +85,33 @@ def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
         assert result.policy.n_updates_ == alone.policy.n_updates_
         np.testing.assert_array_equal(result.episode_rewards, alone.episode_rewards)
         np.testing.assert_array_equal(result.episode_td_errors, alone.episode_td_errors)
-    v1 = FollowConfig(features="follow-v1", episodes=1, steps=30)
+    v1 = FollowConfig(features="follow-v1+bias", episodes=1, steps=30)
     assert not batchable_follow(v1)
     (result,) = train_follow_seeds(v1, [3])
     np.testing.assert_array_equal(result.policy.weights_, train_follow(v1, 3).policy.weights_)
+
+
+@pytest.mark.parametrize("name", ["q", "q_v1", "rules", "random"])
+def test_follow_runs_as_one_batch_are_the_runs_alone(name):
+    config = FollowConfig(episodes=2, steps=60)
+    features = "follow-v1" if name == "q_v1" else "follow-v2"
+    trained = train_follow(replace(config, features=features), 0)
+    weights = trained.weights_file(replace(config, features=features), 0)
+    seeds = [0, 3, 7]
+    policy_name = "q" if name.startswith("q") else name
+
+    def policy():
+        return make_policy(policy_name, config, weights=weights, epsilon=0.2)
+
+    batched = evaluate_follow_seeds(config, [policy() for _ in seeds], seeds, 120, record=True)
+    for k, seed in enumerate(seeds):
+        alone = evaluate_follow(config, policy(), seed, 120, record=k == 0)
+        assert batched[k].total_reward == alone.total_reward
+        for metric, values in alone.metrics.items():
+            np.testing.assert_array_equal(batched[k].metrics[metric], values)
+        assert summarize_follow(batched[k].metrics) == summarize_follow(alone.metrics)
+        if k == 0:
+            np.testing.assert_array_equal(batched[0].positions, alone.positions)
 
 
 def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):

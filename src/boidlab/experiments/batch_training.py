@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
+from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
@@ -56,13 +57,14 @@ from boidlab.experiments.follow import (
 )
 from boidlab.experiments.maze import MazeConfig, MazeTask, maze_setup, train_maze
 from boidlab.experiments.memo import keep, recall
-from boidlab.experiments.runner import Setup, Team
+from boidlab.experiments.runner import Episode, Setup, Team
 from boidlab.experiments.seeding import Purpose, episode_stream
 from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH, wall_closeness
 from boidlab.mazes import resolve_maze
 from boidlab.metrics.flock import batch_flock_metrics
+from boidlab.metrics.follow import COUNT_METRICS, follow_step_metrics
 from boidlab.policies import FollowerRulesPolicy, LinearQPolicy, Policy, RandomPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
@@ -107,9 +109,14 @@ def _flock_alone(config: FlockConfig, seed: int) -> FlockTrainResult:
 
 
 def batchable_follow(config: FollowConfig) -> bool:
-    """Whether :func:`train_follow_seeds` trains ``config`` as one batch here."""
-    features = get_feature_set(config.features)
-    return features.kernel == "follow_v2" and features.fast is not None
+    """Whether :func:`train_follow_seeds` trains ``config`` as one batch here: the
+    learner is on follow-v2 or follow-v1 (follow-v2's kernel gives both)."""
+    return config.features in ("follow-v1", "follow-v2") and _follow_kernel()
+
+
+def _follow_kernel() -> bool:
+    """Whether follow-v2's compiled kernel is usable here."""
+    return get_feature_set("follow-v2").fast is not None
 
 
 def train_follow_seeds(config: FollowConfig, seeds: Sequence[int]) -> list[TrainResult]:
@@ -160,8 +167,7 @@ def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
 def batchable_maze(config: MazeConfig) -> bool:
     """Whether :func:`train_maze_seeds` trains ``config`` as one batch here: the learner
     is on maze-v1 (with or without the bias) and follow-v2's kernel is usable."""
-    plain = config.features.removesuffix(BIAS_SUFFIX)
-    return plain == "maze-v1" and get_feature_set("follow-v2").fast is not None
+    return config.features.removesuffix(BIAS_SUFFIX) == "maze-v1" and _follow_kernel()
 
 
 def train_maze_seeds(config: MazeConfig, seeds: Sequence[int]) -> list[TrainResult]:
@@ -412,6 +418,40 @@ class BatchEpisode:
     positions: NDArray[np.float64] | None = None
     headings: NDArray[np.float64] | None = None
     speeds: NDArray[np.float64] | None = None
+
+    def episodes(self, roles: NDArray[np.int8]) -> list[Episode]:
+        """Each world's :class:`Episode` as ``run_episode`` reports it (one team scored;
+        the first world's with the recorded track); ``roles``: the birds' roles."""
+        out = [
+            Episode(
+                float(self.rewards[w].sum()),
+                {name: values[w] for name, values in self.metrics.items()},
+                self.final.world(w, roles),
+                rewards=self.rewards[w],
+                team_rewards=self.rewards[w][:, None],
+            )
+            for w in range(self.rewards.shape[0])
+        ]
+        if out and self.positions is not None:
+            out[0].positions, out[0].headings, out[0].speeds = (
+                self.positions,
+                self.headings,
+                self.speeds,
+            )
+        return out
+
+
+def fly_evaluation(
+    setups: list[Setup], policies: Sequence[Policy], steps: int, *, record: bool = False
+) -> list[Episode]:
+    """The evaluation episodes of ``setups`` (their ``policies`` must not learn) as one
+    batch: every team scored, each world's :class:`Episode` (see :func:`fly_batch`)."""
+    if any(getattr(p, "learning", False) for p in policies):
+        raise BoidlabError("a batch of evaluation runs flies policies that do not learn")
+    if not setups:
+        return []
+    flown = fly_batch(setups, steps, metrics=True, record=record, score_all=True)
+    return flown.episodes(setups[0].state.roles)
 
 
 def fly_batch(
@@ -678,10 +718,14 @@ def batch_team(teams: list[Team], size: int, maze: Maze | None = None) -> _Batch
     if any(p.feature_set.name != features.name for p in bases):  # type: ignore[attr-defined]
         return None
     plain = features.name.removesuffix(BIAS_SUFFIX)
-    walled = {"maze-v1": ("maze", "follow-v2"), "flock-walls-v1": ("flock_walls", "flock-v1")}
-    if not noisy and plain in walled and get_feature_set(walled[plain][1]).fast is not None:
+    derived = {  # feature sets computed from another's kernel: (kind, the kernel's set)
+        "follow-v1": ("follow_v1", "follow-v2"),
+        "maze-v1": ("maze", "follow-v2"),
+        "flock-walls-v1": ("flock_walls", "flock-v1"),
+    }
+    if not noisy and plain in derived and get_feature_set(derived[plain][1]).fast is not None:
         team = _BatchTeam.of(teams)
-        team.kernel, team.maze, team.bias = walled[plain][0], maze, plain != features.name
+        team.kernel, team.maze, team.bias = derived[plain][0], maze, plain != features.name
         return team
     if features.fast is None:
         return None
@@ -742,6 +786,12 @@ def _features(
     args = (batch.positions, batch.headings, batch.speeds)
     if team.kernel == "follow_v2":
         return fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+    if team.kernel == "follow_v1":  # follow-v2's change of distance, and inside the radius
+        v2 = fast.batch_follow_v2_features(*args, predicted, team.birds, LEADER, world)
+        phi = np.stack([v2[..., 0], (v2[..., 2] > 0.0).astype(np.float64)], axis=-1)
+        if team.bias:
+            phi = np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)
+        return phi
     if team.kernel == "flock_v2":
         return fast.batch_flock_v2_features(*args, predicted, team.birds, LEADER, world)
     if team.kernel in ("maze", "flock_walls"):
@@ -900,6 +950,22 @@ def _metrics(
             return values
         hits = np.zeros(before.shape[0]) if touched is None else touched.sum(axis=1)
         return np.concatenate([values, hits[:, None]], axis=1)
+    if isinstance(task, FollowTask):  # FollowTask.step_metrics
+        followers = np.flatnonzero(roles != Role.LEADER)
+        per_bird = follow_step_metrics(
+            distances(before.positions[:, followers], before.positions[:, LEADER, None]),
+            distances(after.positions[:, followers], after.positions[:, LEADER, None]),
+            after.headings[:, followers],
+            after.headings[:, LEADER, None],
+            task.config.metrics,
+        )
+        return np.stack(
+            [
+                per_bird[k].sum(axis=1) if k in COUNT_METRICS else per_bird[k].mean(axis=1)
+                for k in task.metric_names
+            ],
+            axis=1,
+        )
     if isinstance(task, MazeTask):
         followers = np.flatnonzero(roles != Role.LEADER)
         d = distances(after.positions[:, followers], after.positions[:, LEADER, None])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -223,6 +223,30 @@ def make_policy(
     return LinearQPolicy(
         weights.feature_set, weights.weights, epsilon=epsilon, n_updates=weights.n_updates
     )
+
+
+def evaluate_follow_seeds(
+    config: FollowConfig,
+    policies: Sequence[Policy],
+    seeds: Sequence[int],
+    steps: int,
+    *,
+    record: bool = False,
+) -> list[Episode]:
+    """``[evaluate_follow(config, p, s, steps) for p, s in ...]``, the same episodes, the
+    seeds flown as one batch of worlds (linear followers through the batch kernels,
+    rule-based ones in one array call, any other world by world:
+    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: the first seed's
+    positions, headings and speeds too."""
+    from boidlab.experiments.batch_training import fly_evaluation
+
+    if len(policies) != len(seeds):
+        raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")
+    setups = [
+        follow_setup(config, p, episode_streams(seed, Purpose.EVAL, 1)[0])
+        for p, seed in zip(policies, seeds, strict=True)
+    ]
+    return fly_evaluation(setups, policies, steps, record=record)
 
 
 def evaluate_follow(

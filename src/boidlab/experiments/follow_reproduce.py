@@ -16,7 +16,7 @@ from boidlab.experiments.follow import (
     LEADER,
     FollowConfig,
     TrainResult,
-    evaluate_follow,
+    evaluate_follow_seeds,
     make_policy,
     train_follow,
 )
@@ -74,16 +74,23 @@ def _train_job(config: FollowConfig, seed: int) -> TrainResult:
 def _eval_job(
     config: FollowConfig,
     policy_name: str,
-    weights: WeightsFile | None,
+    weights: list[WeightsFile | None],
     epsilon: float,
-    seed: int,
+    seeds: list[int],
     steps: int,
-) -> tuple[dict[str, float], np.ndarray]:
-    policy = make_policy(policy_name, config, weights=weights, epsilon=epsilon)
-    episode = evaluate_follow(config, policy, seed, steps, record=True)
-    assert episode.positions is not None
-    gap = distances(episode.positions[:, FOLLOWER], episode.positions[:, LEADER])
-    return summarize_follow(episode.metrics), gap
+) -> list[tuple[dict[str, float], np.ndarray | None]]:
+    """Each seed's run totals (``weights``: each seed's), all seeds as one batch of
+    worlds; the first seed's distance to the leader at every step too."""
+    policies = [make_policy(policy_name, config, weights=w, epsilon=epsilon) for w in weights]
+    episodes = evaluate_follow_seeds(config, policies, seeds, steps, record=True)
+    out: list[tuple[dict[str, float], np.ndarray | None]] = []
+    for k, episode in enumerate(episodes):
+        gap = None
+        if k == 0:
+            assert episode.positions is not None
+            gap = distances(episode.positions[:, FOLLOWER], episode.positions[:, LEADER])
+        out.append((summarize_follow(episode.metrics), gap))
+    return out
 
 
 def reproduce_follow(
@@ -122,22 +129,30 @@ def reproduce_follow(
         "rules": ("rules", None, 0.0),
         "random": ("random", None, 0.0),
     }
-    eval_jobs = [
-        (base, name, weights[(fs, s)] if fs else None, eps, s, scale.eval_steps)
-        for key, (name, fs, eps) in variants.items()
-        for s in seeds
-    ]
     evaluated = run_jobs(
-        _eval_job, eval_jobs, workers=workers, desc="follow: evaluation", progress=progress
+        _eval_job,
+        [
+            (
+                base,
+                name,
+                [weights[(fs, s)] if fs else None for s in seeds],
+                eps,
+                list(seeds),
+                scale.eval_steps,
+            )
+            for name, fs, eps in variants.values()
+        ],
+        workers=workers,
+        desc="follow: evaluation, seeds as one batch",
+        progress=progress,
     )
     per_variant: dict[str, list[dict[str, float]]] = {k: [] for k in variants}
     gaps: dict[str, np.ndarray] = {}
-    for job, (key, _), (totals, gap) in zip(
-        eval_jobs, [(k, s) for k in variants for s in seeds], evaluated, strict=True
-    ):
-        per_variant[key].append(totals)
-        if job[4] == seeds[0]:
-            gaps[key] = gap
+    for key, per_seed in zip(variants, evaluated, strict=True):
+        per_variant[key] = [totals for totals, _ in per_seed]
+        gap = per_seed[0][1]
+        assert gap is not None
+        gaps[key] = gap
     policies = {
         key: {m: summarize([run[m] for run in runs]) for m in FOLLOW_METRICS}
         for key, runs in per_variant.items()

@@ -241,36 +241,15 @@ def evaluate_maze_runs(
     any other policy world by world (see
     :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: the first run's
     positions, headings and speeds too."""
-    from boidlab.experiments.batch_training import fly_batch
+    from boidlab.experiments.batch_training import fly_evaluation
 
     if len(policies) != len(runs):
         raise BoidlabError(f"{len(runs)} runs need as many policies, got {len(policies)}")
-    if not runs:
-        return []
-    if any(getattr(p, "learning", False) for p in policies):
-        raise BoidlabError("evaluate_maze_runs flies policies that do not learn (learning=False)")
     setups = [
         maze_setup(config, maze, p, episode_streams(seed, Purpose.EVAL, run + 1)[run])
         for p, (seed, run) in zip(policies, runs, strict=True)
     ]
-    flown = fly_batch(setups, steps or config.steps, metrics=True, record=record, score_all=True)
-    roles = setups[0].state.roles
-    episodes = []
-    for w in range(len(setups)):
-        rewards = flown.rewards[w]
-        episodes.append(
-            Episode(
-                float(rewards.sum()),
-                {name: values[w] for name, values in flown.metrics.items()},
-                flown.final.world(w, roles),
-                rewards=rewards,
-                team_rewards=rewards[:, None],
-            )
-        )
-    if record:
-        episodes[0].positions = flown.positions
-        episodes[0].headings, episodes[0].speeds = flown.headings, flown.speeds
-    return episodes
+    return fly_evaluation(setups, policies, steps or config.steps, record=record)
 
 
 def summarize_maze_run(config: MazeConfig, episode: Episode) -> dict[str, float]:
