@@ -5,12 +5,13 @@
 What ``boidlab reproduce`` spends its time on: training the follower, the
 flocking trio and the crowd stage, the maze learner, and evaluating flocks of
 16, 64 and 256 and the maze followers; the Reynolds and the learned flock of 16,
-and the trio and crowd training, also as 10 seeds in one batch (per world and
-step). Each is a short real episode (the experiments' own functions), timed
-with the compiled kernels (the default) and with them switched off (the NumPy
-reference, the k-d tree for neighbours), in the same run; the figure is
-microseconds per step, the best of ``--repeats``. Printed, never asserted:
-these machines are noisy, compare the ratios.
+flock-v2 at 256, the trio and crowd training and the maze training (10 seeds)
+and the maze runs (200), also as one batch (per world and step). Each is a short
+real episode (the experiments' own functions), timed with the compiled kernels
+(the default) and with them switched off (the NumPy reference, the k-d tree for
+neighbours), in the same run; the figure is microseconds per step, the best of
+``--repeats``. Printed, never asserted: these machines are noisy, compare the
+ratios.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dataclasses import replace
 
 from boidlab.bench import machine
 from boidlab.core import neighbours
-from boidlab.experiments.batch_training import train_flock_seeds
+from boidlab.experiments.batch_training import train_flock_seeds, train_maze_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
     evaluate_flock,
@@ -33,7 +34,13 @@ from boidlab.experiments.flock import (
     train_flock,
 )
 from boidlab.experiments.follow import FollowConfig, train_follow
-from boidlab.experiments.maze import MazeConfig, evaluate_maze, make_maze_policy, train_maze
+from boidlab.experiments.maze import (
+    MazeConfig,
+    evaluate_maze,
+    evaluate_maze_runs,
+    make_maze_policy,
+    train_maze,
+)
 from boidlab.features import fast
 from boidlab.mazes import resolve_maze
 
@@ -89,11 +96,34 @@ def episodes() -> dict[str, tuple[Callable[[], object], int]]:
         lambda: train_flock_seeds(batch, range(10)),
         10 * 3 * STEPS,  # per world-step; the follower's 1 step is negligible
     )
+    v2 = replace(flock, features="flock-v2")
+    v2_weights = train_flock(replace(v2, episodes=1), 0, follower=follower).weights_file(v2, 0)
+    v2_learned = [make_flock_policy("q", v2, weights=v2_weights) for _ in range(10)]
+    runs["evaluate flock-v2 256"] = (
+        lambda: evaluate_flock(v2, v2_learned[0], 256, 0, STEPS // 4),
+        STEPS // 4,
+    )
+    runs["evaluate flock-v2 256, 10 seeds as one batch"] = (
+        lambda: evaluate_seeds(v2, v2_learned, 256, range(10), STEPS // 4),
+        10 * (STEPS // 4),
+    )
+    runs["train maze, 10 seeds as one batch"] = (
+        lambda: train_maze_seeds(maze, range(10)),
+        10 * STEPS,
+    )
     for name in ("q", "rules-walls"):
         policy = make_maze_policy(name, maze, weights=maze_weights)
         runs[f"evaluate maze {name}"] = (
             lambda p=policy: evaluate_maze(maze, test_maze, p, 0, 0, steps=STEPS),
             STEPS,
+        )
+        starts = [(s, r) for s in range(10) for r in range(20)]
+        batch_policies = [make_maze_policy(name, maze, weights=maze_weights) for _ in starts]
+        runs[f"evaluate maze {name}, 200 runs as one batch"] = (
+            lambda p=batch_policies, st=starts: evaluate_maze_runs(
+                maze, test_maze, p, st, steps=STEPS
+            ),
+            len(starts) * STEPS,
         )
     return runs
 

@@ -749,7 +749,7 @@ def team_actions(
     explore = np.empty((b, m), bool)
     uniform = np.empty((b, m), np.intp)
     for w, (p, su) in enumerate(zip(team.policies, setups, strict=True)):
-        explore[w], uniform[w] = exploration_draws(m, p.epsilon, su.streams.policy)
+        exploration_draws(m, p.epsilon, su.streams.policy, out=(explore[w], uniform[w]))
     override = np.where(explore, uniform, -1)
     args = (batch.positions, batch.headings, batch.speeds, predicted, team.birds, LEADER, world)
     if team.kernel == "flock_v1":

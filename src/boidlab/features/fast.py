@@ -563,13 +563,21 @@ def batch_decide_again(
 
 
 @njit(cache=True, inline="always")
-def _candidate_move(x0, y0, heading, speed, turn, dspeed, max_speed):
-    """Heading and place (x, y) after the action (turn, dspeed): the operations of
-    :func:`boidlab.core.world.candidate_moves`, in its order."""
+def _turned(heading, turn):
+    """The heading after ``turn`` and its unit vector (x, y): the operations of
+    :func:`boidlab.core.world.candidate_moves`, in its order. The actions come turn by
+    turn (seven speeds each), so the kernels call it once a turn, not once an action."""
     h = (heading + turn) % 360.0
-    s = min(max(speed + dspeed, 0.0), max_speed)
     rad = h * (np.pi / 180.0)
-    return h, x0 + s * np.sin(rad), y0 + s * -np.cos(rad)
+    return h, np.sin(rad), -np.cos(rad)
+
+
+@njit(cache=True, inline="always")
+def _moved(x0, y0, speed, dspeed, max_speed, ux, uy):
+    """Where a bird at (x0, y0) ends after changing its speed by ``dspeed`` and flying
+    along (ux, uy): :func:`boidlab.core.world.candidate_moves`' operations."""
+    s = min(max(speed + dspeed, 0.0), max_speed)
+    return x0 + s * ux, y0 + s * uy
 
 
 @njit(cache=True)
@@ -582,10 +590,13 @@ def _follow_v2_all(pos, head, speed, lead_x, lead_y, birds, turns, dspeeds, cras
         dx = pos[b, 0] - lead_x[0]
         dy = pos[b, 1] - lead_y[0]
         now = np.sqrt(dx * dx + dy * dy)
+        last = np.nan
+        ux = uy = 0.0
         for a in range(turns.shape[0]):
-            _, x, y = _candidate_move(
-                pos[b, 0], pos[b, 1], head[b], speed[b], turns[a], dspeeds[a], max_speed
-            )
+            if turns[a] != last:
+                last = turns[a]
+                _, ux, uy = _turned(head[b], last)
+            x, y = _moved(pos[b, 0], pos[b, 1], speed[b], dspeeds[a], max_speed, ux, uy)
             ex = x - lead_x[1]
             ey = y - lead_y[1]
             after = np.sqrt(ex * ex + ey * ey)
@@ -695,8 +706,13 @@ def _perceived_flock_v1(
         ex = ox - cx_now
         ey = oy - cy_now
         to_now = np.sqrt(ex * ex + ey * ey)
+        last = np.nan
+        ux = uy = 0.0
         for a in range(turns.shape[0]):
-            _, x, y = _candidate_move(ox, oy, head[b], speed[b], turns[a], dspeeds[a], max_speed)
+            if turns[a] != last:
+                last = turns[a]
+                _, ux, uy = _turned(head[b], last)
+            x, y = _moved(ox, oy, speed[b], dspeeds[a], max_speed, ux, uy)
             first = np.inf
             second = np.inf
             for j in range(n):
@@ -849,8 +865,13 @@ def _flock_v2_small(
         c1y = (py - pred[b, 1]) / others
         d = (head[b] - mean[m]) % 360.0
         now = min(d, 360.0 - d)
+        last = np.nan
+        h = ux = uy = 0.0
         for a in range(turns.shape[0]):
-            h, x, y = _candidate_move(bx, by, head[b], speed[b], turns[a], dspeeds[a], max_speed)
+            if turns[a] != last:
+                last = turns[a]
+                h, ux, uy = _turned(head[b], last)
+            x, y = _moved(bx, by, speed[b], dspeeds[a], max_speed, ux, uy)
             first = np.inf
             second = np.inf
             for j in range(n):

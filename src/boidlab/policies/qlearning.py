@@ -55,14 +55,24 @@ def epsilon_greedy(
 
 
 def exploration_draws(
-    m: int, epsilon: float, rng: np.random.Generator
+    m: int,
+    epsilon: float,
+    rng: np.random.Generator,
+    out: tuple[NDArray[np.bool_], NDArray[np.intp]] | None = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.intp]]:
     """The random part of epsilon-greedy for M birds: who explores (M,) and the uniform
-    action each would take (M,); always 2 M draws, in this order."""
+    action each would take (M,); always 2 M draws, in this order. ``out``: two arrays
+    (M,) to write them into (a batch's rows), returned."""
     if m == 1:  # the same two numbers as the size-1 draws, at a third of their cost
-        return np.array([rng.random() < epsilon]), np.array([rng.integers(0, N_ACTIONS)])
-    explore = rng.random(m) < epsilon
-    return explore, rng.integers(0, N_ACTIONS, size=m)
+        explore, uniform = out if out is not None else (np.empty(1, bool), np.empty(1, np.intp))
+        explore[0] = rng.random() < epsilon
+        uniform[0] = rng.integers(0, N_ACTIONS)
+        return explore, uniform
+    drawn = rng.random(m) < epsilon, rng.integers(0, N_ACTIONS, size=m)
+    if out is None:
+        return drawn
+    out[0][:], out[1][:] = drawn
+    return out
 
 
 def td_update(
