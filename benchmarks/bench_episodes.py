@@ -6,7 +6,7 @@ What ``boidlab reproduce`` spends its time on: training the follower, the
 flocking trio and the crowd stage, the maze learner, and evaluating flocks of
 16, 64 and 256 and the maze followers; the Reynolds and the learned flock of 16,
 flock-v2 at 256, the trio and crowd training and the maze training (10 seeds)
-and the maze runs (200), also as one batch (per world and step). Each is a short
+and the maze runs (50), also as one batch (per world and step). Each is a short
 real episode (the experiments' own functions), timed with the compiled kernels
 (the default) and with them switched off (the NumPy reference, the k-d tree for
 neighbours), in the same run; the figure is microseconds per step, the best of
@@ -117,9 +117,9 @@ def episodes() -> dict[str, tuple[Callable[[], object], int]]:
             lambda p=policy: evaluate_maze(maze, test_maze, p, 0, 0, steps=STEPS),
             STEPS,
         )
-        starts = [(s, r) for s in range(10) for r in range(20)]
+        starts = [(s, r) for s in range(10) for r in range(5)]
         batch_policies = [make_maze_policy(name, maze, weights=maze_weights) for _ in starts]
-        runs[f"evaluate maze {name}, 200 runs as one batch"] = (
+        runs[f"evaluate maze {name}, 50 runs as one batch"] = (
             lambda p=batch_policies, st=starts: evaluate_maze_runs(
                 maze, test_maze, p, st, steps=STEPS
             ),

@@ -1,23 +1,27 @@
-"""Learners trained over many seeds at once, as one batch of worlds.
+"""Episodes of many seeds at once, as one batch of worlds: training and evaluation.
 
 :func:`train_follow_seeds` (the follower), :func:`train_flock_seeds` (the flocking
-curriculum: the follower, the trio, the crowd stage) and :func:`train_noisy_seeds`
-(the curriculum under sensor noise) fly the episodes of B seeds in lockstep:
-world ``w`` is seed ``w``'s episode, its birds' arrays stacked (B, N, ...). Each
-step every world draws from its own streams, world by world and in the order its
-episode alone draws (the leader's turn, each team's explorers, each sensor's
-noise); everything else is one call for all worlds: the features, the choices
-and the TD updates of every team (compiled kernels that loop over the worlds
-around the per-world code, and NumPy's stacked matrix products, which multiply
-world by world as the plain ones do), the move and the rewards. So each seed
-learns the same weights, bit for bit, as it learns alone (the tests hold it to
-that), in a fraction of the time: a step of a small world costs mostly calls,
-and here B worlds share them.
+curriculum: the follower, the trio, the crowd stage; in the obstacle course too),
+:func:`train_noisy_seeds` (the curriculum under sensor noise) and
+:func:`train_maze_seeds` (the maze follower) fly the episodes of B seeds in
+lockstep: world ``w`` is seed ``w``'s episode, its birds' arrays stacked (B, N,
+...). Each step every world draws from its own streams, world by world and in the
+order its episode alone draws (the leader's turn, each team's explorers, each
+sensor's noise); everything else is one call for all worlds: the features, the
+choices and the TD updates of every team (compiled kernels that loop over the
+worlds around the per-world code, and NumPy's stacked matrix products, which
+multiply world by world as the plain ones do), the move, the walls and the
+rewards. So each seed learns the same weights, bit for bit, as it learns alone
+(the tests hold it to that), in a fraction of the time: a step of a small world
+costs mostly calls, and here B worlds share them.
 
-It applies to the linear learners on the compiled path, on follow-v2, flock-v1
-and flock-v2 (in flocks of up to 8 birds), without walls; anything else
-(follow-v1, the DQN, the maze, the obstacle course, numba missing) is trained
-seed by seed.
+:func:`fly_batch` is that episode loop for any teams (the evaluations use it
+through :func:`fly_evaluation`): batched linear learners, rule-based followers in
+one array call, random birds, any other policy world by world.
+
+Training batches the linear learners on the compiled path (follow-v1, follow-v2,
+flock-v1, flock-v2, maze-v1, flock-walls-v1); anything else (the DQN, numba
+missing) is trained seed by seed.
 """
 
 from __future__ import annotations
@@ -74,8 +78,8 @@ from boidlab.rewards import kernels as reward_kernels
 
 def batchable(config: FlockConfig) -> bool:
     """Whether :func:`train_flock_seeds` trains ``config`` as one batch here: the
-    compiled path is on and usable, the learner is on flock-v1 (or on flock-v2 in
-    flocks of up to ``BRUTE_LIMIT`` birds) and the follower on follow-v2."""
+    compiled path is on and usable, the learner is on flock-v1, flock-v2 or
+    flock-walls-v1 and the follower on follow-v2."""
     learner = get_feature_set(config.features)
     follower = get_feature_set(config.follow_config.features)
     if config.features.removesuffix(BIAS_SUFFIX) == "flock-walls-v1":

@@ -16,7 +16,7 @@ import numpy as np
 
 from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_seeds
 from boidlab.experiments.flock import FlockConfig, evaluate_seeds
-from boidlab.experiments.parallel import run_jobs, seed_shares
+from boidlab.experiments.parallel import batch_shares, run_jobs
 from boidlab.experiments.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
@@ -87,7 +87,7 @@ def reproduce_noise(
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
     out.mkdir(parents=True, exist_ok=True)
     kinds = (None, *NOISE_KINDS)
-    jobs = [(config, k, share) for k in kinds for share in seed_shares(seeds, workers)]
+    jobs = [(config, k, share) for k in kinds for share in batch_shares(seeds, workers, len(kinds))]
     trained = run_jobs(
         _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
