@@ -1,3 +1,14 @@
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def assert_same_learning(batched, alone):
+    """A learner trained in a batch of seeds against the same seed trained alone: the
+    same weights, updates, rewards and TD errors, to the bit."""
+    import numpy as np
+
+    np.testing.assert_array_equal(batched.policy.weights_, alone.policy.weights_)
+    assert batched.policy.n_updates_ == alone.policy.n_updates_
+    np.testing.assert_array_equal(batched.episode_rewards, alone.episode_rewards)
+    np.testing.assert_array_equal(batched.episode_td_errors, alone.episode_td_errors)

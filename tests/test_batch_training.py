@@ -31,6 +31,7 @@ from boidlab.metrics.follow import summarize_follow
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
+from conftest import assert_same_learning
 
 SMALL = FlockConfig(
     episodes=3, steps=60, crowd_episodes=2, follow=FollowConfig(episodes=2, steps=50)
@@ -39,10 +40,7 @@ WORLD = WorldConfig()
 
 
 def assert_same_training(batched, alone):
-    np.testing.assert_array_equal(batched.policy.weights_, alone.policy.weights_)
-    assert batched.policy.n_updates_ == alone.policy.n_updates_
-    np.testing.assert_array_equal(batched.episode_rewards, alone.episode_rewards)
-    np.testing.assert_array_equal(batched.episode_td_errors, alone.episode_td_errors)
+    assert_same_learning(batched, alone)
     np.testing.assert_array_equal(batched.follower.weights, alone.follower.weights)
     np.testing.assert_array_equal(batched.follower_rewards, alone.follower_rewards)
     assert batched.policy.learning is False and batched.policy.epsilon == 0.0
@@ -80,11 +78,7 @@ def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
     seeds = [1, 2, 6]
     assert batchable_follow(config)
     for seed, result in zip(seeds, train_follow_seeds(config, seeds), strict=True):
-        alone = train_follow(config, seed)
-        np.testing.assert_array_equal(result.policy.weights_, alone.policy.weights_)
-        assert result.policy.n_updates_ == alone.policy.n_updates_
-        np.testing.assert_array_equal(result.episode_rewards, alone.episode_rewards)
-        np.testing.assert_array_equal(result.episode_td_errors, alone.episode_td_errors)
+        assert_same_learning(result, train_follow(config, seed))
     v1 = FollowConfig(features="follow-v1+bias", episodes=1, steps=30)
     assert not batchable_follow(v1)
     (result,) = train_follow_seeds(v1, [3])

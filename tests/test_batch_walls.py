@@ -41,6 +41,7 @@ from boidlab.features.base import Snapshot
 from boidlab.mazes import resolve_maze
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import FollowerRulesPolicy
+from conftest import assert_same_learning
 
 SMALL = MazeConfig(episodes=2, steps=150)
 
@@ -54,11 +55,7 @@ def test_maze_learners_trained_as_one_batch_learn_what_each_learns_alone():
     seeds = [0, 2, 5]
     assert batchable_maze(SMALL)
     for seed, result in zip(seeds, train_maze_seeds(SMALL, seeds), strict=True):
-        alone = train_maze(SMALL, seed)
-        np.testing.assert_array_equal(result.policy.weights_, alone.policy.weights_)
-        assert result.policy.n_updates_ == alone.policy.n_updates_
-        np.testing.assert_array_equal(result.episode_rewards, alone.episode_rewards)
-        np.testing.assert_array_equal(result.episode_td_errors, alone.episode_td_errors)
+        assert_same_learning(result, train_maze(SMALL, seed))
         assert result.experiment == "maze" and result.policy.learning is False
 
 

@@ -481,7 +481,7 @@ def fly_batch(
     first = setups[0]
     world, maze, task = first.world, first.maze, first.task
     teams = [
-        _batch_team_of([su.teams[k] for su in setups], first.state.n, maze)
+        any_batch_team([su.teams[k] for su in setups], first.state.n, maze)
         for k in range(len(first.teams))
     ]
     scored = range(len(teams)) if score_all else (len(teams) - 1,)
@@ -570,7 +570,7 @@ class _Leaders:
         return turns, changes
 
 
-def _batch_team_of(teams: list[Team], size: int, maze: Maze | None) -> Any:
+def any_batch_team(teams: list[Team], size: int, maze: Maze | None) -> Any:
     """Team ``k`` of every world as one team of :func:`fly_batch`: batched linear
     learners (:func:`batch_team`), rule-based followers, random birds, or else the
     policies world by world."""

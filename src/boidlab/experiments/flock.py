@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.actions import decode
 from boidlab.core.config import (
     doc,
     require_choice,
@@ -36,7 +35,6 @@ from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
 from boidlab.features import fast, feature_set_names, get_feature_set
-from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
@@ -612,26 +610,14 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
 
     from boidlab.experiments import batch_training
 
-    team = batch_training.batch_team([su.teams[-1] for su in setups], setups[0].state.n)
-    if team is not None:
+    # batched linear learners, random birds, or any other policy world by world
+    team = batch_training.any_batch_team([su.teams[-1] for su in setups], setups[0].state.n, None)
 
-        def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            predicted = batch.positions
-            if world.predict_others != "current":
-                predicted = predicted + batch.velocities  # as predicted_positions places them
-            return decode(batch_training.team_actions(team, batch, predicted, setups, world))
-
-    else:
-        roles = setups[0].state.roles
-
-        def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            b = len(setups)
-            turns, speed_changes = np.empty((b, birds.shape[0])), np.empty((b, birds.shape[0]))
-            for w, (p, su) in enumerate(zip(policies, setups, strict=True)):
-                snapshot = Snapshot.of(batch.world(w, roles), world)
-                c = p.act(snapshot, birds, su.streams.policy)
-                turns[w], speed_changes[w] = c.turns, c.speed_changes
-            return turns, speed_changes
+    def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        predicted = batch.positions
+        if world.predict_others != "current":
+            predicted = predicted + batch.velocities  # as predicted_positions places them
+        return team.controls(batch, predicted, setups, world)  # type: ignore[no-any-return]
 
     return controls
 
