@@ -23,7 +23,7 @@ from boidlab.experiments.batch_training import (
     train_maze_seeds,
 )
 from boidlab.experiments.flock import StraightPath
-from boidlab.experiments.follow import FollowConfig, follow_setup
+from boidlab.experiments.follow import FollowConfig, evaluate_follow_seeds, follow_setup
 from boidlab.experiments.maze import (
     MAZE_POLICIES,
     MazeConfig,
@@ -235,3 +235,19 @@ def test_maze_runs_need_a_policy_each_that_does_not_learn(trained):
     with pytest.raises(BoidlabError, match="do not learn"):
         evaluate_maze_runs(SMALL, maze, [learner], [(0, 0)])
     assert evaluate_maze_runs(SMALL, maze, [], []) == []
+
+
+def test_a_batch_takes_worlds_of_one_kind_and_follow_runs_need_a_policy_each():
+    maze = resolve_maze("test")
+    policy = FollowerRulesPolicy()
+    setups = [maze_setup(SMALL, maze, policy, episode_stream(s, Purpose.EVAL, 0)) for s in (0, 1)]
+    follow = FollowConfig(steps=10)
+    other = follow_setup(follow, policy, episode_stream(0, Purpose.EVAL, 0))
+    other.teams.append(other.teams[0])
+    with pytest.raises(BoidlabError, match="same flock size and teams"):
+        fly_batch([setups[0], other], 5)
+    with pytest.raises(BoidlabError, match="at least one setup"):
+        fly_batch([], 5)
+    with pytest.raises(BoidlabError, match="2 seeds need as many policies"):
+        evaluate_follow_seeds(follow, [policy], [0, 1], 5)
+    assert evaluate_follow_seeds(follow, [], [], 5) == []

@@ -477,8 +477,17 @@ def fly_batch(
     wall check, then the rewards of the teams that learn and of the scored ones (the last
     team, or every team with ``score_all``) and, with ``metrics``, the task's metrics.
     """
+    if not setups:
+        raise BoidlabError("a batch of episodes needs at least one setup")
     b = len(setups)
     first = setups[0]
+    for su in setups[1:]:
+        if su.state.n != first.state.n or len(su.teams) != len(first.teams):
+            raise BoidlabError(
+                "the worlds of a batch need the same flock size and teams, got "
+                f"{first.state.n} birds in {len(first.teams)} teams and "
+                f"{su.state.n} in {len(su.teams)}"
+            )
     world, maze, task = first.world, first.maze, first.task
     teams = [
         any_batch_team([su.teams[k] for su in setups], first.state.n, maze)
