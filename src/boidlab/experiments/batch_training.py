@@ -591,15 +591,26 @@ def any_batch_team(teams: list[Team], size: int, maze: Maze | None) -> Any:
     )
 
 
+class _Unlearning:
+    """A batch team whose policies learn nothing: no rewards to take, nothing to close."""
+
+    learning = False
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        """Nothing learns."""
+
+    def finish(self, *args: Any) -> None:
+        """Nothing to close."""
+
+
 @dataclass
-class _RulesTeam:
+class _RulesTeam(_Unlearning):
     """Rule-based followers in every world (one follower rule, with the wall urge or
     without), decided in one array call: ``FollowerRulesPolicy.controls``."""
 
     birds: NDArray[np.intp]
     policy: FollowerRulesPolicy | WallAwareFollowerPolicy
     maze: Maze | None
-    learning: bool = False
 
     @classmethod
     def of(cls, teams: list[Team], maze: Maze | None) -> _RulesTeam | None:
@@ -642,19 +653,12 @@ class _RulesTeam:
             c = self.policy.controls(world, pos, head, speed, *leader)
         return c.turns.reshape(b, m), c.speed_changes.reshape(b, m)
 
-    def observe(self, rewards: NDArray[np.float64]) -> None:
-        """Rules learn nothing."""
-
-    def finish(self, *args: Any) -> None:
-        """Nothing to close."""
-
 
 @dataclass
-class _RandomTeam:
+class _RandomTeam(_Unlearning):
     """Birds taking uniform actions in every world, each world's from its own stream."""
 
     birds: NDArray[np.intp]
-    learning: bool = False
 
     @classmethod
     def of(cls, teams: list[Team]) -> _RandomTeam | None:
@@ -670,12 +674,6 @@ class _RandomTeam:
         for w, su in enumerate(setups):  # RandomPolicy.act's draws
             actions[w] = su.streams.policy.integers(0, N_ACTIONS, size=m)
         return ACTION_TURNS[actions], ACTION_SPEED_CHANGES[actions]
-
-    def observe(self, rewards: NDArray[np.float64]) -> None:
-        """Random birds learn nothing."""
-
-    def finish(self, *args: Any) -> None:
-        """Nothing to close."""
 
 
 @dataclass
