@@ -89,6 +89,34 @@ def test_compiled_reynolds_step_matches_the_reference(n, clustered):
     np.testing.assert_allclose(fast_controls.speed_changes, ref_controls.speed_changes, atol=1e-9)
 
 
+@pytest.mark.parametrize("layout", ["lattice", "stray", "one_clump"])
+def test_compiled_reynolds_controls_match_the_reference_on_awkward_grids(layout):
+    """Birds exactly on cell borders (a lattice one radius apart), a stray bird so far
+    off that the grid widens its cells, and a whole flock inside one cell; only some
+    birds asked for."""
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(5)
+    radius = WorldConfig().neighbour_radius
+    if layout == "lattice":
+        g = np.arange(12) * radius / 2
+        pos = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    elif layout == "stray":
+        pos = rng.uniform(0, 600, (400, 2))
+        pos[7] = (1e6, -3e5)
+    else:
+        pos = rng.normal(0, 4, (300, 2))
+    n = pos.shape[0]
+    state = make_state(pos, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
+    snap = Snapshot.of(state, WorldConfig())
+    birds = np.sort(rng.choice(np.arange(1, n), n // 3, replace=False))
+    policy = FlockRulesPolicy()
+    got = policy.act(snap, birds, rng)
+    ref = reference(lambda: policy.act(snap, birds, rng))
+    np.testing.assert_allclose((got.turns - ref.turns + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
+    np.testing.assert_allclose(got.speed_changes, ref.speed_changes, atol=1e-9)
+
+
 def test_compiled_steps_give_the_same_answer_on_one_or_two_threads():
     import numba
 

@@ -232,8 +232,10 @@ def check_targets(
 
 
 def machine() -> dict[str, object]:
-    """What ran the benchmark."""
+    """What ran the benchmark (and the heap headroom it kept, see boidlab.core.heap)."""
     import scipy
+
+    from boidlab.core.heap import headroom
 
     info: dict[str, object] = {
         "cpu": platform.processor() or platform.machine(),
@@ -242,6 +244,7 @@ def machine() -> dict[str, object]:
         "numpy": np.__version__,
         "scipy": scipy.__version__,
         "boidlab": __version__,
+        "heap_headroom_mb": headroom(),
     }
     try:
         import numba
@@ -262,6 +265,9 @@ def machine() -> dict[str, object]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the table; write the JSON."""
+    from boidlab.core.heap import keep_headroom
+
+    keep_headroom()
     parser = argparse.ArgumentParser(prog="boidlab bench", description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 256, 4096, 65536])
     parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement (1)")
@@ -314,7 +320,8 @@ def _run_and_report(args: argparse.Namespace) -> int:
     rows = run(args.sizes, args.seconds, ("reference", "fast"), args.cluster_limit)
     print(
         f"machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, "
-        f"NumPy {info['numpy']}, SciPy {info['scipy']}, numba {info['numba']}"
+        f"NumPy {info['numpy']}, SciPy {info['scipy']}, numba {info['numba']}; "
+        f"heap headroom {info['heap_headroom_mb'] or 0} MB"
     )
     print(
         f"{'birds':>7} {'layout':>9} {'method':>6} {'rules agent-steps/s':>20} "

@@ -770,6 +770,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the program; return its exit code."""
+    from boidlab.core.heap import keep_headroom
+
+    keep_headroom()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["bench"]:
         from boidlab.bench import main as bench

@@ -55,6 +55,7 @@ def _switches() -> dict[str, Any]:
     """What a worker must share with this process: the reproduction's training cache and
     the fast-path switches (a worker is not a copy of this process)."""
     from boidlab.core import neighbours
+    from boidlab.core.heap import headroom
     from boidlab.experiments.memo import ENV
     from boidlab.features import fast
 
@@ -62,12 +63,15 @@ def _switches() -> dict[str, Any]:
         "cache": os.environ.get(ENV),
         "fast": fast.ENABLED,
         "neighbours": neighbours.DEFAULT_METHOD,
+        "headroom": headroom(),
     }
 
 
 def _worker_start(switches: dict[str, Any]) -> None:
-    """In a worker process: this process's switches, and one thread each."""
+    """In a worker process: this process's switches, one thread each, and the heap's
+    headroom (:mod:`boidlab.core.heap`) as the command line keeps it."""
     from boidlab.core import neighbours
+    from boidlab.core.heap import keep_headroom
     from boidlab.experiments.memo import ENV
     from boidlab.features import fast
 
@@ -77,6 +81,8 @@ def _worker_start(switches: dict[str, Any]) -> None:
         os.environ[ENV] = switches["cache"]
     fast.ENABLED = switches["fast"]
     neighbours.DEFAULT_METHOD = switches["neighbours"]
+    if switches.get("headroom") is not None:
+        keep_headroom(switches["headroom"])
     one_thread_each()
 
 

@@ -19,6 +19,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.cells import _grid
 from boidlab.core.world import FlockState, WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
+from boidlab.features.fast import _mod360
 
 SCAN_MATH = {"reassoc", "contract", "nsz", "arcp"}
 """LLVM fast-math flags of the scans: reorder and fuse sums, no NaN or inf assumptions."""
@@ -33,18 +34,22 @@ def _scan(px, py, lo, hi, skip, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums):
     Branchless: every candidate computes its terms and a far one adds zeros.
     """
     count, svx, svy, spx, spy, sepx, sepy = sums
-    for k in range(lo, hi):
-        ex = px - sx[k]
-        ey = py - sy[k]
+    # slices, so that the loop runs from 0 and its loads are plain vector loads
+    xs, ys, us, ws, fs = sx[lo:hi], sy[lo:hi], vx[lo:hi], vy[lo:hi], flock[lo:hi]
+    own = skip - lo
+    for k in range(xs.shape[0]):
+        x, y = xs[k], ys[k]
+        ex = px - x
+        ey = py - y
         e2 = ex * ex + ey * ey
-        near = (e2 < r2) and (k != skip)
+        near = (e2 < r2) and (k != own)
         d = max(np.sqrt(e2), MIN_DISTANCE)
-        f = flock[k] if near else 0.0
+        f = fs[k] if near else 0.0
         count += f
-        svx += f * vx[k]
-        svy += f * vy[k]
-        spx += f * sx[k]
-        spy += f * sy[k]
+        svx += f * us[k]
+        svy += f * ws[k]
+        spx += f * x
+        spy += f * y
         push = sep_w * (sep_d / d - 1.0) / d if (near and d < sep_d) else 0.0
         sepx += ex * push
         sepy += ey * push
@@ -71,11 +76,51 @@ def _finish(
     desx += lead_w * lvx + pull / gap * tx
     desy += lead_w * lvy + pull / gap * ty
     want_speed = min(np.sqrt(desx * desx + desy * desy), max_speed)
-    want_head = np.rad2deg(np.arctan2(desx, -desy)) % 360.0
-    turn = ((want_head - head_b) + 180.0) % 360.0 - 180.0
+    want_head = _mod360(np.rad2deg(np.arctan2(desx, -desy)))
+    turn = _mod360((want_head - head_b) + 180.0) - 180.0
     return min(max(turn, -max_turn), max_turn), min(
         max(want_speed - speed_b, -max_dspeed), max_dspeed
     )
+
+
+@njit(cache=True, inline="always")
+def _gather_block(starts, nx, ny, gx, gy, sx, sy, vx, vy, flock, bx, by, bu, bw, bf):
+    """Copy the three runs (rows of three adjacent cells) around cell (gx, gy) into one
+    contiguous block ``b*``; the block's length, and where the cell's own row begins in
+    it less that row's start in the sorted arrays (a bird ``a`` of the cell is at
+    ``a + shift`` in the block)."""
+    lo_x = max(gx - 1, 0)
+    hi_x = min(gx + 1, nx - 1)
+    t = 0
+    shift = 0
+    for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+        lo, hi = starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]
+        if oy == gy:
+            shift = t - lo
+        for k in range(lo, hi):
+            bx[t] = sx[k]
+            by[t] = sy[k]
+            bu[t] = vx[k]
+            bw[t] = vy[k]
+            bf[t] = flock[k]
+            t += 1
+    return t, shift
+
+
+@njit(cache=True, inline="always")
+def _block_size(starts, nx, ny, gx, gy):
+    """How many birds the three runs around cell (gx, gy) hold."""
+    lo_x = max(gx - 1, 0)
+    hi_x = min(gx + 1, nx - 1)
+    t = 0
+    for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+        t += starts[oy * nx + hi_x + 1] - starts[oy * nx + lo_x]
+    return t
+
+
+BLOCKS = 64
+"""Shares of the flock (equal in birds, whole cells) that the grid kernel hands to
+threads; a fixed number, so that nothing depends on how many threads there are."""
 
 
 @njit(cache=True, parallel=True, fastmath=SCAN_MATH)
@@ -96,18 +141,20 @@ def _flock_rules(
 ):
     """The controls of every bird with ``slot[b] >= 0`` into ``out_*[slot[b]]``.
 
-    Birds are visited in cell order (neighbours in memory are neighbours in space),
-    in parallel over that order; each scans the three runs (rows of three adjacent
-    cells) around it, in the same order whatever the number of threads.
+    Birds are sorted by cell; the flock is cut into :data:`BLOCKS` shares of whole
+    cells, equal in birds, in parallel. For each cell the three runs around it are
+    copied into one contiguous block, and each bird of the cell scans that block in
+    one pass (one long SIMD loop instead of three short ones). The order of every
+    sum is the block's, whatever the number of threads.
     """
-    order, starts, cells, nx, ny, _, _, _ = _grid(pos, radius)
+    order, starts, _, nx, ny, _, _, _ = _grid(pos, radius)
     n = pos.shape[0]
     sx = np.empty(n)
     sy = np.empty(n)
     vx = np.empty(n)
     vy = np.empty(n)
     flock = np.empty(n)
-    for k in range(n):
+    for k in prange(n):
         o = order[k]
         sx[k] = pos[o, 0]
         sy[k] = pos[o, 1]
@@ -118,34 +165,55 @@ def _flock_rules(
     r2 = radius * radius
     lx, ly = pos[leader, 0], pos[leader, 1]
     lvx, lvy = vel[leader, 0], vel[leader, 1]
-    for a in prange(n):
-        b = order[a]
-        m = slot[b]
-        if m < 0:
-            continue
-        px, py = sx[a], sy[a]
-        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        gy, gx = divmod(cells[a], nx)
-        lo_x = max(gx - 1, 0)
-        hi_x = min(gx + 1, nx - 1)
-        for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
-            lo, hi = starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]
-            sums = _scan(px, py, lo, hi, a, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums)
-        out_turn[m], out_dspeed[m] = _finish(
-            sums,
-            px,
-            py,
-            lx,
-            ly,
-            lvx,
-            lvy,
-            head[b],
-            speed[b],
-            params,
-            max_speed,
-            max_turn,
-            max_dspeed,
+    n_cells = nx * ny
+    for share in prange(BLOCKS):
+        # the cells whose first bird falls in this share's equal part of the flock
+        c0 = np.searchsorted(starts[:n_cells], share * n // BLOCKS, side="left")
+        c1 = np.searchsorted(starts[:n_cells], (share + 1) * n // BLOCKS, side="left")
+        if share == BLOCKS - 1:
+            c1 = n_cells
+        cap = 0
+        for c in range(c0, c1):
+            if starts[c + 1] > starts[c]:
+                gy, gx = divmod(c, nx)
+                cap = max(cap, _block_size(starts, nx, ny, gx, gy))
+        bx, by, bu, bw, bf = (
+            np.empty(cap),
+            np.empty(cap),
+            np.empty(cap),
+            np.empty(cap),
+            np.empty(cap),
         )
+        for c in range(c0, c1):
+            if starts[c + 1] == starts[c]:
+                continue
+            gy, gx = divmod(c, nx)
+            t, shift = _gather_block(
+                starts, nx, ny, gx, gy, sx, sy, vx, vy, flock, bx, by, bu, bw, bf
+            )
+            for a in range(starts[c], starts[c + 1]):
+                b = order[a]
+                m = slot[b]
+                if m < 0:
+                    continue
+                px, py = sx[a], sy[a]
+                sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                sums = _scan(px, py, 0, t, a + shift, bx, by, bu, bw, bf, r2, sep_d, sep_w, sums)
+                out_turn[m], out_dspeed[m] = _finish(
+                    sums,
+                    px,
+                    py,
+                    lx,
+                    ly,
+                    lvx,
+                    lvy,
+                    head[b],
+                    speed[b],
+                    params,
+                    max_speed,
+                    max_turn,
+                    max_dspeed,
+                )
 
 
 @njit(cache=True, inline="always")
@@ -173,7 +241,7 @@ def _motion(pos, head, speed, extrapolate):
 @njit(cache=True, inline="always")
 def _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p):
     """boidlab.core.world.integrate for bird ``p``."""
-    h = (head[p] + turn[p]) % 360.0
+    h = _mod360(head[p] + turn[p])
     s = min(max(speed[p] + dspeed[p], 0.0), max_speed)
     hx, hy = _heading_vector(h)
     out_head[p] = h
