@@ -14,6 +14,7 @@ from boidlab.experiments.batch_training import (
     batchable_follow,
     train_flock_seeds,
     train_follow_seeds,
+    train_noisy_runs,
     train_noisy_seeds,
 )
 from boidlab.experiments.flock import FlockConfig, FlockTask, train_flock
@@ -251,6 +252,24 @@ def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(
         )
         assert_same_training(result, train_flock(config, seed, learner=learner))
         assert isinstance(result.policy, NoisyPolicy)
+
+
+def test_noise_models_mixed_in_one_batch_learn_what_each_learns_alone():
+    """Four models, a seed twice: each world senses through its own model (the delay
+    keeps its own past), and its follower is trained once per seed."""
+    config = replace(SMALL, crowd_size=4)
+    runs = [
+        (NoiseConfig("delay", 2.0), 3),
+        (NoiseConfig("gaussian", 0.25), 0),
+        (NoiseConfig("fov", 180.0), 3),
+        (NoiseConfig("delay", 2.0), 5),
+        (NoiseConfig("dropout", 0.5), 0),
+    ]
+    mixed = train_noisy_runs(config, runs)
+    for (noise, seed), result in zip(runs, mixed, strict=True):
+        (alone,) = train_noisy_runs(config, [(noise, seed)])  # one run: trained alone
+        assert_same_training(result, alone)
+        assert result.policy.noise == noise
 
 
 def test_seeds_are_shared_out_in_order_without_empty_shares():

@@ -2,7 +2,8 @@
 
 :func:`train_follow_seeds` (the follower), :func:`train_flock_seeds` (the flocking
 curriculum: the follower, the trio, the crowd stage; in the obstacle course too),
-:func:`train_noisy_seeds` (the curriculum under sensor noise) and
+:func:`train_noisy_seeds` and :func:`train_noisy_runs` (the curriculum under sensor
+noise, one model or a mix of them in one batch) and
 :func:`train_maze_seeds` (the maze follower) fly the episodes of B seeds in
 lockstep: world ``w`` is seed ``w``'s episode, its birds' arrays stacked (B, N,
 ...). Each step every world draws from its own streams, world by world and in the
@@ -211,10 +212,20 @@ def train_noisy_seeds(
     :func:`batchable`: the same results as ``train_flock(config, s, learner=learner)``
     with a fresh linear learner behind a :class:`NoisyPolicy` of ``noise`` seeded ``s``
     (the noise experiment's learners)."""
-    seeds = list(seeds)
-    if not batchable(config) or len(seeds) < 2:
-        return [train_flock(config, s, learner=_noisy_learner(config, noise, s)) for s in seeds]
-    return _train_batch(config, seeds, lambda s: _noisy_learner(config, noise, s))
+    return train_noisy_runs(config, [(noise, s) for s in seeds])
+
+
+def train_noisy_runs(
+    config: FlockConfig, runs: Sequence[tuple[NoiseConfig, int]]
+) -> list[FlockTrainResult]:
+    """:func:`train_noisy_seeds` for (noise model, seed) pairs of any models, all of them
+    one batch where :func:`batchable` (a bigger batch costs less a world): each run's
+    result is its own alone."""
+    runs = list(runs)
+    if not batchable(config) or len(runs) < 2:
+        return [train_flock(config, s, learner=_noisy_learner(config, n, s)) for n, s in runs]
+    seeds = [s for _, s in runs]
+    return _train_batch(config, seeds, lambda w: _noisy_learner(config, *runs[w]))
 
 
 def _noisy_learner(config: FlockConfig, noise: NoiseConfig, seed: int) -> NoisyPolicy:
@@ -235,15 +246,18 @@ def _train_batch(
     make_learner: Callable[[int], Any] | None = None,
     course: Course | None = None,
 ) -> list[FlockTrainResult]:
-    """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed,
-    trio and crowd stage in lockstep; ``make_learner(seed)``: the learning policy
-    (default: a fresh linear learner); ``course``: among its walls."""
+    """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed
+    (a seed may come more than once), trio and crowd stage in lockstep;
+    ``make_learner(w)``: world w's learning policy (default: a fresh linear learner);
+    ``course``: among its walls."""
     b = len(seeds)
-    followers = train_follow_seeds(config.follow_config, seeds)
+    once = list(dict.fromkeys(seeds))  # each follower trained once
+    trained = dict(zip(once, train_follow_seeds(config.follow_config, once), strict=True))
+    followers = [trained[s] for s in seeds]
     follower_files = [
         f.weights_file(config.follow_config, s) for f, s in zip(followers, seeds, strict=True)
     ]
-    learners = [make_learner(s) if make_learner else _learner(config) for s in seeds]
+    learners = [make_learner(w) if make_learner else _learner(config) for w in range(b)]
     flyers = [LinearQPolicy(f.feature_set, f.weights) for f in follower_files]
     total = config.training_episodes
     rewards, td = np.empty((b, total)), np.empty((b, total))
@@ -291,6 +305,34 @@ def _train_batch(
 
 
 @dataclass
+class _Senses:
+    """The worlds of a team that sense through one noise model: which worlds (in batch
+    order), their sensors, and the batches the team saw (for ``delay``)."""
+
+    noise: NoiseConfig
+    worlds: NDArray[np.intp]
+    sensors: list[Sensor]
+    past: deque[FlockBatch]
+
+    @classmethod
+    def of(cls, policies: list[NoisyPolicy]) -> list[_Senses]:
+        """The worlds grouped by noise model, in the order the models first appear."""
+        noises = list(dict.fromkeys(p.noise for p in policies))
+        groups = []
+        for noise in noises:
+            worlds = [w for w, p in enumerate(policies) if p.noise == noise]
+            groups.append(
+                cls(
+                    noise,
+                    np.array(worlds, dtype=np.intp),
+                    [policies[w].sensor for w in worlds],
+                    deque(maxlen=int(noise.strength) + 1),
+                )
+            )
+        return groups
+
+
+@dataclass
 class _BatchTeam:
     """One team of every world: its birds, each world's policy, and the state of the
     learning the policies would keep (weights (B, F), the pending transition)."""
@@ -306,9 +348,7 @@ class _BatchTeam:
     td_sums: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     td_counts: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
-    noise: NoiseConfig | None = None
-    sensors: list[Sensor] = field(default_factory=list)
-    past: deque[FlockBatch] = field(default_factory=deque)
+    senses: list[_Senses] = field(default_factory=list)
     maze: Maze | None = None
     bias: bool = False
 
@@ -329,9 +369,7 @@ class _BatchTeam:
         team.td_sums = np.zeros(len(policies))  # |TD| summed update by update, as alone
         team.td_counts = np.zeros(len(policies), np.int64)
         if noisy:
-            team.noise = wrapped[0].noise  # type: ignore[attr-defined]
-            team.sensors = [p.sensor for p in wrapped]  # type: ignore[attr-defined]
-            team.past = deque(maxlen=int(team.noise.strength) + 1)
+            team.senses = _Senses.of(wrapped)  # type: ignore[arg-type]
         return team
 
     def learn(self, next_values: NDArray[np.float64]) -> None:
@@ -391,8 +429,9 @@ class _BatchTeam:
                 p.n_updates_ = int(self.n_updates[w])
                 p._td_abs_sum, p._td_count = float(self.td_sums[w]), int(self.td_counts[w])
                 p._pending_phi = p._pending_rewards = None
-        for sensor in self.sensors:  # NoisyPolicy.end_episode
-            sensor.reset()
+        for senses in self.senses:  # NoisyPolicy.end_episode
+            for sensor in senses.sensors:
+                sensor.reset()
 
 
 def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -714,11 +753,12 @@ def batch_team(teams: list[Team], size: int, maze: Maze | None = None) -> _Batch
     if any) as one batched team, when its policies can act as one: linear Q-learners on
     one feature set with a batch kernel (follow-v2, flock-v1, flock-v2 up to
     ``BRUTE_LIMIT`` birds, maze-v1: follow-v2's kernel and the walls sensed for every
-    action at once), or such learners on flock-v1 behind one noise model; else None."""
+    action at once), or such learners on flock-v1 behind noise models (any mix, each
+    world its own); else None."""
     wrapped = [t.policy for t in teams]
     noisy = isinstance(wrapped[0], NoisyPolicy)
     if noisy:
-        if not all(isinstance(p, NoisyPolicy) and p.noise == wrapped[0].noise for p in wrapped):
+        if not all(isinstance(p, NoisyPolicy) for p in wrapped):
             return None
         bases = [p.base for p in wrapped]  # type: ignore[attr-defined]
     else:
@@ -863,12 +903,27 @@ def _view(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """:meth:`boidlab.policies.noisy.Sensor.view` in every world, each world's draws
     from its own sensor: where each observer sees the others now and one step on
-    (B, M, N, 2) and which it sees (B, M, N)."""
-    assert team.noise is not None
-    kind, s = team.noise.kind, float(team.noise.strength)
-    team.past.append(batch)
-    seen_batch = team.past[0] if kind == "delay" else batch
-    birds = team.birds
+    (B, M, N, 2) and which it sees (B, M, N). Worlds of different noise models are
+    sensed model by model."""
+    if len(team.senses) == 1:
+        return _sensed(team.senses[0], batch, team.birds, world)
+    (b, n), m = batch.shape, team.birds.shape[0]
+    positions, predicted = np.empty((b, m, n, 2)), np.empty((b, m, n, 2))
+    seen = np.empty((b, m, n), dtype=bool)
+    for senses in team.senses:
+        w = senses.worlds
+        part = FlockBatch(batch.positions[w], batch.headings[w], batch.speeds[w], batch.leader)
+        positions[w], predicted[w], seen[w] = _sensed(senses, part, team.birds, world)
+    return positions, predicted, seen
+
+
+def _sensed(
+    senses: _Senses, batch: FlockBatch, birds: NDArray[np.intp], world: Any
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`_view` of worlds that share one noise model (``batch``: those worlds)."""
+    kind, s = senses.noise.kind, float(senses.noise.strength)
+    senses.past.append(batch)
+    seen_batch = senses.past[0] if kind == "delay" else batch
     (b, n), m = batch.shape, birds.shape[0]
     rows = np.arange(m)
     own = batch.positions[:, birds]
@@ -880,7 +935,7 @@ def _view(
         d = np.hypot(rel[..., 0], rel[..., 1])
         angle = np.arctan2(rel[..., 1], rel[..., 0])
         scale, turn = np.empty((b, m, n)), np.empty((b, m, n))
-        for w, sensor in enumerate(team.sensors):
+        for w, sensor in enumerate(senses.sensors):
             scale[w] = sensor.rng.standard_normal((m, n))
             turn[w] = sensor.rng.standard_normal((m, n))
         d = np.maximum(d * (1.0 + s * scale), 0.0)
@@ -888,7 +943,7 @@ def _view(
         rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
     elif kind == "dropout" and s > 0:
         missed = np.empty((b, m, n))
-        for w, sensor in enumerate(team.sensors):
+        for w, sensor in enumerate(senses.sensors):
             missed[w] = sensor.rng.random((m, n))
         seen &= missed >= s
         seen[:, :, LEADER] = True

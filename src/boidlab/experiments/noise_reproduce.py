@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_seeds
+from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_runs
 from boidlab.experiments.flock import FlockConfig, evaluate_seeds
 from boidlab.experiments.parallel import batch_shares, run_jobs
 from boidlab.experiments.stats import format_summary, summarize, verdict
@@ -40,14 +40,32 @@ FLOCKS = ("q", "q_noisy", "rules")
 LABELS = {"q": "learned", "q_noisy": "learned under noise", "rules": "rules"}
 
 
-def _train_share(config: FlockConfig, kind: str | None, seeds: list[int]) -> list[WeightsFile]:
-    """The learners of ``seeds`` trained clean (``kind`` None) or under that noise at its
-    training strength, the seeds as one batch."""
-    if kind is None:
+def _train_share(
+    config: FlockConfig, kinds: tuple[str | None, ...], seeds: list[int]
+) -> list[WeightsFile]:
+    """The learners of ``seeds`` trained clean (``kinds`` (None,)) or under each noise
+    model of ``kinds`` at its training strength, every model's seeds in one batch;
+    in the order (kind, seed)."""
+    if kinds == (None,):
         results = train_flock_seeds(config, seeds)
     else:
-        results = train_noisy_seeds(config, NoiseConfig(kind, TRAIN_STRENGTH[kind]), seeds)
-    return [r.weights_file(config, s) for r, s in zip(results, seeds, strict=True)]
+        runs = [(NoiseConfig(k, TRAIN_STRENGTH[k]), s) for k in kinds for s in seeds]
+        results = train_noisy_runs(config, runs)
+    return [r.weights_file(config, s) for r, s in zip(results, seeds * len(kinds), strict=True)]
+
+
+def _training_jobs(
+    config: FlockConfig, seeds: list[int], workers: int
+) -> list[tuple[FlockConfig, tuple[str | None, ...], list[int]]]:
+    """The clean learners (shared with the flock experiment's, so often already
+    trained) as one job, and the noise models spread over the workers: a batch of
+    several models' seeds costs less a world than one model's alone (2 cores, 10
+    seeds: 27 against 34 to 42 microseconds a world-step)."""
+    groups = max(1, min(workers, len(NOISE_KINDS)))
+    kinds = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
+    noisy = [(config, k, list(seeds)) for k in kinds]
+    clean = [(config, (None,), share) for share in batch_shares(seeds, workers, len(kinds) + 1)]
+    return clean + noisy  # type: ignore[return-value]
 
 
 def _eval_share(
@@ -86,12 +104,11 @@ def reproduce_noise(
     """Train the clean and the noisy learners over ``seeds``; fly each at every strength."""
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
     out.mkdir(parents=True, exist_ok=True)
-    kinds = (None, *NOISE_KINDS)
-    jobs = [(config, k, share) for k in kinds for share in batch_shares(seeds, workers, len(kinds))]
+    jobs = _training_jobs(config, list(seeds), workers)
     trained = run_jobs(
         _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
-    train_keys = [(k, s) for _, k, share in jobs for s in share]
+    train_keys = [(k, s) for _, kinds, share in jobs for k in kinds for s in share]
     trained = [wf for share in trained for wf in share]
     weights = dict(zip(train_keys, trained, strict=True))
     (out / "weights").mkdir(exist_ok=True)

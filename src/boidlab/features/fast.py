@@ -680,8 +680,11 @@ def _perceived_flock_v1(
     out,
 ):  # fmt: skip
     """flock-v1 from each observer's own view (``boidlab.policies.noisy``), the
-    reference's operations in its order."""
+    reference's operations in its order. A bird whose squared distance (rounded) is
+    past the radius squared by far more than rounding is not within the radius: its
+    distance is not taken."""
     n = seen.shape[1]
+    far = radius * radius * (1.0 + 1e-9)
     for m in range(birds.shape[0]):
         b = birds[m]
         ox = pos[b, 0]
@@ -717,7 +720,11 @@ def _perceived_flock_v1(
             second = np.inf
             for j in range(n):
                 if seen[m, j]:
-                    d = np.hypot(x - seen_pred[m, j, 0], y - seen_pred[m, j, 1])
+                    gx = x - seen_pred[m, j, 0]
+                    gy = y - seen_pred[m, j, 1]
+                    if gx * gx + gy * gy >= far:  # surely not within the radius: skip
+                        continue
+                    d = np.hypot(gx, gy)
                     if d < radius:
                         if d < first:
                             second = first
