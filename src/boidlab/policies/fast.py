@@ -2,11 +2,14 @@
 around it, the urges of :mod:`boidlab.policies.flock_rules` summed bird by bird.
 
 The arithmetic is the reference's; only the order of the sums differs, so the
-controls agree to rounding (the tests hold them to 1e-9). The scan over a run of
-candidates is written without branches and compiled with reassociation allowed
-(:data:`SCAN_MATH`), so that it runs on SIMD lanes; the order of every sum is
-fixed by the cell order, never by the number of threads, so a step is the same
-bit for bit on 1 thread or 16.
+controls agree to rounding (the tests hold them to 1e-9). The scan over the
+candidates is written without branches, over slices (so that its loads are plain
+vector loads, not gathers), and compiled with reassociation allowed
+(:data:`SCAN_MATH`), so that it runs on SIMD lanes. On the grid (one world) the three
+runs of cells around a cell are copied once into one contiguous block that every
+bird of the cell scans in one pass. The order of every sum is fixed by the cell
+order, never by the number of threads, so a step is the same bit for bit on 1
+thread or 16.
 """
 
 from __future__ import annotations
