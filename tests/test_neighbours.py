@@ -212,6 +212,23 @@ def test_bench_checks_its_targets():
     }
 
 
+def test_a_bench_figure_is_the_best_of_its_runs():
+    """A step slowed down in the first run only: the figure is the later runs' rate."""
+    import time
+
+    from boidlab.bench import REPEATS, _timed
+
+    calls = []
+
+    def step():
+        calls.append(None)
+        time.sleep(0.01 if len(calls) <= 3 else 0.001)  # warm-up and the first run: slow
+
+    count, elapsed = _timed(step, 0.06)
+    assert count >= 2 and count / elapsed > 300  # not the first run's ~100 steps a second
+    assert len(calls) >= 1 + 2 * REPEATS
+
+
 def test_bench_prints_and_writes_figures(tmp_path, capsys):
     import json
 

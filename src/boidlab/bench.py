@@ -6,7 +6,8 @@ every bird, epsilon-greedy choice, TD update) for flocks of several sizes at
 a uniform density (about 10 neighbours within 30 units) and clustered (after
 200 steps of Reynolds flocking), with the NumPy reference (k-d tree, feature
 arrays) and the fast path (compiled cell grid and kernels) in the same run, so
-that their ratio is fair on a noisy machine.
+that their ratio is fair on a noisy machine; each figure is the best of three
+runs (:data:`REPEATS`).
 """
 
 from __future__ import annotations
@@ -44,15 +45,27 @@ def uniform_flock(n: int, rng: np.random.Generator) -> FlockState:
     )
 
 
+REPEATS = 3
+"""Each measurement is the best of this many runs of a third of its time (as timeit
+advises: on a shared machine the others' load only ever slows a run down)."""
+
+
 def _timed(step: Callable[[], None], seconds: float) -> tuple[int, float]:
+    """(steps, seconds) of the fastest of :data:`REPEATS` runs of ``step``, each of at
+    least ``seconds / REPEATS`` and 2 steps."""
     step()  # warm up (and compile)
-    count, start = 0, time.perf_counter()
-    while True:
-        step()
-        count += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds and count >= 2:
-            return count, elapsed
+    best = (0, np.inf)
+    for _ in range(REPEATS):
+        count, start = 0, time.perf_counter()
+        while True:
+            step()
+            count += 1
+            elapsed = time.perf_counter() - start
+            if elapsed >= seconds / REPEATS and count >= 2:
+                break
+        if count / elapsed > best[0] / best[1]:
+            best = (count, elapsed)
+    return best
 
 
 def rules_rate(state: FlockState, seconds: float) -> tuple[float, FlockState]:
@@ -270,7 +283,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     keep_headroom()
     parser = argparse.ArgumentParser(prog="boidlab bench", description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 256, 4096, 65536])
-    parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement (1)")
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=1.0,
+        help="time per measurement: the best of 3 runs of a third of it (1)",
+    )
     parser.add_argument(
         "--cluster-limit", type=int, default=4096, help="largest flock also timed clustered (4096)"
     )

@@ -15,7 +15,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
-from boidlab.core.cells import _grid, _query_cell
+from boidlab.core.cells import _grid, _query_cell, _sorted_copy
 from boidlab.core.geometry import vector_headings
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
@@ -24,9 +24,10 @@ ENABLED = True
 
 
 @njit(cache=True)
-def _near_list(bx, by, reach, pred, skip, order, starts, nx, ny, x0, y0, inv, out):
-    """Birds whose predicted place is within ``reach`` of (bx, by), into ``out``; their count.
-    (bx, by) may lie off the grid; its cells are at least ``reach`` wide."""
+def _near_list(bx, by, reach, sx, sy, skip, order, starts, nx, ny, x0, y0, inv, out):
+    """Birds whose predicted place (``sx``, ``sy``: in cell order) is within ``reach`` of
+    (bx, by), into ``out`` as positions in cell order; their count. (bx, by) may lie off
+    the grid; its cells are at least ``reach`` wide."""
     count = 0
     gx = _query_cell(bx, x0, inv, nx)
     gy = _query_cell(by, y0, inv, ny)
@@ -37,14 +38,11 @@ def _near_list(bx, by, reach, pred, skip, order, starts, nx, ny, x0, y0, inv, ou
     r2 = reach * reach
     for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
         for k in range(starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]):
-            p = order[k]
-            if p == skip:
-                continue
-            ex = bx - pred[p, 0]
-            ey = by - pred[p, 1]
-            if ex * ex + ey * ey < r2:
+            ex = bx - sx[k]
+            ey = by - sy[k]
+            if ex * ex + ey * ey < r2 and order[k] != skip:
                 if count < out.shape[0]:
-                    out[count] = p
+                    out[count] = k
                 count += 1
     return count
 
@@ -81,34 +79,37 @@ def _flock_v1_bird(
     (``near``, ``qx``, ``qy`` of any length, the rest (91,)) come from the caller.
     Loops over the actions are the inner ones, so that they run on SIMD lanes.
     Returns ``near`` (replaced when it was too short)."""
-    order, starts, nx, ny, x0, y0, inv = grid
+    order, starts, nx, ny, x0, y0, inv, sx, sy = grid
     sum_x, sum_y, sum_px, sum_py, others = sums
     reach = radius + max_speed
     bx, by = pos[b, 0], pos[b, 1]
-    count = _near_list(bx, by, reach, pred, b, order, starts, nx, ny, x0, y0, inv, near)
+    count = _near_list(bx, by, reach, sx, sy, b, order, starts, nx, ny, x0, y0, inv, near)
     if count > near.shape[0]:
         near = np.empty(2 * count, np.int64)
-        count = _near_list(bx, by, reach, pred, b, order, starts, nx, ny, x0, y0, inv, near)
+        count = _near_list(bx, by, reach, sx, sy, b, order, starts, nx, ny, x0, y0, inv, near)
     if count > qx.shape[0]:
         qx = np.empty(near.shape[0])
         qy = np.empty(near.shape[0])
     # Every candidate lies within max_speed of the bird, so a near bird farther than the
-    # second-nearest plus twice that can never be one of a candidate's two nearest.
-    d0a = np.inf
-    d0b = np.inf
+    # second-nearest plus twice that can never be one of a candidate's two nearest. The
+    # squared distances decide (the square root is monotonic: the same second-nearest,
+    # and the bound squared, with room for rounding, keeps every bird it kept).
+    e0a = np.inf
+    e0b = np.inf
     for k in range(count):
-        d0 = np.sqrt((bx - pred[near[k], 0]) ** 2 + (by - pred[near[k], 1]) ** 2)
-        if d0 < d0a:
-            d0a, d0b = d0, d0a
-        elif d0 < d0b:
-            d0b = d0
-    limit = d0b + 2.0 * max_speed + 1e-9
+        e0 = (bx - sx[near[k]]) ** 2 + (by - sy[near[k]]) ** 2
+        if e0 < e0a:
+            e0a, e0b = e0, e0a
+        elif e0 < e0b:
+            e0b = e0
+    limit = np.sqrt(e0b) + 2.0 * max_speed + 1e-9
+    bound = limit * limit * (1.0 + 1e-12)
     kept = 0
     for k in range(count):
-        p = near[k]
-        if np.sqrt((bx - pred[p, 0]) ** 2 + (by - pred[p, 1]) ** 2) <= limit:
-            qx[kept] = pred[p, 0]
-            qy[kept] = pred[p, 1]
+        j = near[k]
+        if (bx - sx[j]) ** 2 + (by - sy[j]) ** 2 <= bound:
+            qx[kept] = sx[j]
+            qy[kept] = sy[j]
             kept += 1
     rad = np.deg2rad(head[b])
     sh = np.sin(rad)
@@ -149,9 +150,11 @@ def _flock_v1_bird(
 def _flock_v1_world(pos, pred, radius, max_speed):
     """What flock-v1 needs of the whole world: the cell grid of the predicted places
     (cells as wide as the reach, so a bird's near birds lie in its own and the 8
-    adjacent) and the sums of the positions and the predicted places."""
+    adjacent, and the predicted places in cell order) and the sums of the positions and
+    the predicted places."""
     n = pos.shape[0]
     order, starts, _, nx, ny, x0, y0, inv = _grid(pred, radius + max_speed)
+    sx, sy = _sorted_copy(pred, order)
     sum_x = 0.0
     sum_y = 0.0
     sum_px = 0.0
@@ -161,7 +164,7 @@ def _flock_v1_world(pos, pred, radius, max_speed):
         sum_y += pos[p, 1]
         sum_px += pred[p, 0]
         sum_py += pred[p, 1]
-    return (order, starts, nx, ny, x0, y0, inv), (
+    return (order, starts, nx, ny, x0, y0, inv, sx, sy), (
         sum_x,
         sum_y,
         sum_px,
