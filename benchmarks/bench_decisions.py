@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from boidlab.core.heap import keep_headroom
 from boidlab.core.leaders import LeaderConfig, make_leader_path
 from boidlab.core.world import Role, WorldConfig, integrate, make_state
 from boidlab.experiments.seeding import Purpose, episode_streams
@@ -80,6 +81,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=2.0, help="time per size")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     args = parser.parse_args()
+    keep_headroom()  # as boidlab bench keeps it
     rows = [bench_q_step(n, args.seconds) for n in args.sizes]
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "

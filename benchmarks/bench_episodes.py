@@ -24,6 +24,7 @@ from dataclasses import replace
 
 from boidlab.bench import machine
 from boidlab.core import neighbours
+from boidlab.core.heap import keep_headroom
 from boidlab.experiments.batch_training import train_flock_seeds, train_maze_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
@@ -135,6 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
+    keep_headroom()  # as the reproduction's processes keep it
     runs = episodes()
     rows = []
     for name, (run, steps) in runs.items():

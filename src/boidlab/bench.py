@@ -18,7 +18,8 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -50,39 +51,44 @@ REPEATS = 3
 advises: on a shared machine the others' load only ever slows a run down)."""
 
 
+def _run_for(step: Callable[[], None], seconds: float, min_steps: int = 2) -> tuple[int, float]:
+    """(steps, seconds) of running ``step`` for at least ``seconds`` and ``min_steps``."""
+    count, start = 0, time.perf_counter()
+    while True:
+        step()
+        count += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds and count >= min_steps:
+            return count, elapsed
+
+
 def _timed(step: Callable[[], None], seconds: float) -> tuple[int, float]:
     """(steps, seconds) of the fastest of :data:`REPEATS` runs of ``step``, each of at
     least ``seconds / REPEATS`` and 2 steps."""
     step()  # warm up (and compile)
     best = (0, np.inf)
     for _ in range(REPEATS):
-        count, start = 0, time.perf_counter()
-        while True:
-            step()
-            count += 1
-            elapsed = time.perf_counter() - start
-            if elapsed >= seconds / REPEATS and count >= 2:
-                break
+        count, elapsed = _run_for(step, seconds / REPEATS)
         if count / elapsed > best[0] / best[1]:
             best = (count, elapsed)
     return best
 
 
-def rules_rate(state: FlockState, seconds: float) -> tuple[float, FlockState]:
-    """Agent-steps per second of the Reynolds flock step (decide and move every bird;
-    the leader flies straight on); also the state it reached."""
+def _rules_step(state: FlockState) -> Callable[[], None]:
+    """One Reynolds flock step a call (decide and move every bird; the leader flies
+    straight on), from ``state`` on."""
     policy = FlockRulesPolicy()
     box = {"s": state}
 
     def step() -> None:
         box["s"] = policy.step(box["s"], WORLD)
 
-    count, elapsed = _timed(step, seconds)
-    return state.n * count / elapsed, box["s"]
+    return step
 
 
-def q_rate(state: FlockState, seconds: float) -> float:
-    """Agent-decisions per second of the learning step (features, choice, TD update)."""
+def _q_step(state: FlockState) -> Callable[[], None]:
+    """One learning step a call (features, choice, TD update) of every bird but the
+    leader in ``state``."""
     policy = LinearQPolicy(
         get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], epsilon=0.2, learning=True
     )
@@ -95,8 +101,19 @@ def q_rate(state: FlockState, seconds: float) -> float:
         policy.act(snap, birds, rng)
         policy.observe(rewards)
 
-    count, elapsed = _timed(step, seconds)
-    return birds.size * count / elapsed
+    return step
+
+
+@contextmanager
+def _method(method: str) -> Iterator[None]:
+    """The reference (NumPy, the k-d tree) or the fast path (cell grid, kernels)."""
+    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
+    neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
+    fast.ENABLED = method != "reference"
+    try:
+        yield
+    finally:
+        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
 
 
 def clustered(state: FlockState, steps: int = 200) -> FlockState:
@@ -110,27 +127,33 @@ def clustered(state: FlockState, steps: int = 200) -> FlockState:
 def run(
     sizes: Sequence[int], seconds: float, methods: Sequence[str], cluster_limit: int
 ) -> list[dict]:
-    """One row per size, layout and method: {n, layout, method, rules_rate, q_rate}."""
-    rows = []
+    """One row per size, layout and method: {n, layout, method, rules_rate, q_rate}.
+
+    Every measurement is taken in :data:`REPEATS` rounds over all of them (each
+    round a third of its time) and is the best of its rounds: a burst of the
+    machine's other load slows one round of many measurements, not one measurement.
+    """
     rng = np.random.default_rng(0)
+    cases = []  # (its row, its figure, agents a step, one step a call)
+    rows: list[dict] = []
     for n in sizes:
         layouts = {"uniform": uniform_flock(n, rng)}
         if n <= cluster_limit:
             layouts["clustered"] = clustered(layouts["uniform"])
         for layout, state in layouts.items():
             for method in methods:
-                previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-                # reference: NumPy with the k-d tree; fast: the cell grid and compiled kernels
-                neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
-                fast.ENABLED = method != "reference"
-                try:
-                    r, _ = rules_rate(state, seconds)
-                    q = q_rate(state, seconds)
-                finally:
-                    neighbours.DEFAULT_METHOD, fast.ENABLED = previous
-                rows.append(
-                    {"n": n, "layout": layout, "method": method, "rules_rate": r, "q_rate": q}
-                )
+                row = {"n": n, "layout": layout, "method": method}
+                rows.append(row)
+                cases.append((row, "rules_rate", n, _rules_step(state)))
+                cases.append((row, "q_rate", n - 1, _q_step(state)))
+    for row, _, _, step in cases:
+        with _method(row["method"]):
+            step()  # warm up (and compile)
+    for _ in range(REPEATS):
+        for row, figure, agents, step in cases:
+            with _method(row["method"]):
+                count, elapsed = _run_for(step, seconds / REPEATS, min_steps=1)
+            row[figure] = max(row.get(figure, 0.0), agents * count / elapsed)
     return rows
 
 
@@ -143,17 +166,12 @@ def batch_rules_rate(worlds: int, size: int, seconds: float, method: str) -> flo
     batch = FlockBatch.stack([uniform_flock(size, rng) for _ in range(worlds)])
     policy = FlockRulesPolicy()
     box = {"b": batch}
-    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-    neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
-    fast.ENABLED = method != "reference"
 
     def step() -> None:
         box["b"] = policy.step_batch(box["b"], WORLD)
 
-    try:
+    with _method(method):
         count, elapsed = _timed(step, seconds)
-    finally:
-        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
     return worlds * size * count / elapsed
 
 
