@@ -23,7 +23,7 @@ from boidlab.features.base import MIN_DISTANCE, Snapshot
 ENABLED = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _near_list(bx, by, reach, sx, sy, skip, order, starts, nx, ny, x0, y0, inv, out):
     """Birds whose predicted place (``sx``, ``sy``: in cell order) is within ``reach`` of
     (bx, by), into ``out`` as positions in cell order; their count. (bx, by) may lie off
@@ -51,7 +51,7 @@ CHUNK = 32
 """Birds per task of the parallel loop (each task allocates its scratch once)."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _flock_v1_bird(
     b,
     pos,
