@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from boidlab.core import neighbours
 from boidlab.core.world import WorldConfig, make_state
@@ -388,3 +391,31 @@ def test_compiled_flock_v2_features_match_the_reference(n):
             np.testing.assert_array_equal(phi[..., 4], ref[..., 4])
         inside += int((phi[..., 0] > 0).sum())
     assert inside > 0  # some candidates come too close
+
+
+# Places on a lattice of a quarter of the neighbour radius: birds exactly on cell
+# borders and exactly at the radius from each other.
+_QUARTER = WorldConfig().neighbour_radius / 4
+_lattice = st.integers(min_value=-12, max_value=12).map(lambda v: v * _QUARTER)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    arrays(np.float64, st.tuples(st.integers(2, 50), st.just(2)), elements=_lattice),
+    st.integers(0, 2**32 - 1),
+)
+def test_the_reynolds_block_scan_misses_no_neighbour_on_cell_borders(points, seed):
+    """The grid kernel (each cell's block of three runs) against the reference, birds on
+    the cell borders and at the radius exactly."""
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(seed)
+    n = points.shape[0]
+    state = make_state(points, rng.uniform(0, 360, n), rng.uniform(0, 3, n), [0] + [1] * (n - 1))
+    snap = Snapshot.of(state, WorldConfig(predict_others="current"))
+    birds = np.arange(1, n)
+    policy = FlockRulesPolicy()
+    got = policy.act(snap, birds, rng)
+    ref = reference(lambda: policy.act(snap, birds, rng))
+    np.testing.assert_allclose((got.turns - ref.turns + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
+    np.testing.assert_allclose(got.speed_changes, ref.speed_changes, atol=1e-9)
