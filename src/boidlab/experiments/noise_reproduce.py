@@ -62,10 +62,11 @@ def _training_jobs(
     several models' seeds costs less a world than one model's alone (2 cores, 10
     seeds: 27 against 34 to 42 microseconds a world-step)."""
     groups = max(1, min(workers, len(NOISE_KINDS)))
-    kinds = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
-    noisy = [(config, k, list(seeds)) for k in kinds]
-    clean = [(config, (None,), share) for share in batch_shares(seeds, workers, len(kinds) + 1)]
-    return clean + noisy  # type: ignore[return-value]
+    kinds: list[tuple[str | None, ...]] = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
+    shares = batch_shares(seeds, workers, len(kinds) + 1)
+    return [(config, (None,), share) for share in shares] + [
+        (config, k, list(seeds)) for k in kinds
+    ]
 
 
 def _eval_share(
