@@ -87,16 +87,22 @@ def _finish(
 
 
 @njit(cache=True, inline="always")
+def _around(gx, gy, nx, ny):
+    """The columns and rows (first and last, on the grid) of cell (gx, gy) and its 8
+    neighbours."""
+    return max(gx - 1, 0), min(gx + 1, nx - 1), max(gy - 1, 0), min(gy + 1, ny - 1)
+
+
+@njit(cache=True, inline="always")
 def _gather_block(starts, nx, ny, gx, gy, sx, sy, vx, vy, flock, bx, by, bu, bw, bf):
     """Copy the three runs (rows of three adjacent cells) around cell (gx, gy) into one
     contiguous block ``b*``; the block's length, and where the cell's own row begins in
     it less that row's start in the sorted arrays (a bird ``a`` of the cell is at
     ``a + shift`` in the block)."""
-    lo_x = max(gx - 1, 0)
-    hi_x = min(gx + 1, nx - 1)
+    lo_x, hi_x, lo_y, hi_y = _around(gx, gy, nx, ny)
     t = 0
     shift = 0
-    for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+    for oy in range(lo_y, hi_y + 1):
         lo, hi = starts[oy * nx + lo_x], starts[oy * nx + hi_x + 1]
         if oy == gy:
             shift = t - lo
@@ -113,10 +119,9 @@ def _gather_block(starts, nx, ny, gx, gy, sx, sy, vx, vy, flock, bx, by, bu, bw,
 @njit(cache=True, inline="always")
 def _block_size(starts, nx, ny, gx, gy):
     """How many birds the three runs around cell (gx, gy) hold."""
-    lo_x = max(gx - 1, 0)
-    hi_x = min(gx + 1, nx - 1)
+    lo_x, hi_x, lo_y, hi_y = _around(gx, gy, nx, ny)
     t = 0
-    for oy in range(max(gy - 1, 0), min(gy + 1, ny - 1) + 1):
+    for oy in range(lo_y, hi_y + 1):
         t += starts[oy * nx + hi_x + 1] - starts[oy * nx + lo_x]
     return t
 
