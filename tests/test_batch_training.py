@@ -100,13 +100,13 @@ def test_follow_runs_as_one_batch_are_the_runs_alone(name):
 
     batched = evaluate_follow_seeds(config, [policy() for _ in seeds], seeds, 120, record=True)
     for k, seed in enumerate(seeds):
-        alone = evaluate_follow(config, policy(), seed, 120, record=k == 0)
+        alone = evaluate_follow(config, policy(), seed, 120, record=True)
         assert batched[k].total_reward == alone.total_reward
         for metric, values in alone.metrics.items():
             np.testing.assert_array_equal(batched[k].metrics[metric], values)
         assert summarize_follow(batched[k].metrics) == summarize_follow(alone.metrics)
-        if k == 0:
-            np.testing.assert_array_equal(batched[0].positions, alone.positions)
+        np.testing.assert_array_equal(batched[k].positions, alone.positions)
+        np.testing.assert_array_equal(batched[k].start.positions, alone.start.positions)
 
 
 def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):

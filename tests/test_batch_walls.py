@@ -79,20 +79,16 @@ def test_maze_runs_as_one_batch_are_the_runs_alone(trained, maze_name, name):
     batched = evaluate_maze_runs(SMALL, maze, policies, runs, record=True)
     for k, (seed, run) in enumerate(runs):
         policy = make_maze_policy(name, SMALL, weights=trained)
-        alone = evaluate_maze(SMALL, maze, policy, seed, run, record=k == 0)
+        alone = evaluate_maze(SMALL, maze, policy, seed, run, record=True)
         assert batched[k].total_reward == alone.total_reward
         for metric, values in alone.metrics.items():
             np.testing.assert_array_equal(batched[k].metrics[metric], values)
         np.testing.assert_array_equal(batched[k].rewards, alone.rewards)
         np.testing.assert_array_equal(batched[k].final.positions, alone.final.positions)
         assert summarize_maze_run(SMALL, batched[k]) == summarize_maze_run(SMALL, alone)
-    np.testing.assert_array_equal(batched[0].positions, alone_first(name, maze, trained))
-    assert batched[1].positions is None
-
-
-def alone_first(name, maze, trained):
-    policy = make_maze_policy(name, SMALL, weights=trained)
-    return evaluate_maze(SMALL, maze, policy, 0, 0, record=True).positions
+        np.testing.assert_array_equal(batched[k].positions, alone.positions)
+        np.testing.assert_array_equal(batched[k].headings, alone.headings)
+        np.testing.assert_array_equal(batched[k].start.positions, alone.start.positions)
 
 
 class _Hesitant(Policy):

@@ -72,6 +72,7 @@ def test_eval_baselines(policy, capsys):
 
 
 def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
+    from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.experiments import follow_reproduce
     from boidlab.experiments.reproduce import reproduce
 
@@ -79,7 +80,7 @@ def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
     original = follow_reproduce.DEFAULT_SCALE
     follow_reproduce.DEFAULT_SCALE = small
     try:
-        reproduce(["follow"], tmp_path, seeds=2, progress=False)
+        reproduce(["follow"], tmp_path, seeds=2, progress=False, authors=AuthorsProtocol.small())
     finally:
         follow_reproduce.DEFAULT_SCALE = original
     results = json.loads((tmp_path / "results.json").read_text())
@@ -98,11 +99,18 @@ def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
             assert len(s["per_seed"]) == 2 and s["ci95"][0] <= s["mean"] <= s["ci95"][1]
     assert results["paper"]["q"]["ideal_distance"] == 4773
     report = (tmp_path / "report.md").read_text()
-    assert "| ideal_distance | 4773 | 2956 |" in report
+    assert "| ideal_distance | 4773 | 2956 (logged 3956) |" in report
+    assert "| ideal_distance | rules | 2956¹ |" in report  # the three-way table
+    assert set(results["authors"]["policies"]) == {"q", "q_published", "rules"}
+    assert set(results["authors_definitions"]["policies"]) == set(results["policies"])
     for fig in ("learning_curves.png", "distance.png"):
         assert (tmp_path / "follow" / fig).stat().st_size > 1000
         assert f"follow/{fig}" in report
-    assert len(list((tmp_path / "follow" / "weights").glob("*.json"))) == 4
+    weights = sorted(p.name for p in (tmp_path / "follow" / "weights").glob("*.json"))
+    assert len(weights) == 6 and weights[:2] == [
+        "authors_follow_seed0.json",
+        "authors_follow_seed1.json",
+    ]
 
 
 def bad(capsys, *argv):

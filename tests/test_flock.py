@@ -155,6 +155,7 @@ def test_flock_bad_input(trained, capsys):
 
 
 def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch):
+    from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.experiments import flock_reproduce as fr
     from boidlab.experiments.reproduce import reproduce
 
@@ -162,7 +163,8 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
         fr, "DEFAULT_SCALE", fr.FlockScale(episodes=2, steps=40, eval_steps=((3, 60), (16, 60)))
     )
     monkeypatch.setattr(fr, "SNAPSHOT_STEP", 50)
-    reproduce(["flock"], tmp_path, seeds=2, progress=False)
+    small = AuthorsProtocol.small()
+    reproduce(["flock"], tmp_path, seeds=2, progress=False, authors=small)
     results = json.loads((tmp_path / "results.json").read_text())
     assert results["experiment"] == "flock" and results["seeds"] == [0, 1]
     assert set(results["sizes"]) == {"3", "16"}
@@ -184,6 +186,13 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     assert len(rules) == 2 and rules[0] != rules[1]
     report = (tmp_path / "report.md").read_text()
     assert "| separation | 0.164 | 0.258 |" in report
+    assert "| separation | learned | 0.164 |" in report  # the three-way table
+    authors = results["authors"]
+    assert set(authors["sizes"]) == {"3", "16"} and authors["birds"]["16"]["flock"] == 15
+    for size in ("3", "16"):
+        assert set(authors["sizes"][size]) == {"q", "q_published", "rules"}
+        assert set(results["authors_definitions"]["sizes"][size]) == set(results["sizes"][size])
+    assert authors["protocol"]["eval_steps"] == small.eval_steps
     for fig in (
         "learning_curves.png",
         "snapshots.png",

@@ -184,11 +184,12 @@ def test_maze_weights_are_refused_elsewhere(trained_maze, tmp_path, capsys):
 
 
 def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
+    from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.experiments import maze_reproduce as mr
     from boidlab.experiments.reproduce import reproduce
 
     monkeypatch.setattr(mr, "DEFAULT_SCALE", mr.MazeScale(episodes=2, steps=80, runs_per_seed=2))
-    reproduce(["maze"], tmp_path, seeds=2, progress=False)
+    reproduce(["maze"], tmp_path, seeds=2, progress=False, authors=AuthorsProtocol.small())
     results = json.loads((tmp_path / "results.json").read_text())
     assert results["experiment"] == "maze" and results["seeds"] == [0, 1]
     for maze in ("train", "test"):
@@ -199,4 +200,9 @@ def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
     assert results["paper"]["test"]["rules"] == -655115.11
     report = (tmp_path / "report.md").read_text()
     assert "| total_reward | -3792.56 | -592591 |" in report and "rules-walls" in report
+    assert "| total_reward, train maze | rules | -592591 |" in report  # the three-way table
+    authors = results["authors"]["mazes"]
+    assert set(authors) == {"train", "test"}
+    assert set(authors["train"]) == {"q", "q_published", "rules"}
+    assert authors["train"]["rules"]["total_reward"]["mean"] < 0
     assert (tmp_path / "maze" / "mazes.png").stat().st_size > 5000

@@ -181,7 +181,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="follow, flock, maze, split, noise, deep (default: all whose extras are installed)",
     )
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
-    rp.add_argument("--full", action="store_true", help="the paper's scale (slower)")
+    rp.add_argument(
+        "--full",
+        action="store_true",
+        help="longer runs: boidlab's protocol trains 100 episodes of 1200 steps (slower)",
+    )
+    rp.add_argument(
+        "--protocol",
+        default="both",
+        help="boidlab (boidlab's own choices), authors (as the authors' code did: "
+        "follow, flock and maze) or both (default)",
+    )
+    rp.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="authors.FIELD=VALUE",
+        help="change a setting of the authors' protocol, e.g. "
+        "authors.second_is_nearest=false (see docs/paper.md; repeatable)",
+    )
     rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
     rp.add_argument("--workers", type=int, help="processes to use (default: all cores)")
     rp.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -745,15 +764,19 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.experiments.parallel import default_workers
-    from boidlab.experiments.reproduce import reproduce
+    from boidlab.experiments.reproduce import protocols_of, reproduce
 
     workers = args.workers if args.workers is not None else default_workers()
     if workers < 1:
         raise BoidlabError(f"--workers must be at least 1, got {workers}")
+    protocols = protocols_of(args.protocol)
+    authors = _authors_protocol(args.overrides, protocols)
     out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     parts = ["boidlab reproduce", *args.experiments]
     parts += [f"--seeds {args.seeds}"] if args.seeds != 5 else []
     parts += ["--full"] if args.full else []
+    parts += [f"--protocol {args.protocol}"] if args.protocol != "both" else []
+    parts += [f"--set {o}" for o in args.overrides]
     parts += [f"--out {args.out}"] if args.out else []
     reproduce(
         args.experiments,
@@ -763,9 +786,46 @@ def _reproduce(args: argparse.Namespace) -> int:
         workers=workers,
         progress=not args.quiet,
         command=" ".join(parts),
+        protocol=args.protocol,
+        authors=authors,
     )
     print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
     return 0
+
+
+def _authors_protocol(overrides: list[str], protocols: tuple[str, ...]) -> Any:
+    """The authors' protocol with ``--set authors.FIELD=VALUE`` applied; any other section
+    is not a protocol's switch, and a switch of a protocol that does not run is refused."""
+    from dataclasses import fields
+
+    from boidlab.authors.protocol import SWITCHES, AuthorsProtocol
+    from boidlab.cli.overrides import apply_overrides
+
+    assignments = []
+    for item in overrides:
+        section, dot, rest = item.partition("=")[0].partition(".")
+        if section == "boidlab":
+            raise BoidlabError(
+                f"--set {item}: boidlab's protocol has no switches in reproduce; "
+                "its settings are the defaults of boidlab train and eval"
+            )
+        if section != "authors" or not dot or not rest:
+            raise BoidlabError(
+                f"--set {item}: reproduce takes only the authors' protocol's settings, "
+                "as authors.FIELD=VALUE"
+            )
+        if "authors" not in protocols:
+            raise BoidlabError(
+                f"--set {item}: the authors' protocol does not run with --protocol boidlab"
+            )
+        name = rest.partition("=")[0]
+        if name not in {f.name for f in fields(AuthorsProtocol)}:
+            raise BoidlabError(
+                f"--set {item}: the authors' protocol has no setting {name!r}; its switches "
+                f"are {', '.join(SWITCHES)} (every setting: docs/paper.md)"
+            )
+        assignments.append(item.partition(".")[2])
+    return apply_overrides(AuthorsProtocol(), assignments, where="--set authors:")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

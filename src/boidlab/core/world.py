@@ -80,6 +80,11 @@ class Role(IntEnum):
     RANDOM = 4
 
 
+LEARNED_ROLES: tuple[Role, ...] = (Role.LEARNER, Role.FOLLOWER)
+"""Roles of birds flown by a learned policy (the linear learner, a trained follower, a
+DQN): the birds a metric definition's learner heading offset applies to."""
+
+
 @dataclass(frozen=True)
 class FlockState:
     """The whole flock at one instant (structure of arrays).
@@ -126,18 +131,41 @@ def make_state(
     return FlockState(pos, head, spd, rol)
 
 
+def moved(
+    positions: ArrayLike,
+    headings: ArrayLike,
+    speeds: ArrayLike,
+    turns: ArrayLike,
+    speed_changes: ArrayLike,
+    max_speed: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Where birds end up after a turn and a speed change: the move of every bird,
+    broadcast over any leading axes.
+
+    positions (..., 2) world units; headings, speeds, turns (degrees) and
+    speed_changes (...). The new speed is clamped to [0, max_speed]; each bird moves
+    by its new speed along its new heading. Returns the new positions (..., 2),
+    headings in [0, 360) and speeds (...).
+    """
+    new_headings = wrap_degrees(np.asarray(headings) + np.asarray(turns, dtype=np.float64))
+    new_speeds = np.clip(
+        np.asarray(speeds) + np.asarray(speed_changes, dtype=np.float64), 0.0, max_speed
+    )
+    new_positions = np.asarray(positions) + new_speeds[..., None] * heading_vectors(new_headings)
+    return new_positions, new_headings, new_speeds
+
+
 def integrate(
     state: FlockState, turns: ArrayLike, speed_changes: ArrayLike, max_speed: float
 ) -> FlockState:
     """Apply every bird's turn and speed change, then move all birds at once.
 
-    turns: (N,) degrees; speed_changes: (N,) units per step. The new speed is
-    clamped to [0, max_speed]; each bird moves by its new speed along its new
-    heading. Returns a new state; ``state`` is unchanged.
+    turns: (N,) degrees; speed_changes: (N,) units per step (:func:`moved`).
+    Returns a new state; ``state`` is unchanged.
     """
-    headings = wrap_degrees(state.headings + np.asarray(turns, dtype=np.float64))
-    speeds = np.clip(state.speeds + np.asarray(speed_changes, dtype=np.float64), 0.0, max_speed)
-    positions = state.positions + speeds[:, None] * heading_vectors(headings)
+    positions, headings, speeds = moved(
+        state.positions, state.headings, state.speeds, turns, speed_changes, max_speed
+    )
     return FlockState(positions, headings, speeds, state.roles)
 
 
@@ -155,9 +183,14 @@ class Candidates:
 
 def candidate_moves(state: FlockState, birds: NDArray[np.intp], max_speed: float) -> Candidates:
     """The outcome of every action for every bird in ``birds`` (M,), in one array op."""
-    headings = wrap_degrees(state.headings[birds, None] + ACTION_TURNS[None, :])
-    speeds = np.clip(state.speeds[birds, None] + ACTION_SPEED_CHANGES[None, :], 0.0, max_speed)
-    positions = state.positions[birds, None, :] + speeds[..., None] * heading_vectors(headings)
+    positions, headings, speeds = moved(
+        state.positions[birds, None, :],
+        state.headings[birds, None],
+        state.speeds[birds, None],
+        ACTION_TURNS[None, :],
+        ACTION_SPEED_CHANGES[None, :],
+        max_speed,
+    )
     return Candidates(positions, headings, speeds)
 
 

@@ -41,7 +41,7 @@ from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
-from boidlab.core.world import FlockState, Role, candidate_moves
+from boidlab.core.world import LEARNED_ROLES, FlockState, Role, candidate_moves
 from boidlab.experiments.flock import (
     LEADER,
     Course,
@@ -452,35 +452,37 @@ def _base(policy: Any) -> Any:
 @dataclass
 class BatchEpisode:
     """What :func:`fly_batch` flew: per world and step the scored teams' summed reward
-    (B, T) and the task's metrics (name -> (B, T)); world 0's birds after each step
-    (positions (T, N, 2), headings and speeds (T, N)) when recorded; the last batch."""
+    (B, T) and the task's metrics (name -> (B, T)); when recorded, every world's birds
+    after each step (positions (T, B, N, 2), headings and speeds (T, B, N)); the worlds
+    at the start (one :class:`FlockState` a world) and the last batch."""
 
     rewards: NDArray[np.float64]
     metrics: dict[str, NDArray[np.float64]]
     final: FlockBatch
+    starts: list[FlockState] = field(default_factory=list)
     positions: NDArray[np.float64] | None = None
     headings: NDArray[np.float64] | None = None
     speeds: NDArray[np.float64] | None = None
 
     def episodes(self, roles: NDArray[np.int8]) -> list[Episode]:
         """Each world's :class:`Episode` as ``run_episode`` reports it (one team scored;
-        the first world's with the recorded track); ``roles``: the birds' roles."""
-        out = [
-            Episode(
+        its start, and its track when recorded); ``roles``: the birds' roles."""
+        out = []
+        for w in range(self.rewards.shape[0]):
+            episode = Episode(
                 float(self.rewards[w].sum()),
                 {name: values[w] for name, values in self.metrics.items()},
                 self.final.world(w, roles),
                 rewards=self.rewards[w],
                 team_rewards=self.rewards[w][:, None],
+                start=self.starts[w] if self.starts else None,
             )
-            for w in range(self.rewards.shape[0])
-        ]
-        if out and self.positions is not None:
-            out[0].positions, out[0].headings, out[0].speeds = (
-                self.positions,
-                self.headings,
-                self.speeds,
-            )
+            if self.positions is not None:
+                assert self.headings is not None and self.speeds is not None
+                episode.positions = self.positions[:, w]
+                episode.headings = self.headings[:, w]
+                episode.speeds = self.speeds[:, w]
+            out.append(episode)
         return out
 
 
@@ -540,8 +542,8 @@ def fly_batch(
     names = tuple(task.metric_names) if metrics else ()
     values = np.empty((b, steps, len(names)))
     if record:
-        track = np.empty((steps, first.state.n, 2)), np.empty((steps, first.state.n))
-        track_speeds = np.empty((steps, first.state.n))
+        track = np.empty((steps, b, first.state.n, 2)), np.empty((steps, b, first.state.n))
+        track_speeds = np.empty((steps, b, first.state.n))
     extrapolate = world.predict_others != "current"
     touched = None
     for t in range(steps):
@@ -566,9 +568,9 @@ def fly_batch(
             values[:, t] = _metrics(task, batch, after, touched, roles)
         if record:
             track[0][t], track[1][t], track_speeds[t] = (
-                after.positions[0],
-                after.headings[0],
-                after.speeds[0],
+                after.positions,
+                after.headings,
+                after.speeds,
             )
         batch = after
     predicted = batch.positions + batch.velocities if extrapolate else batch.positions
@@ -579,6 +581,7 @@ def fly_batch(
         rewards,
         {name: np.ascontiguousarray(values[..., k]) for k, name in enumerate(names)},
         batch,
+        [su.state for su in setups],
     )
     if record:
         flown.positions, flown.headings, flown.speeds = track[0], track[1], track_speeds
@@ -1024,6 +1027,7 @@ def _metrics(
             after.headings[:, followers],
             after.headings[:, LEADER, None],
             task.config.metrics,
+            learned=np.isin(roles[followers], LEARNED_ROLES),
         )
         return np.stack(
             [
@@ -1039,7 +1043,7 @@ def _metrics(
         hits = 0 if touched is None else touched[:, followers].sum(axis=1)
         out = np.empty((before.shape[0], 3))
         out[:, 0] = hits
-        out[:, 1] = np.sum((d >= band.ideal_min) & (d <= band.ideal_max), axis=1)
+        out[:, 1] = np.sum(band.in_band(d), axis=1)
         out[:, 2] = d.mean(axis=1)
         return out
     rows = []

@@ -275,10 +275,10 @@ def _save_model(
 def _verdicts(results: dict[str, Any], task: str) -> dict[str, list[str]]:
     """Metrics where DQN beats linear Q, loses to it, or neither is shown better."""
     by = results["tasks"][task]
-    out: dict[str, list[str]] = {"wins": [], "loses": [], "ties": []}
+    out: dict[str, list[str]] = {"wins": [], "loses": [], "ties": [], "few": []}
     for m in METRICS[task]:
         v = verdict(by["dqn"][m], by["linear"][m], HIGHER_IS_BETTER[task][m])
-        out[{"a": "wins", "b": "loses", "tie": "ties"}[v]].append(m)
+        out[{"a": "wins", "b": "loses", "tie": "ties", "few": "few"}[v]].append(m)
     return out
 
 
@@ -315,7 +315,7 @@ def deep_report(results: dict[str, Any], folder: str) -> str:
         ]
         for m in METRICS[t]:
             v = verdict(by["dqn"][m], by["linear"][m], HIGHER_IS_BETTER[t][m])
-            word = {"a": "DQN", "b": "linear", "tie": "tie"}[v]
+            word = {"a": "DQN", "b": "linear", "tie": "tie", "few": "-"}[v]
             cells = " | ".join(format_summary(by[p][m], ".4g") for p in POLICIES)
             lines.append(f"| {m} | {cells} | {word} |")
         tr = results["training"][t]

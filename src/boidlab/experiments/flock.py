@@ -263,6 +263,16 @@ def course_leader(config: FlockConfig, maze: Maze) -> LeaderPath:
 _PLANS: dict[tuple[int, LeaderConfig, WorldConfig], tuple[Maze, WaypointPath]] = {}
 
 
+def flock_roles(policy: str, size: int, follower: bool = False) -> NDArray[np.int8]:
+    """(size,) the roles of a flock of ``size`` flown by the policy called ``policy``: the
+    leader, the follower (bird 1) if there is one, then the policy's birds."""
+    n_follow = 1 if follower else 0
+    role = _ROLES.get(policy, Role.LEARNER)
+    return np.array(
+        [Role.LEADER] + [Role.FOLLOWER] * n_follow + [role] * (size - 1 - n_follow), np.int8
+    )
+
+
 def flock_setup(
     config: FlockConfig,
     policy: Policy,
@@ -280,9 +290,7 @@ def flock_setup(
     n_follow = 1 if follower is not None else 0
     if size - 1 - n_follow < 1:
         raise BoidlabError(f"a flock of {size} with a follower leaves no bird for the policy")
-    roles = [Role.FOLLOWER] * n_follow + [_ROLES.get(policy.name, Role.LEARNER)] * (
-        size - 1 - n_follow
-    )
+    roles = list(flock_roles(policy.name, size, follower is not None)[1:])
     state, path = start_flock(config, streams, roles, course)
     teams = [Team(np.arange(1 + n_follow, size), policy)]
     if follower is not None:

@@ -8,12 +8,16 @@ from typing import Any
 
 import numpy as np
 
+from boidlab.authors.protocol import AuthorsProtocol
+from boidlab.authors.reference import measured_by_their_code
 from boidlab.core.config import to_dict
+from boidlab.experiments import comparison
 from boidlab.experiments.batch_training import fly_batch, train_flock_seeds
 from boidlab.experiments.flock import (
     FlockConfig,
     FlockTrainResult,
     evaluate_seeds,
+    flock_roles,
     flock_setup,
     follower_from_weights,
     make_flock_policy,
@@ -22,7 +26,12 @@ from boidlab.experiments.flock import (
 from boidlab.experiments.parallel import run_jobs, train_variants
 from boidlab.experiments.seeding import Purpose, episode_streams
 from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
+from boidlab.metrics.flock import (
+    AUTHORS_FLOCK_METRICS,
+    FLOCK_METRICS,
+    HIGHER_IS_BETTER,
+    flock_metrics_over,
+)
 from boidlab.storage.weights import WeightsFile
 from boidlab.viz.plots import (
     animate_flock,
@@ -66,15 +75,16 @@ LABELS = {
     "q": "learned",
     "q_eps0.2": "learned eps 0.2",
     "q_flock-v2": "learned flock-v2",
-    "q_paper": "learned, paper's reward",
+    "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
 }
 
 
 def paper_literal(config: FlockConfig) -> FlockConfig:
-    """``config`` as Section 4.2 writes it: the rewards summed, the too-close radius
-    the crash radius, no crowd stage after the trio."""
+    """``config`` as the text of Section 4.2 reads: the rewards summed, the too-close
+    radius the crash radius, no crowd stage after the trio. (The authors' code did not
+    sum them: a crash replaced the other terms, as boidlab's default does.)"""
     return replace(
         config,
         crowd_episodes=0,
@@ -130,12 +140,20 @@ def _batch_job(
     seeds: list[int],
     steps: int,
     keep_track: bool = False,
-) -> list[tuple[dict[str, float], dict[str, np.ndarray], list[np.ndarray], np.ndarray | None]]:
+) -> list[
+    tuple[
+        dict[str, float],
+        dict[str, float],
+        dict[str, np.ndarray],
+        list[np.ndarray],
+        np.ndarray | None,
+    ]
+]:
     """``variant`` at ``size`` for each seed (weights: each seed's; in the trio the
     follower inside each seed's ``trio_weights`` beside it), all seeds as one batch of
     worlds, each as :func:`evaluate_flock` flies it alone: per seed the mean of each
-    metric, the series, and for the first seed its snapshots (and with ``keep_track``,
-    its animation)."""
+    metric, the same run measured by the authors' definitions, the series, and for the
+    first seed its snapshots (and with ``keep_track``, its animation)."""
     name, _, epsilon = VARIANTS[variant]
     if weights is None:
         policies = [make_flock_policy(name, config)] * len(seeds)
@@ -143,6 +161,8 @@ def _batch_job(
         policies = [make_flock_policy(name, config, weights=w, epsilon=epsilon) for w in weights]
     shot = min(SNAPSHOT_STEP, steps) - 1
     frames = range(0, min(GIF_STEPS, steps), GIF_EVERY) if keep_track else range(0)
+    sampled = range(0, steps, AUTHORS_FLOCK_METRICS.stride)
+    roles = flock_roles(name, size, follower=size == 3)
     if size == 3:  # the trio: the follower (bird 1) flies too
         setups = [
             flock_setup(
@@ -157,28 +177,40 @@ def _batch_job(
         flown = fly_batch(setups, steps, metrics=True, record=True)
         assert flown.positions is not None and flown.headings is not None
         metrics = flown.metrics
-        first = [flown.positions[t] for t in (0, shot)], [flown.headings[t] for t in (0, shot)]
-        track_of = {t: (flown.positions[t], flown.headings[t]) for t in frames}
+        first = (
+            [flown.positions[t, 0] for t in (0, shot)],
+            [flown.headings[t, 0] for t in (0, shot)],
+        )
+        track_of = {t: (flown.positions[t, 0], flown.headings[t, 0]) for t in frames}
+        picked = flown.positions[list(sampled)], flown.headings[list(sampled)]
     else:
         metrics, recorded = evaluate_seeds(
-            config, policies, size, seeds, steps, record_at=(0, shot, *frames)
+            config, policies, size, seeds, steps, record_at=(0, shot, *frames, *sampled)
         )
         first = (
             [recorded[t][0][0] for t in (0, shot)],
             [recorded[t][1][0] for t in (0, shot)],
         )
         track_of = {t: (recorded[t][0][0], recorded[t][1][0]) for t in frames}
+        picked = (
+            np.stack([recorded[t][0] for t in sampled]),
+            np.stack([recorded[t][1] for t in sampled]),
+        )
+    every_sample = replace(AUTHORS_FLOCK_METRICS, stride=1)  # the steps are picked already
     out = []
     for k in range(len(seeds)):
         per_step = {m: metrics[m][k] for m in FLOCK_METRICS}
         totals = {m: float(v.mean()) for m, v in per_step.items()}
+        theirs = flock_metrics_over(picked[0][:, k], picked[1][:, k], roles, every_sample)
         snaps = [first[0][0], first[1][0], first[0][1], first[1][1]] if k == 0 else []
         track = None
         if keep_track and k == 0:
             track = np.stack(
                 [np.concatenate([track_of[t][0], track_of[t][1][:, None]], axis=-1) for t in frames]
             )
-        out.append((totals, per_step, snaps, track))
+        out.append(
+            (totals, {m: float(v.mean()) for m, v in theirs.items()}, per_step, snaps, track)
+        )
     return out
 
 
@@ -189,12 +221,37 @@ def reproduce_flock(
     full: bool = False,
     workers: int = 1,
     progress: bool = True,
+    protocols: tuple[str, ...] = ("boidlab", "authors"),
+    authors: AuthorsProtocol | None = None,
 ) -> tuple[dict[str, Any], str]:
-    """Run the curriculum over ``seeds``, evaluate every size, write figures and weights."""
+    """Flocks under each of ``protocols``: boidlab's (run the curriculum over ``seeds``,
+    evaluate every size, write figures and weights) and the authors' (their flocks of 3
+    and 16, :mod:`boidlab.authors`)."""
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {"experiment": "flock", "seeds": list(seeds), "paper": PAPER}
+    if "boidlab" in protocols:
+        results.update(_boidlab_flock(out, seeds, full, workers, progress))
+    if "authors" in protocols:
+        from boidlab.authors.reproduce import authors_flock
+
+        results["authors"] = authors_flock(
+            authors or AuthorsProtocol(),
+            seeds,
+            PAPER,
+            out / "weights",
+            workers=workers,
+            progress=progress,
+        )
+    return results, flock_report(results, out.name)
+
+
+def _boidlab_flock(
+    out: Path, seeds: list[int], full: bool, workers: int, progress: bool
+) -> dict[str, Any]:
+    """boidlab's protocol: the results' keys ``steps``, ``steps_by_size``, ``sizes``,
+    ``authors_definitions`` and ``settings``, and the figures."""
     scale = FULL_SCALE if full else DEFAULT_SCALE
     base = FlockConfig(episodes=scale.episodes, steps=scale.steps)
-    out.mkdir(parents=True, exist_ok=True)
-
     configs = trained_configs(base)
     weights, curves = train_variants(
         _train_job,
@@ -233,6 +290,9 @@ def reproduce_flock(
     runs: dict[int, dict[str, list[dict[str, float]]]] = {
         size: {v: [] for v in VARIANTS} for size in scale.sizes
     }
+    measured: dict[int, dict[str, list[dict[str, float]]]] = {
+        size: {v: [] for v in VARIANTS} for size in scale.sizes
+    }
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
@@ -246,35 +306,24 @@ def reproduce_flock(
         )
     }
     done.sort(key=lambda item: order[item[0]])  # sizes, variants and seeds in their order
-    for (size, variant, s), (totals, per_step, snaps, kept) in done:
+    for (size, variant, s), (totals, theirs, per_step, snaps, kept) in done:
         runs[size][variant].append(totals)
+        measured[size][variant].append(theirs)
         if kept is not None:
             track = kept
         if s == seeds[0]:
             series[(size, variant)] = per_step
             snapshots[(size, variant)] = snaps
-    sizes = {
-        str(size): {
-            v: {m: summarize([r[m] for r in rs]) for m in FLOCK_METRICS}
-            for v, rs in by_variant.items()
+
+    def summaries(by_size: dict[int, dict[str, list[dict[str, float]]]]) -> dict[str, Any]:
+        return {
+            str(size): {
+                v: {m: summarize([r[m] for r in rs]) for m in FLOCK_METRICS}
+                for v, rs in by_variant.items()
+            }
+            for size, by_variant in by_size.items()
         }
-        for size, by_variant in runs.items()
-    }
-    results: dict[str, Any] = {
-        "experiment": "flock",
-        "steps": steps_of[PAPER_SIZES[-1]],
-        "steps_by_size": {str(k): v for k, v in scale.eval_steps},
-        "seeds": list(seeds),
-        "sizes": sizes,
-        "paper": PAPER,
-        "settings": {
-            "full": full,
-            "learned_features": LEARNED,
-            "trained": {name: to_dict(c) for name, c in configs.items()},
-            "eval_epsilon": EVAL_EPSILON,
-            "config": to_dict(base),
-        },
-    }
+
     _figures(out, curves, series, snapshots, seeds[0])
     if track is not None:
         animate_flock(
@@ -284,7 +333,19 @@ def reproduce_flock(
             np.arange(track.shape[1]) == 0,
             title=f"learned flock of {GIF_SIZE} (seed {seeds[0]})",
         )
-    return results, flock_report(results, out.name)
+    return {
+        "steps": steps_of[PAPER_SIZES[-1]],
+        "steps_by_size": {str(k): v for k, v in scale.eval_steps},
+        "sizes": summaries(runs),
+        "authors_definitions": {"sizes": summaries(measured)},
+        "settings": {
+            "full": full,
+            "learned_features": LEARNED,
+            "trained": {name: to_dict(c) for name, c in configs.items()},
+            "eval_epsilon": EVAL_EPSILON,
+            "config": to_dict(base),
+        },
+    }
 
 
 def _figures(
@@ -324,10 +385,86 @@ def _figures(
 
 
 def flock_report(results: dict[str, Any], folder: str) -> str:
-    """The flock section of report.md."""
+    """The flock section of report.md: the paper beside both protocols, then boidlab's
+    protocol in full (whichever protocols ran)."""
+    lines = ["## Flocking (paper Figures 6 and 7)", "", *_three_way(results), ""]
+    if "sizes" in results:
+        lines += _boidlab_section(results, folder)
+    return "\n".join(lines)
+
+
+def _three_way(results: dict[str, Any]) -> list[str]:
+    authors = results.get("authors")
+    measured = measured_by_their_code()["flock"]
+    n = len(results["seeds"])
+    lines = [
+        f"Mean [95% interval] over {n} seeds. " + comparison.LEGEND,
+        "",
+        "The authors' flock of 3 is the leader, the follower and one flock bird, measured "
+        "over the two that are not the leader; their flock of 16 is the leader, the "
+        "follower and 15 flock birds (17 birds), measured over the 16 that are not the "
+        "leader, every 10th of 5000 steps, separation counting pairs closer than 20. "
+        "boidlab's flock of N is N birds, the leader among them, measured over all N at "
+        "every step, separation counting pairs closer than 30; in its trio the follower "
+        "rides near 30 from the leader, so that pair alone gives the trio's separation, "
+        "whatever the third bird does.",
+        "",
+    ]
+    for size in PAPER_SIZES:
+        key = str(size)
+        rows = []
+        for metric in ("cohesion", "separation", "alignment"):
+            for policy, label in (("q", "learned"), ("rules", "rules")):
+                rows.append(
+                    comparison.Row(
+                        metric,
+                        label,
+                        PAPER[key][policy][metric],
+                        authors=comparison.pick(authors, "sizes", key, policy, metric),
+                        verdict=comparison.pick(
+                            authors, "reproduces", key, policy, metric, "verdict"
+                        )
+                        or "-",
+                        published=comparison.pick(authors, "sizes", key, "q_published", metric)
+                        if policy == "q"
+                        else None,
+                        measured=comparison.pick(measured, key, policy, metric),
+                        boidlab=comparison.pick(results, "sizes", key, policy, metric),
+                        boidlab_authors=comparison.pick(
+                            results,
+                            "authors_definitions",
+                            "sizes",
+                            key,
+                            "q_eps0.2" if policy == "q" else "rules",
+                            metric,
+                        ),
+                    )
+                )
+        lines += [
+            f"### Flock of {size} (paper Figure {6 if size == 3 else 7})",
+            "",
+            *comparison.table(rows),
+            "",
+        ]
+    lines += [
+        "The authors' metric adds 90 degrees to a learned bird's heading and measures a "
+        "rule bird's velocity from east: two frames, so in a mixed flock (the rule "
+        "birds and the learned follower) equation (2) compares headings a half-turn "
+        "apart. Their log notes '62?' beside the rule flock of 3 before the 20.37 the "
+        "paper prints; the shipped code gives the former. For the flock of 16 their log "
+        "has two rows, 'explore = 0' (cohesion 67.8, separation 0.176) and 'explore = .2' "
+        "(54.8, 0.164, the paper's); run as it ships, exploring at 0.2, their code gives "
+        "the first. Greedy, their flock birds pair up inside the crash radius, where only "
+        "the Crash-bird features are on, and fly off together (the paper's reason for "
+        "exploring at 0.2).",
+    ]
+    return lines
+
+
+def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
     seeds = results["seeds"]
     lines = [
-        "## Flocking (paper Figures 6 and 7)",
+        "### boidlab's protocol",
         "",
         "The curriculum of Section 4.2.4: a leader on a smooth random path, a follower "
         "trained to follow it, and a third bird that learns to flock with the two "
@@ -335,25 +472,29 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
         "leader and copies of the learned bird, each acting on its own. Metrics are "
         "averaged over the steps of a run (all birds, the leader included), then "
         f"over {len(seeds)} seeds: mean [95% interval]. Learned = greedy (epsilon 0) "
-        "unless marked; `flock-v2` adds one heading feature (beyond the paper).",
+        "unless marked; `flock-v2` adds one heading feature (beyond the paper). The "
+        "winner columns compare directions only (the paper's single runs have no "
+        "interval); where the paper's two figures are equal there is no direction to "
+        "compare.",
         "",
-        "Three choices differ from Section 4.2, and `learned, paper's reward` is the "
-        "same bird trained without them: the crash term of the reward replaces the "
-        "centroid and leader terms (`reward.combine=exclusive`; summed, a bird inside "
-        "another's radius is still paid for pressing toward the leader), and the "
-        "learner's too-close radius (its Crash-bird features and crash penalty) is "
-        "`world.too_close_factor` times the crash radius of 30 that the metrics count "
-        "(the Reynolds flock keeps its own separation distance of 45 for the same "
-        "reason). One stage is added after the trio (`crowd_episodes`): the learner "
-        "goes on learning in a flock of 6 among greedy copies of itself, where it "
-        "meets two neighbours at once far more often than in the trio. See "
+        "boidlab makes three choices, and `learned, the text read literally` is the "
+        "same bird trained without them. The crash term of the reward replaces the "
+        "centroid and leader terms (`reward.combine=exclusive`), as the authors' code "
+        "did, where the text of Section 4.2.3 sums them; the learner's too-close radius "
+        "(its Crash-bird features and crash penalty) is `world.too_close_factor` (1.25) "
+        "times the crash radius of 30, a margin for the error of predicting the others "
+        "a step ahead (the Reynolds flock keeps its own separation distance of 45 for "
+        "the same reason); and a stage follows the trio (`crowd_episodes`), in which the "
+        "learner goes on learning in a flock of 6 among greedy copies of itself. Read "
+        "literally, the text (terms summed, radius 30, no crowd) trains a flock that "
+        "crowds; that is boidlab's reading of the text, not what the authors ran. See "
         "docs/flocking.md.",
         "",
     ]
     for size, by_variant in results["sizes"].items():
         paper = results["paper"].get(size)
         steps = results["steps_by_size"][size]
-        title = f"### Flock of {size}, {steps} steps"
+        title = f"#### Flock of {size}, {steps} steps"
         if paper:
             title += f" (paper Figure {6 if size == '3' else 7})"
         lines += [title, ""]
@@ -362,12 +503,12 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
             head += "paper Q | paper rules | "
         head += " | ".join(LABELS[v] for v in VARIANTS) + " | winner (ours) |"
         if paper:
-            head += " winner (paper) | matches |"
+            head += " winner (paper) | same winner |"
         lines += [head, "|" + "---|" * (head.count("|") - 1)]
         for metric in FLOCK_METRICS:
             hib = HIGHER_IS_BETTER[metric]
             ours = verdict(by_variant["q"][metric], by_variant["rules"][metric], hib)
-            ours_name = {"a": "learned", "b": "rules", "tie": "tie"}[ours]
+            ours_name = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[ours]
             row = f"| {metric} | "
             if paper:
                 pq, pr = paper["q"].get(metric), paper["rules"].get(metric)
@@ -375,10 +516,12 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
             row += " | ".join(format_summary(by_variant[v][metric], ".3g") for v in VARIANTS)
             row += f" | {ours_name} |"
             if paper:
-                if pq is None or pr is None:
-                    row += " - | - |"
+                if pq is None or pr is None or pq == pr or ours == "few":
+                    pw = "-" if pq is None or pr is None else ("tie" if pq == pr else "")
+                    pw = pw or ("learned" if (pq > pr) == hib else "rules")
+                    row += f" {pw} | - |"
                 else:
-                    pw = "tie" if pq == pr else ("learned" if (pq > pr) == hib else "rules")
+                    pw = "learned" if (pq > pr) == hib else "rules"
                     row += f" {pw} | {'yes' if pw == ours_name else 'no'} |"
             lines.append(row)
         lines.append("")
@@ -406,4 +549,4 @@ def flock_report(results: dict[str, Any], folder: str) -> str:
         "the rules.",
         "",
     ]
-    return "\n".join(lines)
+    return lines

@@ -13,7 +13,7 @@ from boidlab.core.config import doc, require_choice, require_positive, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
-from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.core.world import LEARNED_ROLES, FlockState, Role, WorldConfig, make_state
 from boidlab.experiments.memo import remembered
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_streams
@@ -24,6 +24,7 @@ from boidlab.metrics.follow import (
     FOLLOW_METRICS,
     FollowMetricsConfig,
     follow_step_metrics,
+    summarize_follow,
 )
 from boidlab.policies import (
     POLICY_NAMES,
@@ -107,9 +108,34 @@ class FollowTask:
             after.headings[followers],
             after.headings[LEADER],
             self.config.metrics,
+            learned=np.isin(after.roles[followers], LEARNED_ROLES),
         )
         # With several followers, counts add up and angles average.
         return {k: float(v.sum() if k in COUNT_METRICS else v.mean()) for k, v in values.items()}
+
+
+def score_follow(episode: Episode, metrics: FollowMetricsConfig) -> dict[str, float]:
+    """The follow table of a recorded episode by ``metrics``: any definition, the run's
+    own or another (the authors', :data:`boidlab.metrics.follow.AUTHORS_FOLLOW_METRICS`).
+    By the run's own definition it is ``summarize_follow(episode.metrics)``."""
+    if episode.positions is None or episode.headings is None or episode.start is None:
+        raise BoidlabError("scoring a follow run needs its track (record=True)")
+    roles = episode.final.roles
+    followers = np.flatnonzero(roles != Role.LEADER)
+    positions = episode.positions
+    before = np.concatenate([episode.start.positions[None], positions[:-1]])
+    values = follow_step_metrics(
+        distances(before[:, followers], before[:, LEADER, None]),
+        distances(positions[:, followers], positions[:, LEADER, None]),
+        episode.headings[:, followers],
+        episode.headings[:, LEADER, None],
+        metrics,
+        learned=np.isin(roles[followers], LEARNED_ROLES),
+    )
+    per_step = {
+        k: v.sum(axis=1) if k in COUNT_METRICS else v.mean(axis=1) for k, v in values.items()
+    }
+    return summarize_follow(per_step)
 
 
 def start_state(
@@ -236,7 +262,7 @@ def evaluate_follow_seeds(
     """``[evaluate_follow(config, p, s, steps) for p, s in ...]``, the same episodes, the
     seeds flown as one batch of worlds (linear followers through the batch kernels,
     rule-based ones in one array call, any other world by world:
-    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: the first seed's
+    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: every seed's
     positions, headings and speeds too."""
     from boidlab.experiments.batch_training import fly_evaluation
 

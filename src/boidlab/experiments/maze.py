@@ -112,7 +112,7 @@ class MazeTask:
         band = self.config.metrics
         return {
             "wall_touches": float(touched),
-            "ideal_distance": float(np.sum((d >= band.ideal_min) & (d <= band.ideal_max))),
+            "ideal_distance": float(np.sum(band.in_band(d))),
             "leader_distance": float(d.mean()),
         }
 
@@ -239,7 +239,7 @@ def evaluate_maze_runs(
     same episodes, flown as one batch of worlds (one a run): the leader's plan once for
     all, linear followers through the batch kernels, rule-based ones in one array call,
     any other policy world by world (see
-    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: the first run's
+    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: every run's
     positions, headings and speeds too."""
     from boidlab.experiments.batch_training import fly_evaluation
 

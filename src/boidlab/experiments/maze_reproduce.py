@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.config import to_dict
+from boidlab.experiments import comparison
 from boidlab.experiments.batch_training import train_maze_seeds
 from boidlab.experiments.follow import TrainResult
 from boidlab.experiments.maze import (
@@ -50,7 +52,8 @@ class MazeScale:
 
 DEFAULT_SCALE = MazeScale(episodes=MazeConfig.episodes, steps=MazeConfig.steps, runs_per_seed=4)
 FULL_SCALE = MazeScale(episodes=100, steps=1200, runs_per_seed=20)
-"""The paper: 100 trials of 1200 steps on the train maze, 20 runs on each maze."""
+"""``--full``, the paper's schedule: 100 trials of 1200 steps on the train maze, 20 runs
+on each maze."""
 
 
 def _train_job(config: MazeConfig, seed: int) -> TrainResult:
@@ -97,11 +100,37 @@ def reproduce_maze(
     full: bool = False,
     workers: int = 1,
     progress: bool = True,
+    protocols: tuple[str, ...] = ("boidlab", "authors"),
+    authors: AuthorsProtocol | None = None,
 ) -> tuple[dict[str, Any], str]:
-    """Train on the train maze over ``seeds``, evaluate on both mazes, write figures."""
+    """Mazes under each of ``protocols``: boidlab's (train on its train maze over
+    ``seeds``, evaluate on both, write figures) and the authors' (their two mazes,
+    :mod:`boidlab.authors`)."""
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {"experiment": "maze", "seeds": list(seeds), "paper": PAPER}
+    if "boidlab" in protocols:
+        results.update(_boidlab_maze(out, seeds, full, workers, progress))
+    if "authors" in protocols:
+        from boidlab.authors.reproduce import authors_maze
+
+        results["authors"] = authors_maze(
+            authors or AuthorsProtocol(),
+            seeds,
+            PAPER,
+            out / "weights",
+            workers=workers,
+            progress=progress,
+        )
+    return results, maze_report(results, out.name)
+
+
+def _boidlab_maze(
+    out: Path, seeds: list[int], full: bool, workers: int, progress: bool
+) -> dict[str, Any]:
+    """boidlab's protocol: the results' keys ``steps``, ``runs_per_seed``, ``mazes``,
+    ``settings`` and ``learning_curve``, and the figure."""
     scale = FULL_SCALE if full else DEFAULT_SCALE
     base = MazeConfig(episodes=scale.episodes, steps=scale.steps)
-    out.mkdir(parents=True, exist_ok=True)
     weights, curves = train_feature_sets(
         _train_job,
         base,
@@ -154,16 +183,6 @@ def reproduce_maze(
         m: {p: {k: summarize([r[k] for r in rs]) for k in MAZE_METRICS} for p, rs in by.items()}
         for m, by in per_seed.items()
     }
-    results: dict[str, Any] = {
-        "experiment": "maze",
-        "steps": scale.steps,
-        "seeds": list(seeds),
-        "runs_per_seed": scale.runs_per_seed,
-        "mazes": mazes,
-        "paper": PAPER,
-        "settings": {"full": full, "learned_features": LEARNED, "config": to_dict(base)},
-        "learning_curve": {LEARNED: curves[LEARNED].mean(axis=0).tolist()},
-    }
     panels = []
     for m in MAZES:
         maze = builtin_maze(m)
@@ -176,29 +195,96 @@ def reproduce_maze(
             )
         )
     plot_mazes(out / "mazes.png", panels)
-    return results, maze_report(results, out.name)
+    return {
+        "steps": scale.steps,
+        "runs_per_seed": scale.runs_per_seed,
+        "mazes": mazes,
+        "settings": {"full": full, "learned_features": LEARNED, "config": to_dict(base)},
+        "learning_curve": {LEARNED: curves[LEARNED].mean(axis=0).tolist()},
+    }
 
 
 def maze_report(results: dict[str, Any], folder: str) -> str:
-    """The maze section of report.md."""
+    """The maze section of report.md: the paper beside both protocols, then boidlab's
+    protocol in full (whichever protocols ran)."""
+    lines = [
+        "## Following a leader through a maze (paper Figures 8 and 10)",
+        "",
+        *_three_way(results),
+        "",
+    ]
+    if "mazes" in results:
+        lines += _boidlab_section(results, folder)
+    return "\n".join(lines)
+
+
+def _three_way(results: dict[str, Any]) -> list[str]:
+    authors = results.get("authors")
+    rows = [
+        comparison.Row(
+            f"total_reward, {m} maze",
+            label,
+            PAPER[m][policy],
+            authors=comparison.pick(authors, "mazes", m, policy, "total_reward"),
+            verdict=comparison.pick(authors, "reproduces", m, policy, "total_reward", "verdict")
+            or "-",
+            published=comparison.pick(authors, "mazes", m, "q_published", "total_reward")
+            if policy == "q"
+            else None,
+            boidlab=comparison.pick(results, "mazes", m, policy, "total_reward"),
+            spec=".4g",
+        )
+        for m in MAZES
+        for policy, label in (("q", "learned"), ("rules", "rules"))
+    ]
+    text = [
+        f"Mean [95% interval] over {len(results['seeds'])} seeds of each seed's mean over "
+        "its runs. " + comparison.LEGEND,
+        "",
+        *comparison.table(rows),
+        "",
+        "The authors' mazes are maps of whole pixels; a bird is a 20-pixel box, its walls "
+        "do not stop it, and each step its box touches a wall or leaves the map costs "
+        "-1000 in place of the rest of the reward. Their leader flies 3 pixels a step of "
+        "a uniform cost search over pixels. Their rule-based maze bird never steers: it "
+        "flies on with the random velocity it starts with, which is why it ends some "
+        "hundreds of thousands below zero, not because any rules are clever or not. "
+        "boidlab's mazes are its own (walls stop a bird, and `rules` there follows the "
+        "leader). The authors' learned maze bird senses walls through one feature, "
+        "`very_nearby`, which their code looks up with float positions in a map of whole "
+        "pixels, so that it reads 1 almost everywhere (`authors.float_wall_lookup`).",
+    ]
+    if authors is not None:
+        walls = {m: comparison.pick(authors, "mazes", m, "q", "wall_steps")["mean"] for m in MAZES}
+        text += [
+            "",
+            "Trained by their schedule here, the learned bird's box touches a wall on "
+            f"{walls['train']:.0f} and {walls['test']:.0f} of "
+            f"{authors['protocol']['maze_steps']} steps a run (train and test maze, mean "
+            "over seeds); the paper's -3792 leaves room for about four.",
+        ]
+    return text
+
+
+def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
     seeds = results["seeds"]
     runs = results["runs_per_seed"]
     lines = [
-        "## Following a leader through a maze (paper Figures 8 and 10)",
+        "### boidlab's protocol",
         "",
         "The leader plans with uniform cost search and flies its smoothed plan; the "
         f"follower learns on the train maze ({results['settings']['config']['episodes']} "
         f"trials of {results['steps']} steps, features `{LEARNED}`) and is evaluated "
         f"unchanged on both mazes: {runs} runs per seed, {len(seeds)} seeds; mean [95% "
         "interval] over seeds of each seed's mean over its runs. `rules` follows the "
-        "leader and knows nothing of walls (the paper's baseline); `rules-walls` also "
-        "steers away from walls, sensing them as the learner does.",
+        "leader and knows nothing of walls; `rules-walls` also steers away from walls, "
+        "sensing them as the learner does.",
         "",
     ]
     for m in MAZES:
         by = results["mazes"][m]
         lines += [
-            f"### {m.capitalize()} maze",
+            f"#### {m.capitalize()} maze",
             "",
             "| metric | paper Q | paper rules | learned | rules | rules-walls | random "
             "| winner (learned vs rules) | winner (paper) | matches |",
@@ -206,7 +292,7 @@ def maze_report(results: dict[str, Any], folder: str) -> str:
         ]
         for k in MAZE_METRICS:
             hib = HIGHER_IS_BETTER[k]
-            ours = {"a": "learned", "b": "rules", "tie": "tie"}[
+            ours = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[
                 verdict(by["q"][k], by["rules"][k], hib)
             ]
             if k == "total_reward":
@@ -226,6 +312,7 @@ def maze_report(results: dict[str, Any], folder: str) -> str:
             "a": "and the intervals are apart",
             "b": "and the intervals are apart",
             "tie": "but the 95% intervals overlap, so neither is shown better",
+            "few": "but fewer than 3 seeds cannot show either better",
         }[verdict(q, rw, True)]
         lines += [
             "",
@@ -246,4 +333,4 @@ def maze_report(results: dict[str, Any], folder: str) -> str:
         f"![mazes]({folder}/mazes.png)",
         "",
     ]
-    return "\n".join(lines)
+    return lines

@@ -223,7 +223,12 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
             f"{model['flocks']['rules']['separation'][0]['mean']:.3g} to "
             f"{model['flocks']['rules']['separation'][last]['mean']:.3g}. Trained under the "
             "noise, the learner crashes "
-            + {"a": "less", "b": "more", "tie": "neither more nor less (intervals overlap)"}[better]
+            + {
+                "a": "less",
+                "b": "more",
+                "tie": "neither more nor less (intervals overlap)",
+                "few": "neither more nor less as far as fewer than 3 seeds tell",
+            }[better]
             + " than the one trained without it there.",
             "",
         ]

@@ -28,6 +28,7 @@ def default_workers() -> int:
 
 
 PRELOAD = (
+    "boidlab.authors.reproduce",
     "boidlab.experiments.batch_training",
     "boidlab.experiments.flock_reproduce",
     "boidlab.experiments.follow_reproduce",

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from boidlab import __version__
+from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.errors import BoidlabError
 from boidlab.experiments.deep_reproduce import reproduce_deep
 from boidlab.experiments.flock_reproduce import reproduce_flock
@@ -46,6 +47,20 @@ def _torch_missing() -> str | None:
 OPTIONAL: dict[str, Callable[[], str | None]] = {"deep": _torch_missing}
 """Experiments that need an extra: name -> why it cannot run here (None when it can)."""
 
+PROTOCOLS = ("boidlab", "authors")
+"""boidlab's own protocol, and the authors' (:mod:`boidlab.authors`)."""
+WITH_AUTHORS = ("follow", "flock", "maze")
+"""The experiments the authors' protocol covers (the others are boidlab's own)."""
+
+
+def protocols_of(name: str) -> tuple[str, ...]:
+    """The protocols that ``--protocol name`` runs: boidlab, authors or both."""
+    if name == "both":
+        return PROTOCOLS
+    if name not in PROTOCOLS:
+        raise BoidlabError(f"unknown protocol {name!r}; valid protocols are authors, boidlab, both")
+    return (name,)
+
 
 def reproduce(
     names: Sequence[str],
@@ -56,20 +71,34 @@ def reproduce(
     workers: int = 1,
     progress: bool = True,
     command: str = "boidlab reproduce",
+    protocol: str = "both",
+    authors: AuthorsProtocol | None = None,
 ) -> dict[str, Any]:
     """Run the named experiments (all when empty) into ``out``; return their results.
+
+    ``protocol``: ``boidlab``, ``authors`` or ``both`` (the authors' protocol covers
+    follow, flock and maze; with ``authors`` alone the others are not run, and naming
+    one is an error); ``authors``: that protocol's settings.
 
     Writes ``out/<experiment>/`` (results.json, figures, weights), and at the
     top ``out/results.json`` (the experiment's object, or ``{"experiments":
     {...}}`` for several), ``out/report.md`` and ``out/report.html`` (one
     self-contained page with the figures inlined).
     """
-    chosen = list(names) or list(EXPERIMENTS)
+    protocols = protocols_of(protocol)
+    chosen = list(dict.fromkeys(names)) or list(EXPERIMENTS)
     for name in chosen:
         if name not in EXPERIMENTS:
             raise BoidlabError(
                 f"unknown experiment {name!r}; valid names are {', '.join(EXPERIMENTS)}"
             )
+    if protocols == ("authors",):
+        outside = [n for n in chosen if n not in WITH_AUTHORS]
+        if names and outside:
+            raise BoidlabError(
+                f"the authors' protocol covers {', '.join(WITH_AUTHORS)}, not {outside[0]}"
+            )
+        chosen = [n for n in chosen if n in WITH_AUTHORS]
     skipped: dict[str, str] = {}
     for name, missing in OPTIONAL.items():
         why = missing() if name in chosen else None
@@ -88,8 +117,11 @@ def reproduce(
     with training_cache(folder / ".training-cache"):  # what one experiment trains, others reuse
         for name in chosen:
             t0 = time.perf_counter()
+            extra: dict[str, Any] = {}
+            if name in WITH_AUTHORS:
+                extra = {"protocols": protocols, "authors": authors}
             result, section = EXPERIMENTS[name](
-                folder / name, seed_list, full=full, workers=workers, progress=progress
+                folder / name, seed_list, full=full, workers=workers, progress=progress, **extra
             )
             result["wall_time_s"] = round(time.perf_counter() - t0, 2)
             write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
@@ -100,7 +132,7 @@ def reproduce(
     if skipped:
         top = {**top, "skipped": skipped}
     write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
-    report = _report(sections, results, command, full, workers, total, skipped)
+    report = _report(sections, results, command, full, workers, total, skipped, protocols)
     write_text(folder / "report.md", report)
     write_text(folder / "report.html", markdown_to_html(report, folder))
     return top
@@ -114,21 +146,26 @@ def _report(
     workers: int,
     total: float,
     skipped: dict[str, str] | None = None,
+    protocols: tuple[str, ...] = PROTOCOLS,
 ) -> str:
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     timings = ", ".join(f"{k} {v['wall_time_s']:.0f} s" for k, v in results.items())
+    scale = "--full: longer runs" if full else "default, small scale"
     head = [
         "# boidlab: reproduction of the paper's experiments",
         "",
-        f"Produced by `{command}` ({'paper scale' if full else 'default, small scale'}) "
+        f"Produced by `{command}` ({scale}; protocols: {', '.join(protocols)}) "
         f"on {stamp} with boidlab {__version__}, Python {platform.python_version()}, "
         f"NumPy {np.__version__}, on {os.cpu_count()} cores with {workers} worker(s); "
         f"wall time {total:.0f} s ({timings}).",
         "",
         "Every number is a mean over seeds with its 95% interval (Student's t) in "
         "brackets; the paper reports single runs. A winner is named only where the two "
-        "intervals do not overlap. `results.json` beside this file holds every value "
-        "and each seed's.",
+        "intervals do not overlap, and with fewer than 3 seeds no interval, winner or "
+        "verdict is given. Each experiment the authors' protocol covers starts with the "
+        "paper's figures beside it (their choices, ported: docs/paper.md) and beside "
+        "boidlab's own protocol. `results.json` beside this file holds every value and "
+        "each seed's.",
         "",
     ]
     for name, why in (skipped or {}).items():

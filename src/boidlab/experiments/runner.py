@@ -47,7 +47,8 @@ class Episode:
     total_reward: summed over the steps and the scored birds. rewards: (T,)
     per step, summed over teams; team_rewards: (T, teams) per team. metrics:
     name -> (T,) per step. positions (T, N, 2), headings (T, N), speeds (T, N): the
-    world after each step, present when recorded. final: the last state.
+    world after each step, present when recorded. start: the world before the first
+    step; final: the last state.
     """
 
     total_reward: float
@@ -58,6 +59,7 @@ class Episode:
     speeds: NDArray[np.float64] | None = None
     rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     team_rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    start: FlockState | None = None
 
 
 @dataclass
@@ -154,6 +156,7 @@ def run_episode(setup: Setup, steps: int, *, record: bool = False, metrics: bool
         sim.state,
         rewards=step_rewards,
         team_rewards=team_rewards,
+        start=setup.state,
     )
     if record:
         episode.positions, episode.headings, episode.speeds = positions, headings, speeds

@@ -203,7 +203,7 @@ def split_report(results: dict[str, Any], folder: str) -> str:
             a, b = by["q"][m], by["rules"][m]
             win = "-"
             if a["mean"] is not None and b["mean"] is not None and m not in ("split", "merged"):
-                win = {"a": "learned", "b": "rules", "tie": "tie"}[
+                win = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[
                     verdict(a, b, HIGHER_IS_BETTER[m])
                 ]
             lines.append(f"| {m} | {_cell(a)} | {_cell(b)} | {win} |")

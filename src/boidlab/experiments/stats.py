@@ -1,4 +1,6 @@
-"""Mean and 95% interval over seeds (Student's t), the form every reported number takes."""
+"""Mean and 95% interval over seeds (Student's t), the form every reported number takes,
+and the two judgements made from them: which of two policies wins, and whether a
+published single run is reproduced."""
 
 from __future__ import annotations
 
@@ -7,6 +9,14 @@ from typing import TypedDict
 
 import numpy as np
 from scipy import stats
+
+MIN_SEEDS = 3
+"""Fewer seeds than this give no interval in a table, no winner and no verdict."""
+
+REPRODUCE_TOLERANCE = 0.01
+"""How far (a fraction of the published value) a published figure may lie outside the
+prediction interval and still count as reproduced: the printed figures are rounded,
+and a run that no random draw changes (a greedy maze flight) has no spread at all."""
 
 
 class Summary(TypedDict):
@@ -32,7 +42,10 @@ def summarize(values: Sequence[float]) -> Summary:
 
 
 def verdict(a: Summary, b: Summary, higher_is_better: bool) -> str:
-    """'a' or 'b', whichever is better with 95% intervals apart, else 'tie'."""
+    """'a' or 'b', whichever is better with 95% intervals apart, else 'tie'; 'few' when
+    either has fewer than :data:`MIN_SEEDS` seeds (no winner is named)."""
+    if min(len(a["per_seed"]), len(b["per_seed"])) < MIN_SEEDS:
+        return "few"
     a_lo, a_hi = a["ci95"]
     b_lo, b_hi = b["ci95"]
     if a_hi < b_lo:
@@ -45,6 +58,32 @@ def verdict(a: Summary, b: Summary, higher_is_better: bool) -> str:
 
 
 def format_summary(s: Summary, spec: str) -> str:
-    """'mean [lo, hi]' with each number formatted by ``spec`` (e.g. '.1f', '.3g')."""
+    """'mean [lo, hi]' with each number formatted by ``spec`` (e.g. '.1f', '.3g'); the
+    mean alone with fewer than :data:`MIN_SEEDS` seeds."""
+    if len(s["per_seed"]) < MIN_SEEDS:
+        return format(s["mean"], spec)
     lo, hi = s["ci95"]
     return f"{format(s['mean'], spec)} [{format(lo, spec)}, {format(hi, spec)}]"
+
+
+def prediction_interval(values: Sequence[float]) -> tuple[float, float]:
+    """The 95% interval in which one more run's value falls, from runs ``values``
+    (Student's t: mean +- t s sqrt(1 + 1 / n)); a point when they are all equal."""
+    x = np.asarray(values, dtype=np.float64)
+    mean = float(x.mean())
+    if x.size < 2 or np.all(x == x[0]):
+        return mean, mean
+    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) * np.sqrt(1 + 1 / x.size))
+    return mean - half, mean + half
+
+
+def reproduces(s: Summary, published: float) -> str:
+    """Whether a published single run's ``published`` value is one our runs would give:
+    'yes' when it lies in their 95% :func:`prediction_interval`, widened by
+    :data:`REPRODUCE_TOLERANCE` of the published value, 'no' when not, '-' with fewer
+    than :data:`MIN_SEEDS` seeds."""
+    if len(s["per_seed"]) < MIN_SEEDS:
+        return "-"
+    lo, hi = prediction_interval(s["per_seed"])
+    slack = REPRODUCE_TOLERANCE * abs(published)
+    return "yes" if lo - slack <= published <= hi + slack else "no"

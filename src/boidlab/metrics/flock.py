@@ -1,11 +1,16 @@
 """Flock metrics of Section 3, per step, with honest companions.
 
-Every function takes the whole flock (the leader included, as the authors
-did): positions (N, 2) world units, headings (N,) degrees, paper convention.
+Every per-step function takes the birds it is given: positions (N, 2) world
+units, headings (N,) degrees, paper convention. boidlab's protocol gives them the
+whole flock, the leader included, at every step; how the authors' code measured
+(without the leader, every 10th step, pairs closer than 20, its own heading frames)
+is another :class:`FlockMetricsDefinition`, and :func:`flock_metrics_over` scores
+any trajectory by any definition.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -13,8 +18,11 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from boidlab.core.config import doc, require_positive
+from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import nearest_others, pairs_within
+from boidlab.core.world import LEARNED_ROLES, Role
 from boidlab.metrics.angles import circular_heading_difference, fold_heading
 
 FLOCK_METRICS: dict[str, str] = {
@@ -184,3 +192,93 @@ def flock_step_metrics_reference(
         "leader_distance": leader_distance(positions, is_leader),
         "groups": float(groups(positions, group_radius)),
     }
+
+
+@dataclass(frozen=True)
+class FlockMetricsDefinition:
+    """How the flock metrics of a trajectory are taken: which birds and steps count, the
+    separation radius and the frame of each bird's heading in equation (2).
+
+    The default is boidlab's protocol (every bird, every step, radius 30, true
+    headings); :data:`AUTHORS_FLOCK_METRICS` is the authors' code's.
+    """
+
+    crash_radius: float = doc("Separation counts the pairs closer than this, world units.", 30.0)
+    include_leader: bool = doc("Whether the leader is one of the birds measured.", True)
+    stride: int = doc("Take the metrics at every stride-th step (steps 0, stride, ...).", 1)
+    learner_heading_offset: float = doc(
+        "Degrees added to a learned bird's heading in equation (2) (the authors' code: 90).",
+        0.0,
+    )
+    rules_heading_offset: float = doc(
+        "Degrees added to a rule-based bird's heading in equation (2) (the authors' code "
+        "measured its velocity's angle from east: -90).",
+        0.0,
+    )
+    group_radius: float = doc("Birds closer than this are in one group, world units.", 60.0)
+
+    def __post_init__(self) -> None:
+        require_positive("metrics", crash_radius=self.crash_radius, group_radius=self.group_radius)
+        if not isinstance(self.stride, int) or self.stride < 1:
+            raise ConfigError(
+                f"metrics.stride must be a whole number of at least 1, got {self.stride!r}"
+            )
+
+    def heading_offsets(self, roles: NDArray[np.int8]) -> NDArray[np.float64]:
+        """(N,) degrees added to each bird's heading in equation (2), by its role."""
+        r = np.asarray(roles)
+        learned = np.isin(r, LEARNED_ROLES)
+        return np.where(
+            learned,
+            self.learner_heading_offset,
+            np.where(r == Role.RULES, self.rules_heading_offset, 0.0),
+        )
+
+
+AUTHORS_FLOCK_METRICS = FlockMetricsDefinition(
+    crash_radius=20.0,
+    include_leader=False,
+    stride=10,
+    learner_heading_offset=90.0,
+    rules_heading_offset=-90.0,
+)
+"""The flock metrics as the authors' code took them: every 10th step, the leader left
+out, pairs closer than 20 units, learned birds' headings turned by +90 degrees and
+rule birds' velocity angles measured from east (their two frames)."""
+
+
+def flock_metrics_over(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    roles: NDArray[np.int8],
+    definition: FlockMetricsDefinition = FlockMetricsDefinition(),
+) -> dict[str, NDArray[np.float64]]:
+    """Every flock metric of a trajectory by ``definition``: name -> (S,), one value per
+    sampled step (steps 0, stride, 2 stride, ... of the T given).
+
+    positions (T, N, 2) and headings (T, N): the world after each step; roles (N,)
+    one :class:`boidlab.core.world.Role` a bird (the first leader is the leader).
+    ``leader_distance`` is the measured non-leader birds' mean distance to the leader.
+    """
+    r = np.asarray(roles)
+    is_leader = r == Role.LEADER
+    members = np.ones(r.shape, bool) if definition.include_leader else ~is_leader
+    leader = int(np.flatnonzero(is_leader)[0])
+    followers = members & ~is_leader
+    offsets = definition.heading_offsets(r)[members]
+    sampled = range(0, positions.shape[0], definition.stride)
+    out = {name: np.empty(len(sampled)) for name in FLOCK_METRICS}
+    for k, t in enumerate(sampled):
+        p = positions[t][members]
+        h = headings[t][members]
+        out["cohesion"][k] = cohesion(p)
+        out["separation"][k] = separation(p, definition.crash_radius)
+        out["alignment"][k] = alignment(h + offsets)
+        out["alignment_circular"][k] = alignment_circular(h)
+        out["polarization"][k] = polarization(h)
+        out["nearest_neighbour"][k] = nearest_neighbour(p) if p.shape[0] > 1 else np.nan
+        out["leader_distance"][k] = float(
+            np.linalg.norm(positions[t][followers] - positions[t][leader], axis=1).mean()
+        )
+        out["groups"][k] = groups(p, definition.group_radius)
+    return out

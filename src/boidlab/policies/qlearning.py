@@ -59,16 +59,17 @@ def exploration_draws(
     epsilon: float,
     rng: np.random.Generator,
     out: tuple[NDArray[np.bool_], NDArray[np.intp]] | None = None,
+    n_actions: int = N_ACTIONS,
 ) -> tuple[NDArray[np.bool_], NDArray[np.intp]]:
     """The random part of epsilon-greedy for M birds: who explores (M,) and the uniform
-    action each would take (M,); always 2 M draws, in this order. ``out``: two arrays
-    (M,) to write them into (a batch's rows), returned."""
+    action each would take (M,), out of ``n_actions``; always 2 M draws, in this order.
+    ``out``: two arrays (M,) to write them into (a batch's rows), returned."""
     if m == 1:  # the same two numbers as the size-1 draws, at a third of their cost
         explore, uniform = out if out is not None else (np.empty(1, bool), np.empty(1, np.intp))
         explore[0] = rng.random() < epsilon
-        uniform[0] = rng.integers(0, N_ACTIONS)
+        uniform[0] = rng.integers(0, n_actions)
         return explore, uniform
-    drawn = rng.random(m) < epsilon, rng.integers(0, N_ACTIONS, size=m)
+    drawn = rng.random(m) < epsilon, rng.integers(0, n_actions, size=m)
     if out is None:
         return drawn
     out[0][:], out[1][:] = drawn
@@ -83,15 +84,20 @@ def td_update(
     gamma: float,
     step_sizes: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Equation (7) for M transitions that share the weights.
+    """Equation (7) for M transitions that share the weights, or for B learners at once.
 
     weights: (F,); phi_sa: (M, F) features of the actions taken; rewards: (M,);
     next_values: (M,) max_a' Q(s', a'); step_sizes: (M,) eta for each transition.
     All TD errors are taken with the same weights (the birds moved at once).
-    Returns the new weights (F,) and the TD errors Q(s, a) - target (M,).
+    Returns the new weights (F,) and the TD errors Q(s, a) - target (M,). With
+    leading axes (weights (B, F), the others (B, M, ...)) each of B learners learns
+    from its own M transitions, as each would alone.
     """
-    td = phi_sa @ weights - (rewards + gamma * next_values)
-    return weights - (step_sizes * td) @ phi_sa, td
+    if weights.ndim == 1:
+        td = phi_sa @ weights - (rewards + gamma * next_values)
+        return weights - (step_sizes * td) @ phi_sa, td
+    td = (phi_sa @ weights[..., None])[..., 0] - (rewards + gamma * next_values)
+    return weights - ((step_sizes * td)[..., None, :] @ phi_sa)[..., 0, :], td
 
 
 class FeatureLearner(Policy):
