@@ -183,6 +183,17 @@ def test_the_maze_wall_test_is_a_box_from_the_top_left():
     assert box_clear(walls, points, 20).tolist() == [False, False, True, True, False]
 
 
+def test_their_maze_reward_summed_by_hand():
+    from boidlab.authors.rewards import total_maze_reward
+
+    leader = np.zeros((6, 2))
+    follower = np.array([[40.0, 0], [35.0, 0], [35.0, 0], [50.0, 0], [20.0, 0], [20.0, 0]])
+    clear = np.array([True, True, True, True, False])
+    # closer: 35 / 8; the same: 0; away: -50 / 2; inside 30: -2 / 20; a wall: -1000
+    expected = 35 / 8 + 0 - 25 - 0.1 - 1000
+    assert total_maze_reward(follower, leader, clear, P) == pytest.approx(expected)
+
+
 # --- the order of updates ----------------------------------------------------------------
 
 

@@ -205,4 +205,7 @@ def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
     assert set(authors) == {"train", "test"}
     assert set(authors["train"]) == {"q", "q_published", "rules"}
     assert authors["train"]["rules"]["total_reward"]["mean"] < 0
+    measured = results["authors_definitions"]["mazes"]["test"]
+    assert set(measured) == {"q", "rules", "rules-walls", "random"}
+    assert len(measured["q"]["total_reward"]["per_seed"]) == 2
     assert (tmp_path / "maze" / "mazes.png").stat().st_size > 5000

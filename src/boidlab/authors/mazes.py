@@ -35,21 +35,24 @@ def draw_walls(walls: list[list[int]], buffer: int, width: int, height: int) -> 
     return grid
 
 
+def box_corners(points: NDArray[np.float64], box: float) -> NDArray[np.float64]:
+    """(..., 4, 2): the corners of the box of side ``box`` whose top-left corner is each
+    point (..., 2): a bird as the authors drew it."""
+    offsets = np.array([[0.0, 0.0], [box, 0.0], [0.0, box], [box, box]])
+    return np.asarray(points, dtype=np.float64)[..., None, :] + offsets
+
+
 def box_clear(walls: NDArray[np.bool_], points: NDArray[np.float64], box: int) -> NDArray[np.bool_]:
     """The authors' wall test for points (..., 2): the four corners of the box at each
     point (truncated to whole pixels, as their int() does) lie on the map and off its
-    walls."""
+    walls ``walls`` (width, height)."""
     w, h = walls.shape
-    base = np.trunc(points).astype(np.int64)
-    clear = np.ones(points.shape[:-1], dtype=bool)
-    for dx in (0, box):
-        for dy in (0, box):
-            cx, cy = base[..., 0] + dx, base[..., 1] + dy
-            inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
-            wall = np.ones(cx.shape, dtype=bool)
-            wall[inside] = walls[cx[inside], cy[inside]]
-            clear &= ~wall
-    return clear
+    corners = np.trunc(box_corners(np.trunc(points), box)).astype(np.int64)
+    cx, cy = corners[..., 0], corners[..., 1]
+    inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+    wall = np.ones(cx.shape, dtype=bool)
+    wall[inside] = walls[cx[inside], cy[inside]]
+    return ~wall.any(axis=-1)  # type: ignore[no-any-return]
 
 
 def clear_boxes(walls: NDArray[np.bool_], box: int) -> NDArray[np.bool_]:

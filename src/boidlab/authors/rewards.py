@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.authors.mazes import PixelMaze
 from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.geometry import distances
 
@@ -57,14 +56,28 @@ def flock_reward(
 def maze_reward(
     distance_before: NDArray[np.float64],
     distance_after: NDArray[np.float64],
-    bird_after: NDArray[np.float64],
-    maze: PixelMaze,
+    clear: NDArray[np.bool_],
     protocol: AuthorsProtocol,
 ) -> NDArray[np.float64]:
-    """(B,) -1000 when the bird's box touches a wall or leaves the map, replacing the
-    rest; else -2 / d inside the crash radius, d / 8 for a step closer, -d / 2 for a
-    step away, 0 for the same distance (d: the distance after the step)."""
+    """(...) -1000 where the bird's box touches a wall or leaves the map (``clear`` is
+    False: :meth:`PixelMaze.box_clear`), replacing the rest; else -2 / d inside the
+    crash radius, d / 8 for a step closer, -d / 2 for a step away, 0 for the same
+    distance (d: the distance after the step)."""
     d = distance_after
     follow = np.where(distance_before > d, d / 8.0, np.where(distance_before < d, -d / 2.0, 0.0))
     follow = np.where(d < protocol.crash_radius, -2.0 / np.maximum(d, 1e-9), follow)
-    return np.where(maze.box_clear(bird_after), follow, WALL)
+    return np.where(clear, follow, WALL)
+
+
+def total_maze_reward(
+    follower: NDArray[np.float64],
+    leader: NDArray[np.float64],
+    clear: NDArray[np.bool_],
+    protocol: AuthorsProtocol,
+) -> float:
+    """The authors' measure of a recorded maze run, any world's: their reward summed
+    over the run. follower, leader: (T + 1, 2), where each was at the start and after
+    each of T steps; clear: (T,) whether the follower's box was off the walls after
+    each step."""
+    d = distances(follower, leader)
+    return float(maze_reward(d[:-1], d[1:], clear, protocol).sum())

@@ -425,7 +425,7 @@ def train_maze(
             before = distances(pos, leader.position)
             pos, heading, speed = learner_move(pos, heading, speed, turns[a], changes[a], p)
             leader.move()
-            reward = maze_reward(before, distances(pos, leader.position), pos, maze, p)
+            reward = maze_reward(before, distances(pos, leader.position), maze.box_clear(pos), p)
             next_phi = maze_features(pos, heading, leader.position, leader.speed, maze, p)
             learner.update(phi[np.arange(b), a], reward, next_phi)
             phi = next_phi
@@ -482,8 +482,9 @@ def evaluate_maze(
             pos = pos + velocity
         leader.move()
         after = distances(pos, leader.position)
-        reward += maze_reward(before, after, pos, maze, p)
-        walls += ~maze.box_clear(pos)
+        clear = maze.box_clear(pos)
+        reward += maze_reward(before, after, clear, p)
+        walls += ~clear
         gap += after
     per_run = np.stack([reward, walls, gap / p.maze_steps], axis=1).reshape(len(seeds), runs, 3)
     means = per_run.mean(axis=1)

@@ -78,6 +78,7 @@ LEGEND = (
     "the authors published, flown in the same port; *authors' code, measured*: what "
     "their own scripts gave with those weights (a check of the port); *boidlab "
     "protocol*: boidlab's own birds and definitions (greedy, every step, the leader "
-    "counted); *boidlab's birds, authors' measure*: boidlab's birds exploring at 0.2, "
+    "counted); *boidlab's birds, authors' measure*: boidlab's birds flown as the authors "
+    "evaluated theirs (exploring at 0.2 in follow and flock, greedy in the maze), "
     "measured by the authors' definitions."
 )

@@ -8,7 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from boidlab.authors.mazes import box_corners
 from boidlab.authors.protocol import AuthorsProtocol
+from boidlab.authors.reference import reference_data
+from boidlab.authors.rewards import total_maze_reward
 from boidlab.core.config import to_dict
 from boidlab.experiments import comparison
 from boidlab.experiments.batch_training import train_maze_seeds
@@ -68,25 +71,34 @@ def _eval_job(
     seeds: list[int],
     runs: int,
     record: bool,
-) -> list[tuple[dict[str, float], np.ndarray | None]]:
+) -> list[tuple[dict[str, float], dict[str, float], np.ndarray | None]]:
     """Each seed's mean metrics over its ``runs`` runs of ``policy_name`` (``weights``:
-    each seed's) on ``maze_name``, every run of every seed as one batch of worlds; with
-    ``record``, the first seed's first run's positions too."""
+    each seed's) on ``maze_name``, every run of every seed as one batch of worlds, and
+    the same runs measured by the authors' definition (their reward summed, their box
+    test against these walls); with ``record``, the first seed's first run's positions
+    too."""
     maze = builtin_maze(maze_name)
     runs_of = [(s, run) for s in seeds for run in range(runs)]
     policies = [
         make_maze_policy(policy_name, config, weights=w) for w in weights for _ in range(runs)
     ]
-    episodes = evaluate_maze_runs(config, maze, policies, runs_of, record=record)
+    episodes = evaluate_maze_runs(config, maze, policies, runs_of, record=True)
+    protocol, box = AuthorsProtocol(), float(reference_data()["mazes"]["box"])
     out = []
     for k in range(len(seeds)):
         totals: dict[str, list[float]] = {m: [] for m in MAZE_METRICS}
+        theirs = []
         for episode in episodes[k * runs : (k + 1) * runs]:
             for name, value in summarize_maze_run(config, episode).items():
                 totals[name].append(value)
+            assert episode.positions is not None and episode.start is not None
+            track = np.concatenate([episode.start.positions[None], episode.positions])
+            clear = ~maze.is_wall(box_corners(track[1:, FOLLOWER], box)).any(axis=-1)
+            theirs.append(total_maze_reward(track[:, FOLLOWER], track[:, LEADER], clear, protocol))
         out.append(
             (
                 {m: float(np.mean(v)) for m, v in totals.items()},
+                {"total_reward": float(np.mean(theirs))},
                 episodes[0].positions if record and k == 0 else None,
             )
         )
@@ -170,9 +182,13 @@ def _boidlab_maze(
     per_seed: dict[str, dict[str, list[dict[str, float]]]] = {
         m: {p: [] for p in POLICIES} for m in MAZES
     }
+    measured: dict[str, dict[str, list[dict[str, float]]]] = {
+        m: {p: [] for p in POLICIES} for m in MAZES
+    }
     tracks: dict[str, dict[str, np.ndarray]] = {m: {} for m in MAZES}
-    for (m, p, s), (totals, positions) in zip(keys, evaluated, strict=True):
+    for (m, p, s), (totals, theirs, positions) in zip(keys, evaluated, strict=True):
         per_seed[m][p].append(totals)
+        measured[m][p].append(theirs)
         if s == seeds[0]:
             assert positions is not None
             if p == "q":
@@ -199,6 +215,15 @@ def _boidlab_maze(
         "steps": scale.steps,
         "runs_per_seed": scale.runs_per_seed,
         "mazes": mazes,
+        "authors_definitions": {
+            "mazes": {
+                m: {
+                    p: {"total_reward": summarize([r["total_reward"] for r in rs])}
+                    for p, rs in by.items()
+                }
+                for m, by in measured.items()
+            }
+        },
         "settings": {"full": full, "learned_features": LEARNED, "config": to_dict(base)},
         "learning_curve": {LEARNED: curves[LEARNED].mean(axis=0).tolist()},
     }
@@ -232,6 +257,9 @@ def _three_way(results: dict[str, Any]) -> list[str]:
             if policy == "q"
             else None,
             boidlab=comparison.pick(results, "mazes", m, policy, "total_reward"),
+            boidlab_authors=comparison.pick(
+                results, "authors_definitions", "mazes", m, policy, "total_reward"
+            ),
             spec=".4g",
         )
         for m in MAZES
