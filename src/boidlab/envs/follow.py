@@ -147,7 +147,7 @@ class FollowLeaderEnv(_OneBirdEnv):
 
     ## Rewards
 
-    The follow reward (NOTES.md): -20 inside the crash radius of 30; otherwise
+    The follow reward (docs/paper.md): -20 inside the crash radius of 30; otherwise
     +5 for a step closer to the leader and -1 for one that is not.
 
     ## Starting State

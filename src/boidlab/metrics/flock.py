@@ -72,7 +72,7 @@ def separation(positions: NDArray[np.float64], crash_radius: float) -> int:
 
 
 def alignment(headings: NDArray[np.float64]) -> float:
-    """Equation (2) as NOTES.md settles it.
+    """Equation (2) as docs/paper.md settles it.
 
     The flock's heading is the plain mean of the headings in [0, 360), folded
     by equation (3); each bird's heading is folded before the difference.

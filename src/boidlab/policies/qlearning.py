@@ -5,7 +5,7 @@ move by equation (7)::
 
     w <- w - eta_t [Q(s, a; w) - (r + gamma max_a' Q(s', a'; w))] phi(s, a)
 
-with eta_t = eta0 / sqrt(t), t the number of updates so far (NOTES.md: the
+with eta_t = eta0 / sqrt(t), t the number of updates so far (docs/paper.md: the
 text's "0.1 sqrt(t)" is a misprint). Actions are epsilon-greedy.
 """
 

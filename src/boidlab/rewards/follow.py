@@ -1,4 +1,4 @@
-"""The follow-the-leader reward (NOTES.md): Section 4.2.3's flocking reward with the
+"""The follow-the-leader reward (docs/paper.md): Section 4.2.3's flocking reward with the
 leader as the only other bird."""
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ class FollowReward:
     farther: float = doc("Added when it did not (same distance or farther).", -1.0)
     combine: str = doc(
         "'exclusive': the crash term replaces the closer-or-not term inside the crash "
-        "radius (NOTES.md's 'A, B, otherwise C'); 'sum': they add up, as the flocking "
-        "reward of Section 4.2.3 does.",
+        "radius (boidlab's reading of the text, 'A, B, otherwise C'; the authors' code "
+        "too); 'sum': they add up, as the text of Section 4.2.3 sums the flocking terms.",
         "exclusive",
     )
 

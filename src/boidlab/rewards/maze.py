@@ -1,4 +1,4 @@
-"""The maze reward of Section 4.2.3 (NOTES.md): walls, crowding and following."""
+"""The maze reward of Section 4.2.3 (docs/paper.md): walls, crowding and following."""
 
 from __future__ import annotations
 
