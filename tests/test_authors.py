@@ -407,9 +407,19 @@ def test_the_verdict_needs_three_seeds_and_asks_for_one_more_run():
     lo, hi = prediction_interval(s["per_seed"])
     assert lo < 10.0 and hi > 12.0  # wider than the spread of the seeds
     assert reproduces(s, 12.5) == "yes" and reproduces(s, 20.0) == "no"
-    # a point (no spread): within 1% of the published figure
-    assert reproduces(summarize([100.0] * 3), 100.9) == "yes"
-    assert reproduces(summarize([100.0] * 3), 102.0) == "no"
+    # a point (no spread): the figure stands for what rounds to it
+    assert reproduces(summarize([100.4] * 3), 100) == "yes"
+    assert reproduces(summarize([100.6] * 3), 100) == "no"
+    assert reproduces(summarize([0.002, 0.0, 0.004]), 0.0) == "yes"  # 0.0: below 0.05
+    # runs spread over far more than their values: inside, but undecided
+    assert reproduces(summarize([-1e6, -2e5, -3e4, -5e5, -8e5]), -3792.56) == "undecided"
+
+
+def test_printed_units():
+    from boidlab.experiments.stats import printed_unit
+
+    units = [printed_unit(x) for x in (4773, 24.1, 0.0, 54.768, -3792.56)]
+    assert units == pytest.approx([1.0, 0.1, 0.1, 0.001, 0.01])
 
 
 @pytest.mark.parametrize(
@@ -445,7 +455,8 @@ def test_reproduce_with_the_authors_protocol_alone(tmp_path):
         protocol="authors",
         authors=AuthorsProtocol.small(),
     )
-    assert set(top) == {"experiment", "seeds", "paper", "authors", "wall_time_s"}
+    assert set(top) == {"experiment", "seeds", "paper", "authors", "wall_time_s", "run"}
+    assert top["run"]["protocols"] == ["authors"] and top["run"]["command"]
     verdicts = top["authors"]["reproduces"]["rules"]
     assert set(verdicts) == {"good_follows", "ideal_distance", "crashes", "alignment"}
     assert verdicts["ideal_distance"]["paper"] == 3956  # the logged value, not the typo

@@ -15,14 +15,14 @@ import numpy as np
 from boidlab import __version__
 from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.errors import BoidlabError
-from boidlab.experiments.deep_reproduce import reproduce_deep
-from boidlab.experiments.flock_reproduce import reproduce_flock
-from boidlab.experiments.follow_reproduce import reproduce_follow
+from boidlab.experiments.deep_reproduce import deep_report, reproduce_deep
+from boidlab.experiments.flock_reproduce import flock_report, reproduce_flock
+from boidlab.experiments.follow_reproduce import follow_report, reproduce_follow
 from boidlab.experiments.html import markdown_to_html
-from boidlab.experiments.maze_reproduce import reproduce_maze
+from boidlab.experiments.maze_reproduce import maze_report, reproduce_maze
 from boidlab.experiments.memo import training_cache
-from boidlab.experiments.noise_reproduce import reproduce_noise
-from boidlab.experiments.split_reproduce import reproduce_split
+from boidlab.experiments.noise_reproduce import noise_report, reproduce_noise
+from boidlab.experiments.split_reproduce import reproduce_split, split_report
 from boidlab.storage.atomic import ensure_writable_folder, write_text
 
 Reproduction = Callable[..., tuple[dict[str, Any], str]]
@@ -36,6 +36,16 @@ EXPERIMENTS: dict[str, Reproduction] = {
     "deep": reproduce_deep,
 }
 """Experiments in report order."""
+
+REPORTS: dict[str, Callable[[dict[str, Any], str], str]] = {
+    "follow": follow_report,
+    "flock": flock_report,
+    "maze": maze_report,
+    "split": split_report,
+    "noise": noise_report,
+    "deep": deep_report,
+}
+"""Each experiment's report section from its results (and its folder's name)."""
 
 
 def _torch_missing() -> str | None:
@@ -127,37 +137,67 @@ def reproduce(
             write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
             results[name] = result
             sections.append(section)
-    total = time.perf_counter() - started
+    run = run_info(command, full, workers, time.perf_counter() - started, protocols)
     top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
+    top = {**top, "run": run}
     if skipped:
         top = {**top, "skipped": skipped}
     write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
-    report = _report(sections, results, command, full, workers, total, skipped, protocols)
+    report = report_header(run, results, skipped) + "\n".join(sections) + "\n"
     write_text(folder / "report.md", report)
     write_text(folder / "report.html", markdown_to_html(report, folder))
     return top
 
 
-def _report(
-    sections: list[str],
-    results: dict[str, Any],
-    command: str,
-    full: bool,
-    workers: int,
-    total: float,
-    skipped: dict[str, str] | None = None,
-    protocols: tuple[str, ...] = PROTOCOLS,
+def run_info(
+    command: str, full: bool, workers: int, wall_time_s: float, protocols: Sequence[str]
+) -> dict[str, Any]:
+    """What made a reproduction: the command, when, with what, on what."""
+    return {
+        "command": command,
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "boidlab": __version__,
+        "git_commit": git_commit(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "cores": os.cpu_count(),
+        "workers": workers,
+        "full": full,
+        "protocols": list(protocols),
+        "wall_time_s": round(wall_time_s, 1),
+    }
+
+
+def git_commit() -> str | None:
+    """The commit of the source tree boidlab runs from, when it is a git checkout."""
+    import subprocess
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    return out.stdout.strip() or None
+
+
+def report_header(
+    run: dict[str, Any], results: dict[str, Any], skipped: dict[str, str] | None = None
 ) -> str:
-    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    """The report's title and opening paragraphs (``run``: :func:`run_info`)."""
     timings = ", ".join(f"{k} {v['wall_time_s']:.0f} s" for k, v in results.items())
-    scale = "--full: longer runs" if full else "default, small scale"
+    scale = "--full: longer runs" if run["full"] else "default, small scale"
     head = [
         "# boidlab: reproduction of the paper's experiments",
         "",
-        f"Produced by `{command}` ({scale}; protocols: {', '.join(protocols)}) "
-        f"on {stamp} with boidlab {__version__}, Python {platform.python_version()}, "
-        f"NumPy {np.__version__}, on {os.cpu_count()} cores with {workers} worker(s); "
-        f"wall time {total:.0f} s ({timings}).",
+        f"Produced by `{run['command']}` ({scale}; protocols: {', '.join(run['protocols'])}) "
+        f"on {run['date']} with boidlab {run['boidlab']}, Python {run['python']}, "
+        f"NumPy {run['numpy']}, on {run['cores']} cores with {run['workers']} worker(s); "
+        f"wall time {run['wall_time_s']:.0f} s ({timings}).",
         "",
         "Every number is a mean over seeds with its 95% interval (Student's t) in "
         "brackets; the paper reports single runs. A winner is named only where the two "
@@ -170,4 +210,4 @@ def _report(
     ]
     for name, why in (skipped or {}).items():
         head += [f"Skipped `{name}`: {why}.", ""]
-    return "\n".join(head + sections) + "\n"
+    return "\n".join(head) + "\n"

@@ -13,11 +13,6 @@ from scipy import stats
 MIN_SEEDS = 3
 """Fewer seeds than this give no interval in a table, no winner and no verdict."""
 
-REPRODUCE_TOLERANCE = 0.01
-"""How far (a fraction of the published value) a published figure may lie outside the
-prediction interval and still count as reproduced: the printed figures are rounded,
-and a run that no random draw changes (a greedy maze flight) has no spread at all."""
-
 
 class Summary(TypedDict):
     """A metric over seeds: mean, 95% interval [lo, hi] and the per-seed values."""
@@ -77,13 +72,34 @@ def prediction_interval(values: Sequence[float]) -> tuple[float, float]:
     return mean - half, mean + half
 
 
+def printed_unit(published: float) -> float:
+    """The unit of the last digit a published figure is printed with: 4773 -> 1, 24.1 ->
+    0.1, 0.0 -> 0.1, 54.768 -> 0.001 (a whole number given as an int, any other figure
+    as the float it is printed as). The figure stands for the values that round to it,
+    within half of that unit."""
+    if isinstance(published, int):
+        return 1.0
+    text = repr(float(published))
+    if "e" in text:
+        return 10.0 ** int(text.split("e")[1])
+    return 10.0 ** -len(text.split(".")[1])
+
+
 def reproduces(s: Summary, published: float) -> str:
-    """Whether a published single run's ``published`` value is one our runs would give:
-    'yes' when it lies in their 95% :func:`prediction_interval`, widened by
-    :data:`REPRODUCE_TOLERANCE` of the published value, 'no' when not, '-' with fewer
-    than :data:`MIN_SEEDS` seeds."""
+    """Whether a published single run's ``published`` value is one our runs would give.
+
+    The 95% :func:`prediction_interval` of one more run, widened by half the figure's
+    :func:`printed_unit` (the rounding of the print): 'yes' when the figure lies in it,
+    'no' when not, 'undecided' when it lies in it only because the runs spread wider
+    than the values themselves (the interval's half-width above the larger of the
+    mean's and the figure's size and the rounding), '-' with fewer than
+    :data:`MIN_SEEDS` seeds.
+    """
     if len(s["per_seed"]) < MIN_SEEDS:
         return "-"
     lo, hi = prediction_interval(s["per_seed"])
-    slack = REPRODUCE_TOLERANCE * abs(published)
-    return "yes" if lo - slack <= published <= hi + slack else "no"
+    rounding = printed_unit(published) / 2
+    if not lo - rounding <= published <= hi + rounding:
+        return "no"
+    half = (hi - lo) / 2
+    return "yes" if half <= max(abs(s["mean"]), abs(published), rounding) else "undecided"
