@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from boidlab.bench import machine
-from boidlab.core import neighbours
+from boidlab.core import backend
 from boidlab.core.heap import keep_headroom
 from boidlab.experiments.batch_training import train_flock_seeds, train_maze_seeds
 from boidlab.experiments.flock import (
@@ -42,7 +42,6 @@ from boidlab.experiments.maze import (
     make_maze_policy,
     train_maze,
 )
-from boidlab.features import fast
 from boidlab.mazes import resolve_maze
 
 STEPS = 400
@@ -142,12 +141,8 @@ def main(argv: list[str] | None = None) -> None:
     for name, (run, steps) in runs.items():
         run()  # compile, warm the caches
         fast_us = _best(run, steps, args.repeats)
-        previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-        neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
-        try:
+        with backend.use_reference():
             reference_us = _best(run, steps, args.repeats)
-        finally:
-            neighbours.DEFAULT_METHOD, fast.ENABLED = previous
         rows.append({"episode": name, "fast_us": fast_us, "reference_us": reference_us})
         print(
             f"{name:46s} {fast_us:8.0f} us/step   reference {reference_us:8.0f}"

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import boidlab.features.fast as features_fast
+from boidlab.core import backend
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.world import WorldConfig, integrate
 from boidlab.features.base import Snapshot
@@ -34,13 +35,13 @@ def test_integrate_batch_is_integrate_world_by_world():
 
 
 @pytest.mark.parametrize("n, spread", [(16, 120.0), (16, 40.0), (3, 60.0), (40, 300.0)])
-def test_batched_rules_match_the_reference_in_every_world(n, spread, monkeypatch):
+def test_batched_rules_match_the_reference_in_every_world(n, spread, reference_path):
     batch = random_batch(6, n, n, spread)
     policy = FlockRulesPolicy()
     turns, dspeeds = policy.act_batch(batch, WORLD)
     assert np.all(turns[:, 0] == 0) and np.all(dspeeds[:, 0] == 0)  # the leader is not flocked
     birds = np.arange(1, n)
-    monkeypatch.setattr(features_fast, "ENABLED", False)  # the NumPy reference
+    reference_path()  # the NumPy reference
     for w in range(6):
         ref = policy.act(Snapshot.of(batch.world(w), WORLD), birds, np.random.default_rng(0))
         np.testing.assert_allclose(turns[w, 1:], ref.turns, atol=1e-9)
@@ -67,13 +68,13 @@ def test_a_batch_is_deterministic_with_one_or_two_threads():
 
 
 @pytest.mark.parametrize("n, spread", [(16, 120.0), (3, 60.0), (40, 300.0)])
-def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(n, spread, monkeypatch):
+def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(n, spread, reference_path):
     batch = random_batch(5, n, 7 + n, spread)
     policy = FlockRulesPolicy()
     moved = batch
     for _ in range(3):
         moved = policy.step_batch(moved, WORLD)  # one compiled call per step
-    monkeypatch.setattr(features_fast, "ENABLED", False)
+    reference_path()
     for w in range(5):
         alone = batch.world(w)
         for _ in range(3):
@@ -100,8 +101,9 @@ def test_batch_steps_are_the_same_bit_for_bit_on_one_or_two_threads():
 
 
 @pytest.mark.parametrize("fast_path", [True, False])
-def test_a_batch_step_with_leader_controls_moves_each_leader_as_told(fast_path, monkeypatch):
-    monkeypatch.setattr(features_fast, "ENABLED", fast_path)
+def test_a_batch_step_with_leader_controls_moves_each_leader_as_told(fast_path, reference_path):
+    if not fast_path:
+        reference_path()
     batch = random_batch(4, 9, 11, 150.0)
     policy = FlockRulesPolicy()
     turns, dspeeds = np.array([10.0, -5.0, 0.0, 3.0]), np.array([0.1, -0.2, 0.0, 0.3])
@@ -134,12 +136,8 @@ def test_batch_metrics_are_each_worlds_metrics(n):
 def reference_metrics(batch):
     from boidlab.metrics.flock import batch_flock_metrics
 
-    previous = features_fast.ENABLED
-    features_fast.ENABLED = False  # world by world, in NumPy
-    try:
+    with backend.use_reference():  # world by world, in NumPy
         return batch_flock_metrics(batch.positions, batch.headings, 0, 30.0, 60.0)
-    finally:
-        features_fast.ENABLED = previous
 
 
 def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():
@@ -171,14 +169,17 @@ def _learned(weights, epsilon):
 
 @pytest.mark.parametrize("epsilon", [0.0, 0.2])
 @pytest.mark.parametrize("fast", [True, False])
-def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(epsilon, fast, monkeypatch):
+def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(
+    epsilon, fast, reference_path
+):
     """Each seed with its own weights: the batch (compiled, or world by world where the
     kernels are off) flies every seed bit for bit as evaluate_flock flies it, the explorers'
     draws included; the metrics agree to rounding (one kernel for all worlds)."""
     from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_seeds
     from boidlab.metrics.flock import FLOCK_METRICS
 
-    monkeypatch.setattr(features_fast, "ENABLED", fast)
+    if not fast:
+        reference_path()
     config = FlockConfig()
     seeds = [2, 5, 7]
     rng = np.random.default_rng(9)

@@ -109,7 +109,7 @@ def test_follow_runs_as_one_batch_are_the_runs_alone(name):
         np.testing.assert_array_equal(batched[k].start.positions, alone.start.positions)
 
 
-def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):
+def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch, reference_path):
     """A follower on follow-v1 has no batch kernel, and without numba nothing does; both
     still train, seed by seed."""
     v1 = replace(
@@ -118,7 +118,7 @@ def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch):
     assert not batchable(v1)
     for seed, result in zip([1, 2], train_flock_seeds(v1, [1, 2]), strict=True):
         assert_same_training(result, train_flock(v1, seed))
-    monkeypatch.setattr(features_fast, "ENABLED", False)
+    reference_path()
     assert not batchable(SMALL)
     calls = []
     monkeypatch.setattr(batch_training, "_train_batch", lambda *a: calls.append(a))
@@ -309,16 +309,18 @@ def test_train_variants_in_batches_saves_what_seed_by_seed_saves(tmp_path):
         np.testing.assert_array_equal(curves_one[name], curves_two[name])
 
 
-def test_workers_start_clean_after_parallel_kernels_ran_here(monkeypatch):
+def test_workers_start_clean_after_parallel_kernels_ran_here(reference_path):
     """A worker forked from a process whose compiled kernels had started their threads
     could die; workers now come from a clean server, with this process's switches."""
     from boidlab.experiments.parallel import run_jobs
 
     train_flock_seeds(replace(SMALL, episodes=1, crowd_episodes=0), [7, 8])  # threads up
-    monkeypatch.setattr(features_fast, "ENABLED", False)
+    reference_path()
     results = run_jobs(_worker_switch, [(), ()], workers=2, progress=False)
     assert results == [False, False]
 
 
 def _worker_switch():
-    return features_fast.ENABLED
+    from boidlab.core import backend
+
+    return backend.fast_enabled()

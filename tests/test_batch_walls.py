@@ -8,7 +8,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import boidlab.features.fast as features_fast
 from boidlab.core.batch import FlockBatch, collide_batch
 from boidlab.core.errors import BoidlabError
 from boidlab.core.leaders import one_flight
@@ -59,8 +58,8 @@ def test_maze_learners_trained_as_one_batch_learn_what_each_learns_alone():
         assert result.experiment == "maze" and result.policy.learning is False
 
 
-def test_without_the_follow_kernel_maze_learners_train_seed_by_seed(monkeypatch):
-    monkeypatch.setattr(features_fast, "ENABLED", False)
+def test_without_the_follow_kernel_maze_learners_train_seed_by_seed(monkeypatch, reference_path):
+    reference_path()
     assert not batchable_maze(SMALL)
     calls = []
     monkeypatch.setattr(batch_training, "_maze_batch", lambda *a: calls.append(a))

@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from boidlab.core import neighbours
+from boidlab.core import backend
 from boidlab.core.world import WorldConfig, make_state
-from boidlab.features import fast, get_feature_set
+from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
 
@@ -25,12 +25,8 @@ def flock(n, rng, clustered=False):
 
 
 def reference(fn):
-    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
-    try:
+    with backend.use_reference():
         return fn()
-    finally:
-        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
 
 
 @pytest.mark.parametrize("n", [3, 16, 300, 3000])
@@ -55,12 +51,8 @@ def test_learning_through_the_fast_path_matches_the_reference():
     config = replace(FlockConfig(), episodes=2, steps=120)
     config = replace(config, follow=replace(config.follow, episodes=2, steps=100))
     fast_result = train_flock(config, seed=3)
-    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-    neighbours.DEFAULT_METHOD, fast.ENABLED = "tree", False
-    try:
+    with backend.use_reference():
         reference = train_flock(config, seed=3)
-    finally:
-        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
     np.testing.assert_allclose(fast_result.policy.weights_, reference.policy.weights_, atol=1e-9)
     np.testing.assert_allclose(fast_result.episode_rewards, reference.episode_rewards)
 
@@ -151,15 +143,19 @@ def test_without_numba_everything_falls_back_to_the_reference_with_one_warning(m
 
     monkeypatch.setitem(sys.modules, "boidlab.core.cells", None)  # as if numba were missing
     monkeypatch.delattr(boidlab.core, "cells", raising=False)
-    monkeypatch.setattr(neighbours, "_GRID", None)
+    backend.reprobe()
     rng = np.random.default_rng(0)
     points = rng.uniform(0, 300, (200, 2))
-    with pytest.warns(RuntimeWarning, match="falls back to the k-d tree"):
+    with pytest.warns(RuntimeWarning, match="falls back to its NumPy reference"):
         i, j, _ = pairs_within(points, 30.0)
     expected = pairs_within(points, 30.0, method="tree")
     np.testing.assert_array_equal(i, expected[0])
     np.testing.assert_array_equal(j, expected[1])
     assert get_feature_set("flock-v1").fast is None  # features run in NumPy
+    assert not backend.fast_path()
+    monkeypatch.undo()
+    backend.reprobe()
+    assert backend.fast_path()  # numba back: the fast path again
 
 
 @pytest.mark.parametrize("n", [5, 64, 2000])
@@ -240,12 +236,8 @@ def test_the_decision_kernel_is_used_only_where_it_applies():
     assert LinearQPolicy(get_feature_set("flock-v1"), W)._fast_decide() is not None
     assert LinearQPolicy(with_bias(get_feature_set("flock-v1")), [*W, 0.0])._fast_decide() is None
     assert LinearQPolicy(get_feature_set("follow-v2"), np.zeros(3))._fast_decide() is None
-    previous = fast.ENABLED
-    fast.ENABLED = False
-    try:
+    with backend.use_reference():
         assert LinearQPolicy(get_feature_set("flock-v1"), W)._fast_decide() is None
-    finally:
-        fast.ENABLED = previous
 
 
 def test_flock_features_among_walls_match_the_reference():

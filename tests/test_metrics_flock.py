@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from boidlab.core import backend
 from boidlab.metrics import flock as fm
 
 
@@ -69,8 +70,7 @@ def test_leader_distance_and_step_metrics():
         (1500, 1e5, 1),  # so many lone birds that a k-d tree finds their nearest
     ],
 )
-def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
-    import boidlab.features.fast as features_fast
+def test_compiled_metrics_match_the_reference(n, spread, clusters):
     from boidlab.metrics.flock import flock_step_metrics
 
     rng = np.random.default_rng(n)
@@ -81,8 +81,8 @@ def test_compiled_metrics_match_the_reference(n, spread, clusters, monkeypatch):
     headings = rng.uniform(-720, 720, n)
     leader = np.arange(n) == 0
     fast = flock_step_metrics(positions, headings, leader)
-    monkeypatch.setattr(features_fast, "ENABLED", False)
-    reference = flock_step_metrics(positions, headings, leader)
+    with backend.use_reference():
+        reference = flock_step_metrics(positions, headings, leader)
     assert fast["groups"] == reference["groups"] and fast["separation"] == reference["separation"]
     for name, value in reference.items():
         assert fast[name] == pytest.approx(value, abs=1e-9)

@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from boidlab.core import neighbours
+from boidlab.core import backend, neighbours
 from boidlab.core.neighbours import nearest_others, pairs_within
 
 
@@ -97,12 +97,8 @@ def test_counts_within_the_radius_agree_with_all_pairs_on_borders(points, moved)
     np.testing.assert_array_equal(
         neighbours.count_within(queries, points, askers, RADIUS), expected
     )
-    previous = neighbours._GRID
-    neighbours._GRID = False  # numba missing: all pairs or the k-d tree
-    try:
+    with backend.use_reference():  # no kernels: all pairs or the k-d tree
         counted = neighbours.count_within(queries, points, askers, RADIUS)
-    finally:
-        neighbours._GRID = previous
     np.testing.assert_array_equal(counted, expected)
 
 

@@ -24,9 +24,9 @@ from contextlib import contextmanager
 import numpy as np
 
 from boidlab import __version__
-from boidlab.core import neighbours
+from boidlab.core import backend, neighbours
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
-from boidlab.features import fast, get_feature_set
+from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
@@ -107,13 +107,16 @@ def _q_step(state: FlockState) -> Callable[[], None]:
 @contextmanager
 def _method(method: str) -> Iterator[None]:
     """The reference (NumPy, the k-d tree) or the fast path (cell grid, kernels)."""
-    previous = neighbours.DEFAULT_METHOD, fast.ENABLED
-    neighbours.DEFAULT_METHOD = "tree" if method == "reference" else "auto"
-    fast.ENABLED = method != "reference"
+    if method == "reference":
+        with backend.use_reference():
+            yield
+        return
+    previous = neighbours.DEFAULT_METHOD
+    neighbours.DEFAULT_METHOD = "auto"
     try:
         yield
     finally:
-        neighbours.DEFAULT_METHOD, fast.ENABLED = previous
+        neighbours.DEFAULT_METHOD = previous
 
 
 def clustered(state: FlockState, steps: int = 200) -> FlockState:

@@ -96,10 +96,9 @@ class Maze:
         query point itself. Compiled (:mod:`boidlab.core.walls`) unless numba is
         unusable or the fast path is off; :meth:`nearest_wall_reference` is NumPy.
         """
-        from boidlab.core import walls
-        from boidlab.features import fast
+        from boidlab.core import backend, walls
 
-        if fast.ENABLED and walls.usable():
+        if backend.fast_path() and walls.usable():
             return walls.nearest_wall(self.walls, self.cell_size, points, reach)
         return self.nearest_wall_reference(points, reach)
 

@@ -12,8 +12,6 @@ method runs.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
@@ -22,27 +20,18 @@ BRUTE_LIMIT = 8
 METHODS = ("auto", "brute", "tree", "grid")
 DEFAULT_METHOD = "auto"
 """What ``method="default"`` means; the benchmark switches it to time each method."""
-_GRID: object | None = None  # the compiled kernels' module, once loaded (False: unavailable)
 
 
 def _grid_module():
-    """boidlab.core.cells if numba works here; else None, after one warning."""
-    global _GRID
-    if _GRID is None:
-        try:
-            from boidlab.core import cells
+    """boidlab.core.cells on the fast path (:func:`boidlab.core.backend.fast_path`: on,
+    and numba works here), else None."""
+    from boidlab.core import backend
 
-            cells.grid_pairs(np.zeros((2, 2)), 1.0)  # compiles (or loads the cache) now
-            _GRID = cells
-        except Exception as exc:  # ImportError, or numba failing to compile here
-            warnings.warn(
-                f"numba is not usable here ({type(exc).__name__}: {exc}); "
-                "boidlab falls back to the k-d tree for neighbour search",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            _GRID = False
-    return _GRID or None
+    if not backend.fast_path():
+        return None
+    from boidlab.core import cells
+
+    return cells
 
 
 def _choose(n_points: int, radius: float, method: str) -> str:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core import backend
 from boidlab.core.config import (
     doc,
     require_choice,
@@ -34,7 +35,7 @@ from boidlab.experiments.memo import remembered
 from boidlab.experiments.runner import Episode, Setup, Team, run_episode
 from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.experiments.training import q_learn
-from boidlab.features import fast, feature_set_names, get_feature_set
+from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
@@ -135,7 +136,7 @@ class FlockTask:
     ) -> NDArray[np.float64]:
         radius = self.config.world.too_close_radius
         crashes = count_within(after.positions[birds], after.positions, birds, radius)
-        if fast.ENABLED and reward_kernels.usable():
+        if backend.fast_path() and reward_kernels.usable():
             c_before, l_before = reward_kernels.centroid_and_leader_distances(
                 before.positions, birds, LEADER
             )

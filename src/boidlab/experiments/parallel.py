@@ -55,15 +55,13 @@ def _pool_context() -> multiprocessing.context.BaseContext:
 def _switches() -> dict[str, Any]:
     """What a worker must share with this process: the reproduction's training cache and
     the fast-path switches (a worker is not a copy of this process)."""
-    from boidlab.core import neighbours
+    from boidlab.core import backend
     from boidlab.core.heap import headroom
     from boidlab.experiments.memo import ENV
-    from boidlab.features import fast
 
     return {
         "cache": os.environ.get(ENV),
-        "fast": fast.ENABLED,
-        "neighbours": neighbours.DEFAULT_METHOD,
+        "backend": backend.switches(),
         "headroom": headroom(),
     }
 
@@ -71,17 +69,15 @@ def _switches() -> dict[str, Any]:
 def _worker_start(switches: dict[str, Any]) -> None:
     """In a worker process: this process's switches, one thread each, and the heap's
     headroom (:mod:`boidlab.core.heap`) as the command line keeps it."""
-    from boidlab.core import neighbours
+    from boidlab.core import backend
     from boidlab.core.heap import keep_headroom
     from boidlab.experiments.memo import ENV
-    from boidlab.features import fast
 
     if switches["cache"] is None:
         os.environ.pop(ENV, None)
     else:
         os.environ[ENV] = switches["cache"]
-    fast.ENABLED = switches["fast"]
-    neighbours.DEFAULT_METHOD = switches["neighbours"]
+    backend.apply(switches["backend"])
     if switches.get("headroom") is not None:
         keep_headroom(switches["headroom"])
     one_thread_each()

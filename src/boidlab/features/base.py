@@ -77,9 +77,8 @@ class FeatureSet:
     def fast(self) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
         """The compiled ``(snapshot, birds) -> phi (M, 91, F)`` of this set, or None.
 
-        None when the set has no kernel, numba is unusable here, or the fast
-        path is switched off (``boidlab.features.fast.ENABLED``); then
-        ``compute`` (NumPy) runs.
+        None when the set has no kernel or the fast path is off
+        (:func:`boidlab.core.backend.fast_path`); then ``compute`` (NumPy) runs.
         """
         if self.kernel is None:
             return None
@@ -138,12 +137,10 @@ class _WithBias:
 
 def _kernel(name: str) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
     """The compiled features called ``name`` (see FeatureSet.fast)."""
-    from boidlab.core.neighbours import _grid_module
+    from boidlab.core import backend
 
-    if _grid_module() is None:
+    if not backend.fast_path():
         return None
     from boidlab.features import fast
 
-    if not fast.ENABLED:
-        return None
     return getattr(fast, f"{name}_features")

@@ -5,7 +5,7 @@ that any of its candidates could meet (within the crash radius plus the top
 speed, through the cell grid) once, then scores its 91 candidates against
 that short list, in parallel over birds. The arithmetic is the reference's,
 so the features come out the same (the tests hold them to 1e-9).
-:data:`ENABLED` switches the fast path off (the benchmark times both).
+Whether these run or the NumPy reference does: :mod:`boidlab.core.backend`.
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ from boidlab.core.cells import _grid, _query_cell, _sorted_copy
 from boidlab.core.geometry import vector_headings
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
-
-ENABLED = True
 
 
 @njit(cache=True, inline="always")

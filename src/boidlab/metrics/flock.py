@@ -50,12 +50,11 @@ HIGHER_IS_BETTER: dict[str, bool] = {
 
 
 def _compiled() -> Any:
-    """The compiled cell grid (boidlab.core.cells), unless numba is unusable or the fast
-    path is switched off (``boidlab.features.fast.ENABLED``): then the reference runs."""
+    """The compiled cell grid (boidlab.core.cells) on the fast path
+    (:func:`boidlab.core.backend.fast_path`), else None: then the reference runs."""
     from boidlab.core.neighbours import _grid_module
-    from boidlab.features import fast
 
-    return _grid_module() if fast.ENABLED else None
+    return _grid_module()
 
 
 def cohesion(positions: NDArray[np.float64]) -> float:
@@ -156,10 +155,9 @@ def batch_flock_metrics(
 
 
 def _kernels() -> Any:
-    from boidlab.core import compiled
-    from boidlab.features import fast
+    from boidlab.core import backend, compiled
 
-    if not fast.ENABLED:
+    if not backend.fast_path():
         return None
     try:
         from boidlab.metrics import kernels

@@ -77,11 +77,10 @@ class FlockRulesConfig:
 
 
 def _fast_enabled() -> bool:
-    """Whether the compiled step is switched on and numba works here."""
-    from boidlab.core.neighbours import _grid_module
-    from boidlab.features import fast
+    """Whether the compiled step runs (:func:`boidlab.core.backend.fast_path`)."""
+    from boidlab.core import backend
 
-    return fast.ENABLED and _grid_module() is not None
+    return backend.fast_path()
 
 
 class FlockRulesPolicy(Policy):
