@@ -21,11 +21,11 @@ import numpy as np
 from boidlab.core.heap import keep_headroom
 from boidlab.core.leaders import LeaderConfig, make_leader_path
 from boidlab.core.world import Role, WorldConfig, integrate, make_state
-from boidlab.experiments.seeding import Purpose, episode_streams
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
 from boidlab.rewards import FollowReward
+from boidlab.sim.seeding import Purpose, episode_streams
 
 
 def bench_q_step(n: int, seconds: float, features: str = "follow-v2") -> dict[str, float]:

@@ -25,8 +25,8 @@ from dataclasses import replace
 from boidlab.bench import machine
 from boidlab.core import backend
 from boidlab.core.heap import keep_headroom
-from boidlab.experiments.batch_training import train_flock_seeds, train_maze_seeds
-from boidlab.experiments.flock import (
+from boidlab.mazes import resolve_maze
+from boidlab.tasks.flock import (
     FlockConfig,
     evaluate_flock,
     evaluate_rules_seeds,
@@ -34,15 +34,15 @@ from boidlab.experiments.flock import (
     make_flock_policy,
     train_flock,
 )
-from boidlab.experiments.follow import FollowConfig, train_follow
-from boidlab.experiments.maze import (
+from boidlab.tasks.follow import FollowConfig, train_follow
+from boidlab.tasks.maze import (
     MazeConfig,
     evaluate_maze,
     evaluate_maze_runs,
     make_maze_policy,
     train_maze,
 )
-from boidlab.mazes import resolve_maze
+from boidlab.training.batch import train_flock_seeds, train_maze_seeds
 
 STEPS = 400
 

@@ -23,7 +23,6 @@ from boidlab.authors.reference import measured_by_their_code, published_weights
 from boidlab.cli.main import main
 from boidlab.core.errors import ConfigError
 from boidlab.core.world import Role
-from boidlab.experiments.stats import prediction_interval, reproduces, summarize
 from boidlab.metrics.flock import (
     AUTHORS_FLOCK_METRICS,
     FlockMetricsDefinition,
@@ -34,6 +33,7 @@ from boidlab.metrics.follow import (
     FollowMetricsConfig,
     follow_step_metrics,
 )
+from boidlab.metrics.stats import prediction_interval, reproduces, summarize
 
 P = AuthorsProtocol()
 L, F, LEARN, RULES = Role.LEADER, Role.FOLLOWER, Role.LEARNER, Role.RULES
@@ -416,7 +416,7 @@ def test_the_verdict_needs_three_seeds_and_asks_for_one_more_run():
 
 
 def test_printed_units():
-    from boidlab.experiments.stats import printed_unit
+    from boidlab.metrics.stats import printed_unit
 
     units = [printed_unit(x) for x in (4773, 24.1, 0.0, 54.768, -3792.56)]
     assert units == pytest.approx([1.0, 0.1, 0.1, 0.001, 0.01])
@@ -445,7 +445,7 @@ def test_reproduce_refuses_bad_protocols_and_switches(argv, message, tmp_path, c
 
 
 def test_reproduce_with_the_authors_protocol_alone(tmp_path):
-    from boidlab.experiments.reproduce import reproduce
+    from boidlab.reports.reproduce import reproduce
 
     top = reproduce(
         ["follow"],

@@ -143,8 +143,8 @@ def reference_metrics(batch):
 def test_the_rules_flock_over_seeds_as_one_batch_is_each_seeds_evaluation():
     """Same starts, leaders and metrics as evaluate_flock, seed by seed (to rounding while
     the runs have not parted: chaos)."""
-    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_rules_seeds
     from boidlab.metrics.flock import FLOCK_METRICS
+    from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_rules_seeds
 
     config = FlockConfig()
     seeds = [0, 3, 4]
@@ -175,8 +175,8 @@ def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(
     """Each seed with its own weights: the batch (compiled, or world by world where the
     kernels are off) flies every seed bit for bit as evaluate_flock flies it, the explorers'
     draws included; the metrics agree to rounding (one kernel for all worlds)."""
-    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_seeds
     from boidlab.metrics.flock import FLOCK_METRICS
+    from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
 
     if not fast:
         reference_path()
@@ -199,7 +199,7 @@ def test_learned_flocks_over_seeds_as_one_batch_fly_as_each_seed_alone(
 
 def test_a_batch_needs_one_policy_per_seed_that_does_not_learn():
     from boidlab.core.errors import BoidlabError
-    from boidlab.experiments.flock import FlockConfig, evaluate_seeds
+    from boidlab.tasks.flock import FlockConfig, evaluate_seeds
 
     with pytest.raises(BoidlabError, match="3 seeds need as many policies, got 2"):
         evaluate_seeds(FlockConfig(), [_learned(np.zeros(4), 0.0)] * 2, 16, [0, 1, 2], 5)
@@ -247,8 +247,8 @@ def test_batched_flock_v1_actions_are_each_worlds_decision(n, spread):
 )
 def test_learned_flocks_under_noise_over_seeds_fly_as_each_seed_alone(noise, monkeypatch):
     """Each world's sensor draws from its own generator, as alone: bit for bit."""
-    from boidlab.experiments.flock import FlockConfig, evaluate_flock, evaluate_seeds
     from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
+    from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
 
     calls = []
     batched_features = features_fast.batch_perceived_flock_v1

@@ -8,8 +8,22 @@ import pytest
 import boidlab.features.fast as features_fast
 from boidlab.core.batch import FlockBatch
 from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
-from boidlab.experiments import batch_training
-from boidlab.experiments.batch_training import (
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.metrics.follow import summarize_follow
+from boidlab.policies import LinearQPolicy
+from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
+from boidlab.policies.qlearning import exploration_draws
+from boidlab.tasks.flock import FlockConfig, FlockTask, train_flock
+from boidlab.tasks.follow import (
+    FollowConfig,
+    evaluate_follow,
+    evaluate_follow_seeds,
+    make_policy,
+    train_follow,
+)
+from boidlab.training import batch as batch_training
+from boidlab.training.batch import (
     batchable,
     batchable_follow,
     train_flock_seeds,
@@ -17,21 +31,7 @@ from boidlab.experiments.batch_training import (
     train_noisy_runs,
     train_noisy_seeds,
 )
-from boidlab.experiments.flock import FlockConfig, FlockTask, train_flock
-from boidlab.experiments.follow import (
-    FollowConfig,
-    evaluate_follow,
-    evaluate_follow_seeds,
-    make_policy,
-    train_follow,
-)
-from boidlab.experiments.memo import training_cache
-from boidlab.features import get_feature_set
-from boidlab.features.base import Snapshot
-from boidlab.metrics.follow import summarize_follow
-from boidlab.policies import LinearQPolicy
-from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
-from boidlab.policies.qlearning import exploration_draws
+from boidlab.training.memo import training_cache
 from conftest import assert_same_learning
 
 SMALL = FlockConfig(
@@ -273,7 +273,7 @@ def test_noise_models_mixed_in_one_batch_learn_what_each_learns_alone():
 
 
 def test_seeds_are_shared_out_in_order_without_empty_shares():
-    from boidlab.experiments.parallel import seed_shares
+    from boidlab.training.parallel import seed_shares
 
     assert seed_shares([4, 5, 6, 7, 8], 2) == [[4, 5, 6], [7, 8]]
     assert seed_shares([3], 2) == [[3]]
@@ -282,7 +282,7 @@ def test_seeds_are_shared_out_in_order_without_empty_shares():
 
 
 def test_train_variants_in_batches_saves_what_seed_by_seed_saves(tmp_path):
-    from boidlab.experiments.parallel import train_variants
+    from boidlab.training.parallel import train_variants
 
     configs = {"a": replace(SMALL, crowd_episodes=0), "b": replace(SMALL, episodes=2)}
     seeds = [0, 1, 2]
@@ -312,7 +312,7 @@ def test_train_variants_in_batches_saves_what_seed_by_seed_saves(tmp_path):
 def test_workers_start_clean_after_parallel_kernels_ran_here(reference_path):
     """A worker forked from a process whose compiled kernels had started their threads
     could die; workers now come from a clean server, with this process's switches."""
-    from boidlab.experiments.parallel import run_jobs
+    from boidlab.training.parallel import run_jobs
 
     train_flock_seeds(replace(SMALL, episodes=1, crowd_episodes=0), [7, 8])  # threads up
     reference_path()

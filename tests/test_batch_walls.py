@@ -13,17 +13,15 @@ from boidlab.core.errors import BoidlabError
 from boidlab.core.leaders import one_flight
 from boidlab.core.maze import collide
 from boidlab.core.world import make_state
-from boidlab.experiments import batch_training
-from boidlab.experiments.batch_training import (
-    batchable,
-    batchable_maze,
-    fly_batch,
-    train_flock_seeds,
-    train_maze_seeds,
-)
-from boidlab.experiments.flock import StraightPath
-from boidlab.experiments.follow import FollowConfig, evaluate_follow_seeds, follow_setup
-from boidlab.experiments.maze import (
+from boidlab.features.base import Snapshot
+from boidlab.mazes import resolve_maze
+from boidlab.policies.base import Controls, Policy
+from boidlab.policies.rules import FollowerRulesPolicy
+from boidlab.sim.runner import run_episode
+from boidlab.sim.seeding import Purpose, episode_stream
+from boidlab.tasks.flock import StraightPath
+from boidlab.tasks.follow import FollowConfig, evaluate_follow_seeds, follow_setup
+from boidlab.tasks.maze import (
     MAZE_POLICIES,
     MazeConfig,
     evaluate_maze,
@@ -33,13 +31,15 @@ from boidlab.experiments.maze import (
     summarize_maze_run,
     train_maze,
 )
-from boidlab.experiments.runner import run_episode
-from boidlab.experiments.seeding import Purpose, episode_stream
-from boidlab.experiments.split import SplitConfig, split_course, train_split
-from boidlab.features.base import Snapshot
-from boidlab.mazes import resolve_maze
-from boidlab.policies.base import Controls, Policy
-from boidlab.policies.rules import FollowerRulesPolicy
+from boidlab.tasks.split import SplitConfig, split_course, train_split
+from boidlab.training import batch as batch_training
+from boidlab.training.batch import (
+    batchable,
+    batchable_maze,
+    fly_batch,
+    train_flock_seeds,
+    train_maze_seeds,
+)
 from conftest import assert_same_learning
 
 SMALL = MazeConfig(episodes=2, steps=150)

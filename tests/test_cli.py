@@ -73,8 +73,8 @@ def test_eval_baselines(policy, capsys):
 
 def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
     from boidlab.authors.protocol import AuthorsProtocol
-    from boidlab.experiments import follow_reproduce
-    from boidlab.experiments.reproduce import reproduce
+    from boidlab.reports import follow as follow_reproduce
+    from boidlab.reports.reproduce import reproduce
 
     small = follow_reproduce.FollowScale(episodes=2, steps=50, eval_steps=100)
     original = follow_reproduce.DEFAULT_SCALE

@@ -11,14 +11,14 @@ from boidlab.features import get_feature_set
 
 torch = pytest.importorskip("torch")
 
-from boidlab.experiments import deep_reproduce  # noqa: E402
-from boidlab.experiments.follow import (  # noqa: E402
+from boidlab.policies.deep import DQNConfig, DQNPolicy, load_dqn, save_dqn  # noqa: E402
+from boidlab.reports import deep as deep_reproduce  # noqa: E402
+from boidlab.tasks.follow import (  # noqa: E402
     FollowConfig,
     evaluate_follow,
     make_policy,
     train_follow,
 )
-from boidlab.policies.deep import DQNConfig, DQNPolicy, load_dqn, save_dqn  # noqa: E402
 
 FS = get_feature_set("follow-v2")
 

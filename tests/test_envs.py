@@ -13,7 +13,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 import boidlab.envs
 from boidlab.core.errors import BoidlabError
 from boidlab.envs import flock_v0, q_learn_env
-from boidlab.experiments.follow import FollowConfig, train_follow
+from boidlab.tasks.follow import FollowConfig, train_follow
 
 
 @pytest.mark.parametrize("env_id", boidlab.envs.ENV_IDS)
@@ -56,7 +56,7 @@ def test_our_learner_through_the_env_matches_boidlab_train():
 
 
 def test_our_learner_through_the_maze_env_matches_train_maze():
-    from boidlab.experiments.maze import MazeConfig, train_maze
+    from boidlab.tasks.maze import MazeConfig, train_maze
 
     trained = train_maze(MazeConfig(episodes=2, steps=60), seed=2)
     env = gym.make("boidlab/MazeFollow-v0", maze="train", settings=["episodes=2", "steps=60"])
@@ -67,8 +67,8 @@ def test_our_learner_through_the_maze_env_matches_train_maze():
 
 def test_our_shared_learner_through_the_flock_env_matches_our_own_loop():
     from boidlab.envs import q_learn_parallel_env
-    from boidlab.experiments.flock import FlockConfig, run_flock_episode
-    from boidlab.experiments.training import q_learn
+    from boidlab.tasks.flock import FlockConfig, run_flock_episode
+    from boidlab.training.qlearn import q_learn
 
     config = FlockConfig()
     policy, totals, _ = q_learn(

@@ -46,7 +46,7 @@ def test_compiled_flock_features_match_the_reference(n, clustered):
 def test_learning_through_the_fast_path_matches_the_reference():
     from dataclasses import replace
 
-    from boidlab.experiments.flock import FlockConfig, train_flock
+    from boidlab.tasks.flock import FlockConfig, train_flock
 
     config = replace(FlockConfig(), episodes=2, steps=120)
     config = replace(config, follow=replace(config.follow, episodes=2, steps=100))
@@ -242,7 +242,7 @@ def test_the_decision_kernel_is_used_only_where_it_applies():
 
 def test_flock_features_among_walls_match_the_reference():
     """flock-walls-v1 in the obstacle course (compiled flock part, walls in NumPy)."""
-    from boidlab.experiments.split import CourseConfig, obstacle_course
+    from boidlab.tasks.split import CourseConfig, obstacle_course
 
     course = CourseConfig()
     maze = obstacle_course(course)
@@ -314,8 +314,8 @@ def test_wall_sensing_falls_back_to_numpy_without_the_kernel(monkeypatch):
 
 @pytest.mark.parametrize("n", [2, 3, 6, 16, 300])
 def test_compiled_reward_distances_are_the_reference_bit_for_bit(n):
-    from boidlab.experiments.flock import _centroid_and_leader_distances
     from boidlab.rewards import kernels
+    from boidlab.tasks.flock import _centroid_and_leader_distances
 
     rng = np.random.default_rng(n)
     positions = rng.normal(500.0, 200.0, (n, 2))
@@ -327,7 +327,7 @@ def test_compiled_reward_distances_are_the_reference_bit_for_bit(n):
 
 
 def test_the_flock_reward_is_the_same_with_the_fast_path_off():
-    from boidlab.experiments.flock import FlockConfig, FlockTask
+    from boidlab.tasks.flock import FlockConfig, FlockTask
 
     rng = np.random.default_rng(7)
     task = FlockTask(FlockConfig())

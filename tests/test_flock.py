@@ -8,7 +8,7 @@ import pytest
 
 from boidlab.cli.main import main
 from boidlab.core.errors import ConfigError
-from boidlab.experiments.flock import (
+from boidlab.tasks.flock import (
     FlockConfig,
     evaluate_flock,
     make_flock_policy,
@@ -156,8 +156,8 @@ def test_flock_bad_input(trained, capsys):
 
 def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch):
     from boidlab.authors.protocol import AuthorsProtocol
-    from boidlab.experiments import flock_reproduce as fr
-    from boidlab.experiments.reproduce import reproduce
+    from boidlab.reports import flock as fr
+    from boidlab.reports.reproduce import reproduce
 
     monkeypatch.setattr(
         fr, "DEFAULT_SCALE", fr.FlockScale(episodes=2, steps=40, eval_steps=((3, 60), (16, 60)))
@@ -209,7 +209,7 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
 
 def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
     from boidlab.cli.main import _trained_too_close
-    from boidlab.storage.weights import load_weights
+    from boidlab.io.weights import load_weights
 
     wf = load_weights(trained / "weights.json", task="flock")
     assert wf.config["world"]["too_close_factor"] == CONFIG.world.too_close_factor

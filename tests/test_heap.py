@@ -21,7 +21,7 @@ def test_a_negative_headroom_is_refused():
 
 
 def test_workers_are_told_the_headroom_of_this_process():
-    from boidlab.experiments.parallel import _switches
+    from boidlab.training.parallel import _switches
 
     heap.keep_headroom(heap.HEADROOM_MB)
     assert _switches()["headroom"] == heap.headroom()

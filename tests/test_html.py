@@ -3,7 +3,7 @@ kind but are another (which once sent the converter round in circles)."""
 
 import base64
 
-from boidlab.experiments.html import markdown_to_html
+from boidlab.reports.html import markdown_to_html
 
 PNG = base64.b64decode(
     "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg=="

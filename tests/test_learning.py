@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from boidlab.experiments.follow import FollowConfig, evaluate_follow, make_policy, train_follow
+from boidlab.tasks.follow import FollowConfig, evaluate_follow, make_policy, train_follow
 
 
 @pytest.fixture(scope="module")

@@ -150,14 +150,14 @@ def test_eval_maze_writes_walls_and_plan_into_the_trajectory(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def trained_maze():
-    from boidlab.experiments.maze import MazeConfig, train_maze
+    from boidlab.tasks.maze import MazeConfig, train_maze
 
     config = MazeConfig()
     return config, train_maze(config, seed=0)
 
 
 def test_learned_follower_on_the_test_maze_beats_random_and_rules(trained_maze):
-    from boidlab.experiments.maze import evaluate_maze, make_maze_policy, summarize_maze_run
+    from boidlab.tasks.maze import evaluate_maze, make_maze_policy, summarize_maze_run
 
     config, result = trained_maze
     test = builtin_maze("test")
@@ -173,7 +173,7 @@ def test_learned_follower_on_the_test_maze_beats_random_and_rules(trained_maze):
 
 
 def test_maze_weights_are_refused_elsewhere(trained_maze, tmp_path, capsys):
-    from boidlab.storage.weights import save_weights
+    from boidlab.io.weights import save_weights
 
     config, result = trained_maze
     w = tmp_path / "maze.json"
@@ -185,8 +185,8 @@ def test_maze_weights_are_refused_elsewhere(trained_maze, tmp_path, capsys):
 
 def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
     from boidlab.authors.protocol import AuthorsProtocol
-    from boidlab.experiments import maze_reproduce as mr
-    from boidlab.experiments.reproduce import reproduce
+    from boidlab.reports import maze as mr
+    from boidlab.reports.reproduce import reproduce
 
     monkeypatch.setattr(mr, "DEFAULT_SCALE", mr.MazeScale(episodes=2, steps=80, runs_per_seed=2))
     reproduce(["maze"], tmp_path, seeds=2, progress=False, authors=AuthorsProtocol.small())

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from boidlab.metrics.angles import (
+from boidlab.core.angles import (
     circular_heading_difference,
     fold_heading,
     paper_heading_difference,

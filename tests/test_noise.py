@@ -7,9 +7,6 @@ import pytest
 
 from boidlab.core.errors import ConfigError
 from boidlab.core.world import Role, WorldConfig, make_state
-from boidlab.experiments import noise_reproduce
-from boidlab.experiments.flock import FlockConfig, start_flock, train_flock
-from boidlab.experiments.seeding import Purpose, episode_streams
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
@@ -23,6 +20,9 @@ from boidlab.policies.noisy import (
     perceived_flock_v1_reference,
     perceived_rules,
 )
+from boidlab.reports import noise as noise_reproduce
+from boidlab.sim.seeding import Purpose, episode_streams
+from boidlab.tasks.flock import FlockConfig, start_flock, train_flock
 
 CONFIG = FlockConfig()
 BIRDS = np.arange(1, 16)

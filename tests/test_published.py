@@ -6,7 +6,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from boidlab.authors.protocol import AuthorsProtocol
-from boidlab.experiments.published import END, START, headline_table, results_page
+from boidlab.reports.published import END, START, headline_table, results_page
 
 ROOT = Path(__file__).resolve().parents[1]
 

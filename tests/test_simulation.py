@@ -7,8 +7,8 @@ import pytest
 
 from boidlab.core.errors import ConfigError
 from boidlab.core.leaders import LEADER_PATHS, LeaderConfig
-from boidlab.experiments.follow import FollowConfig, evaluate_follow, make_policy
 from boidlab.rewards import FollowReward
+from boidlab.tasks.follow import FollowConfig, evaluate_follow, make_policy
 
 CONFIG = FollowConfig()
 

@@ -7,8 +7,10 @@ import pytest
 
 from boidlab.core.errors import ConfigError
 from boidlab.core.world import Role, make_state
-from boidlab.experiments import split_reproduce
-from boidlab.experiments.split import (
+from boidlab.metrics.flock import flock_step_metrics
+from boidlab.policies import RandomPolicy
+from boidlab.reports import split as split_reproduce
+from boidlab.tasks.split import (
     CourseConfig,
     SplitConfig,
     evaluate_split,
@@ -19,8 +21,6 @@ from boidlab.experiments.split import (
     split_course,
     summarize_split,
 )
-from boidlab.metrics.flock import flock_step_metrics
-from boidlab.policies import RandomPolicy
 
 CONFIG = SplitConfig()
 OX, OY, R = CONFIG.course.obstacles[0]

@@ -9,14 +9,14 @@ import pytest
 os.environ["SDL_VIDEODRIVER"] = "dummy"
 pygame = pytest.importorskip("pygame")
 
+from boidlab.apps.live import LiveSpec  # noqa: E402
+from boidlab.apps.viewer import Viewer  # noqa: E402
 from boidlab.cli.main import main  # noqa: E402
 from boidlab.core.world import Role  # noqa: E402
-from boidlab.experiments.flock import FlockConfig  # noqa: E402
-from boidlab.experiments.live import LiveSpec  # noqa: E402
-from boidlab.experiments.maze import MazeConfig  # noqa: E402
 from boidlab.mazes import builtin_maze  # noqa: E402
+from boidlab.tasks.flock import FlockConfig  # noqa: E402
+from boidlab.tasks.maze import MazeConfig  # noqa: E402
 from boidlab.viz.render import BACKGROUND, ROLE_COLOURS, WALL  # noqa: E402
-from boidlab.viz.viewer import Viewer  # noqa: E402
 
 
 def flock_viewer(size=(600, 400), **kw):

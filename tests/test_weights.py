@@ -7,7 +7,7 @@ import pytest
 
 from boidlab.core.errors import BoidlabError
 from boidlab.features import get_feature_set
-from boidlab.storage.weights import WeightsFile, load_weights, save_weights
+from boidlab.io.weights import WeightsFile, load_weights, save_weights
 
 
 def test_round_trip(tmp_path):

@@ -416,7 +416,7 @@ def _run_and_report(args: argparse.Namespace) -> int:
             mark = "met" if t["met"] else "NOT met"
             value = f"{t['measured']:,.0f}" if t["measured"] >= 100 else f"{t['measured']:.2f}"
             print(f"  {t['target']}: {value} ({mark})")
-    from boidlab.storage.atomic import write_text
+    from boidlab.io.atomic import write_text
 
     payload = {
         "machine": info,

@@ -32,12 +32,12 @@ from boidlab.authors.runs import (
     train_maze,
 )
 from boidlab.core.config import to_dict
-from boidlab.experiments.memo import keep, recall
-from boidlab.experiments.parallel import run_jobs, seed_shares
-from boidlab.experiments.stats import Summary, reproduces, summarize
+from boidlab.io.atomic import write_text
 from boidlab.metrics.flock import FLOCK_METRICS, FlockMetricsDefinition
 from boidlab.metrics.follow import FOLLOW_METRICS, FollowMetricsConfig
-from boidlab.storage.atomic import write_text
+from boidlab.metrics.stats import Summary, reproduces, summarize
+from boidlab.training.memo import keep, recall
+from boidlab.training.parallel import run_jobs, seed_shares
 
 POLICIES = ("q", "q_published", "rules")
 MAZE_METRICS = ("total_reward", "wall_steps", "leader_distance")
@@ -52,7 +52,7 @@ def _remembered_batch(
     seeds: Sequence[int],
     train: Callable[[list[int]], list[TrainedAuthors]],
 ) -> list[TrainedAuthors]:
-    """Each seed's training, shared inside a reproduction (:mod:`boidlab.experiments.memo`):
+    """Each seed's training, shared inside a reproduction (:mod:`boidlab.training.memo`):
     the seeds not trained yet train as one batch."""
     found = {s: recall(kind, protocol, s) for s in seeds}
     missing = [s for s in seeds if found[s] is None]
@@ -150,7 +150,7 @@ def _verdicts(
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """For each policy and each metric the paper gives: the paper's value, the 95%
     interval one more of our runs would fall in, and whether the paper's lies in it."""
-    from boidlab.experiments.stats import prediction_interval
+    from boidlab.metrics.stats import prediction_interval
 
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for name, by_metric in summaries.items():

@@ -15,7 +15,7 @@ as their scripts run them:
 
 Each function flies one run per seed, the seeds as one batch of worlds (arrays with a
 leading axis; one seed is a batch of one, and a seed flies the same in any batch).
-Each world draws from its seed's streams (:mod:`boidlab.experiments.seeding`): starts
+Each world draws from its seed's streams (:mod:`boidlab.sim.seeding`): starts
 from ``init``, the leader's jumps from ``leader``, exploration from ``policy`` (each
 step, each learner in turn draws for the birds it moves, :func:`exploration_draws`).
 """
@@ -55,9 +55,9 @@ from boidlab.authors.rewards import flock_reward, follow_reward, maze_reward
 from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import distances
 from boidlab.core.world import Role
-from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.metrics.flock import FlockMetricsDefinition, flock_metrics_over
 from boidlab.metrics.follow import FollowMetricsConfig, follow_step_metrics, summarize_follow
+from boidlab.sim.seeding import Purpose, Streams, episode_streams
 
 Weights = Mapping[str, float]
 Progress = Callable[[int, float], None]

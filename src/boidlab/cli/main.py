@@ -217,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _configure(config: Any, args: argparse.Namespace) -> Any:
     """``config`` (a FollowConfig or FlockConfig) with the common options and --set applied."""
-    from boidlab.cli.overrides import apply_overrides
+    from boidlab.core.overrides import apply_overrides
 
     world, leader, q = config.world, config.leader, config.q
     if args.crash_radius is not None:
@@ -239,19 +239,19 @@ def _configure(config: Any, args: argparse.Namespace) -> Any:
 
 
 def _follow_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.experiments.follow import FollowConfig
+    from boidlab.tasks.follow import FollowConfig
 
     return _configure(FollowConfig(**{k: v for k, v in train.items() if v is not None}), args)
 
 
 def _maze_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.experiments.maze import MazeConfig
+    from boidlab.tasks.maze import MazeConfig
 
     return _configure(MazeConfig(**{k: v for k, v in train.items() if v is not None}), args)
 
 
 def _flock_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.experiments.flock import FlockConfig
+    from boidlab.tasks.flock import FlockConfig
 
     return _configure(FlockConfig(**{k: v for k, v in train.items() if v is not None}), args)
 
@@ -284,7 +284,7 @@ def _check_training_length(args: argparse.Namespace) -> None:
 
 
 def _write_curve(out: Path, rewards: Any, td: Any) -> None:
-    from boidlab.storage.atomic import write_text
+    from boidlab.io.atomic import write_text
     from boidlab.viz.plots import plot_single_curve
 
     rows = ["episode,total_reward,mean_abs_td_error"]
@@ -334,9 +334,9 @@ def _save_dqn(out: Path, policy: Any, config: Any, seed: int, task: str, **extra
 def _train_follow(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from boidlab.experiments.follow import train_follow
-    from boidlab.storage.atomic import ensure_writable_folder
-    from boidlab.storage.weights import save_weights
+    from boidlab.io.atomic import ensure_writable_folder
+    from boidlab.io.weights import save_weights
+    from boidlab.tasks.follow import train_follow
 
     _check_training_length(args)
     config = _follow_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
@@ -361,9 +361,9 @@ def _train_follow(args: argparse.Namespace) -> int:
 def _train_flock(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from boidlab.experiments.flock import train_flock
-    from boidlab.storage.atomic import ensure_writable_folder
-    from boidlab.storage.weights import load_weights, save_weights
+    from boidlab.io.atomic import ensure_writable_folder
+    from boidlab.io.weights import load_weights, save_weights
+    from boidlab.tasks.flock import train_flock
 
     _check_training_length(args)
     config = _flock_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
@@ -405,8 +405,8 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
     """Check the options every ``eval`` shares; return the q policy's weights (or None)."""
     from boidlab.core.config import require_choice, require_probability
     from boidlab.features import get_feature_set
+    from boidlab.io.weights import load_weights
     from boidlab.policies import POLICY_NAMES
-    from boidlab.storage.weights import load_weights
 
     require_choice("eval", "policy", args.policy, (*(policies or POLICY_NAMES), "dqn"))
     require_probability("eval", epsilon=args.epsilon)
@@ -460,7 +460,7 @@ def _finish_eval(
     formats: metric -> format spec of its value; arrays: extra trajectory arrays;
     info: extra fields of the JSON line.
     """
-    from boidlab.storage.trajectory import save_trajectory
+    from boidlab.io.trajectory import save_trajectory
 
     if args.trajectory:
         save_trajectory(args.trajectory, episode, episode.final.roles == 0, **(arrays or {}))
@@ -475,8 +475,8 @@ def _finish_eval(
 
 
 def _eval_follow(args: argparse.Namespace) -> int:
-    from boidlab.experiments.follow import evaluate_follow, make_policy
     from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS, summarize_follow
+    from boidlab.tasks.follow import evaluate_follow, make_policy
 
     weights = _eval_inputs(args, "follow")
     config = _follow_config(args)
@@ -498,16 +498,16 @@ def _eval_follow(args: argparse.Namespace) -> int:
 
 
 def _eval_flock(args: argparse.Namespace) -> int:
-    from boidlab.experiments.flock import (
+    from boidlab.io.weights import load_weights
+    from boidlab.metrics.flock import FLOCK_METRICS
+    from boidlab.policies import LinearQPolicy
+    from boidlab.tasks.flock import (
         check_size,
         default_follower,
         evaluate_flock,
         follower_from_weights,
         make_flock_policy,
     )
-    from boidlab.metrics.flock import FLOCK_METRICS
-    from boidlab.policies import LinearQPolicy
-    from boidlab.storage.weights import load_weights
 
     check_size(args.size)
     weights = _eval_inputs(args, "flock")
@@ -551,10 +551,10 @@ def _eval_flock(args: argparse.Namespace) -> int:
 def _train_maze(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from boidlab.experiments.maze import train_maze
+    from boidlab.io.atomic import ensure_writable_folder
+    from boidlab.io.weights import save_weights
     from boidlab.mazes import resolve_maze
-    from boidlab.storage.atomic import ensure_writable_folder
-    from boidlab.storage.weights import save_weights
+    from boidlab.tasks.maze import train_maze
 
     _check_training_length(args)
     config = _maze_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
@@ -581,15 +581,15 @@ def _train_maze(args: argparse.Namespace) -> int:
 
 
 def _eval_maze(args: argparse.Namespace) -> int:
-    from boidlab.experiments.maze import (
+    from boidlab.mazes import resolve_maze
+    from boidlab.metrics.maze import MAZE_METRICS
+    from boidlab.tasks.maze import (
         MAZE_POLICIES,
         evaluate_maze,
         leader_path,
         make_maze_policy,
         summarize_maze_run,
     )
-    from boidlab.mazes import resolve_maze
-    from boidlab.metrics.maze import MAZE_METRICS
 
     weights = _eval_inputs(args, "maze", MAZE_POLICIES)
     config = _maze_config(args)
@@ -618,8 +618,8 @@ def _eval_maze(args: argparse.Namespace) -> int:
 
 
 def _maze_check(args: argparse.Namespace) -> int:
-    from boidlab.experiments.maze import MazeConfig, leader_path
     from boidlab.mazes import resolve_maze
+    from boidlab.tasks.maze import MazeConfig, leader_path
 
     maze = resolve_maze(args.file)
     path = leader_path(MazeConfig(), maze)
@@ -642,8 +642,8 @@ def _maze_check(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
+    from boidlab.apps.live import EXPERIMENTS, LiveSpec
     from boidlab.core.config import require_choice, require_probability
-    from boidlab.experiments.live import EXPERIMENTS, LiveSpec
 
     require_choice("view", "experiment", args.experiment, EXPERIMENTS)
     require_probability("view", epsilon=args.epsilon)
@@ -661,7 +661,7 @@ def _view(args: argparse.Namespace) -> int:
         raise BoidlabError(
             f"--window must be WxH of at least 200x150, got {args.window!r}"
         ) from None
-    from boidlab.viz.viewer import SPEEDS, Viewer, record, require_pygame
+    from boidlab.apps.viewer import SPEEDS, Viewer, record, require_pygame
 
     require_pygame()
     experiment = args.experiment
@@ -674,15 +674,15 @@ def _view(args: argparse.Namespace) -> int:
         args
     )
     if experiment == "flock":
-        from boidlab.experiments.flock import check_size
+        from boidlab.tasks.flock import check_size
 
         check_size(args.size)
 
     def spec(policy: str) -> LiveSpec:
         weights = None
         if policy == "q":
+            from boidlab.io.weights import load_weights
             from boidlab.reference import reference_weights
-            from boidlab.storage.weights import load_weights
 
             weights = (
                 load_weights(args.weights, task=experiment)
@@ -691,8 +691,8 @@ def _view(args: argparse.Namespace) -> int:
             )
         follower = None
         if experiment == "flock" and args.size == 3:
-            from boidlab.experiments.flock import default_follower, follower_from_weights
             from boidlab.reference import reference_weights
+            from boidlab.tasks.flock import default_follower, follower_from_weights
 
             follower = follower_from_weights(weights or reference_weights("flock"))
             follower = follower or default_follower(config)
@@ -763,8 +763,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from boidlab.experiments.parallel import default_workers
-    from boidlab.experiments.reproduce import protocols_of, reproduce
+    from boidlab.reports.reproduce import protocols_of, reproduce
+    from boidlab.training.parallel import default_workers
 
     workers = args.workers if args.workers is not None else default_workers()
     if workers < 1:
@@ -799,7 +799,7 @@ def _authors_protocol(overrides: list[str], protocols: tuple[str, ...]) -> Any:
     from dataclasses import fields
 
     from boidlab.authors.protocol import SWITCHES, AuthorsProtocol
-    from boidlab.cli.overrides import apply_overrides
+    from boidlab.core.overrides import apply_overrides
 
     assignments = []
     for item in overrides:

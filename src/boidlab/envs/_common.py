@@ -1,5 +1,5 @@
 """What the Gymnasium and PettingZoo environments share: external control of
-some birds of a :class:`~boidlab.experiments.runner.Simulation`, local sensing,
+some birds of a :class:`~boidlab.sim.runner.Simulation`, local sensing,
 seeding and rendering."""
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from numpy.typing import NDArray
 from boidlab.core.actions import N_ACTIONS, decode
 from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import heading_vectors
-from boidlab.experiments.runner import Simulation
-from boidlab.experiments.seeding import Purpose, Streams, episode_stream
 from boidlab.features.base import Snapshot
 from boidlab.policies.base import Controls, Policy
+from boidlab.sim.runner import Simulation
+from boidlab.sim.seeding import Purpose, Streams, episode_stream
 
 RENDER_MODES = ("human", "rgb_array")
 RENDER_FPS = 30
@@ -110,8 +110,8 @@ class Renderer:
             self.surface = pygame.Surface(FRAME_SIZE)
 
     def draw(self, sim: Simulation, title: str) -> NDArray[np.uint8] | None:
+        from boidlab.apps.viewer import flock_bounds
         from boidlab.viz.render import Camera, draw_scene
-        from boidlab.viz.viewer import flock_bounds
 
         maze = sim.setup.maze
         if maze is not None:

@@ -11,9 +11,9 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from boidlab.cli.overrides import apply_overrides
 from boidlab.core.actions import N_ACTIONS
 from boidlab.core.neighbours import nearest_others
+from boidlab.core.overrides import apply_overrides
 from boidlab.envs._common import (
     RENDER_FPS,
     RENDER_MODES,
@@ -24,10 +24,10 @@ from boidlab.envs._common import (
     check_render_mode,
     local,
 )
-from boidlab.experiments.runner import Simulation
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
+from boidlab.sim.runner import Simulation
 
 N_OBSERVATIONS = 11
 
@@ -95,7 +95,7 @@ class FlockParallelEnv(ParallelEnv):
         max_steps: int = 400,
         settings: Sequence[str] = (),
     ) -> None:
-        from boidlab.experiments.flock import FlockConfig, check_size
+        from boidlab.tasks.flock import FlockConfig, check_size
 
         check_size(n_birds)
         if int(max_steps) <= 0:
@@ -125,7 +125,7 @@ class FlockParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
-        from boidlab.experiments.flock import flock_setup
+        from boidlab.tasks.flock import flock_setup
 
         streams = self._seeds.next(seed)
         self.np_random = streams.policy

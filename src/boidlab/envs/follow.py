@@ -11,8 +11,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from boidlab.cli.overrides import apply_overrides
 from boidlab.core.actions import N_ACTIONS
+from boidlab.core.overrides import apply_overrides
 from boidlab.envs._common import (
     RENDER_FPS,
     RENDER_MODES,
@@ -23,11 +23,11 @@ from boidlab.envs._common import (
     check_render_mode,
     local,
 )
-from boidlab.experiments.runner import Setup, Simulation
-from boidlab.experiments.seeding import Streams
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.maze import WALL_REACH
+from boidlab.sim.runner import Setup, Simulation
+from boidlab.sim.seeding import Streams
 
 LEADER, LEARNER = 0, 1
 
@@ -180,13 +180,13 @@ class FollowLeaderEnv(_OneBirdEnv):
         max_steps: int | None = None,
         settings: Sequence[str] = (),
     ) -> None:
-        from boidlab.experiments.follow import FollowConfig
+        from boidlab.tasks.follow import FollowConfig
 
         config = apply_overrides(FollowConfig(), settings, "settings")
         super().__init__(config, render_mode, max_steps)
 
     def _setup(self, streams: Streams) -> Setup:
-        from boidlab.experiments.follow import follow_setup
+        from boidlab.tasks.follow import follow_setup
 
         return follow_setup(self.config, self._pilot, streams)
 
@@ -244,8 +244,8 @@ class MazeFollowEnv(_OneBirdEnv):
         max_steps: int | None = None,
         settings: Sequence[str] = (),
     ) -> None:
-        from boidlab.experiments.maze import MazeConfig
         from boidlab.mazes import resolve_maze
+        from boidlab.tasks.maze import MazeConfig
 
         self.maze = resolve_maze(maze)
         config = apply_overrides(MazeConfig(), settings, "settings")
@@ -255,7 +255,7 @@ class MazeFollowEnv(_OneBirdEnv):
         return 8
 
     def _setup(self, streams: Streams) -> Setup:
-        from boidlab.experiments.maze import maze_setup
+        from boidlab.tasks.maze import maze_setup
 
         return maze_setup(self.config, self.maze, self._pilot, streams)
 

@@ -14,12 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.angles import circular_heading_difference
 from boidlab.core.geometry import distances, heading_vectors, vector_headings
 from boidlab.core.neighbours import nearest_others, pairs_within
 from boidlab.core.world import Candidates
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
-from boidlab.metrics.angles import circular_heading_difference
 
 
 def centroids_of_others(

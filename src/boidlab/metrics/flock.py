@@ -18,12 +18,12 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from boidlab.core.angles import circular_heading_difference, fold_heading
 from boidlab.core.config import doc, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import nearest_others, pairs_within
 from boidlab.core.world import LEARNED_ROLES, Role
-from boidlab.metrics.angles import circular_heading_difference, fold_heading
 
 FLOCK_METRICS: dict[str, str] = {
     "cohesion": "mean distance to the flock's centroid, equation (1) (lower is tighter)",

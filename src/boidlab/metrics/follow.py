@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.angles import circular_heading_difference, paper_heading_difference
 from boidlab.core.config import doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
-from boidlab.metrics.angles import circular_heading_difference, paper_heading_difference
 
 FOLLOW_METRICS: dict[str, str] = {
     "good_follows": "steps on which the follower got closer to the leader (more is better)",

@@ -34,8 +34,8 @@ from boidlab.core.config import doc, from_dict, require_positive, require_probab
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.features import get_feature_set
 from boidlab.features.base import FeatureSet
+from boidlab.io.atomic import write_text
 from boidlab.policies.qlearning import FeatureLearner
-from boidlab.storage.atomic import write_text
 
 FORMAT = "boidlab-dqn"
 FORMAT_VERSION = 1

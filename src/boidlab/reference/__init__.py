@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.resources import as_file, files
 
-from boidlab.storage.weights import WeightsFile, load_weights
+from boidlab.io.weights import WeightsFile, load_weights
 
 
 def reference_weights(experiment: str) -> WeightsFile:

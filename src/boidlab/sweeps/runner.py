@@ -22,11 +22,11 @@ from typing import Any
 from tqdm import tqdm
 
 from boidlab.core.errors import BoidlabError
-from boidlab.experiments.parallel import one_thread_each, process_pool
-from boidlab.experiments.stats import format_summary, summarize
-from boidlab.storage.atomic import atomic_path, write_text
+from boidlab.io.atomic import atomic_path, write_text
+from boidlab.metrics.stats import format_summary, summarize
 from boidlab.sweeps.spec import SweepSpec, Trial, metric_names
 from boidlab.sweeps.trials import run_trial
+from boidlab.training.parallel import one_thread_each, process_pool
 
 BACKENDS = ("local", "ray")
 

@@ -99,14 +99,14 @@ class SweepSpec:
 def config_class(experiment: str) -> Any:
     """The configuration class of ``experiment``."""
     if experiment == "follow":
-        from boidlab.experiments.follow import FollowConfig
+        from boidlab.tasks.follow import FollowConfig
 
         return FollowConfig
     if experiment == "flock":
-        from boidlab.experiments.flock import FlockConfig
+        from boidlab.tasks.flock import FlockConfig
 
         return FlockConfig
-    from boidlab.experiments.maze import MazeConfig
+    from boidlab.tasks.maze import MazeConfig
 
     return MazeConfig
 

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from boidlab.cli.overrides import apply_overrides
 from boidlab.core.errors import BoidlabError
+from boidlab.core.overrides import apply_overrides
 from boidlab.sweeps.spec import TRIAL_KEYS, Trial, config_class
 
 DEFAULTS: dict[str, Any] = {"policy": "q", "epsilon": 0.0, "size": 16, "maze": "test"}
@@ -41,7 +41,7 @@ def build(experiment: str, settings: dict[str, Any], where: str = "sweep") -> tu
             f"{where}: policy must be one of {', '.join(policies)}, got {own['policy']!r}"
         )
     if experiment == "flock":
-        from boidlab.experiments.flock import check_size
+        from boidlab.tasks.flock import check_size
 
         check_size(own["size"])
     if experiment == "maze":
@@ -67,8 +67,8 @@ def _weights(train: Any, policy_name: str, config: Any, seed: int) -> Any:
 def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps: int) -> dict:
     policy_name, epsilon = own["policy"], float(own["epsilon"])
     if experiment == "follow":
-        from boidlab.experiments.follow import evaluate_follow, make_policy, train_follow
         from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS
+        from boidlab.tasks.follow import evaluate_follow, make_policy, train_follow
 
         weights = _weights(train_follow, policy_name, config, seed)
         policy = make_policy(policy_name, config, weights=weights, epsilon=epsilon)
@@ -78,14 +78,14 @@ def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps
             for m in FOLLOW_METRICS
         }
     if experiment == "flock":
-        from boidlab.experiments.flock import (
+        from boidlab.metrics.flock import FLOCK_METRICS
+        from boidlab.tasks.flock import (
             default_follower,
             evaluate_flock,
             follower_from_weights,
             make_flock_policy,
             train_flock,
         )
-        from boidlab.metrics.flock import FLOCK_METRICS
 
         weights = _weights(train_flock, policy_name, config, seed)
         policy = make_flock_policy(policy_name, config, weights=weights, epsilon=epsilon)
@@ -96,13 +96,13 @@ def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps
             )
         ep = evaluate_flock(config, policy, own["size"], seed, steps, follower=follower)
         return {m: float(ep.metrics[m].mean()) for m in FLOCK_METRICS}
-    from boidlab.experiments.maze import (
+    from boidlab.mazes import resolve_maze
+    from boidlab.tasks.maze import (
         evaluate_maze,
         make_maze_policy,
         summarize_maze_run,
         train_maze,
     )
-    from boidlab.mazes import resolve_maze
 
     weights = _weights(train_maze, policy_name, config, seed)
     policy = make_maze_policy(policy_name, config, weights=weights, epsilon=epsilon)

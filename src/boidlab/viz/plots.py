@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.geometry import heading_vectors
-from boidlab.storage.atomic import atomic_path
+from boidlab.io.atomic import atomic_path
 
 
 def _pyplot():

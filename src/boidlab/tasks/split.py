@@ -23,17 +23,17 @@ from numpy.typing import NDArray
 from boidlab.core.config import doc, require_positive
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.maze import Maze
-from boidlab.experiments.flock import (
+from boidlab.policies import LinearQPolicy, Policy
+from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
+from boidlab.sim.runner import Episode
+from boidlab.tasks.flock import (
     Course,
     FlockConfig,
     FlockTrainResult,
     evaluate_flock,
     train_flock,
 )
-from boidlab.experiments.runner import Episode
-from boidlab.policies import LinearQPolicy, Policy
-from boidlab.policies.flock_rules import FlockRulesPolicy
-from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
 
 Obstacle = tuple[float, float, float]
 

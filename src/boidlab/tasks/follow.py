@@ -14,11 +14,8 @@ from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import LEARNED_ROLES, FlockState, Role, WorldConfig, make_state
-from boidlab.experiments.memo import remembered
-from boidlab.experiments.runner import Episode, Setup, Team, run_episode
-from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names
+from boidlab.io.weights import WeightsFile
 from boidlab.metrics.follow import (
     COUNT_METRICS,
     FOLLOW_METRICS,
@@ -36,7 +33,10 @@ from boidlab.policies import (
     RandomPolicy,
 )
 from boidlab.rewards.follow import FollowReward
-from boidlab.storage.weights import WeightsFile
+from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.seeding import Purpose, Streams, episode_streams
+from boidlab.training.memo import remembered
+from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 FOLLOWER = 1
@@ -211,7 +211,7 @@ def train_follow(
     ``learner``: a fresh learning policy to train instead of the linear one (a
     :class:`boidlab.policies.deep.DQNPolicy`). Returns the trained policy,
     greedy (epsilon 0) and no longer learning. The linear learner's result is shared
-    inside a reproduction (:mod:`boidlab.experiments.memo`).
+    inside a reproduction (:mod:`boidlab.training.memo`).
     """
 
     def train() -> TrainResult:
@@ -262,9 +262,9 @@ def evaluate_follow_seeds(
     """``[evaluate_follow(config, p, s, steps) for p, s in ...]``, the same episodes, the
     seeds flown as one batch of worlds (linear followers through the batch kernels,
     rule-based ones in one array call, any other world by world:
-    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: every seed's
+    :func:`boidlab.training.batch.fly_batch`). ``record``: every seed's
     positions, headings and speeds too."""
-    from boidlab.experiments.batch_training import fly_evaluation
+    from boidlab.training.batch import fly_evaluation
 
     if len(policies) != len(seeds):
         raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")

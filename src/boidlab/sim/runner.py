@@ -11,9 +11,9 @@ from numpy.typing import NDArray
 from boidlab.core.leaders import LeaderPath
 from boidlab.core.maze import Maze, collide
 from boidlab.core.world import FlockState, WorldConfig, integrate
-from boidlab.experiments.seeding import Streams
 from boidlab.features.base import Snapshot
 from boidlab.policies.base import Policy
+from boidlab.sim.seeding import Streams
 
 
 class Task(Protocol):

@@ -14,7 +14,7 @@ from boidlab import __version__
 from boidlab.core.errors import BoidlabError
 from boidlab.features import get_feature_set
 from boidlab.features.base import FeatureSet
-from boidlab.storage.atomic import write_text
+from boidlab.io.atomic import write_text
 
 FORMAT = "boidlab-weights"
 FORMAT_VERSION = 1

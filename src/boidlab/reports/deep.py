@@ -22,25 +22,25 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
-from boidlab.experiments.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
-from boidlab.experiments.follow import FollowConfig, evaluate_follow, make_policy, train_follow
-from boidlab.experiments.maze import (
+from boidlab.features import get_feature_set
+from boidlab.io.weights import save_weights
+from boidlab.mazes import builtin_maze
+from boidlab.metrics import flock as flock_metrics
+from boidlab.metrics import follow as follow_metrics
+from boidlab.metrics import maze as maze_metrics
+from boidlab.metrics.stats import Summary, format_summary, summarize, verdict
+from boidlab.policies import LinearQPolicy, Policy
+from boidlab.policies.deep import DQNConfig, DQNPolicy, require_torch, save_dqn
+from boidlab.tasks.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
+from boidlab.tasks.follow import FollowConfig, evaluate_follow, make_policy, train_follow
+from boidlab.tasks.maze import (
     MazeConfig,
     evaluate_maze,
     make_maze_policy,
     summarize_maze_run,
     train_maze,
 )
-from boidlab.experiments.parallel import run_jobs
-from boidlab.experiments.stats import Summary, format_summary, summarize, verdict
-from boidlab.features import get_feature_set
-from boidlab.mazes import builtin_maze
-from boidlab.metrics import flock as flock_metrics
-from boidlab.metrics import follow as follow_metrics
-from boidlab.metrics import maze as maze_metrics
-from boidlab.policies import LinearQPolicy, Policy
-from boidlab.policies.deep import DQNConfig, DQNPolicy, require_torch, save_dqn
-from boidlab.storage.weights import save_weights
+from boidlab.training.parallel import run_jobs
 from boidlab.viz.plots import plot_cost_curves
 
 TASKS = ("follow", "flock", "maze")
@@ -261,7 +261,7 @@ def _save_model(
 ) -> None:
     settings = {"experiment": task, **to_dict(config)}
     if kind == "linear":
-        from boidlab.storage.weights import WeightsFile
+        from boidlab.io.weights import WeightsFile
 
         fs = get_feature_set(config.features)
         save_weights(path, WeightsFile(fs, run["model"], run["gradient_steps"], seed, settings))

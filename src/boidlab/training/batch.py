@@ -42,28 +42,6 @@ from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
 from boidlab.core.world import LEARNED_ROLES, FlockState, Role, candidate_moves
-from boidlab.experiments.flock import (
-    LEADER,
-    Course,
-    FlockConfig,
-    FlockTask,
-    FlockTrainResult,
-    _setup,
-    flock_setup,
-    start_flock,
-    train_flock,
-)
-from boidlab.experiments.follow import (
-    FollowConfig,
-    FollowTask,
-    TrainResult,
-    follow_setup,
-    train_follow,
-)
-from boidlab.experiments.maze import MazeConfig, MazeTask, maze_setup, train_maze
-from boidlab.experiments.memo import keep, recall
-from boidlab.experiments.runner import Episode, Setup, Team
-from boidlab.experiments.seeding import Purpose, episode_stream
 from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH, wall_closeness
@@ -75,6 +53,28 @@ from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy
 from boidlab.rewards import kernels as reward_kernels
+from boidlab.sim.runner import Episode, Setup, Team
+from boidlab.sim.seeding import Purpose, episode_stream
+from boidlab.tasks.flock import (
+    LEADER,
+    Course,
+    FlockConfig,
+    FlockTask,
+    FlockTrainResult,
+    _setup,
+    flock_setup,
+    start_flock,
+    train_flock,
+)
+from boidlab.tasks.follow import (
+    FollowConfig,
+    FollowTask,
+    TrainResult,
+    follow_setup,
+    train_follow,
+)
+from boidlab.tasks.maze import MazeConfig, MazeTask, maze_setup, train_maze
+from boidlab.training.memo import keep, recall
 
 
 def batchable(config: FlockConfig) -> bool:
@@ -246,7 +246,7 @@ def _train_batch(
     make_learner: Callable[[int], Any] | None = None,
     course: Course | None = None,
 ) -> list[FlockTrainResult]:
-    """The curriculum of :func:`boidlab.experiments.flock.train_flock` for every seed
+    """The curriculum of :func:`boidlab.tasks.flock.train_flock` for every seed
     (a seed may come more than once), trio and crowd stage in lockstep;
     ``make_learner(w)``: world w's learning policy (default: a fresh linear learner);
     ``course``: among its walls."""
@@ -508,7 +508,7 @@ def fly_batch(
     score_all: bool = False,
 ) -> BatchEpisode:
     """The episodes of ``setups`` (one a world: the same flock size, teams, task, world
-    and maze) flown in lockstep, each world as :func:`boidlab.experiments.runner.run_episode`
+    and maze) flown in lockstep, each world as :func:`boidlab.sim.runner.run_episode`
     flies it alone.
 
     Each step: the leaders' controls (from each world's path and stream, or once for all

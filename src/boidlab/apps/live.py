@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.maze import Maze
-from boidlab.experiments.runner import Simulation
-from boidlab.experiments.seeding import Purpose, episode_streams
+from boidlab.io.weights import WeightsFile
 from boidlab.policies import LinearQPolicy, Policy
-from boidlab.storage.weights import WeightsFile
+from boidlab.sim.runner import Simulation
+from boidlab.sim.seeding import Purpose, episode_streams
 
 EXPERIMENTS = ("follow", "flock", "maze")
 
@@ -41,19 +41,19 @@ def make_simulation(spec: LiveSpec, seed: int) -> Simulation:
     """A fresh simulation of ``spec`` whose start and leader come from ``seed``."""
     (streams,) = episode_streams(seed, Purpose.EVAL, 1)
     if spec.experiment == "follow":
-        from boidlab.experiments.follow import follow_setup, make_policy
+        from boidlab.tasks.follow import follow_setup, make_policy
 
         policy = make_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)
         return Simulation(follow_setup(spec.config, policy, streams))
     if spec.experiment == "flock":
-        from boidlab.experiments.flock import flock_setup, make_flock_policy
+        from boidlab.tasks.flock import flock_setup, make_flock_policy
 
         policy = make_flock_policy(
             spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon
         )
         follower = spec.follower if spec.size == 3 else None
         return Simulation(flock_setup(spec.config, policy, spec.size, streams, follower))
-    from boidlab.experiments.maze import make_maze_policy, maze_setup
+    from boidlab.tasks.maze import make_maze_policy, maze_setup
 
     assert spec.maze is not None
     policy = make_maze_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)

@@ -11,9 +11,17 @@ import numpy as np
 from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.authors.reference import measured_by_their_code
 from boidlab.core.config import to_dict
-from boidlab.experiments import comparison
-from boidlab.experiments.batch_training import fly_batch, train_flock_seeds
-from boidlab.experiments.flock import (
+from boidlab.io.weights import WeightsFile
+from boidlab.metrics.flock import (
+    AUTHORS_FLOCK_METRICS,
+    FLOCK_METRICS,
+    HIGHER_IS_BETTER,
+    flock_metrics_over,
+)
+from boidlab.metrics.stats import format_summary, summarize, verdict
+from boidlab.reports import comparison
+from boidlab.sim.seeding import Purpose, episode_streams
+from boidlab.tasks.flock import (
     FlockConfig,
     FlockTrainResult,
     evaluate_seeds,
@@ -23,16 +31,8 @@ from boidlab.experiments.flock import (
     make_flock_policy,
     train_flock,
 )
-from boidlab.experiments.parallel import run_jobs, train_variants
-from boidlab.experiments.seeding import Purpose, episode_streams
-from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.metrics.flock import (
-    AUTHORS_FLOCK_METRICS,
-    FLOCK_METRICS,
-    HIGHER_IS_BETTER,
-    flock_metrics_over,
-)
-from boidlab.storage.weights import WeightsFile
+from boidlab.training.batch import fly_batch, train_flock_seeds
+from boidlab.training.parallel import run_jobs, train_variants
 from boidlab.viz.plots import (
     animate_flock,
     plot_learning_curves,

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from boidlab.experiments.stats import Summary, format_summary
+from boidlab.metrics.stats import Summary, format_summary
 
 HEADER = (
     "| metric | policy | paper | authors' protocol | reproduces | authors' weights, "

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.io.weights import WeightsFile, save_weights
 
 R = TypeVar("R")
 
@@ -29,12 +29,12 @@ def default_workers() -> int:
 
 PRELOAD = (
     "boidlab.authors.reproduce",
-    "boidlab.experiments.batch_training",
-    "boidlab.experiments.flock_reproduce",
-    "boidlab.experiments.follow_reproduce",
-    "boidlab.experiments.maze_reproduce",
-    "boidlab.experiments.noise_reproduce",
-    "boidlab.experiments.split_reproduce",
+    "boidlab.training.batch",
+    "boidlab.reports.flock",
+    "boidlab.reports.follow",
+    "boidlab.reports.maze",
+    "boidlab.reports.noise",
+    "boidlab.reports.split",
     "boidlab.sweeps.trials",
 )
 """Imported once by the server the workers are forked from (not by each worker)."""
@@ -57,7 +57,7 @@ def _switches() -> dict[str, Any]:
     the fast-path switches (a worker is not a copy of this process)."""
     from boidlab.core import backend
     from boidlab.core.heap import headroom
-    from boidlab.experiments.memo import ENV
+    from boidlab.training.memo import ENV
 
     return {
         "cache": os.environ.get(ENV),
@@ -71,7 +71,7 @@ def _worker_start(switches: dict[str, Any]) -> None:
     headroom (:mod:`boidlab.core.heap`) as the command line keeps it."""
     from boidlab.core import backend
     from boidlab.core.heap import keep_headroom
-    from boidlab.experiments.memo import ENV
+    from boidlab.training.memo import ENV
 
     if switches["cache"] is None:
         os.environ.pop(ENV, None)

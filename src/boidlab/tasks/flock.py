@@ -30,14 +30,10 @@ from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import count_within
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
-from boidlab.experiments.follow import FollowConfig, train_follow
-from boidlab.experiments.memo import remembered
-from boidlab.experiments.runner import Episode, Setup, Team, run_episode
-from boidlab.experiments.seeding import Purpose, Streams, episode_stream, episode_streams
-from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
+from boidlab.io.weights import WeightsFile
 from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
 from boidlab.planning.leader import WaypointPath
 from boidlab.policies import (
@@ -51,7 +47,11 @@ from boidlab.policies import (
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
-from boidlab.storage.weights import WeightsFile
+from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.seeding import Purpose, Streams, episode_stream, episode_streams
+from boidlab.tasks.follow import FollowConfig, train_follow
+from boidlab.training.memo import remembered
+from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 _ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
@@ -397,7 +397,7 @@ def train_flock(
     the linear one of the follow experiment either way. ``course``: train
     among its walls and obstacles (the trio and the crowd). The plain
     curriculum's result (no learner, follower, course or progress given) is
-    shared inside a reproduction (:mod:`boidlab.experiments.memo`).
+    shared inside a reproduction (:mod:`boidlab.training.memo`).
     """
     if learner is None and follower is None and progress is None and course is None:
         return remembered(
@@ -541,7 +541,7 @@ def evaluate_seeds(
     one or two calls, and one more computes every world's metrics. The Reynolds flock
     (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call;
     linear Q-learners with a batch kernel (flock-v1, flock-v2 up to 8 birds, flock-v1
-    behind a noise model: :func:`boidlab.experiments.batch_training.batch_team`) decide
+    behind a noise model: :func:`boidlab.training.batch.batch_team`) decide
     in one or a few calls, then ``integrate_batch``, world by world the arithmetic of
     the world alone, so each seed flies exactly as :func:`evaluate_flock` flies it.
     Any other policy acts world by world.
@@ -617,7 +617,7 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
         turns[:, birds], speed_changes[:, birds] = decide(batch)
         return integrate_batch(batch, turns, speed_changes, world.max_speed)
 
-    from boidlab.experiments import batch_training
+    from boidlab.training import batch as batch_training
 
     # batched linear learners, random birds, or any other policy world by world
     team = batch_training.any_batch_team([su.teams[-1] for su in setups], setups[0].state.n, None)

@@ -13,10 +13,13 @@ from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.authors.reference import reference_data
 from boidlab.authors.rewards import total_maze_reward
 from boidlab.core.config import to_dict
-from boidlab.experiments import comparison
-from boidlab.experiments.batch_training import train_maze_seeds
-from boidlab.experiments.follow import TrainResult
-from boidlab.experiments.maze import (
+from boidlab.io.weights import WeightsFile
+from boidlab.mazes import builtin_maze
+from boidlab.metrics.maze import HIGHER_IS_BETTER, MAZE_METRICS
+from boidlab.metrics.stats import format_summary, summarize, verdict
+from boidlab.reports import comparison
+from boidlab.tasks.follow import TrainResult
+from boidlab.tasks.maze import (
     FOLLOWER,
     LEADER,
     MazeConfig,
@@ -26,11 +29,8 @@ from boidlab.experiments.maze import (
     summarize_maze_run,
     train_maze,
 )
-from boidlab.experiments.parallel import run_jobs, seed_shares, train_feature_sets
-from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.mazes import builtin_maze
-from boidlab.metrics.maze import HIGHER_IS_BETTER, MAZE_METRICS
-from boidlab.storage.weights import WeightsFile
+from boidlab.training.batch import train_maze_seeds
+from boidlab.training.parallel import run_jobs, seed_shares, train_feature_sets
 from boidlab.viz.plots import plot_mazes
 
 LEARNED = MazeConfig.features

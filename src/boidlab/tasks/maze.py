@@ -15,12 +15,9 @@ from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig
 from boidlab.core.maze import Maze
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state
-from boidlab.experiments.follow import TrainResult
-from boidlab.experiments.runner import Episode, Setup, Team, run_episode
-from boidlab.experiments.seeding import Purpose, Streams, episode_streams
-from boidlab.experiments.training import q_learn
 from boidlab.features import feature_set_names
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
+from boidlab.io.weights import WeightsFile
 from boidlab.mazes import resolve_maze
 from boidlab.metrics.follow import FollowMetricsConfig
 from boidlab.metrics.maze import lost_leader_events
@@ -35,7 +32,10 @@ from boidlab.policies import (
 )
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
 from boidlab.rewards.maze import MazeReward
-from boidlab.storage.weights import WeightsFile
+from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.seeding import Purpose, Streams, episode_streams
+from boidlab.tasks.follow import TrainResult
+from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 FOLLOWER = 1
@@ -239,9 +239,9 @@ def evaluate_maze_runs(
     same episodes, flown as one batch of worlds (one a run): the leader's plan once for
     all, linear followers through the batch kernels, rule-based ones in one array call,
     any other policy world by world (see
-    :func:`boidlab.experiments.batch_training.fly_batch`). ``record``: every run's
+    :func:`boidlab.training.batch.fly_batch`). ``record``: every run's
     positions, headings and speeds too."""
-    from boidlab.experiments.batch_training import fly_evaluation
+    from boidlab.training.batch import fly_evaluation
 
     if len(policies) != len(runs):
         raise BoidlabError(f"{len(runs)} runs need as many policies, got {len(policies)}")

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 from boidlab import __version__
 from boidlab.core.config import to_dict
 from boidlab.core.errors import BoidlabError
-from boidlab.storage.atomic import atomic_path
+from boidlab.io.atomic import atomic_path
 
 T = TypeVar("T")
 ENV = "BOIDLAB_TRAINING_CACHE"

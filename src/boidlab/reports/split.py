@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.config import to_dict
-from boidlab.experiments.batch_training import train_flock_seeds
-from boidlab.experiments.flock import FlockTrainResult
-from boidlab.experiments.parallel import run_jobs, seed_shares
-from boidlab.experiments.split import (
+from boidlab.io.weights import WeightsFile, save_weights
+from boidlab.metrics.stats import format_summary, summarize, verdict
+from boidlab.tasks.flock import FlockTrainResult
+from boidlab.tasks.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
     SplitConfig,
@@ -22,8 +22,8 @@ from boidlab.experiments.split import (
     split_course,
     summarize_split,
 )
-from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.training.batch import train_flock_seeds
+from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
@@ -34,7 +34,7 @@ GIF_EVERY = 5
 
 def _train_share(config: SplitConfig, seeds: list[int]) -> list[FlockTrainResult]:
     """:func:`train_split` for each of ``seeds``, trained as one batch of worlds where
-    it can be (:func:`boidlab.experiments.batch_training.train_flock_seeds`)."""
+    it can be (:func:`boidlab.training.batch.train_flock_seeds`)."""
     return train_flock_seeds(config.flock, seeds, course=split_course(config))
 
 

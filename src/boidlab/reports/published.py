@@ -1,7 +1,7 @@
 """The committed run: ``docs/results.md`` and the README's headline table, made from a
 run's ``results.json``, never typed by hand.
 
-``python -m boidlab.experiments.published RUN/results.json`` copies the run's results
+``python -m boidlab.reports.published RUN/results.json`` copies the run's results
 to ``docs/results.json``, writes ``docs/results.md`` (the run's report, its figures left
 in the run folder) and puts the headline table into ``README.md`` between its markers.
 A test checks that the three agree.
@@ -16,11 +16,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from boidlab.experiments import comparison
-from boidlab.experiments.stats import format_summary
-from boidlab.storage.atomic import write_text
+from boidlab.io.atomic import write_text
+from boidlab.metrics.stats import format_summary
+from boidlab.reports import comparison
 
-START = "<!-- headline: made by python -m boidlab.experiments.published; do not edit -->"
+START = "<!-- headline: made by python -m boidlab.reports.published; do not edit -->"
 END = "<!-- end of headline -->"
 
 HEADLINE: tuple[tuple[str, str, tuple[str, ...], str, str], ...] = (
@@ -100,7 +100,7 @@ _FIGURE = re.compile(r"^!\[([^\]]*)\]\(([^)]+)\)$")
 
 def results_page(top: dict[str, Any]) -> str:
     """The report of the run ``top`` (its ``results.json``), figures left in its folder."""
-    from boidlab.experiments.reproduce import REPORTS, report_header
+    from boidlab.reports.reproduce import REPORTS, report_header
 
     runs = experiments_of(top)
     text = report_header(top["run"], runs, top.get("skipped"))
@@ -132,10 +132,10 @@ def publish(results: Path, root: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m boidlab.experiments.published RESULTS.json [ROOT]``."""
+    """``python -m boidlab.reports.published RESULTS.json [ROOT]``."""
     args = list(sys.argv[1:] if argv is None else argv)
     if not 1 <= len(args) <= 2:
-        print("usage: python -m boidlab.experiments.published RUN/results.json [REPO]")
+        print("usage: python -m boidlab.reports.published RUN/results.json [REPO]")
         return 2
     publish(Path(args[0]), Path(args[1] if len(args) > 1 else "."))
     return 0

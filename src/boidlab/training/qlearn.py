@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.experiments.runner import Episode
-from boidlab.experiments.seeding import Purpose, Streams, episode_streams
 from boidlab.features import get_feature_set
 from boidlab.policies import LinearQPolicy, QConfig
+from boidlab.sim.runner import Episode
+from boidlab.sim.seeding import Purpose, Streams, episode_streams
 
 EpisodeRunner = Callable[[Any, Streams], Episode]
 

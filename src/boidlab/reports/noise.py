@@ -14,14 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from boidlab.experiments.batch_training import train_flock_seeds, train_noisy_runs
-from boidlab.experiments.flock import FlockConfig, evaluate_seeds
-from boidlab.experiments.parallel import batch_shares, run_jobs
-from boidlab.experiments.stats import format_summary, summarize, verdict
+from boidlab.io.weights import WeightsFile, save_weights
+from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.storage.weights import WeightsFile, save_weights
+from boidlab.tasks.flock import FlockConfig, evaluate_seeds
+from boidlab.training.batch import train_flock_seeds, train_noisy_runs
+from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
 
 SIZE = 16

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.apps.live import LiveSpec, make_simulation, set_epsilon, waypoints
 from boidlab.core.errors import BoidlabError
-from boidlab.experiments.live import LiveSpec, make_simulation, set_epsilon, waypoints
-from boidlab.experiments.runner import Simulation
+from boidlab.sim.runner import Simulation
 from boidlab.viz.render import Camera, Trails, draw_scene
 
 INSTALL_HINT = "the viewer needs pygame-ce: pip install 'boidlab[viewer]'"
@@ -293,7 +293,7 @@ def record(
 
     The file is written whole or not at all. Returns the number of frames.
     """
-    from boidlab.storage.atomic import atomic_path
+    from boidlab.io.atomic import atomic_path
 
     try:
         import imageio.v3 as iio

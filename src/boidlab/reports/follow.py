@@ -12,9 +12,17 @@ from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.authors.reference import measured_by_their_code
 from boidlab.core.config import to_dict
 from boidlab.core.geometry import distances
-from boidlab.experiments import comparison
-from boidlab.experiments.batch_training import train_follow_seeds
-from boidlab.experiments.follow import (
+from boidlab.io.weights import WeightsFile
+from boidlab.metrics.follow import (
+    AUTHORS_FOLLOW_METRICS,
+    COUNT_METRICS,
+    FOLLOW_METRICS,
+    HIGHER_IS_BETTER,
+    summarize_follow,
+)
+from boidlab.metrics.stats import format_summary, summarize, verdict
+from boidlab.reports import comparison
+from boidlab.tasks.follow import (
     FOLLOWER,
     LEADER,
     FollowConfig,
@@ -24,16 +32,8 @@ from boidlab.experiments.follow import (
     score_follow,
     train_follow,
 )
-from boidlab.experiments.parallel import run_jobs, train_feature_sets
-from boidlab.experiments.stats import format_summary, summarize, verdict
-from boidlab.metrics.follow import (
-    AUTHORS_FOLLOW_METRICS,
-    COUNT_METRICS,
-    FOLLOW_METRICS,
-    HIGHER_IS_BETTER,
-    summarize_follow,
-)
-from boidlab.storage.weights import WeightsFile
+from boidlab.training.batch import train_follow_seeds
+from boidlab.training.parallel import run_jobs, train_feature_sets
 from boidlab.viz.plots import plot_learning_curves, plot_time_series
 
 FEATURE_SETS = ("follow-v1", "follow-v2")

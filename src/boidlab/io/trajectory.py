@@ -6,8 +6,8 @@ import os
 
 import numpy as np
 
-from boidlab.experiments.runner import Episode
-from boidlab.storage.atomic import atomic_path
+from boidlab.io.atomic import atomic_path
+from boidlab.sim.runner import Episode
 
 
 def save_trajectory(

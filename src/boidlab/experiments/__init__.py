@@ -1,1 +1,0 @@
-"""Experiments of the paper: configurations, training, evaluation and reproduction."""

@@ -1,0 +1,1 @@
+"""The episode: its setup (flock, leader, teams, task), one loop that flies it, seeding."""
