@@ -10,10 +10,12 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
+from boidlab.io.memo import training_cache
 from boidlab.metrics.follow import summarize_follow
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
+from boidlab.rewards import kernels as reward_kernels
 from boidlab.tasks.flock import FlockConfig, FlockTask, train_flock
 from boidlab.tasks.follow import (
     FollowConfig,
@@ -31,7 +33,6 @@ from boidlab.training.batch import (
     train_noisy_runs,
     train_noisy_seeds,
 )
-from boidlab.training.memo import training_cache
 from conftest import assert_same_learning
 
 SMALL = FlockConfig(
@@ -189,11 +190,11 @@ def test_batch_kernels_answer_each_world_as_alone():
     follow = features_fast.batch_follow_v2_features(*args)
     heading = features_fast.batch_flock_v2_features(*args)
     moved = _worlds(5, 6, 2)
-    terms = batch_training.reward_kernels.batch_flock_terms(
+    terms = reward_kernels.batch_flock_terms(
         batch.positions, moved.positions, birds, 0, WORLD.too_close_radius
     )
     task = FlockTask(FlockConfig())
-    rewards = batch_training._rewards(task, batch, moved, birds)
+    rewards = task.reward_batch(batch, moved, birds, None, np.zeros(6, np.int8))
     for w in range(5):
         snap = Snapshot.of(_state(batch, w), WORLD)
         g, c, b, k = features_fast.flock_v1_decide(snap, birds, weights[w], override[w], keep=True)

@@ -17,6 +17,8 @@ from boidlab.features.base import Snapshot
 from boidlab.mazes import resolve_maze
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import FollowerRulesPolicy
+from boidlab.sim import batch as sim_batch
+from boidlab.sim.batch import fly_batch
 from boidlab.sim.runner import run_episode
 from boidlab.sim.seeding import Purpose, episode_stream
 from boidlab.tasks.flock import StraightPath
@@ -36,7 +38,6 @@ from boidlab.training import batch as batch_training
 from boidlab.training.batch import (
     batchable,
     batchable_maze,
-    fly_batch,
     train_flock_seeds,
     train_maze_seeds,
 )
@@ -135,7 +136,7 @@ def test_leaders_fly_as_one_only_while_they_are_one_flight():
     assert one_flight(paths)
     paths[1].control(paths[1].waypoints[1], 0.0, 0.0, np.random.default_rng(0))  # one moves on
     assert not one_flight(paths)
-    leaders = batch_training._Leaders(setups)
+    leaders = sim_batch._Leaders(setups)
     assert not leaders.shared
     follow = FollowConfig(steps=10)
     assert not one_flight(
@@ -151,7 +152,7 @@ def test_a_leader_that_leaves_the_shared_flight_is_flown_alone_from_then_on():
     maze = resolve_maze("train")
     policy = FollowerRulesPolicy()
     setups = [maze_setup(SMALL, maze, policy, episode_stream(s, Purpose.EVAL, 0)) for s in (0, 1)]
-    leaders = batch_training._Leaders(setups)
+    leaders = sim_batch._Leaders(setups)
     batch = FlockBatch.stack([su.state for su in setups])
     turns, _ = leaders.controls(batch)
     assert leaders.shared and turns[0] == turns[1]

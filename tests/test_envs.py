@@ -67,8 +67,8 @@ def test_our_learner_through_the_maze_env_matches_train_maze():
 
 def test_our_shared_learner_through_the_flock_env_matches_our_own_loop():
     from boidlab.envs import q_learn_parallel_env
+    from boidlab.sim.learning import q_learn
     from boidlab.tasks.flock import FlockConfig, run_flock_episode
-    from boidlab.training.qlearn import q_learn
 
     config = FlockConfig()
     policy, totals, _ = q_learn(

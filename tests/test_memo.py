@@ -4,9 +4,9 @@ import os
 
 import numpy as np
 
+from boidlab.io.memo import ENV, training_cache
 from boidlab.tasks import follow as follow_module
 from boidlab.tasks.follow import FollowConfig, train_follow
-from boidlab.training.memo import ENV, training_cache
 
 SMALL = FollowConfig(episodes=2, steps=30)
 

@@ -50,7 +50,7 @@ def test_reproduce_runs_the_optional_experiment_when_its_extra_is_there(tmp_path
 def test_the_report_page_shows_figures_side_by_side_and_the_cache_goes(tmp_path, monkeypatch):
     """The split section puts two GIFs on one line; the page must come out (it once
     looped for ever there), and the training cache of the run must not stay behind."""
-    from boidlab.training.memo import ENV
+    from boidlab.io.memo import ENV
 
     def split(out, seeds, **_kwargs):
         import os

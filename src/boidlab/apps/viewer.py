@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from boidlab.apps.live import LiveSpec, make_simulation, set_epsilon, waypoints
 from boidlab.core.errors import BoidlabError
 from boidlab.sim.runner import Simulation
-from boidlab.viz.render import Camera, Trails, draw_scene
+from boidlab.viz.render import Camera, Trails, draw_scene, flock_bounds
 
 INSTALL_HINT = "the viewer needs pygame-ce: pip install 'boidlab[viewer]'"
 SPEEDS = (1, 2, 4, 8, 16, 32)
@@ -71,20 +71,6 @@ class Pane:
 
 
 COUNTED = ("good_follows", "ideal_distance", "crashes", "wall_touches")
-
-
-def flock_bounds(
-    positions: NDArray[np.float64], min_span: float = 360.0
-) -> tuple[float, float, float, float]:
-    """World bounds around the flock: centred on its median, wide enough for most birds.
-
-    A bird that wanders far (a random one) leaves the picture rather than
-    shrinking everyone else to dots.
-    """
-    centre = np.median(positions, axis=0)
-    reach = np.quantile(np.abs(positions - centre), 0.9, axis=0).max() if len(positions) > 1 else 0
-    half = max(min_span / 2, 1.4 * float(reach) + 60.0)
-    return (centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
 
 
 class Viewer:

@@ -33,10 +33,10 @@ from boidlab.authors.runs import (
 )
 from boidlab.core.config import to_dict
 from boidlab.io.atomic import write_text
+from boidlab.io.memo import keep, recall
 from boidlab.metrics.flock import FLOCK_METRICS, FlockMetricsDefinition
 from boidlab.metrics.follow import FOLLOW_METRICS, FollowMetricsConfig
 from boidlab.metrics.stats import Summary, reproduces, summarize
-from boidlab.training.memo import keep, recall
 from boidlab.training.parallel import run_jobs, seed_shares
 
 POLICIES = ("q", "q_published", "rules")
@@ -52,7 +52,7 @@ def _remembered_batch(
     seeds: Sequence[int],
     train: Callable[[list[int]], list[TrainedAuthors]],
 ) -> list[TrainedAuthors]:
-    """Each seed's training, shared inside a reproduction (:mod:`boidlab.training.memo`):
+    """Each seed's training, shared inside a reproduction (:mod:`boidlab.io.memo`):
     the seeds not trained yet train as one batch."""
     found = {s: recall(kind, protocol, s) for s in seeds}
     missing = [s for s in seeds if found[s] is None]

@@ -110,8 +110,7 @@ class Renderer:
             self.surface = pygame.Surface(FRAME_SIZE)
 
     def draw(self, sim: Simulation, title: str) -> NDArray[np.uint8] | None:
-        from boidlab.apps.viewer import flock_bounds
-        from boidlab.viz.render import Camera, draw_scene
+        from boidlab.viz.render import Camera, draw_scene, flock_bounds
 
         maze = sim.setup.maze
         if maze is not None:

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from boidlab.io.atomic import atomic_path
-from boidlab.sim.runner import Episode
+
+if TYPE_CHECKING:  # a type only: io sits below the episode loop
+    from boidlab.sim.runner import Episode
 
 
 def save_trajectory(

@@ -20,6 +20,7 @@ from boidlab.metrics.flock import (
 )
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.reports import comparison
+from boidlab.sim.batch import fly_batch
 from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.flock import (
     FlockConfig,
@@ -31,7 +32,7 @@ from boidlab.tasks.flock import (
     make_flock_policy,
     train_flock,
 )
-from boidlab.training.batch import fly_batch, train_flock_seeds
+from boidlab.training.batch import train_flock_seeds
 from boidlab.training.parallel import run_jobs, train_variants
 from boidlab.viz.plots import (
     animate_flock,

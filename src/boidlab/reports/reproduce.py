@@ -16,6 +16,7 @@ from boidlab import __version__
 from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.errors import BoidlabError
 from boidlab.io.atomic import ensure_writable_folder, write_text
+from boidlab.io.memo import training_cache
 from boidlab.reports.deep import deep_report, reproduce_deep
 from boidlab.reports.flock import flock_report, reproduce_flock
 from boidlab.reports.follow import follow_report, reproduce_follow
@@ -23,7 +24,6 @@ from boidlab.reports.html import markdown_to_html
 from boidlab.reports.maze import maze_report, reproduce_maze
 from boidlab.reports.noise import noise_report, reproduce_noise
 from boidlab.reports.split import reproduce_split, split_report
-from boidlab.training.memo import training_cache
 
 Reproduction = Callable[..., tuple[dict[str, Any], str]]
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.leaders import LeaderPath
 from boidlab.core.maze import Maze, collide
 from boidlab.core.world import FlockState, WorldConfig, integrate
@@ -17,7 +18,10 @@ from boidlab.sim.seeding import Streams
 
 
 class Task(Protocol):
-    """What an experiment scores: rewards for learners and metrics for the record."""
+    """What an experiment scores: rewards for learners and metrics for the record, for
+    one world (:meth:`reward`, :meth:`step_metrics`) and for a batch of worlds
+    (:meth:`reward_batch`, :meth:`metrics_batch`: :class:`TaskBase` gives them world by
+    world)."""
 
     metric_names: tuple[str, ...]
 
@@ -30,6 +34,88 @@ class Task(Protocol):
     def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
         """One value per metric name for this step (entry t describes the world after t)."""
         ...
+
+    def reward_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`reward` (B, M) in every world of a batch."""
+        ...
+
+    def metrics_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`step_metrics` in every world (B, metrics), in ``metric_names``' order."""
+        ...
+
+
+class TaskBase:
+    """A task's batched forms, world by world: a task whose arithmetic runs on arrays
+    of worlds overrides them with the same operations (the tests hold the two equal).
+
+    ``touched``: (B, N) who a wall stopped, in a maze, else None; ``roles``: the
+    birds' roles (the worlds' states carry them)."""
+
+    metric_names: tuple[str, ...] = ()
+
+    def reward(
+        self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        raise NotImplementedError
+
+    def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
+        raise NotImplementedError
+
+    def reward_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`reward` (B, M) in every world, world by world."""
+        out = np.empty((before.shape[0], birds.shape[0]))
+        for w in range(before.shape[0]):
+            out[w] = self.reward(*world_states(before, after, touched, w, roles), birds)
+        return out
+
+    def metrics_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`step_metrics` in every world (B, metrics), world by world."""
+        rows = []
+        for w in range(before.shape[0]):
+            values = self.step_metrics(*world_states(before, after, touched, w, roles))
+            rows.append([values[name] for name in self.metric_names])
+        return np.array(rows, dtype=np.float64).reshape(before.shape[0], len(self.metric_names))
+
+
+def world_states(
+    before: FlockBatch,
+    after: FlockBatch,
+    touched: NDArray[np.bool_] | None,
+    w: int,
+    roles: NDArray[np.int8] | None = None,
+) -> tuple[FlockState, FlockState]:
+    """World ``w`` of a batch before and after a step, as the runner hands a world's
+    states to its task."""
+    state_after = after.world(w, roles)
+    if touched is not None:
+        state_after = replace(state_after, touched=touched[w].copy())
+    return before.world(w, roles), state_after
 
 
 @dataclass

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core import backend
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import (
     doc,
     require_choice,
@@ -33,8 +34,9 @@ from boidlab.core.world import FlockState, Role, WorldConfig, make_state
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
+from boidlab.io.memo import remembered
 from boidlab.io.weights import WeightsFile
-from boidlab.metrics.flock import FLOCK_METRICS, flock_step_metrics
+from boidlab.metrics.flock import FLOCK_METRICS, batch_flock_metrics, flock_step_metrics
 from boidlab.planning.leader import WaypointPath
 from boidlab.policies import (
     POLICY_NAMES,
@@ -47,11 +49,10 @@ from boidlab.policies import (
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
-from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.learning import q_learn
+from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.tasks.follow import FollowConfig, train_follow
-from boidlab.training.memo import remembered
-from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 _ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
@@ -118,7 +119,7 @@ def check_size(size: int) -> None:
         raise BoidlabError(f"flock size must be a whole number of at least 2, got {size!r}")
 
 
-class FlockTask:
+class FlockTask(TaskBase):
     """Reward and metrics of flocking; with a maze (an obstacle course) also its walls.
 
     Among walls the reward adds ``reward.wall`` for a bird that touches one or
@@ -166,6 +167,50 @@ class FlockTask:
             touched = 0 if after.touched is None else int(after.touched.sum())
             values["wall_touches"] = float(touched)
         return values
+
+    def reward_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`reward` (B, M) in every world: its terms for all worlds in one compiled
+        call (:func:`boidlab.rewards.kernels.batch_flock_terms`)."""
+        if not (backend.fast_path() and reward_kernels.usable()):
+            return super().reward_batch(before, after, birds, touched, roles)
+        crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
+            before.positions, after.positions, birds, LEADER, self.config.world.too_close_radius
+        )
+        reward = self.config.reward(crashes, cb, ca, lb, la)
+        if self.maze is not None:  # among walls, as reward()
+            close = self.maze.wall_distance(after.positions[:, birds], WALL_REACH) < WALL_RADIUS
+            if touched is not None:
+                close |= touched[:, birds]
+            reward = reward + np.where(close, self.config.reward.wall, 0.0)
+        return reward
+
+    def metrics_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`step_metrics` in every world (B, metrics): every world's flock metrics in
+        one compiled call (:func:`boidlab.metrics.flock.batch_flock_metrics`)."""
+        values = batch_flock_metrics(
+            after.positions,
+            after.headings,
+            LEADER,
+            self.config.world.crash_radius,
+            self.config.group_radius,
+        )
+        if self.maze is None:
+            return values
+        hits = np.zeros(before.shape[0]) if touched is None else touched.sum(axis=1)
+        return np.concatenate([values, hits[:, None]], axis=1)
 
 
 def _centroid_and_leader_distances(
@@ -397,7 +442,7 @@ def train_flock(
     the linear one of the follow experiment either way. ``course``: train
     among its walls and obstacles (the trio and the crowd). The plain
     curriculum's result (no learner, follower, course or progress given) is
-    shared inside a reproduction (:mod:`boidlab.training.memo`).
+    shared inside a reproduction (:mod:`boidlab.io.memo`).
     """
     if learner is None and follower is None and progress is None and course is None:
         return remembered(
@@ -598,7 +643,7 @@ BatchMove = Callable[[Any, NDArray[np.float64], NDArray[np.float64]], Any]
 def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[Setup]) -> BatchMove:
     """``move(batch, leader_turns, leader_speed_changes) -> batch``: one step of every
     world, its birds flown by its policy (see :func:`evaluate_seeds`)."""
-    from boidlab.core.batch import FlockBatch, integrate_batch
+    from boidlab.core.batch import integrate_batch
 
     world = config.world
     birds = setups[0].teams[-1].birds
@@ -617,10 +662,10 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
         turns[:, birds], speed_changes[:, birds] = decide(batch)
         return integrate_batch(batch, turns, speed_changes, world.max_speed)
 
-    from boidlab.training import batch as batch_training
+    from boidlab.sim.batch import any_batch_team
 
     # batched linear learners, random birds, or any other policy world by world
-    team = batch_training.any_batch_team([su.teams[-1] for su in setups], setups[0].state.n, None)
+    team = any_batch_team([su.teams[-1] for su in setups], setups[0].state.n, None)
 
     def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         predicted = batch.positions

@@ -9,12 +9,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_choice, require_positive, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.world import LEARNED_ROLES, FlockState, Role, WorldConfig, make_state
 from boidlab.features import feature_set_names
+from boidlab.io.memo import remembered
 from boidlab.io.weights import WeightsFile
 from boidlab.metrics.follow import (
     COUNT_METRICS,
@@ -33,10 +35,9 @@ from boidlab.policies import (
     RandomPolicy,
 )
 from boidlab.rewards.follow import FollowReward
-from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.learning import q_learn
+from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
-from boidlab.training.memo import remembered
-from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 FOLLOWER = 1
@@ -85,7 +86,7 @@ class FollowConfig:
             )
 
 
-class FollowTask:
+class FollowTask(TaskBase):
     """Reward and metrics of following: every non-leader bird against the leader."""
 
     metric_names = tuple(FOLLOW_METRICS)
@@ -112,6 +113,44 @@ class FollowTask:
         )
         # With several followers, counts add up and angles average.
         return {k: float(v.sum() if k in COUNT_METRICS else v.mean()) for k, v in values.items()}
+
+    def reward_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`reward` (B, M) in every world, with its operations."""
+        d_before = distances(before.positions[:, birds], before.positions[:, LEADER, None])
+        d_after = distances(after.positions[:, birds], after.positions[:, LEADER, None])
+        return self.config.reward(d_before, d_after, self.config.world.crash_radius)
+
+    def metrics_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`step_metrics` in every world (B, metrics), with its operations."""
+        followers = np.flatnonzero(roles != Role.LEADER)
+        per_bird = follow_step_metrics(
+            distances(before.positions[:, followers], before.positions[:, LEADER, None]),
+            distances(after.positions[:, followers], after.positions[:, LEADER, None]),
+            after.headings[:, followers],
+            after.headings[:, LEADER, None],
+            self.config.metrics,
+            learned=np.isin(roles[followers], LEARNED_ROLES),
+        )
+        return np.stack(
+            [
+                per_bird[k].sum(axis=1) if k in COUNT_METRICS else per_bird[k].mean(axis=1)
+                for k in self.metric_names
+            ],
+            axis=1,
+        )
 
 
 def score_follow(episode: Episode, metrics: FollowMetricsConfig) -> dict[str, float]:
@@ -211,7 +250,7 @@ def train_follow(
     ``learner``: a fresh learning policy to train instead of the linear one (a
     :class:`boidlab.policies.deep.DQNPolicy`). Returns the trained policy,
     greedy (epsilon 0) and no longer learning. The linear learner's result is shared
-    inside a reproduction (:mod:`boidlab.training.memo`).
+    inside a reproduction (:mod:`boidlab.io.memo`).
     """
 
     def train() -> TrainResult:
@@ -264,7 +303,7 @@ def evaluate_follow_seeds(
     rule-based ones in one array call, any other world by world:
     :func:`boidlab.training.batch.fly_batch`). ``record``: every seed's
     positions, headings and speeds too."""
-    from boidlab.training.batch import fly_evaluation
+    from boidlab.sim.batch import fly_evaluation
 
     if len(policies) != len(seeds):
         raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")

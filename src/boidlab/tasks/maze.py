@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_choice, require_positive
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
@@ -32,10 +33,10 @@ from boidlab.policies import (
 )
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
 from boidlab.rewards.maze import MazeReward
-from boidlab.sim.runner import Episode, Setup, Team, run_episode
+from boidlab.sim.learning import q_learn
+from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
 from boidlab.tasks.follow import TrainResult
-from boidlab.training.qlearn import q_learn
 
 LEADER = 0
 FOLLOWER = 1
@@ -86,7 +87,7 @@ class MazeConfig:
             raise ConfigError(f"maze.clearance must be 0 or more, got {self.clearance}")
 
 
-class MazeTask:
+class MazeTask(TaskBase):
     """The follower's reward and per-step metrics in a maze."""
 
     metric_names = ("wall_touches", "ideal_distance", "leader_distance")
@@ -115,6 +116,37 @@ class MazeTask:
             "ideal_distance": float(np.sum(band.in_band(d))),
             "leader_distance": float(d.mean()),
         }
+
+    def reward_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`reward` (B, M) in every world, with its operations."""
+        d_before = distances(before.positions[:, birds], before.positions[:, LEADER, None])
+        d_after = distances(after.positions[:, birds], after.positions[:, LEADER, None])
+        hit = np.zeros(d_after.shape, bool) if touched is None else touched[:, birds]
+        return self.config.reward(hit, d_before, d_after, self.config.world.crash_radius)
+
+    def metrics_batch(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        """:meth:`step_metrics` in every world (B, metrics), with its operations."""
+        followers = np.flatnonzero(roles != Role.LEADER)
+        d = distances(after.positions[:, followers], after.positions[:, LEADER, None])
+        hits = 0 if touched is None else touched[:, followers].sum(axis=1)
+        out = np.empty((before.shape[0], 3))
+        out[:, 0] = hits
+        out[:, 1] = np.sum(self.config.metrics.in_band(d), axis=1)
+        out[:, 2] = d.mean(axis=1)
+        return out
 
 
 def leader_path(config: MazeConfig, maze: Maze) -> WaypointPath:
@@ -241,7 +273,7 @@ def evaluate_maze_runs(
     any other policy world by world (see
     :func:`boidlab.training.batch.fly_batch`). ``record``: every run's
     positions, headings and speeds too."""
-    from boidlab.training.batch import fly_evaluation
+    from boidlab.sim.batch import fly_evaluation
 
     if len(policies) != len(runs):
         raise BoidlabError(f"{len(runs)} runs need as many policies, got {len(policies)}")

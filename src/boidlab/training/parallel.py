@@ -57,7 +57,7 @@ def _switches() -> dict[str, Any]:
     the fast-path switches (a worker is not a copy of this process)."""
     from boidlab.core import backend
     from boidlab.core.heap import headroom
-    from boidlab.training.memo import ENV
+    from boidlab.io.memo import ENV
 
     return {
         "cache": os.environ.get(ENV),
@@ -71,7 +71,7 @@ def _worker_start(switches: dict[str, Any]) -> None:
     headroom (:mod:`boidlab.core.heap`) as the command line keeps it."""
     from boidlab.core import backend
     from boidlab.core.heap import keep_headroom
-    from boidlab.training.memo import ENV
+    from boidlab.io.memo import ENV
 
     if switches["cache"] is None:
         os.environ.pop(ENV, None)

@@ -180,3 +180,17 @@ def draw_scene(
             pygame.draw.polygon(box, ROLE_COLOURS[role], tri[0])
             box.blit(font.render(ROLE_NAMES[role], True, TEXT), (28, 6 + 18 * i))
         surface.blit(box, (x0 + 8, y0 + h - box.get_height() - 8))
+
+
+def flock_bounds(
+    positions: NDArray[np.float64], min_span: float = 360.0
+) -> tuple[float, float, float, float]:
+    """World bounds around the flock: centred on its median, wide enough for most birds.
+
+    A bird that wanders far (a random one) leaves the picture rather than
+    shrinking everyone else to dots.
+    """
+    centre = np.median(positions, axis=0)
+    reach = np.quantile(np.abs(positions - centre), 0.9, axis=0).max() if len(positions) > 1 else 0
+    half = max(min_span / 2, 1.4 * float(reach) + 60.0)
+    return (centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
