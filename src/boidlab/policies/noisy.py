@@ -28,6 +28,7 @@ noisy view).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,7 +38,7 @@ from numpy.typing import NDArray
 from boidlab.core.config import doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
-from boidlab.core.world import FlockState, candidate_moves
+from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.policies.base import Controls, Policy
@@ -69,7 +70,8 @@ class NoiseConfig:
 @dataclass
 class View:
     """What M observers sense of N birds: positions now and one step on (M, N, 2),
-    velocities (M, N, 2), and which birds each sees (M, N; never itself)."""
+    velocities (M, N, 2), and which birds each sees (M, N; never itself); with a
+    leading axis B, in each of B worlds."""
 
     positions: NDArray[np.float64]
     predicted: NDArray[np.float64]
@@ -78,50 +80,93 @@ class View:
 
 
 class Sensor:
-    """Builds each step's :class:`View` under one noise model; keeps the past for delays."""
+    """One world's sensing under one noise model: its generator, and the past it keeps
+    for a delay. Builds each step's :class:`View` (:func:`sense`)."""
 
     def __init__(self, noise: NoiseConfig, seed: int = 0) -> None:
         self.noise = noise
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(11,)))
-        self._past: deque[FlockState] = deque(maxlen=int(noise.strength) + 1)
+        self.past: deque[tuple[NDArray[np.float64], NDArray[np.float64]]] = deque(
+            maxlen=int(noise.strength) + 1
+        )
 
     def reset(self) -> None:
         """Forget the past (a new episode)."""
-        self._past.clear()
+        self.past.clear()
 
     def view(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> View:
-        """The observers ``birds``' view of every bird, this step."""
-        state, world = snapshot.state, snapshot.world
-        kind, s = self.noise.kind, float(self.noise.strength)
-        self._past.append(state)
-        seen_state = self._past[0] if kind == "delay" else state
-        m, n = birds.size, state.n
-        own = state.positions[birds]
-        vel = np.broadcast_to(seen_state.velocities, (m, n, 2)).copy()
-        rel = seen_state.positions[None, :, :] - own[:, None, :]  # (M, N, 2)
-        seen = np.ones((m, n), dtype=bool)
-        seen[np.arange(m), birds] = False
-        leader = snapshot.leader
-        if kind == "gaussian" and s > 0:
-            d = np.hypot(rel[..., 0], rel[..., 1])
-            angle = np.arctan2(rel[..., 1], rel[..., 0])
-            d = np.maximum(d * (1.0 + s * self.rng.standard_normal((m, n))), 0.0)
-            angle = angle + s * self.rng.standard_normal((m, n))
-            rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
-        elif kind == "dropout" and s > 0:
-            seen &= self.rng.random((m, n)) >= s
-            seen[:, leader] = True
-        elif kind == "fov" and s > 0:
-            ahead = heading_vectors(state.headings[birds])  # (M, 2)
-            d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
-            cos = np.einsum("mk,mnk->mn", ahead, rel) / d
-            behind = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))  # 0 ahead, 180 behind
-            seen &= (behind <= 180.0 - s / 2) & (s < 360.0)  # 360: blind all round
-            seen[:, leader] = True
-        seen[np.arange(m), birds] = False
-        positions = own[:, None, :] + rel
-        predicted = positions + vel if world.predict_others != "current" else positions
-        return View(positions, predicted, vel, seen)
+        """The observers ``birds``' view of every bird, this step: :func:`sense` of one
+        world."""
+        state = snapshot.state
+        view = sense(
+            [self],
+            state.positions[None],
+            state.headings[None],
+            state.speeds[None],
+            birds,
+            snapshot.leader,
+            snapshot.world,
+        )
+        return View(view.positions[0], view.predicted[0], view.velocities[0], view.seen[0])
+
+
+def sense(
+    sensors: Sequence[Sensor],
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+) -> View:
+    """What the observers ``birds`` (M,) of each of B worlds sense of its N birds this
+    step, world ``w`` through ``sensors[w]`` (its draws and its past; all of one noise
+    model): a :class:`View` with arrays (B, M, N, ...). positions (B, N, 2), headings
+    and speeds (B, N): the worlds now."""
+    noise = sensors[0].noise
+    kind, s = noise.kind, float(noise.strength)
+    velocities = speeds[..., None] * heading_vectors(headings)
+    for w, sensor in enumerate(sensors):
+        sensor.past.append((positions[w], velocities[w]))
+    if kind == "delay":
+        seen_positions = np.stack([sensor.past[0][0] for sensor in sensors])
+        seen_velocities = np.stack([sensor.past[0][1] for sensor in sensors])
+    else:
+        seen_positions, seen_velocities = positions, velocities
+    (b, n), m = headings.shape, birds.shape[0]
+    rows = np.arange(m)
+    own = positions[:, birds]
+    vel = np.broadcast_to(seen_velocities[:, None], (b, m, n, 2)).copy()
+    rel = seen_positions[:, None, :, :] - own[:, :, None, :]  # (B, M, N, 2)
+    seen = np.ones((b, m, n), dtype=bool)
+    seen[:, rows, birds] = False
+    if kind == "gaussian" and s > 0:
+        d = np.hypot(rel[..., 0], rel[..., 1])
+        angle = np.arctan2(rel[..., 1], rel[..., 0])
+        scale, turn = np.empty((b, m, n)), np.empty((b, m, n))
+        for w, sensor in enumerate(sensors):
+            scale[w] = sensor.rng.standard_normal((m, n))
+            turn[w] = sensor.rng.standard_normal((m, n))
+        d = np.maximum(d * (1.0 + s * scale), 0.0)
+        angle = angle + s * turn
+        rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
+    elif kind == "dropout" and s > 0:
+        missed = np.empty((b, m, n))
+        for w, sensor in enumerate(sensors):
+            missed[w] = sensor.rng.random((m, n))
+        seen &= missed >= s
+        seen[:, :, leader] = True
+    elif kind == "fov" and s > 0:
+        ahead = heading_vectors(headings[:, birds])  # (B, M, 2)
+        d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
+        cos = np.einsum("bmk,bmnk->bmn", ahead, rel) / d
+        behind = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))  # 0 ahead, 180 behind
+        seen &= (behind <= 180.0 - s / 2) & (s < 360.0)  # 360: blind all round
+        seen[:, :, leader] = True
+    seen[:, rows, birds] = False
+    sensed = own[:, :, None, :] + rel
+    predicted = sensed + vel if world.predict_others != "current" else sensed
+    return View(sensed, predicted, vel, seen)
 
 
 def perceived_flock_v1(

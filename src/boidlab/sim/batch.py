@@ -14,7 +14,6 @@ and here B worlds share them.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,15 +24,14 @@ from numpy.typing import NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
 from boidlab.core.errors import BoidlabError
-from boidlab.core.geometry import heading_vectors
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
 from boidlab.core.world import FlockState, candidate_moves
 from boidlab.features import BIAS_SUFFIX, fast, get_feature_set
-from boidlab.features.base import MIN_DISTANCE, Snapshot
+from boidlab.features.base import Snapshot
 from boidlab.features.maze import wall_closeness
 from boidlab.policies import FollowerRulesPolicy, LinearQPolicy, Policy, RandomPolicy
-from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor
+from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, Sensor, sense
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy
 from boidlab.sim.runner import Episode, Setup, Team
@@ -45,12 +43,11 @@ LEADER = 0
 @dataclass
 class _Senses:
     """The worlds of a team that sense through one noise model: which worlds (in batch
-    order), their sensors, and the batches the team saw (for ``delay``)."""
+    order) and their sensors."""
 
     noise: NoiseConfig
     worlds: NDArray[np.intp]
     sensors: list[Sensor]
-    past: deque[FlockBatch]
 
     @classmethod
     def of(cls, policies: list[NoisyPolicy]) -> list[_Senses]:
@@ -60,12 +57,7 @@ class _Senses:
         for noise in noises:
             worlds = [w for w, p in enumerate(policies) if p.noise == noise]
             groups.append(
-                cls(
-                    noise,
-                    np.array(worlds, dtype=np.intp),
-                    [policies[w].sensor for w in worlds],
-                    deque(maxlen=int(noise.strength) + 1),
-                )
+                cls(noise, np.array(worlds, dtype=np.intp), [policies[w].sensor for w in worlds])
             )
         return groups
 
@@ -627,60 +619,25 @@ def _wall_closeness(team: _BatchTeam, batch: FlockBatch, world: Any) -> NDArray[
 def _view(
     team: _BatchTeam, batch: FlockBatch, world: Any
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """:meth:`boidlab.policies.noisy.Sensor.view` in every world, each world's draws
-    from its own sensor: where each observer sees the others now and one step on
-    (B, M, N, 2) and which it sees (B, M, N). Worlds of different noise models are
-    sensed model by model."""
-    if len(team.senses) == 1:
-        return _sensed(team.senses[0], batch, team.birds, world)
+    """Every world's view (:func:`boidlab.policies.noisy.sense`), each world's draws from
+    its own sensor: where each observer sees the others now and one step on (B, M, N, 2)
+    and which it sees (B, M, N). Worlds of different noise models are sensed model by
+    model."""
     (b, n), m = batch.shape, team.birds.shape[0]
+    if len(team.senses) == 1:
+        v = sense(team.senses[0].sensors, *_worlds(batch), team.birds, LEADER, world)
+        return v.positions, v.predicted, v.seen
     positions, predicted = np.empty((b, m, n, 2)), np.empty((b, m, n, 2))
     seen = np.empty((b, m, n), dtype=bool)
     for senses in team.senses:
         w = senses.worlds
-        part = FlockBatch(batch.positions[w], batch.headings[w], batch.speeds[w], batch.leader)
-        positions[w], predicted[w], seen[w] = _sensed(senses, part, team.birds, world)
+        v = sense(senses.sensors, *_worlds(batch, w), team.birds, LEADER, world)
+        positions[w], predicted[w], seen[w] = v.positions, v.predicted, v.seen
     return positions, predicted, seen
 
 
-def _sensed(
-    senses: _Senses, batch: FlockBatch, birds: NDArray[np.intp], world: Any
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """:func:`_view` of worlds that share one noise model (``batch``: those worlds)."""
-    kind, s = senses.noise.kind, float(senses.noise.strength)
-    senses.past.append(batch)
-    seen_batch = senses.past[0] if kind == "delay" else batch
-    (b, n), m = batch.shape, birds.shape[0]
-    rows = np.arange(m)
-    own = batch.positions[:, birds]
-    vel = np.broadcast_to(seen_batch.velocities[:, None], (b, m, n, 2)).copy()
-    rel = seen_batch.positions[:, None, :, :] - own[:, :, None, :]  # (B, M, N, 2)
-    seen = np.ones((b, m, n), dtype=bool)
-    seen[:, rows, birds] = False
-    if kind == "gaussian" and s > 0:
-        d = np.hypot(rel[..., 0], rel[..., 1])
-        angle = np.arctan2(rel[..., 1], rel[..., 0])
-        scale, turn = np.empty((b, m, n)), np.empty((b, m, n))
-        for w, sensor in enumerate(senses.sensors):
-            scale[w] = sensor.rng.standard_normal((m, n))
-            turn[w] = sensor.rng.standard_normal((m, n))
-        d = np.maximum(d * (1.0 + s * scale), 0.0)
-        angle = angle + s * turn
-        rel = np.stack([d * np.cos(angle), d * np.sin(angle)], axis=-1)
-    elif kind == "dropout" and s > 0:
-        missed = np.empty((b, m, n))
-        for w, sensor in enumerate(senses.sensors):
-            missed[w] = sensor.rng.random((m, n))
-        seen &= missed >= s
-        seen[:, :, LEADER] = True
-    elif kind == "fov" and s > 0:
-        ahead = heading_vectors(batch.headings[:, birds])  # (B, M, 2)
-        d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
-        cos = np.einsum("bmk,bmnk->bmn", ahead, rel) / d
-        behind = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))
-        seen &= (behind <= 180.0 - s / 2) & (s < 360.0)
-        seen[:, :, LEADER] = True
-    seen[:, rows, birds] = False
-    positions = own[:, :, None, :] + rel
-    predicted = positions + vel if world.predict_others != "current" else positions
-    return positions, predicted, seen
+def _worlds(batch: FlockBatch, worlds: NDArray[np.intp] | None = None) -> tuple[Any, ...]:
+    """Positions, headings and speeds of the batch's worlds (``worlds`` of them)."""
+    if worlds is None:
+        return batch.positions, batch.headings, batch.speeds
+    return batch.positions[worlds], batch.headings[worlds], batch.speeds[worlds]
