@@ -83,6 +83,55 @@ def _fast_enabled() -> bool:
     return backend.fast_path()
 
 
+def desired_velocity(
+    cfg: FlockRulesConfig,
+    own: NDArray[np.float64],
+    count: NDArray[np.float64],
+    velocity_sum: NDArray[np.float64],
+    position_sum: NDArray[np.float64],
+    separation: NDArray[np.float64],
+    to_leader: NDArray[np.float64],
+    leader_velocity: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The rule itself: each bird's desired velocity (M, 2) from what it knows of its
+    flock, however it came to know it (every neighbour exactly, or a sensed view).
+
+    own: (M, 2) where the bird is taken to be; count: (M,) its flockmates within the
+    neighbour radius (the leader not among them); velocity_sum, position_sum: (M, 2)
+    their summed velocities and positions; separation: (M, 2) the summed push from
+    neighbours inside the separation distance; to_leader: (M, 2) the leader's offset;
+    leader_velocity: the leader's velocity (M, 2) or (1, 2).
+    """
+    has = count[:, None] > 0
+    safe = np.maximum(count, 1.0)[:, None]
+    mean_vel = np.where(has, velocity_sum / safe, 0.0)
+    centroid = position_sum / safe
+    cohesion = np.where(has, cfg.cohesion_gain * (centroid - own), 0.0)
+    gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
+    pull = np.minimum(cfg.seek_gain * np.maximum(gap - cfg.follow_distance, 0.0), cfg.seek_max)
+    seek = (pull / gap)[:, None]
+    # Without neighbours a bird gives the leader the weight alignment would have had.
+    lead_w = np.where(has[:, 0], cfg.leader_weight, cfg.leader_weight + cfg.alignment_weight)
+    return (
+        lead_w[:, None] * leader_velocity
+        + seek * to_leader
+        + cfg.alignment_weight * mean_vel
+        + cohesion
+        + separation
+    )
+
+
+def rules_controls(
+    state: FlockState, birds: NDArray[np.intp], desired: NDArray[np.float64], world: WorldConfig
+) -> Controls:
+    """Turn towards the desired velocity (M, 2) and change speed towards its length,
+    within the learner's limits."""
+    speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
+    return limited_controls(
+        state.headings[birds], state.speeds[birds], vector_headings(desired), speed
+    )
+
+
 class FlockRulesPolicy(Policy):
     """Separation, alignment, cohesion and leader following, for every bird at once."""
 
@@ -222,32 +271,19 @@ class FlockRulesPolicy(Policy):
                 axis=1,
             )
 
-        has = count[:, None] > 0
-        safe = np.maximum(count, 1.0)[:, None]
-        mean_vel = np.where(has, neighbour_sum(vel[dst], not_leader) / safe, 0.0)
-        centroid = neighbour_sum(pos[dst], not_leader) / safe
-        cohesion = np.where(has, cfg.cohesion_gain * (centroid - pos), 0.0)
         crowd = dist < cfg.separation_distance
         away = (pos[src] - pos[dst]) / dist[:, None]
         push = (cfg.separation_weight * (cfg.separation_distance / dist - 1.0))[:, None]
-        separation = neighbour_sum(away * push, crowd)
-
         leader = snapshot.leader
-        to_leader = pos[leader] - pos
-        gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
         leader_vel = state.speeds[leader] * heading_vectors(state.headings[leader])
-        pull = np.minimum(cfg.seek_gain * np.maximum(gap - cfg.follow_distance, 0.0), cfg.seek_max)
-        seek = (pull / gap)[:, None]
-        # Without neighbours a bird gives the leader the weight alignment would have had.
-        lead_w = np.where(has[:, 0], cfg.leader_weight, cfg.leader_weight + cfg.alignment_weight)
-        desired = (
-            lead_w[:, None] * leader_vel[None, :]
-            + seek * to_leader
-            + cfg.alignment_weight * mean_vel
-            + cohesion
-            + separation
+        desired = desired_velocity(
+            cfg,
+            pos,
+            count,
+            neighbour_sum(vel[dst], not_leader),
+            neighbour_sum(pos[dst], not_leader),
+            neighbour_sum(away * push, crowd),
+            pos[leader] - pos,
+            leader_vel[None, :],
         )[birds]
-        speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
-        return limited_controls(
-            state.headings[birds], state.speeds[birds], vector_headings(desired), speed
-        )
+        return rules_controls(state, birds, desired, world)

@@ -37,14 +37,13 @@ from numpy.typing import NDArray
 
 from boidlab.core.config import doc, require_choice
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.geometry import heading_vectors
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.policies.base import Controls, Policy
-from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy
-from boidlab.policies.rules import limited_controls
 
 NOISE_KINDS = ("gaussian", "dropout", "delay", "fov")
 
@@ -219,8 +218,9 @@ def perceived_flock_v1_reference(
 def perceived_rules(
     policy: FlockRulesPolicy, snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> Controls:
-    """The Reynolds flock's controls from each bird's own view (its urges as in
-    :class:`FlockRulesPolicy`, its own motion exact)."""
+    """The Reynolds flock's controls from each bird's own view: the rule of
+    :func:`boidlab.policies.flock_rules.desired_velocity`, its neighbours gathered from
+    what the bird senses (its own motion exact)."""
     cfg = policy.config
     state, world = snapshot.state, snapshot.world
     rows = np.arange(birds.size)
@@ -232,31 +232,19 @@ def perceived_rules(
     near = view.seen & (dist <= world.neighbour_radius)
     flock = near.copy()
     flock[:, leader] = False
-    count = flock.sum(axis=1)
-    has = count > 0
-    safe = np.maximum(count, 1)[:, None]
-    mean_vel = np.where(has[:, None], (view.velocities * flock[..., None]).sum(1) / safe, 0.0)
-    centroid = (view.predicted * flock[..., None]).sum(axis=1) / safe
-    cohesion = np.where(has[:, None], cfg.cohesion_gain * (centroid - own), 0.0)
     crowd = near & (dist < cfg.separation_distance)
     push = np.where(crowd, cfg.separation_weight * (cfg.separation_distance / dist - 1.0), 0.0)
-    separation = (-rel / dist[..., None] * push[..., None]).sum(axis=1)
-    to_leader = rel[rows, leader]
-    gap = np.maximum(np.linalg.norm(to_leader, axis=1), MIN_DISTANCE)
-    leader_vel = view.velocities[rows, leader]
-    pull = np.minimum(cfg.seek_gain * np.maximum(gap - cfg.follow_distance, 0.0), cfg.seek_max)
-    lead_w = np.where(has, cfg.leader_weight, cfg.leader_weight + cfg.alignment_weight)
-    desired = (
-        lead_w[:, None] * leader_vel
-        + (pull / gap)[:, None] * to_leader
-        + cfg.alignment_weight * mean_vel
-        + cohesion
-        + separation
+    desired = desired_velocity(
+        cfg,
+        own,
+        flock.sum(axis=1),
+        (view.velocities * flock[..., None]).sum(axis=1),
+        (view.predicted * flock[..., None]).sum(axis=1),
+        (-rel / dist[..., None] * push[..., None]).sum(axis=1),
+        rel[rows, leader],
+        view.velocities[rows, leader],
     )
-    speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
-    return limited_controls(
-        state.headings[birds], state.speeds[birds], vector_headings(desired), speed
-    )
+    return rules_controls(state, birds, desired, world)
 
 
 class NoisyPolicy(Policy):
