@@ -8,6 +8,7 @@ from boidlab.core import backend
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.world import WorldConfig, integrate
 from boidlab.features.base import Snapshot
+from boidlab.policies import linear_kernels
 from boidlab.policies.flock_rules import FlockRulesPolicy
 
 WORLD = WorldConfig()
@@ -221,7 +222,7 @@ def test_batched_flock_v1_actions_are_each_worlds_decision(n, spread):
     birds = np.arange(1, n)
     override = np.where(rng.random((4, n - 1)) < 0.3, rng.integers(0, 91, (4, n - 1)), -1)
     predicted = batch.positions + batch.velocities
-    actions = features_fast.batch_flock_v1_actions(
+    actions = linear_kernels.batch_flock_v1_actions(
         batch.positions,
         batch.headings,
         batch.speeds,
@@ -236,7 +237,7 @@ def test_batched_flock_v1_actions_are_each_worlds_decision(n, spread):
         state = make_state(
             batch.positions[w], batch.headings[w], batch.speeds[w], [Role.LEADER] + [1] * (n - 1)
         )
-        greedy, _, _, _ = features_fast.flock_v1_decide(
+        greedy, _, _, _ = linear_kernels.flock_v1_decide(
             Snapshot.of(state, WORLD), birds, weights[w], override[w]
         )
         np.testing.assert_array_equal(actions[w], np.where(override[w] >= 0, override[w], greedy))
@@ -271,3 +272,34 @@ def test_learned_flocks_under_noise_over_seeds_fly_as_each_seed_alone(noise, mon
         alone = evaluate_flock(config, policy, 16, seed, 25, record=True)
         np.testing.assert_array_equal(recorded[24][0][k], alone.positions[24])
         np.testing.assert_array_equal(recorded[24][1][k], alone.headings[24])
+
+
+def _every_feature_set():
+    from boidlab.features import FEATURE_SETS
+
+    return sorted([*FEATURE_SETS, *(name + "+bias" for name in FEATURE_SETS)])
+
+
+@pytest.mark.parametrize("name", _every_feature_set())
+@pytest.mark.parametrize("n", [3, 12])
+def test_every_sets_batched_form_is_each_worlds_features_alone(name, n):
+    """A set's batched form (what a batch of learners decides on) gives each world the
+    very numbers the set gives that world alone."""
+    from boidlab.core.world import FlockState, Role
+    from boidlab.features import get_feature_set
+    from boidlab.mazes import builtin_maze
+
+    fs = get_feature_set(name)
+    assert fs.batch is not None, f"{name} has no batched form"
+    maze = builtin_maze("train") if fs.name.startswith(("maze", "flock-walls")) else None
+    batch = random_batch(4, n, n + len(name), spread=80.0 if n == 3 else 200.0)
+    batch = FlockBatch(batch.positions + 100.0, batch.headings, batch.speeds, leader=0)
+    birds = np.arange(1, n)
+    predicted = batch.positions + batch.velocities
+    phi = fs.batch(batch, predicted, birds, WORLD, maze)
+    roles = np.array([Role.LEADER] + [Role.LEARNER] * (n - 1), dtype=np.int8)
+    for w in range(4):
+        state = batch.world(w, roles)
+        assert isinstance(state, FlockState)
+        alone = fs(Snapshot.of(state, WORLD, maze), birds)
+        np.testing.assert_array_equal(phi[w], alone, err_msg=f"{name}, world {w}")

@@ -12,7 +12,7 @@ from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.io.memo import training_cache
 from boidlab.metrics.follow import summarize_follow
-from boidlab.policies import LinearQPolicy
+from boidlab.policies import LinearQPolicy, linear_kernels
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.rewards import kernels as reward_kernels
@@ -82,9 +82,9 @@ def test_followers_trained_as_one_batch_learn_what_each_learns_alone(config):
     for seed, result in zip(seeds, train_follow_seeds(config, seeds), strict=True):
         assert_same_learning(result, train_follow(config, seed))
     v1 = FollowConfig(features="follow-v1+bias", episodes=1, steps=30)
-    assert not batchable_follow(v1)
-    (result,) = train_follow_seeds(v1, [3])
-    np.testing.assert_array_equal(result.policy.weights_, train_follow(v1, 3).policy.weights_)
+    assert batchable_follow(v1)  # every set with a batched form, its bias variant too
+    for seed, result in zip((3, 4), train_follow_seeds(v1, [3, 4]), strict=True):
+        assert_same_learning(result, train_follow(v1, seed))
 
 
 @pytest.mark.parametrize("name", ["q", "q_v1", "rules", "random"])
@@ -110,13 +110,13 @@ def test_follow_runs_as_one_batch_are_the_runs_alone(name):
         np.testing.assert_array_equal(batched[k].start.positions, alone.start.positions)
 
 
-def test_what_cannot_be_batched_is_trained_seed_by_seed(monkeypatch, reference_path):
-    """A follower on follow-v1 has no batch kernel, and without numba nothing does; both
-    still train, seed by seed."""
+def test_what_is_not_batched_here_is_trained_seed_by_seed(monkeypatch, reference_path):
+    """A follower on follow-v1 batches through follow-v2's kernel (as each learns alone);
+    on the reference path nothing batches, and the seeds train one by one."""
     v1 = replace(
         SMALL, episodes=1, crowd_episodes=1, follow=replace(SMALL.follow, features="follow-v1")
     )
-    assert not batchable(v1)
+    assert batchable(v1)
     for seed, result in zip([1, 2], train_flock_seeds(v1, [1, 2]), strict=True):
         assert_same_training(result, train_flock(v1, seed))
     reference_path()
@@ -183,10 +183,10 @@ def test_batch_kernels_answer_each_world_as_alone():
     override = np.where(rng.random((5, 3)) < 0.4, rng.integers(0, 91, (5, 3)), -1)
     predicted = batch.positions + batch.velocities
     args = (batch.positions, batch.headings, batch.speeds, predicted, birds, 0, WORLD)
-    greedy, chosen, best, kept = features_fast.batch_flock_v1_decide(
+    greedy, chosen, best, kept = linear_kernels.batch_flock_v1_decide(
         *args, weights, override, keep=True
     )
-    again = features_fast.batch_decide_again(kept, new, override)
+    again = linear_kernels.batch_decide_again(kept, new, override)
     follow = features_fast.batch_follow_v2_features(*args)
     heading = features_fast.batch_flock_v2_features(*args)
     moved = _worlds(5, 6, 2)
@@ -197,10 +197,10 @@ def test_batch_kernels_answer_each_world_as_alone():
     rewards = task.reward_batch(batch, moved, birds, None, np.zeros(6, np.int8))
     for w in range(5):
         snap = Snapshot.of(_state(batch, w), WORLD)
-        g, c, b, k = features_fast.flock_v1_decide(snap, birds, weights[w], override[w], keep=True)
+        g, c, b, k = linear_kernels.flock_v1_decide(snap, birds, weights[w], override[w], keep=True)
         for ours, theirs in zip((greedy, chosen, best, kept), (g, c, b, k), strict=True):
             np.testing.assert_array_equal(ours[w], theirs)
-        alone_again = features_fast.decide_again(k, new[w], override[w])
+        alone_again = linear_kernels.decide_again(k, new[w], override[w])
         for ours, theirs in zip(again, alone_again, strict=True):
             np.testing.assert_array_equal(ours[w], theirs)
         np.testing.assert_array_equal(follow[w], features_fast.follow_v2_features(snap, birds))

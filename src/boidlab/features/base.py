@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.maze import Maze
 from boidlab.core.world import (
     Candidates,
@@ -54,6 +56,14 @@ class Snapshot:
 
 
 FeatureFunction = Callable[[Snapshot, NDArray[np.intp], Candidates], NDArray[np.float64]]
+CompiledFeatures = Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]]
+BatchFeatures = Callable[
+    [FlockBatch, NDArray[np.float64], NDArray[np.intp], WorldConfig, "Maze | None"],
+    NDArray[np.float64],
+]
+"""``(batch, predicted, birds, world, maze) -> phi (B, M, 91, F)``: a set's features in
+every world of a batch (predicted (B, N, 2) where the deciders place the others;
+``batch.leader`` is every world's leader), each world's as the set gives it alone."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +74,11 @@ class FeatureSet:
     in ``birds``; feature ``k`` is named ``feature_names[k]``. ``task`` names
     the experiment the set was made for (follow, flock, maze), so that weights
     trained for one task are not used for another.
+
+    ``compute`` is the NumPy reference. A set with compiled forms declares them:
+    ``compiled`` for one world (the same operations, so the same numbers) and
+    ``batched`` for a batch of worlds (:data:`BatchFeatures`); they run on the fast
+    path (:func:`boidlab.core.backend.fast_path`), :attr:`fast` and :attr:`batch`.
     """
 
     name: str
@@ -71,18 +86,23 @@ class FeatureSet:
     feature_names: tuple[str, ...]
     compute: FeatureFunction
     description: str
-    kernel: str | None = None
+    compiled: CompiledFeatures | None = None
+    batched: BatchFeatures | None = None
 
     @property
-    def fast(self) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
-        """The compiled ``(snapshot, birds) -> phi (M, 91, F)`` of this set, or None.
+    def fast(self) -> CompiledFeatures | None:
+        """The compiled ``(snapshot, birds) -> phi (M, 91, F)`` of this set, or None:
+        None when it has none or the fast path is off; then ``compute`` (NumPy) runs."""
+        from boidlab.core import backend
 
-        None when the set has no kernel or the fast path is off
-        (:func:`boidlab.core.backend.fast_path`); then ``compute`` (NumPy) runs.
-        """
-        if self.kernel is None:
-            return None
-        return _kernel(self.kernel)
+        return self.compiled if self.compiled is not None and backend.fast_path() else None
+
+    @property
+    def batch(self) -> BatchFeatures | None:
+        """The set's batched form on the fast path (:data:`BatchFeatures`), or None."""
+        from boidlab.core import backend
+
+        return self.batched if self.batched is not None and backend.fast_path() else None
 
     @property
     def n_features(self) -> int:
@@ -121,7 +141,13 @@ def with_bias(feature_set: FeatureSet) -> FeatureSet:
         feature_names=(*feature_set.feature_names, "bias"),
         compute=_WithBias(feature_set.compute),
         description=feature_set.description + "; plus a constant 1 (intercept)",
+        compiled=None if feature_set.compiled is None else _ThenOne(feature_set.compiled),
+        batched=None if feature_set.batched is None else _ThenOne(feature_set.batched),
     )
+
+
+def _ones_after(phi: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -131,16 +157,14 @@ class _WithBias:
     inner: FeatureFunction
 
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-        phi = self.inner(snapshot, birds, cand)
-        return np.concatenate([phi, np.ones((*phi.shape[:-1], 1))], axis=-1)
+        return _ones_after(self.inner(snapshot, birds, cand))
 
 
-def _kernel(name: str) -> Callable[[Snapshot, NDArray[np.intp]], NDArray[np.float64]] | None:
-    """The compiled features called ``name`` (see FeatureSet.fast)."""
-    from boidlab.core import backend
+@dataclass(frozen=True)
+class _ThenOne:
+    """A compiled or batched feature function followed by a constant 1."""
 
-    if not backend.fast_path():
-        return None
-    from boidlab.features import fast
+    inner: Callable[..., NDArray[np.float64]]
 
-    return getattr(fast, f"{name}_features")
+    def __call__(self, *args: Any) -> np.ndarray:
+        return _ones_after(self.inner(*args))

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
 from boidlab.core.cells import _grid, _query_cell, _sorted_copy
 from boidlab.core.geometry import vector_headings
+from boidlab.core.motion import _mod360
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
@@ -171,25 +172,6 @@ def _flock_v1_world(pos, pred, radius, max_speed):
     )
 
 
-@njit(cache=True, inline="always")
-def _linear_greedy(phi, weights, q):
-    """The greedy action (lowest index among ties) of w . phi for flock-v1 phi (4, 91);
-    the values go into ``q``."""
-    n_actions = q.shape[0]
-    for a in range(n_actions):
-        q[a] = (
-            weights[0] * phi[0, a]
-            + weights[1] * phi[1, a]
-            + weights[2] * phi[2, a]
-            + weights[3] * phi[3, a]
-        )
-    best = 0
-    for a in range(1, n_actions):
-        if q[a] > q[best]:
-            best = a
-    return best
-
-
 @njit(cache=True)
 def _flock_v1_scratch(n_actions):
     """One task's scratch arrays for :func:`_flock_v1_choice` (near, qx, qy grow)."""
@@ -206,100 +188,51 @@ def _flock_v1_scratch(n_actions):
     )
 
 
-@njit(cache=True, inline="always")
-def _flock_v1_choice(
-    b, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds, grid, sums,
-    weights, scratch,
-):  # fmt: skip
-    """Bird ``b``'s flock-v1 features (into the scratch's ``phi`` (4, 91)) and Q-values
-    (its ``q``), and its greedy action; returns the action and the scratch (near, qx and
-    qy replaced when they were too short)."""
-    near, qx, qy, cx, cy, m1, m2, phi, q = scratch
-    near, qx, qy = _flock_v1_bird(
-        b, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds, grid,
-        sums, near, qx, qy, cx, cy, m1, m2, phi,
-    )  # fmt: skip
-    return _linear_greedy(phi, weights, q), (near, qx, qy, cx, cy, m1, m2, phi, q)
-
-
-@njit(cache=True, inline="always")
-def _write_choice(phi, q, best, override, out_max, out_arg, out_chosen, out_phi, m):
-    """A bird's greedy value and action into ``out_max[m]`` and ``out_arg[m]``, the
-    features of the action taken (``override`` when >= 0) into ``out_chosen[m]`` and,
-    when ``out_phi`` has rows, all its features into ``out_phi[m]``."""
-    out_max[m] = q[best]
-    out_arg[m] = best
-    taken = override if override >= 0 else best
-    for f in range(4):
-        out_chosen[m, f] = phi[f, taken]
-    if out_phi.shape[0] > 0:
-        for f in range(4):
-            for a in range(phi.shape[1]):
-                out_phi[m, f, a] = phi[f, a]
-
-
-@njit(cache=True, parallel=True)
-def _flock_v1_all(
-    pos,
-    head,
-    speed,
-    pred,
-    birds,
-    leader,
-    radius,
-    max_speed,
-    sin_t,
-    cos_t,
-    dspeeds,
-    weights,
-    override,
-    out_phi,
-    out_chosen,
-    out_max,
-    out_arg,
-):
-    """flock-v1 of every bird in ``birds`` and each of its actions, and what a linear
-    Q-function with ``weights`` makes of them: the best value into ``out_max``, the best
-    action (lowest index among ties) into ``out_arg``, the features of the action taken
-    (``override[m]`` when that is >= 0, else the best) into ``out_chosen`` (M, 4), and,
-    when ``out_phi`` has rows, all features into it (M, 4, 91)."""
-    grid, sums = _flock_v1_world(pos, pred, radius, max_speed)
-    m_birds = birds.shape[0]
-    for c in prange((m_birds + CHUNK - 1) // CHUNK):
-        scratch = _flock_v1_scratch(dspeeds.shape[0])
-        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
-            best, scratch = _flock_v1_choice(
-                birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
-                dspeeds, grid, sums, weights, scratch,
-            )  # fmt: skip
-            phi, q = scratch[7], scratch[8]
-            _write_choice(phi, q, best, override[m], out_max, out_arg, out_chosen, out_phi, m)
-
-
 _SIN_T = np.sin(np.deg2rad(ACTION_TURNS))
 _COS_T = np.cos(np.deg2rad(ACTION_TURNS))
 
 
-def _run_flock_v1(
-    snapshot: Snapshot,
-    birds: NDArray[np.intp],
-    weights: NDArray[np.float64],
-    override: NDArray[np.intp] | None,
-    keep_all: bool,
-    out: NDArray[np.float64] | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+@njit(cache=True, parallel=True)
+def _flock_v1_features_all(
+    pos, head, speed, pred, birds, leader, radius, max_speed, sin_t, cos_t, dspeeds, out_phi
+):
+    """flock-v1 of every bird in ``birds`` and each of its actions, into ``out_phi``
+    (M, 4, 91): bird by bird in parallel, each by :func:`_flock_v1_bird`."""
+    grid, sums = _flock_v1_world(pos, pred, radius, max_speed)
+    m_birds = birds.shape[0]
+    for c in prange((m_birds + CHUNK - 1) // CHUNK):
+        near, qx, qy, cx, cy, m1, m2, phi, _ = _flock_v1_scratch(dspeeds.shape[0])
+        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
+            near, qx, qy = _flock_v1_bird(
+                birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
+                dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
+            )  # fmt: skip
+            out_phi[m] = phi
+
+
+@njit(cache=True, parallel=True)
+def _batch_flock_v1_features_all(
+    pos, head, speed, pred, birds, leader, radius, max_speed, sin_t, cos_t, dspeeds, out_phi
+):
+    """:func:`_flock_v1_features_all` in each of B worlds (arrays (B, N, ...)), into
+    ``out_phi`` (B, M, 4, 91), in parallel over worlds."""
+    m_birds = birds.shape[0]
+    for w in prange(pos.shape[0]):
+        grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
+        near, qx, qy, cx, cy, m1, m2, phi, _ = _flock_v1_scratch(dspeeds.shape[0])
+        for m in range(m_birds):
+            near, qx, qy = _flock_v1_bird(
+                birds[m], pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
+                sin_t, cos_t, dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
+            )  # fmt: skip
+            out_phi[w, m] = phi
+
+
+def _flock_v1_phi(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """flock-v1 phi (M, 4, 91), as the kernels lay it out."""
     s, w = snapshot.state, snapshot.world
-    m = birds.shape[0]
-    if not keep_all:
-        out_phi = np.empty((0, 4, N_ACTIONS))
-    elif out is not None and out.shape == (m, 4, N_ACTIONS):
-        out_phi = out
-    else:
-        out_phi = np.empty((m, 4, N_ACTIONS))
-    out_chosen = np.empty((m, 4))
-    out_max = np.empty(m)
-    out_arg = np.empty(m, np.int64)
-    _flock_v1_all(
+    out = np.empty((birds.shape[0], 4, N_ACTIONS))
+    _flock_v1_features_all(
         np.ascontiguousarray(s.positions),
         s.headings,
         s.speeds,
@@ -311,89 +244,17 @@ def _run_flock_v1(
         _SIN_T,
         _COS_T,
         ACTION_SPEED_CHANGES,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        np.full(m, -1, np.int64) if override is None else override.astype(np.int64),
-        out_phi,
-        out_chosen,
-        out_max,
-        out_arg,
+        out,
     )
-    return out_phi, out_chosen, out_max, out_arg.astype(np.intp)
+    return out
 
 
 def flock_v1_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
     """flock-v1 phi (M, 91, 4), compiled."""
-    phi = _run_flock_v1(snapshot, birds, np.zeros(4), None, True)[0]
-    return np.ascontiguousarray(phi.transpose(0, 2, 1))
+    return np.ascontiguousarray(_flock_v1_phi(snapshot, birds).transpose(0, 2, 1))
 
 
-def flock_v1_decide(
-    snapshot: Snapshot,
-    birds: NDArray[np.intp],
-    weights: NDArray[np.float64],
-    override: NDArray[np.intp] | None = None,
-    keep: bool = False,
-    out: NDArray[np.float64] | None = None,
-) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """What a linear Q-function on flock-v1 decides, in one pass over the birds:
-    the greedy actions (M,) (lowest index among ties), the features (M, 4) of the action
-    taken (``override[m]`` where that is >= 0, else the greedy one), the greedy values
-    max_a Q (M,), and, with ``keep``, every feature (M, 4, 91) for :func:`decide_again`
-    (else an empty array: nothing of size M x 91 is built), written into ``out`` when
-    that has the shape."""
-    phi, chosen, best, greedy = _run_flock_v1(snapshot, birds, weights, override, keep, out)
-    return greedy, chosen, best, phi
-
-
-@njit(cache=True, parallel=True)
-def _batch_flock_v1(
-    pos,
-    head,
-    speed,
-    pred,
-    birds,
-    leader,
-    radius,
-    max_speed,
-    sin_t,
-    cos_t,
-    dspeeds,
-    weights,
-    override,
-    actions_only,
-    out_phi,
-    out_chosen,
-    out_max,
-    out_arg,
-):
-    """:func:`_flock_v1_all` in each of B worlds (arrays (B, N, ...)), world ``w`` with
-    its own ``weights[w]`` and ``override[w]``; outputs (B, M, ...). In parallel over
-    worlds; in each world the arithmetic of :func:`_flock_v1_all`, so a world decides
-    as it would alone. ``actions_only``: only ``out_arg``, the action taken (the
-    override where there is one, its features left uncomputed, else the greedy one)."""
-    m_birds = birds.shape[0]
-    for w in prange(pos.shape[0]):
-        grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
-        scratch = _flock_v1_scratch(dspeeds.shape[0])
-        for m in range(m_birds):
-            if actions_only and override[w, m] >= 0:
-                out_arg[w, m] = override[w, m]
-                continue
-            best, scratch = _flock_v1_choice(
-                birds[m], pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
-                sin_t, cos_t, dspeeds, grid, sums, weights[w], scratch,
-            )  # fmt: skip
-            if actions_only:
-                out_arg[w, m] = best
-            else:
-                _write_choice(
-                    scratch[7], scratch[8], best, override[w, m], out_max[w], out_arg[w],
-                    out_chosen[w], out_phi[w] if out_phi.shape[0] > 0 else out_phi[0:0, 0],
-                    m,
-                )  # fmt: skip
-
-
-def _run_batch_flock_v1(
+def _batch_flock_v1_phi(
     positions: NDArray[np.float64],
     headings: NDArray[np.float64],
     speeds: NDArray[np.float64],
@@ -401,17 +262,10 @@ def _run_batch_flock_v1(
     birds: NDArray[np.intp],
     leader: int,
     world: WorldConfig,
-    weights: NDArray[np.float64],
-    override: NDArray[np.intp],
-    actions_only: bool,
-    keep_all: bool,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
-    b, m = override.shape
-    out_phi = np.empty((b, m, 4, N_ACTIONS) if keep_all else (0, 0, 4, N_ACTIONS))
-    out_chosen = np.empty((b, m, 4))
-    out_max = np.empty((b, m))
-    out_arg = np.empty((b, m), np.int64)
-    _batch_flock_v1(
+) -> NDArray[np.float64]:
+    """flock-v1 phi (B, M, 4, 91) in each of B worlds, as the kernels lay it out."""
+    out = np.empty((positions.shape[0], birds.shape[0], 4, N_ACTIONS))
+    _batch_flock_v1_features_all(
         np.ascontiguousarray(positions),
         np.ascontiguousarray(headings),
         np.ascontiguousarray(speeds),
@@ -423,18 +277,12 @@ def _run_batch_flock_v1(
         _SIN_T,
         _COS_T,
         ACTION_SPEED_CHANGES,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        np.ascontiguousarray(override, dtype=np.int64),
-        actions_only,
-        out_phi,
-        out_chosen,
-        out_max,
-        out_arg,
+        out,
     )
-    return out_phi, out_chosen, out_max, out_arg.astype(np.intp)
+    return out
 
 
-def batch_flock_v1_decide(
+def batch_flock_v1_features(
     positions: NDArray[np.float64],
     headings: NDArray[np.float64],
     speeds: NDArray[np.float64],
@@ -442,125 +290,12 @@ def batch_flock_v1_decide(
     birds: NDArray[np.intp],
     leader: int,
     world: WorldConfig,
-    weights: NDArray[np.float64],
-    override: NDArray[np.intp],
-    keep: bool = False,
-) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`flock_v1_decide` in each of B worlds (positions and predicted places
-    (B, N, 2), headings and speeds (B, N)), each with its weights (B, 4) and overrides
-    (B, M): the greedy actions (B, M), the taken actions' features (B, M, 4), the
-    greedy values (B, M) and, with ``keep``, every feature (B, M, 4, 91)."""
-    phi, chosen, best, greedy = _run_batch_flock_v1(
-        positions, headings, speeds, predicted, birds, leader, world, weights, override, False, keep
-    )
-    return greedy, chosen, best, phi
-
-
-def batch_flock_v1_actions(
-    positions: NDArray[np.float64],
-    headings: NDArray[np.float64],
-    speeds: NDArray[np.float64],
-    predicted: NDArray[np.float64],
-    birds: NDArray[np.intp],
-    leader: int,
-    world: WorldConfig,
-    weights: NDArray[np.float64],
-    override: NDArray[np.intp],
-) -> NDArray[np.intp]:
-    """The actions (B, M) of ``birds`` in B worlds (positions and predicted places
-    (B, N, 2), headings and speeds (B, N)), each world's linear Q-function on flock-v1
-    with its weights (B, 4): ``override`` (B, M) where that is >= 0 (the explorers'
-    actions), else the greedy one, as :func:`flock_v1_decide` chooses it."""
-    return _run_batch_flock_v1(
-        positions, headings, speeds, predicted, birds, leader, world, weights, override, True, False
-    )[3]
-
-
-@njit(cache=True, parallel=True)
-def _decide_again(phi, weights, override, out_chosen, out_max, out_arg):
-    """The greedy action, its value and the taken action's features from kept features
-    phi (M, F, 91) and (new) weights (F,)."""
-    m_birds, n_features, n_actions = phi.shape
-    for c in prange((m_birds + CHUNK - 1) // CHUNK):
-        q = np.empty(n_actions)
-        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
-            for a in range(n_actions):
-                q[a] = 0.0
-            for f in range(n_features):
-                for a in range(n_actions):
-                    q[a] += weights[f] * phi[m, f, a]
-            best = 0
-            for a in range(1, n_actions):
-                if q[a] > q[best]:
-                    best = a
-            out_max[m] = q[best]
-            out_arg[m] = best
-            taken = override[m] if override[m] >= 0 else best
-            for f in range(n_features):
-                out_chosen[m, f] = phi[m, f, taken]
-
-
-def decide_again(
-    phi: NDArray[np.float64], weights: NDArray[np.float64], override: NDArray[np.intp]
-) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`flock_v1_decide`'s answer for other weights, from the features it kept."""
-    m, f, _ = phi.shape
-    out_chosen = np.empty((m, f))
-    out_max = np.empty(m)
-    out_arg = np.empty(m, np.int64)
-    _decide_again(
-        phi,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        override.astype(np.int64),
-        out_chosen,
-        out_max,
-        out_arg,
-    )
-    return out_arg.astype(np.intp), out_chosen, out_max
-
-
-@njit(cache=True, parallel=True)
-def _batch_decide_again(phi, weights, override, out_chosen, out_max, out_arg):
-    """:func:`_decide_again` in each of B worlds: phi (B, M, F, 91), weights (B, F),
-    override (B, M); the same loops, world ``w`` with ``weights[w]``."""
-    n_worlds, m_birds, n_features, n_actions = phi.shape
-    for w in prange(n_worlds):
-        q = np.empty(n_actions)
-        for m in range(m_birds):
-            for a in range(n_actions):
-                q[a] = 0.0
-            for f in range(n_features):
-                for a in range(n_actions):
-                    q[a] += weights[w, f] * phi[w, m, f, a]
-            best = 0
-            for a in range(1, n_actions):
-                if q[a] > q[best]:
-                    best = a
-            out_max[w, m] = q[best]
-            out_arg[w, m] = best
-            taken = override[w, m] if override[w, m] >= 0 else best
-            for f in range(n_features):
-                out_chosen[w, m, f] = phi[w, m, f, taken]
-
-
-def batch_decide_again(
-    phi: NDArray[np.float64], weights: NDArray[np.float64], override: NDArray[np.intp]
-) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`decide_again` in each of B worlds: kept features (B, M, F, 91), each
-    world's weights (B, F) and overrides (B, M)."""
-    b, m, f, _ = phi.shape
-    out_chosen = np.empty((b, m, f))
-    out_max = np.empty((b, m))
-    out_arg = np.empty((b, m), np.int64)
-    _batch_decide_again(
-        phi,
-        np.ascontiguousarray(weights, dtype=np.float64),
-        np.ascontiguousarray(override, dtype=np.int64),
-        out_chosen,
-        out_max,
-        out_arg,
-    )
-    return out_arg.astype(np.intp), out_chosen, out_max
+) -> NDArray[np.float64]:
+    """flock-v1 phi (B, M, 91, 4) of ``birds`` in each of B worlds (positions and
+    predicted places (B, N, 2), headings and speeds (B, N)), each as
+    :func:`flock_v1_features` computes it alone."""
+    phi = _batch_flock_v1_phi(positions, headings, speeds, predicted, birds, leader, world)
+    return np.ascontiguousarray(phi.transpose(0, 1, 3, 2))
 
 
 @njit(cache=True, inline="always")
@@ -928,7 +663,7 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
             summed,
             has,
         )
-        phi4 = _run_flock_v1(snapshot, birds, np.zeros(4), None, True)[0]
+        phi4 = _flock_v1_phi(snapshot, birds)
         out = np.empty((m, N_ACTIONS, 5))
         _with_heading_feature(phi4, head, index, vector_headings(summed), has, ACTION_TURNS, out)
         return out
@@ -1024,19 +759,6 @@ def _with_heading_feature(phi4, head, birds, mean, has, turns, out):
             out[m, a, 4] = (min(d, 360.0 - d) - now) * to_rad if has[m] else 0.0
 
 
-@njit(cache=True, inline="always")
-def _mod360(x):
-    """``x % 360.0`` (Python's and ``np.mod``'s, to the bit and the sign of zero) without
-    the division where x lies in (-360, 720), as headings and their differences do."""
-    if 0.0 <= x < 360.0:
-        return x + 0.0  # -0.0 becomes 0.0, as the modulo makes it
-    if 360.0 <= x < 720.0:
-        return x - 360.0  # exact (the two are within a factor 2)
-    if -360.0 < x < 0.0:
-        return x + 360.0  # the modulo's own last step: fmod leaves x, then adds 360
-    return x % 360.0
-
-
 @njit(cache=True, parallel=True)
 def _batch_grid_neighbour_headings(pos, head, birds, neighbour_radius, out_sum, out_has):
     """:func:`_grid_neighbour_headings` in each of B worlds, in parallel over worlds."""
@@ -1092,11 +814,7 @@ def batch_flock_v2_features(
     out = np.empty((b, m, N_ACTIONS, 5))
     if n > BRUTE_LIMIT:
         _batch_grid_neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
-        none = np.full((b, m), -1, np.intp)
-        phi4 = batch_flock_v1_decide(
-            positions, headings, speeds, predicted, birds, leader, world, np.zeros((b, 4)), none,
-            keep=True,
-        )[3]  # fmt: skip
+        phi4 = _batch_flock_v1_phi(positions, headings, speeds, predicted, birds, leader, world)
         mean = vector_headings(summed)  # NumPy's arctangent, as alone
         _batch_with_heading_feature(phi4, head, index, mean, has, ACTION_TURNS, out)
         return out

@@ -15,9 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.angles import circular_heading_difference
+from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings
+from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates
+from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -94,12 +96,53 @@ def _flock_v2(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     )
 
 
+def _flock_v1_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.flock_v1_features(snapshot, birds)
+
+
+def _flock_v1_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.batch_flock_v1_features(
+        batch.positions, batch.headings, batch.speeds, predicted, birds, batch.leader, world
+    )
+
+
+def _flock_v2_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.flock_v2_features(snapshot, birds)
+
+
+def _flock_v2_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.batch_flock_v2_features(
+        batch.positions, batch.headings, batch.speeds, predicted, birds, batch.leader, world
+    )
+
+
 FLOCK_V1 = FeatureSet(
     name="flock-v1",
     task="flock",
     feature_names=("crash_bird1", "crash_bird2", "leader_delta", "centroid_delta"),
     compute=_flock_v1,
-    kernel="flock_v1",
+    compiled=_flock_v1_compiled,
+    batched=_flock_v1_batched,
     description=(
         "inverse distance to the closest and second-closest bird inside the crash radius; "
         "change in distance to the leader; change in distance to the others' centroid"
@@ -111,7 +154,8 @@ FLOCK_V2 = FeatureSet(
     task="flock",
     feature_names=(*FLOCK_V1.feature_names, "heading_delta"),
     compute=_flock_v2,
-    kernel="flock_v2",
+    compiled=_flock_v2_compiled,
+    batched=_flock_v2_batched,
     description=(
         "flock-v1 plus the change, under the action, of the angle between the bird's "
         "heading and its neighbours' mean heading (radians); beyond the paper"

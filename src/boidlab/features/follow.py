@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances
-from boidlab.core.world import Candidates
+from boidlab.core.maze import Maze
+from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 
 
@@ -38,12 +40,46 @@ def _follow_v2(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) ->
     return np.stack([after - now[:, None], inv, too_close], axis=-1)
 
 
+def _follow_v2_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.follow_v2_features(snapshot, birds)
+
+
+def _follow_v2_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    return fast.batch_follow_v2_features(
+        batch.positions, batch.headings, batch.speeds, predicted, birds, batch.leader, world
+    )
+
+
+def _follow_v1_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    """follow-v1 from follow-v2's batch kernel: its change of distance, and whether its
+    too-close term is on (the same numbers as :func:`_follow_v1`)."""
+    v2 = _follow_v2_batched(batch, predicted, birds, world, maze)
+    return np.stack([v2[..., 0], (v2[..., 2] > 0.0).astype(np.float64)], axis=-1)
+
+
 FOLLOW_V1 = FeatureSet(
     name="follow-v1",
     task="follow",
     feature_names=("leader_delta", "too_close"),
     compute=_follow_v1,
     description="change in distance to the leader; 1 if inside the crash radius, else 0",
+    batched=_follow_v1_batched,
 )
 
 FOLLOW_V2 = FeatureSet(
@@ -51,7 +87,8 @@ FOLLOW_V2 = FeatureSet(
     task="follow",
     feature_names=("leader_delta", "leader_inverse_distance", "too_close_inverse"),
     compute=_follow_v2,
-    kernel="follow_v2",
+    compiled=_follow_v2_compiled,
+    batched=_follow_v2_batched,
     description=(
         "change in distance to the leader; inverse distance to the leader; "
         "inverse distance if inside the crash radius, else 0 (inverse distances in "

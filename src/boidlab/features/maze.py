@@ -8,12 +8,16 @@ when inside the wall radius, else 0. A bird senses walls only within
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.actions import N_ACTIONS
+from boidlab.core.batch import FlockBatch
 from boidlab.core.maze import Maze
-from boidlab.core.world import Candidates
-from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
+from boidlab.core.world import Candidates, WorldConfig, candidate_moves
+from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot, inverse_distance
 from boidlab.features.flock import FLOCK_V1
 from boidlab.features.follow import FOLLOW_V2
 
@@ -38,6 +42,39 @@ def wall_closeness(maze: Maze, points: NDArray[np.float64]) -> NDArray[np.float6
     return np.where(near, inverse_distance(np.where(near, d, 1.0), WALL_RADIUS), 0.0)
 
 
+def batch_wall_closeness(
+    batch: FlockBatch, birds: NDArray[np.intp], world: WorldConfig, maze: Maze | None
+) -> NDArray[np.float64]:
+    """:func:`wall_feature` (B, M, 91) in every world: where each action takes each bird,
+    as ``candidate_moves`` places it (every bird of every world as one flock)."""
+    b, n = batch.shape
+    m = birds.shape[0]
+    if maze is None:
+        return np.zeros((b, m, N_ACTIONS))
+    every = (np.arange(b)[:, None] * n + birds[None, :]).ravel()
+    moves = candidate_moves(batch.flat(), every, world.max_speed)
+    return wall_closeness(maze, moves.positions).reshape(b, m, N_ACTIONS)
+
+
+@dataclass(frozen=True)
+class _WithWalls:
+    """A set's batched features followed by the wall feature (a class, so it pickles)."""
+
+    base: BatchFeatures
+
+    def __call__(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        birds: NDArray[np.intp],
+        world: WorldConfig,
+        maze: Maze | None,
+    ) -> NDArray[np.float64]:
+        phi = self.base(batch, predicted, birds, world, maze)
+        walls = batch_wall_closeness(batch, birds, world, maze)
+        return np.concatenate([phi, walls[..., None]], axis=-1)
+
+
 def _maze_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
     follow = FOLLOW_V2(snapshot, birds)  # compiled where it can be (the same arithmetic)
     return np.concatenate([follow, wall_feature(snapshot, cand)[..., None]], axis=-1)
@@ -49,6 +86,7 @@ MAZE_V1 = FeatureSet(
     feature_names=(*FOLLOW_V2.feature_names, "wall_close_inverse"),
     compute=_maze_v1,
     description="follow-v2 plus inverse distance to the nearest wall inside the wall radius",
+    batched=_WithWalls(FOLLOW_V2.batched),
 )
 
 
@@ -62,6 +100,7 @@ FLOCK_WALLS_V1 = FeatureSet(
     task="flock",
     feature_names=(*FLOCK_V1.feature_names, "wall_close_inverse"),
     compute=_flock_walls_v1,
+    batched=_WithWalls(FLOCK_V1.batched),
     description=(
         "flock-v1 plus maze-v1's inverse distance to the nearest wall or obstacle inside the "
         "wall radius: birds sense obstacles as they sense walls (0 where there are none)"

@@ -20,9 +20,9 @@ from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
 from boidlab.core.cells import _grid
+from boidlab.core.motion import _heading_vector, _integrate, _mod360, _motion, _move
 from boidlab.core.world import FlockState, WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
-from boidlab.features.fast import _mod360
 
 SCAN_MATH = {"reassoc", "contract", "nsz", "arcp"}
 """LLVM fast-math flags of the scans: reorder and fuse sums, no NaN or inf assumptions."""
@@ -222,54 +222,6 @@ def _flock_rules(
                     max_turn,
                     max_dspeed,
                 )
-
-
-@njit(cache=True, inline="always")
-def _heading_vector(h):
-    """(sin h, -cos h) of a heading in degrees, as boidlab.core.geometry computes it."""
-    rad = np.deg2rad(h)
-    return np.sin(rad), -np.cos(rad)
-
-
-@njit(cache=True, parallel=True)
-def _motion(pos, head, speed, extrapolate):
-    """Velocities (N, 2) and the places the others are predicted at (N, 2)."""
-    n = head.shape[0]
-    vel = np.empty((n, 2))
-    pred = np.empty((n, 2))
-    for p in prange(n):
-        hx, hy = _heading_vector(head[p])
-        vel[p, 0] = speed[p] * hx
-        vel[p, 1] = speed[p] * hy
-        pred[p, 0] = pos[p, 0] + vel[p, 0] if extrapolate else pos[p, 0]
-        pred[p, 1] = pos[p, 1] + vel[p, 1] if extrapolate else pos[p, 1]
-    return vel, pred
-
-
-@njit(cache=True, inline="always")
-def _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p):
-    """boidlab.core.world.integrate for bird ``p``."""
-    h = _mod360(head[p] + turn[p])
-    s = min(max(speed[p] + dspeed[p], 0.0), max_speed)
-    hx, hy = _heading_vector(h)
-    out_head[p] = h
-    out_speed[p] = s
-    out_pos[p, 0] = pos[p, 0] + s * hx
-    out_pos[p, 1] = pos[p, 1] + s * hy
-
-
-@njit(cache=True, inline="always")
-def _move(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed):
-    """boidlab.core.world.integrate, bird by bird."""
-    for p in range(head.shape[0]):
-        _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p)
-
-
-@njit(cache=True, parallel=True)
-def _integrate(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed):
-    """boidlab.core.world.integrate, in parallel over birds."""
-    for p in prange(head.shape[0]):
-        _move_one(pos, head, speed, turn, dspeed, max_speed, out_pos, out_head, out_speed, p)
 
 
 def flock_rules_controls(

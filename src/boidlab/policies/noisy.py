@@ -35,15 +35,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors
+from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
-from boidlab.policies.base import Controls, Policy
+from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
-from boidlab.policies.qlearning import LinearQPolicy
+from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
 
 NOISE_KINDS = ("gaussian", "dropout", "delay", "fov")
 
@@ -301,3 +303,76 @@ class NoisyPolicy(Policy):
         """Greedy copies sense through the same noise (their own draws)."""
         assert isinstance(self.base, LinearQPolicy)
         return NoisyPolicy(self.base.frozen_copy(), self.noise, self.seed + 1)
+
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """Linear Q-learners sensing through noise models (any mix, each world its own
+        sensor) as one :class:`LinearQTeam` on flock-v1's compiled sensed features
+        (:func:`boidlab.features.fast.batch_perceived_flock_v1`); else world by world."""
+        if get_feature_set("flock-v1").batch is not None and all(
+            isinstance(p, NoisyPolicy) and isinstance(p.base, LinearQPolicy) for p in policies
+        ):
+            noisy: list[NoisyPolicy] = list(policies)  # type: ignore[arg-type]
+            team = LinearQTeam.of(
+                [p.base for p in noisy],
+                birds,
+                maze,
+                features=SensedFlockV1.of(noisy),
+                sensors=[p.sensor for p in noisy],
+            )
+            if team is not None:
+                return team
+        return super().batched(policies, birds, roles, maze)
+
+
+@dataclass(frozen=True)
+class SensedFlockV1:
+    """flock-v1 (B, M, 91, 4) of every world of a batch as its birds sense it, world
+    ``w`` through its own sensor: the worlds grouped by noise model (``groups``: each
+    model's worlds, in batch order, and their sensors), each group sensed at once by
+    :func:`sense`; the batched form :class:`LinearQTeam` decides on."""
+
+    groups: tuple[tuple[NDArray[np.intp], tuple[Sensor, ...]], ...]
+
+    @classmethod
+    def of(cls, policies: Sequence[NoisyPolicy]) -> SensedFlockV1:
+        """The sensed features of ``policies`` (one a world), grouped by noise model in
+        the order the models first appear."""
+        groups = []
+        for noise in dict.fromkeys(p.noise for p in policies):
+            worlds = [w for w, p in enumerate(policies) if p.noise == noise]
+            sensors = tuple(policies[w].sensor for w in worlds)
+            groups.append((np.array(worlds, dtype=np.intp), sensors))
+        return cls(tuple(groups))
+
+    def __call__(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        birds: NDArray[np.intp],
+        world: WorldConfig,
+        maze: Maze | None,
+    ) -> NDArray[np.float64]:
+        from boidlab.features import fast
+
+        (b, n), m = batch.shape, birds.shape[0]
+        now = batch.positions, batch.headings, batch.speeds
+        if len(self.groups) == 1:
+            v = sense(self.groups[0][1], *now, birds, batch.leader, world)
+            seen_pos, seen_pred, seen = v.positions, v.predicted, v.seen
+        else:
+            seen_pos, seen_pred = np.empty((b, m, n, 2)), np.empty((b, m, n, 2))
+            seen = np.empty((b, m, n), dtype=bool)
+            for worlds, sensors in self.groups:
+                group = tuple(a[worlds] for a in now)
+                v = sense(sensors, *group, birds, batch.leader, world)
+                seen_pos[worlds], seen_pred[worlds], seen[worlds] = v.positions, v.predicted, v.seen
+        return fast.batch_perceived_flock_v1(
+            *now, birds, seen_pos, seen_pred, seen, batch.leader, world
+        )

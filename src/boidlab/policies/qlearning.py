@@ -11,17 +11,20 @@ text's "0.1 sqrt(t)" is a misprint). Actions are epsilon-greedy.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boidlab.core.actions import N_ACTIONS, decode
+from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS, decode
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_positive, require_probability
-from boidlab.features.base import FeatureSet, Snapshot
-from boidlab.policies.base import Controls, Policy
+from boidlab.core.maze import Maze
+from boidlab.core.world import WorldConfig
+from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot
+from boidlab.policies.base import BatchTeam, Controls, Policy
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,24 @@ def td_update(
         return weights - (step_sizes * td) @ phi_sa, td
     td = (phi_sa @ weights[..., None])[..., 0] - (rewards + gamma * next_values)
     return weights - ((step_sizes * td)[..., None, :] @ phi_sa)[..., 0, :], td
+
+
+def learning_step(
+    weights: NDArray[np.float64],
+    n_updates: int | NDArray[np.int64],
+    phi_sa: NDArray[np.float64],
+    rewards: NDArray[np.float64],
+    next_values: NDArray[np.float64],
+    config: QConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One learner's step from its M pending transitions (:func:`td_update` with
+    eta_t = eta0 / sqrt(t), t counting on from ``n_updates``, one per transition), or B
+    learners' at once (weights (B, F), ``n_updates`` (B,), the others (B, M, ...)).
+    Returns the new weights and the TD errors."""
+    m = next_values.shape[-1]
+    t = np.asarray(n_updates)[..., None] + 1 + np.arange(m)
+    steps = config.eta0 / np.sqrt(t)
+    return td_update(weights, phi_sa, rewards, next_values, config.gamma, steps)
 
 
 class FeatureLearner(Policy):
@@ -220,7 +241,7 @@ class LinearQPolicy(FeatureLearner):
         decide = self._fast_decide()
         if decide is None:
             return super().act(snapshot, birds, rng)
-        from boidlab.features.fast import decide_again
+        from boidlab.policies.linear_kernels import decide_again
 
         learn = self.learning and self._pending_rewards is not None
         explore, uniform = exploration_draws(birds.shape[0], self.epsilon, rng)
@@ -243,9 +264,9 @@ class LinearQPolicy(FeatureLearner):
 
     def _fast_decide(self) -> Callable[..., Any] | None:
         """The compiled decision kernel of this feature set, or None."""
-        if self.feature_set.kernel != "flock_v1" or self.feature_set.fast is None:
+        if not _fused(self.feature_set):
             return None
-        from boidlab.features.fast import flock_v1_decide
+        from boidlab.policies.linear_kernels import flock_v1_decide
 
         return flock_v1_decide
 
@@ -254,21 +275,211 @@ class LinearQPolicy(FeatureLearner):
 
     def _learn(self, next_values: NDArray[np.float64]) -> None:
         assert self._pending_phi is not None and self._pending_rewards is not None
-        m = next_values.shape[0]
-        t = self.n_updates_ + 1 + np.arange(m)
-        steps = self.config.eta0 / np.sqrt(t)
-        self.weights_, td = td_update(
+        self.weights_, td = learning_step(
             self.weights_,
+            self.n_updates_,
             self._pending_phi,
             self._pending_rewards,
             next_values,
-            self.config.gamma,
-            steps,
+            self.config,
         )
+        m = next_values.shape[0]
         self.n_updates_ += m
         self._td_abs_sum += float(np.abs(td).sum())
         self._td_count += m
 
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """Linear Q-learners on one feature set with a batched form, in every world at
+        once (:class:`LinearQTeam`); else world by world."""
+        team = LinearQTeam.of(policies, birds, maze)
+        return team if team is not None else super().batched(policies, birds, roles, maze)
+
     def frozen_copy(self) -> LinearQPolicy:
         """A greedy copy of the current weights that does not learn."""
         return LinearQPolicy(self.feature_set, self.weights_.copy(), n_updates=self.n_updates_)
+
+
+def _fused(feature_set: FeatureSet) -> bool:
+    """Whether the set's features, Q-values and choice run as one compiled decision
+    (:mod:`boidlab.policies.linear_kernels`: flock-v1 on the fast path)."""
+    return feature_set.name == "flock-v1" and feature_set.fast is not None
+
+
+@dataclass
+class LinearQTeam:
+    """:class:`LinearQPolicy` learners of one feature set in every world of a batch,
+    each world's own (weights (B, F), its update count and pending transition): what
+    :meth:`LinearQPolicy.act`, ``observe`` and ``end_episode`` do alone, with the set's
+    batched features (:attr:`FeatureSet.batch`) and :func:`learning_step` over the
+    worlds. ``features``: the batched form it decides on (the set's own, or a sensed
+    one: :class:`boidlab.policies.noisy.NoisyPolicy`); ``sensors``: those to reset when
+    the episode ends (a sensor senses the final state even where nothing learns)."""
+
+    birds: NDArray[np.intp]
+    policies: list[LinearQPolicy]
+    features: BatchFeatures
+    maze: Maze | None
+    fused: bool
+    learning: bool
+    weights: NDArray[np.float64]
+    n_updates: NDArray[np.int64]
+    sensors: list[Any] = field(default_factory=list)
+    pending_phi: NDArray[np.float64] | None = None
+    pending_rewards: NDArray[np.float64] | None = None
+    td_sums: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    td_counts: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    @classmethod
+    def of(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        maze: Maze | None,
+        features: BatchFeatures | None = None,
+        sensors: Sequence[Any] = (),
+    ) -> LinearQTeam | None:
+        """The team of ``policies`` (one a world), or None where they cannot act as one
+        (not all linear Q-learners of one feature set, config and learning; or the set
+        has no batched form on this path and no ``features`` are given)."""
+        first = policies[0]
+        if not isinstance(first, LinearQPolicy):
+            return None
+        for p in policies:
+            if not (
+                type(p) is type(first)
+                and p.feature_set.name == first.feature_set.name
+                and p.config == first.config
+                and p.learning == first.learning
+            ):
+                return None
+        learners: list[LinearQPolicy] = list(policies)  # type: ignore[arg-type]
+        fused = features is None and _fused(first.feature_set)
+        features = features if features is not None else first.feature_set.batch
+        if features is None:
+            return None
+        b = len(learners)
+        return cls(
+            birds,
+            learners,
+            features,
+            maze,
+            fused,
+            first.learning,
+            np.stack([p.weights_ for p in learners]),
+            np.array([p.n_updates_ for p in learners], np.int64),
+            list(sensors),
+            td_sums=np.zeros(b),  # |TD| summed update by update, as alone
+            td_counts=np.zeros(b, np.int64),
+        )
+
+    def _learn(self, next_values: NDArray[np.float64]) -> None:
+        """:meth:`LinearQPolicy._learn` in every world (next values (B, M))."""
+        assert self.pending_phi is not None and self.pending_rewards is not None
+        config = self.policies[0].config
+        self.weights, td = learning_step(
+            self.weights,
+            self.n_updates,
+            self.pending_phi,
+            self.pending_rewards,
+            next_values,
+            config,
+        )
+        m = next_values.shape[1]
+        self.n_updates += m
+        self.td_sums += np.abs(td).sum(axis=1)
+        self.td_counts += m
+
+    def controls(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        rngs: Sequence[np.random.Generator],
+        world: WorldConfig,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        actions = self.actions(batch, predicted, rngs, world)
+        return ACTION_TURNS[actions], ACTION_SPEED_CHANGES[actions]
+
+    def actions(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        rngs: Sequence[np.random.Generator],
+        world: WorldConfig,
+    ) -> NDArray[np.intp]:
+        """The actions (B, M) in every world, each world's draws from its own stream,
+        learning first where the policies learn: :meth:`LinearQPolicy.act` world by
+        world."""
+        b, m = batch.shape[0], self.birds.shape[0]
+        explore = np.empty((b, m), bool)
+        uniform = np.empty((b, m), np.intp)
+        for w, (p, rng) in enumerate(zip(self.policies, rngs, strict=True)):
+            exploration_draws(m, p.epsilon, rng, out=(explore[w], uniform[w]))
+        if self.fused:
+            return self._fused_actions(batch, predicted, world, explore, uniform)
+        # FeatureLearner.act_on_features on the (M, 91, F) features of each world
+        phi = self.features(batch, predicted, self.birds, world, self.maze)
+        values = np.matmul(phi, self.weights[:, None, :, None])[..., 0]
+        if self.learning and self.pending_rewards is not None:
+            self._learn(values.max(axis=2))
+            values = np.matmul(phi, self.weights[:, None, :, None])[..., 0]
+        actions = np.where(explore, uniform, np.argmax(values, axis=-1))
+        if self.learning:
+            rows = np.arange(b)[:, None], np.arange(m)[None, :]
+            self.pending_phi, self.pending_rewards = phi[rows[0], rows[1], actions], None
+        return actions
+
+    def _fused_actions(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        world: WorldConfig,
+        explore: NDArray[np.bool_],
+        uniform: NDArray[np.intp],
+    ) -> NDArray[np.intp]:
+        """:meth:`actions` through flock-v1's compiled decision (the fast path of
+        :meth:`LinearQPolicy.act`): the target with the weights before the update, the
+        choice with the weights after it."""
+        from boidlab.policies import linear_kernels as k
+
+        override = np.where(explore, uniform, -1)
+        args = (batch.positions, batch.headings, batch.speeds, predicted, self.birds)
+        args = (*args, batch.leader, world, self.weights, override)  # type: ignore[assignment]
+        if not self.learning:
+            return np.where(explore, uniform, k.batch_flock_v1_actions(*args))  # type: ignore[arg-type]
+        if self.pending_rewards is not None:
+            _, _, best, kept = k.batch_flock_v1_decide(*args, keep=True)  # type: ignore[arg-type]
+            self._learn(best)
+            greedy, chosen, _ = k.batch_decide_again(kept, self.weights, override)
+        else:
+            greedy, chosen, _, _ = k.batch_flock_v1_decide(*args)  # type: ignore[arg-type]
+        self.pending_phi, self.pending_rewards = chosen, None
+        return np.where(explore, uniform, greedy)
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        """The rewards (B, M) of the last controls."""
+        if self.learning:
+            self.pending_rewards = rewards
+
+    def finish(self, batch: FlockBatch, predicted: NDArray[np.float64], world: WorldConfig) -> None:
+        """``end_episode`` in every world: learn from the final state, then leave each
+        policy as its episode alone would have left it."""
+        learns = self.learning and self.pending_rewards is not None
+        if learns or self.sensors:  # a sensor senses even to learn nothing
+            phi = self.features(batch, predicted, self.birds, world, self.maze)
+        if learns:  # FeatureLearner.end_episode: (phi @ w).max over the actions
+            self._learn(np.matmul(phi, self.weights[:, None, :, None])[..., 0].max(axis=2))
+        if self.learning:
+            for w, p in enumerate(self.policies):
+                p.weights_ = self.weights[w].copy()
+                p.n_updates_ = int(self.n_updates[w])
+                p._td_abs_sum, p._td_count = float(self.td_sums[w]), int(self.td_counts[w])
+                p._pending_phi = p._pending_rewards = None
+        for sensor in self.sensors:
+            sensor.reset()

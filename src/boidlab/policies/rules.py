@@ -13,17 +13,20 @@ leader's (predicted) position, heading and speed.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
+from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
-from boidlab.policies.base import Controls, Policy
+from boidlab.policies.base import BatchTeam, Controls, Policy, Unlearning
 
 
 @dataclass(frozen=True)
@@ -121,3 +124,52 @@ class FollowerRulesPolicy(Policy):
         )
         desired_speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
         return limited_controls(headings, speeds, vector_headings(desired), desired_speed)
+
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """One follower rule in every world, decided in one array call (:meth:`controls`)."""
+        first = policies[0]
+        if all(type(p) is FollowerRulesPolicy and p.config == first.config for p in policies):  # type: ignore[attr-defined]
+            return FollowerRulesTeam(birds, first)  # type: ignore[arg-type]
+        return super().batched(policies, birds, roles, maze)
+
+
+@dataclass
+class FollowerRulesTeam(Unlearning):
+    """Rule-based followers in every world of a batch, one :meth:`controls` call for all
+    (each bird with its own world's leader)."""
+
+    birds: NDArray[np.intp]
+    policy: FollowerRulesPolicy
+
+    def followers(
+        self, batch: FlockBatch, predicted: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], ...]:
+        """The team's birds of every world, one after another (B M rows): positions,
+        headings, speeds, and each one's leader (predicted place, heading, speed)."""
+        b, m, lead = batch.shape[0], self.birds.shape[0], batch.leader
+        return (
+            batch.positions[:, self.birds].reshape(b * m, 2),
+            batch.headings[:, self.birds].reshape(b * m),
+            batch.speeds[:, self.birds].reshape(b * m),
+            np.repeat(predicted[:, lead], m, axis=0),
+            np.repeat(batch.headings[:, lead], m),
+            np.repeat(batch.speeds[:, lead], m),
+        )
+
+    def controls(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        rngs: Sequence[np.random.Generator],
+        world: WorldConfig,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        c = self.policy.controls(world, *self.followers(batch, predicted))
+        shape = batch.shape[0], self.birds.shape[0]
+        return c.turns.reshape(shape), c.speed_changes.reshape(shape)

@@ -7,19 +7,26 @@ It senses walls exactly as the learner does (the nearest wall point within
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.features.maze import WALL_REACH
-from boidlab.policies.base import Controls, Policy
-from boidlab.policies.rules import FollowerRulesConfig, FollowerRulesPolicy, limited_controls
+from boidlab.policies.base import BatchTeam, Controls, Policy
+from boidlab.policies.rules import (
+    FollowerRulesConfig,
+    FollowerRulesPolicy,
+    FollowerRulesTeam,
+    limited_controls,
+)
 
 
 @dataclass(frozen=True)
@@ -95,3 +102,50 @@ class WallAwareFollowerPolicy(Policy):
             desired = desired + push[:, None] * away
         target_speed = np.minimum(np.linalg.norm(desired, axis=1), world.max_speed)
         return limited_controls(headings, speeds, vector_headings(desired), target_speed)
+
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """One rule-based follower with one wall urge in every world: the follower's
+        controls and the wall urge, each one array call for all."""
+        first = policies[0]
+
+        def same(p: Policy) -> bool:
+            return (
+                type(p) is WallAwareFollowerPolicy
+                and type(p.follower) is FollowerRulesPolicy
+                and p.follower.config == first.follower.config  # type: ignore[attr-defined]
+                and p.walls == first.walls  # type: ignore[attr-defined]
+            )
+
+        if all(same(p) for p in policies):
+            return WallAwareTeam(birds, first.follower, first, maze)  # type: ignore[attr-defined,arg-type]
+        return super().batched(policies, birds, roles, maze)
+
+
+@dataclass
+class WallAwareTeam(FollowerRulesTeam):
+    """Wall-aware followers in every world of a batch: the follower's controls in one
+    call, then the wall urge in one (:meth:`WallAwareFollowerPolicy.away_from_walls`)."""
+
+    walled: WallAwareFollowerPolicy | None = None
+    maze: Maze | None = None
+
+    def controls(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        rngs: Sequence[np.random.Generator],
+        world: WorldConfig,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        assert self.walled is not None
+        pos, head, speed, *leader = self.followers(batch, predicted)
+        base = self.policy.controls(world, pos, head, speed, *leader)
+        c = self.walled.away_from_walls(world, self.maze, pos, head, speed, base)
+        shape = batch.shape[0], self.birds.shape[0]
+        return c.turns.reshape(shape), c.speed_changes.reshape(shape)

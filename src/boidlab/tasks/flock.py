@@ -586,7 +586,7 @@ def evaluate_seeds(
     one or two calls, and one more computes every world's metrics. The Reynolds flock
     (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call;
     linear Q-learners with a batch kernel (flock-v1, flock-v2 up to 8 birds, flock-v1
-    behind a noise model: :func:`boidlab.training.batch.batch_team`) decide
+    behind a noise model: :meth:`boidlab.policies.Policy.batched`) decide
     in one or a few calls, then ``integrate_batch``, world by world the arithmetic of
     the world alone, so each seed flies exactly as :func:`evaluate_flock` flies it.
     Any other policy acts world by world.
@@ -662,16 +662,17 @@ def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[S
         turns[:, birds], speed_changes[:, birds] = decide(batch)
         return integrate_batch(batch, turns, speed_changes, world.max_speed)
 
-    from boidlab.sim.batch import any_batch_team
+    from boidlab.sim.batch import batch_team
 
     # batched linear learners, random birds, or any other policy world by world
-    team = any_batch_team([su.teams[-1] for su in setups], setups[0].state.n, None)
+    team = batch_team([su.teams[-1] for su in setups], setups[0].state.roles, None)
+    rngs = [su.streams.policy for su in setups]
 
     def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         predicted = batch.positions
         if world.predict_others != "current":
             predicted = predicted + batch.velocities  # as predicted_positions places them
-        return team.controls(batch, predicted, setups, world)  # type: ignore[no-any-return]
+        return team.controls(batch, predicted, rngs, world)
 
     return controls
 

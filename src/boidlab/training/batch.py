@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.world import Role
-from boidlab.features import BIAS_SUFFIX, get_feature_set
+from boidlab.features import get_feature_set
 from boidlab.io.memo import keep, recall
 from boidlab.mazes import resolve_maze
 from boidlab.policies import LinearQPolicy
@@ -63,19 +63,14 @@ from boidlab.tasks.maze import MazeConfig, maze_setup, train_maze
 
 def batchable(config: FlockConfig) -> bool:
     """Whether :func:`train_flock_seeds` trains ``config`` as one batch here: the
-    compiled path is on and usable, the learner is on flock-v1, flock-v2 or
-    flock-walls-v1 and the follower on follow-v2."""
-    learner = get_feature_set(config.features)
-    follower = get_feature_set(config.follow_config.features)
-    if config.features.removesuffix(BIAS_SUFFIX) == "flock-walls-v1":
-        learner = get_feature_set("flock-v1")  # its kernel, and the walls sensed beside it
-    return (
-        learner.kernel in ("flock_v1", "flock_v2")
-        and follower.kernel == "follow_v2"
-        and learner.fast is not None
-        and follower.fast is not None
-        and reward_kernels.usable()
-    )
+    learner's and the follower's feature sets have batched forms on this path and the
+    rewards' kernels are usable."""
+    return _batched(config.features, config.follow_config.features) and reward_kernels.usable()
+
+
+def _batched(*features: str) -> bool:
+    """Whether every one of these feature sets has its batched form here."""
+    return all(get_feature_set(name).batch is not None for name in features)
 
 
 def train_flock_seeds(
@@ -99,13 +94,8 @@ def _flock_alone(config: FlockConfig, seed: int) -> FlockTrainResult:
 
 def batchable_follow(config: FollowConfig) -> bool:
     """Whether :func:`train_follow_seeds` trains ``config`` as one batch here: the
-    learner is on follow-v2 or follow-v1 (follow-v2's kernel gives both)."""
-    return config.features in ("follow-v1", "follow-v2") and _follow_kernel()
-
-
-def _follow_kernel() -> bool:
-    """Whether follow-v2's compiled kernel is usable here."""
-    return get_feature_set("follow-v2").fast is not None
+    learner's feature set has its batched form on this path."""
+    return _batched(config.features)
 
 
 def train_follow_seeds(config: FollowConfig, seeds: Sequence[int]) -> list[TrainResult]:
@@ -154,9 +144,9 @@ def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
 
 
 def batchable_maze(config: MazeConfig) -> bool:
-    """Whether :func:`train_maze_seeds` trains ``config`` as one batch here: the learner
-    is on maze-v1 (with or without the bias) and follow-v2's kernel is usable."""
-    return config.features.removesuffix(BIAS_SUFFIX) == "maze-v1" and _follow_kernel()
+    """Whether :func:`train_maze_seeds` trains ``config`` as one batch here: the learner's
+    feature set has its batched form on this path."""
+    return _batched(config.features)
 
 
 def train_maze_seeds(config: MazeConfig, seeds: Sequence[int]) -> list[TrainResult]:
