@@ -267,7 +267,7 @@ def test_learned_flocks_under_noise_over_seeds_fly_as_each_seed_alone(noise, mon
         return [NoisyPolicy(_learned(w, 0.1), NoiseConfig(*noise), s) for s in seeds]
 
     _, recorded = evaluate_seeds(config, policies(), 16, seeds, 25, record_at=(24,))
-    assert len(calls) == 25  # one call a step for both worlds
+    assert len(calls) == 26  # one call a step for both worlds, one for the final state
     for k, (seed, policy) in enumerate(zip(seeds, policies(), strict=True)):
         alone = evaluate_flock(config, policy, 16, seed, 25, record=True)
         np.testing.assert_array_equal(recorded[24][0][k], alone.positions[24])

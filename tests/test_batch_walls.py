@@ -17,9 +17,8 @@ from boidlab.features.base import Snapshot
 from boidlab.mazes import resolve_maze
 from boidlab.policies.base import Controls, Policy
 from boidlab.policies.rules import FollowerRulesPolicy
-from boidlab.sim import batch as sim_batch
-from boidlab.sim.batch import fly_batch
-from boidlab.sim.runner import run_episode
+from boidlab.sim import loop as sim_batch
+from boidlab.sim.loop import fly_batch, run_episode
 from boidlab.sim.seeding import Purpose, episode_stream
 from boidlab.tasks.flock import StraightPath
 from boidlab.tasks.follow import FollowConfig, evaluate_follow_seeds, follow_setup
@@ -240,7 +239,7 @@ def test_a_batch_takes_worlds_of_one_kind_and_follow_runs_need_a_policy_each():
     follow = FollowConfig(steps=10)
     other = follow_setup(follow, policy, episode_stream(0, Purpose.EVAL, 0))
     other.teams.append(other.teams[0])
-    with pytest.raises(BoidlabError, match="same flock size and teams"):
+    with pytest.raises(BoidlabError, match="same flock size, leader and teams"):
         fly_batch([setups[0], other], 5)
     with pytest.raises(BoidlabError, match="at least one setup"):
         fly_batch([], 5)

@@ -10,7 +10,7 @@ import numpy as np
 from boidlab.core.maze import Maze
 from boidlab.io.weights import WeightsFile
 from boidlab.policies import LinearQPolicy, Policy
-from boidlab.sim.runner import Simulation
+from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, episode_streams
 
 EXPERIMENTS = ("follow", "flock", "maze")

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from boidlab.apps.live import LiveSpec, make_simulation, set_epsilon, waypoints
 from boidlab.core.errors import BoidlabError
-from boidlab.sim.runner import Simulation
+from boidlab.sim.loop import Simulation
 from boidlab.viz.render import Camera, Trails, draw_scene, flock_bounds
 
 INSTALL_HINT = "the viewer needs pygame-ce: pip install 'boidlab[viewer]'"

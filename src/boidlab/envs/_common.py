@@ -1,5 +1,5 @@
 """What the Gymnasium and PettingZoo environments share: external control of
-some birds of a :class:`~boidlab.sim.runner.Simulation`, local sensing,
+some birds of a :class:`~boidlab.sim.episode.Simulation`, local sensing,
 seeding and rendering."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import heading_vectors
 from boidlab.features.base import Snapshot
 from boidlab.policies.base import Controls, Policy
-from boidlab.sim.runner import Simulation
+from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, Streams, episode_stream
 
 RENDER_MODES = ("human", "rgb_array")

@@ -27,7 +27,7 @@ from boidlab.envs._common import (
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
-from boidlab.sim.runner import Simulation
+from boidlab.sim.loop import Simulation
 
 N_OBSERVATIONS = 11
 

@@ -26,7 +26,8 @@ from boidlab.envs._common import (
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.maze import WALL_REACH
-from boidlab.sim.runner import Setup, Simulation
+from boidlab.sim.episode import Setup
+from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Streams
 
 LEADER, LEARNER = 0, 1

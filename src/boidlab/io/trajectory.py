@@ -10,7 +10,7 @@ import numpy as np
 from boidlab.io.atomic import atomic_path
 
 if TYPE_CHECKING:  # a type only: io sits below the episode loop
-    from boidlab.sim.runner import Episode
+    from boidlab.sim.episode import Episode
 
 
 def save_trajectory(

@@ -32,7 +32,7 @@ class Controls:
 
 class BatchTeam(Protocol):
     """One team of every world of a batch (the same birds in each world, each world's
-    own policy), as the batch loop (:func:`boidlab.sim.batch.fly_batch`) drives it:
+    own policy), as the batch loop (:func:`boidlab.sim.loop.fly_batch`) drives it:
     :meth:`controls` each step, :meth:`observe` with the rewards where it learns,
     :meth:`finish` after the last step. Each world's answers are its policy's alone."""
 

@@ -17,6 +17,7 @@ centroid feature uses every bird.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,10 +27,11 @@ from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.config import doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.maze import Maze
 from boidlab.core.neighbours import pairs_within
 from boidlab.core.world import FlockState, WorldConfig, integrate
 from boidlab.features.base import MIN_DISTANCE, Snapshot
-from boidlab.policies.base import Controls, Policy
+from boidlab.policies.base import BatchTeam, Controls, Policy, WorldByWorld
 from boidlab.policies.rules import limited_controls
 
 
@@ -243,6 +245,21 @@ class FlockRulesPolicy(Policy):
         turns[:, batch.leader], dspeeds[:, batch.leader] = lt, ls
         return integrate_batch(batch, turns, dspeeds, world.max_speed)
 
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """One flock rule in every world as a :class:`FlockRulesTeam`; else world by
+        world."""
+        first = policies[0]
+        if all(type(p) is FlockRulesPolicy and p.config == first.config for p in policies):  # type: ignore[attr-defined]
+            return FlockRulesTeam(birds, list(policies), roles, maze)
+        return super().batched(policies, birds, roles, maze)
+
     def act(
         self, snapshot: Snapshot, birds: NDArray[np.intp], rng: np.random.Generator
     ) -> Controls:
@@ -287,3 +304,25 @@ class FlockRulesPolicy(Policy):
             leader_vel[None, :],
         )[birds]
         return rules_controls(state, birds, desired, world)
+
+
+@dataclass
+class FlockRulesTeam(WorldByWorld):
+    """One Reynolds flock in every world of a batch: controls world by world (exactly
+    as alone); and where it flies every bird but the leader, in no maze, the batch loop
+    takes :meth:`step`, one compiled step for all worlds (:meth:`FlockRulesPolicy.step_batch`:
+    the same flocks, not the same last digits; see :mod:`boidlab.sim.loop`)."""
+
+    learning: bool = False
+
+    def step(
+        self,
+        batch: FlockBatch,
+        world: WorldConfig,
+        leader_turns: NDArray[np.float64],
+        leader_speed_changes: NDArray[np.float64],
+    ) -> FlockBatch:
+        """Every world's next state, each leader turning and changing speed as given."""
+        policy = self.policies[0]
+        assert isinstance(policy, FlockRulesPolicy)
+        return policy.step_batch(batch, world, leader_turns, leader_speed_changes)

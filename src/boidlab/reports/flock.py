@@ -20,7 +20,7 @@ from boidlab.metrics.flock import (
 )
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.reports import comparison
-from boidlab.sim.batch import fly_batch
+from boidlab.sim.loop import fly_batch
 from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.flock import (
     FlockConfig,

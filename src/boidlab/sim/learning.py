@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from boidlab.features import get_feature_set
 from boidlab.policies import LinearQPolicy, QConfig
-from boidlab.sim.runner import Episode
+from boidlab.sim.episode import Episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
 
 EpisodeRunner = Callable[[Any, Streams], Episode]

@@ -49,8 +49,9 @@ from boidlab.policies import (
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
+from boidlab.sim.episode import Episode, Setup, TaskBase, Team
 from boidlab.sim.learning import q_learn
-from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
+from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.tasks.follow import FollowConfig, train_follow
 
@@ -581,15 +582,9 @@ def evaluate_seeds(
     do not learn).
 
     Each world starts as :func:`evaluate_flock` starts it for its seed (the same flock,
-    leader and path); each step the leaders' controls (and the explorers' draws) come
-    world by world from their own streams, the birds of all worlds decide and move in
-    one or two calls, and one more computes every world's metrics. The Reynolds flock
-    (one :class:`FlockRulesPolicy` for all) decides and moves in one compiled call;
-    linear Q-learners with a batch kernel (flock-v1, flock-v2 up to 8 birds, flock-v1
-    behind a noise model: :meth:`boidlab.policies.Policy.batched`) decide
-    in one or a few calls, then ``integrate_batch``, world by world the arithmetic of
-    the world alone, so each seed flies exactly as :func:`evaluate_flock` flies it.
-    Any other policy acts world by world.
+    leader and path), and all fly as one batch (:func:`boidlab.sim.loop.fly_batch`), so
+    each seed flies as :func:`evaluate_flock` flies it; the Reynolds flock (one
+    :class:`FlockRulesPolicy` for all) decides and moves in one compiled call.
 
     Returns metric name -> (seeds, steps), and for each step t in ``record_at`` the
     worlds after it: positions (seeds, N, 2) and headings (seeds, N) (an episode's
@@ -598,8 +593,7 @@ def evaluate_seeds(
     its runs part from :func:`evaluate_flock`'s after some steps: the same flocks,
     not the same last digits.
     """
-    from boidlab.core.batch import FlockBatch
-    from boidlab.metrics.flock import batch_flock_metrics
+    from boidlab.sim.loop import fly_batch
 
     if len(policies) != len(seeds):
         raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")
@@ -609,72 +603,13 @@ def evaluate_seeds(
         flock_setup(config, policy, size, episode_streams(seed, Purpose.EVAL, 1)[0])
         for policy, seed in zip(policies, seeds, strict=True)
     ]
-    move = _batch_mover(config, policies, setups)
-    batch = FlockBatch.stack([su.state for su in setups], leader=LEADER)
-    b = len(setups)
-    values = np.empty((b, steps, len(FLOCK_METRICS)))
-    turns, speed_changes = np.empty(b), np.empty(b)
-    world = config.world
-    wanted = set(record_at)
+    flown = fly_batch(setups, steps, metrics=True, record=bool(record_at))
     recorded: dict[int, tuple[NDArray[np.float64], ...]] = {}
-    for t in range(steps):
-        for w, su in enumerate(setups):  # each world's leader, from its own stream
-            turns[w], speed_changes[w] = su.leader_path.control(
-                batch.positions[w, LEADER],
-                batch.headings[w, LEADER],
-                batch.speeds[w, LEADER],
-                su.streams.leader,
-            )
-        batch = move(batch, turns, speed_changes)
-        values[:, t] = batch_flock_metrics(
-            batch.positions, batch.headings, LEADER, world.crash_radius, config.group_radius
-        )
-        if t in wanted:
-            recorded[t] = (batch.positions.copy(), batch.headings.copy())
-    # Each world's series contiguous, as an episode's: its mean sums in the same order.
-    return {
-        name: np.ascontiguousarray(values[..., k]) for k, name in enumerate(FLOCK_METRICS)
-    }, recorded
-
-
-BatchMove = Callable[[Any, NDArray[np.float64], NDArray[np.float64]], Any]
-
-
-def _batch_mover(config: FlockConfig, policies: Sequence[Policy], setups: list[Setup]) -> BatchMove:
-    """``move(batch, leader_turns, leader_speed_changes) -> batch``: one step of every
-    world, its birds flown by its policy (see :func:`evaluate_seeds`)."""
-    from boidlab.core.batch import integrate_batch
-
-    world = config.world
-    birds = setups[0].teams[-1].birds
-    first = policies[0]
-    if isinstance(first, FlockRulesPolicy) and all(p is first for p in policies):
-
-        def rules(batch: FlockBatch, lt: NDArray[np.float64], ls: NDArray[np.float64]) -> Any:
-            return first.step_batch(batch, world, lt, ls)
-
-        return rules
-
-    def controls(batch: FlockBatch, lt: NDArray[np.float64], ls: NDArray[np.float64]) -> Any:
-        turns = np.zeros(batch.shape)
-        speed_changes = np.zeros(batch.shape)
-        turns[:, LEADER], speed_changes[:, LEADER] = lt, ls
-        turns[:, birds], speed_changes[:, birds] = decide(batch)
-        return integrate_batch(batch, turns, speed_changes, world.max_speed)
-
-    from boidlab.sim.batch import batch_team
-
-    # batched linear learners, random birds, or any other policy world by world
-    team = batch_team([su.teams[-1] for su in setups], setups[0].state.roles, None)
-    rngs = [su.streams.policy for su in setups]
-
-    def decide(batch: FlockBatch) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        predicted = batch.positions
-        if world.predict_others != "current":
-            predicted = predicted + batch.velocities  # as predicted_positions places them
-        return team.controls(batch, predicted, rngs, world)
-
-    return controls
+    if record_at:
+        assert flown.positions is not None and flown.headings is not None
+        for t in sorted(set(record_at)):
+            recorded[t] = (flown.positions[t].copy(), flown.headings[t].copy())
+    return flown.metrics, recorded
 
 
 def evaluate_rules_seeds(

@@ -35,8 +35,9 @@ from boidlab.policies import (
     RandomPolicy,
 )
 from boidlab.rewards.follow import FollowReward
+from boidlab.sim.episode import Episode, Setup, TaskBase, Team
 from boidlab.sim.learning import q_learn
-from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
+from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
 
 LEADER = 0
@@ -303,7 +304,7 @@ def evaluate_follow_seeds(
     rule-based ones in one array call, any other world by world:
     :func:`boidlab.training.batch.fly_batch`). ``record``: every seed's
     positions, headings and speeds too."""
-    from boidlab.sim.batch import fly_evaluation
+    from boidlab.sim.loop import fly_evaluation
 
     if len(policies) != len(seeds):
         raise BoidlabError(f"{len(seeds)} seeds need as many policies, got {len(policies)}")

@@ -33,8 +33,9 @@ from boidlab.policies import (
 )
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
 from boidlab.rewards.maze import MazeReward
+from boidlab.sim.episode import Episode, Setup, TaskBase, Team
 from boidlab.sim.learning import q_learn
-from boidlab.sim.runner import Episode, Setup, TaskBase, Team, run_episode
+from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
 from boidlab.tasks.follow import TrainResult
 
@@ -273,7 +274,7 @@ def evaluate_maze_runs(
     any other policy world by world (see
     :func:`boidlab.training.batch.fly_batch`). ``record``: every run's
     positions, headings and speeds too."""
-    from boidlab.sim.batch import fly_evaluation
+    from boidlab.sim.loop import fly_evaluation
 
     if len(policies) != len(runs):
         raise BoidlabError(f"{len(runs)} runs need as many policies, got {len(policies)}")

@@ -26,7 +26,7 @@ from boidlab.core.maze import Maze
 from boidlab.policies import LinearQPolicy, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
-from boidlab.sim.runner import Episode
+from boidlab.sim.episode import Episode
 from boidlab.tasks.flock import (
     Course,
     FlockConfig,

@@ -40,8 +40,8 @@ from boidlab.mazes import resolve_maze
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.rewards import kernels as reward_kernels
-from boidlab.sim.batch import fly_batch
-from boidlab.sim.runner import Setup, Team
+from boidlab.sim.episode import Setup, Team
+from boidlab.sim.loop import fly_batch
 from boidlab.sim.seeding import Purpose, episode_stream
 from boidlab.tasks.flock import (
     Course,
