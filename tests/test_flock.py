@@ -208,8 +208,8 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
 
 
 def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
-    from boidlab.cli.main import _trained_too_close
     from boidlab.io.weights import load_weights
+    from boidlab.tasks.flock import trained_too_close as _trained_too_close
 
     wf = load_weights(trained / "weights.json", task="flock")
     assert wf.config["world"]["too_close_factor"] == CONFIG.world.too_close_factor

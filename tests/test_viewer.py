@@ -20,7 +20,7 @@ from boidlab.viz.render import BACKGROUND, ROLE_COLOURS, WALL  # noqa: E402
 
 
 def flock_viewer(size=(600, 400), **kw):
-    spec = LiveSpec("flock", FlockConfig(), "rules", size=8)
+    spec = LiveSpec("flock", FlockConfig(), "rules", options={"size": 8})
     return Viewer([spec], render_mode="rgb_array", size=size, **kw)
 
 
@@ -38,7 +38,7 @@ def test_frame_shows_the_leader_in_its_colour_and_background_elsewhere():
 
 def test_maze_frame_has_wall_colour_on_wall_cells():
     maze = builtin_maze("test")
-    spec = LiveSpec("maze", MazeConfig(), "rules-walls", maze=maze)
+    spec = LiveSpec("maze", MazeConfig(), "rules-walls", options={"maze": maze})
     v = Viewer([spec], render_mode="rgb_array", size=(700, 420))
     frame = v.frame()
     camera = v.cameras()[0]
@@ -100,7 +100,7 @@ def test_keys_pause_step_speed_reset_epsilon_trails_and_quit():
 
 
 def test_click_selects_the_nearest_bird_and_reset_keeps_the_same_seed_on_both_sides():
-    specs = [LiveSpec("flock", FlockConfig(), p, size=6) for p in ("rules", "random")]
+    specs = [LiveSpec("flock", FlockConfig(), p, options={"size": 6}) for p in ("rules", "random")]
     v = Viewer(specs, render_mode="rgb_array", size=(800, 400), seed=2)
     left = v.panes[0].sim.state.positions
     right = v.panes[1].sim.state.positions

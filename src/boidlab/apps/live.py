@@ -2,32 +2,30 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from boidlab.core.maze import Maze
 from boidlab.io.weights import WeightsFile
-from boidlab.policies import LinearQPolicy, Policy
+from boidlab.policies import LinearQPolicy
 from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, episode_streams
-
-EXPERIMENTS = ("follow", "flock", "maze")
+from boidlab.tasks.registry import get_task
 
 
 @dataclass(frozen=True)
 class LiveSpec:
-    """What to fly: the experiment, its configuration, the policy and its weights."""
+    """What to fly: the experiment, its configuration, the policy and its weights, the
+    exploration rate and the run's options (a flock's ``size``, the ``maze``, a trio's
+    ``follower``: see the task's :class:`~boidlab.tasks.spec.TaskSpec`)."""
 
     experiment: str
     config: Any
     policy: str
     weights: WeightsFile | None = None
     epsilon: float = 0.0
-    size: int = 16
-    maze: Maze | None = None
-    follower: Policy | None = None
+    options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -39,25 +37,11 @@ class LiveSpec:
 
 def make_simulation(spec: LiveSpec, seed: int) -> Simulation:
     """A fresh simulation of ``spec`` whose start and leader come from ``seed``."""
+    task = get_task(spec.experiment)
     (streams,) = episode_streams(seed, Purpose.EVAL, 1)
-    if spec.experiment == "follow":
-        from boidlab.tasks.follow import follow_setup, make_policy
-
-        policy = make_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)
-        return Simulation(follow_setup(spec.config, policy, streams))
-    if spec.experiment == "flock":
-        from boidlab.tasks.flock import flock_setup, make_flock_policy
-
-        policy = make_flock_policy(
-            spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon
-        )
-        follower = spec.follower if spec.size == 3 else None
-        return Simulation(flock_setup(spec.config, policy, spec.size, streams, follower))
-    from boidlab.tasks.maze import make_maze_policy, maze_setup
-
-    assert spec.maze is not None
-    policy = make_maze_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)
-    return Simulation(maze_setup(spec.config, spec.maze, policy, streams))
+    policy = task.make_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)
+    options = task.options_for({**spec.options, "weights": spec.weights})
+    return Simulation(task.setup(spec.config, policy, streams, options))
 
 
 def set_epsilon(sim: Simulation, epsilon: float) -> None:

@@ -19,6 +19,8 @@ from typing import Any
 
 from boidlab import __version__
 from boidlab.core.errors import BoidlabError
+from boidlab.tasks.registry import TASKS, get_task
+from boidlab.tasks.spec import TaskSpec
 
 EXIT_USAGE = 2
 
@@ -50,6 +52,62 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _task_commands(sub: Any) -> None:
+    """``train TASK`` and ``eval TASK`` for every task of the registry."""
+    train = sub.add_parser("train", help="train a Q-learning policy")
+    train_sub = train.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
+    ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    for spec in TASKS.values():
+        section = _section(spec.config(), spec)
+        tp = train_sub.add_parser(spec.name, help=spec.summary)
+        tp.add_argument("--features", help=f"feature set (default {section.features})")
+        tp.add_argument(
+            "--episodes", type=int, help=f"training {spec.train_unit}s ({section.episodes})"
+        )
+        tp.add_argument("--steps", type=int, help=f"steps per {spec.train_unit} ({section.steps})")
+        tp.add_argument("--seed", type=int, default=0, help="root seed (0)")
+        tp.add_argument("--gamma", type=float, help="discount factor (0.75)")
+        tp.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
+        tp.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
+        if spec.deep:
+            tp.add_argument(
+                "--learner",
+                default="linear",
+                help="linear (the paper's) or dqn (needs boidlab[deep])",
+            )
+        for option in spec.options:
+            if option.train_default is not None:
+                tp.add_argument(
+                    option.flag, type=option.kind, default=option.train_default, help=option.help
+                )
+        tp.add_argument(
+            "--out", help=f"output folder (default runs/train-{spec.name}-<features>-seed<S>)"
+        )
+        _common(tp)
+
+        ep = ev_sub.add_parser(spec.name, help=spec.summary)
+        policies = [*spec.policies, *(["dqn"] if spec.deep else [])]
+        ep.add_argument("--policy", default="q", help=f"{', '.join(policies)} (default q)")
+        ep.add_argument("--weights", help="weights.json of a q policy, model.json of a dqn one")
+        ep.add_argument("--features", help="feature set the weights must have been trained for")
+        ep.add_argument(
+            "--steps",
+            type=int,
+            default=spec.eval_steps,
+            help=f"evaluation steps ({spec.eval_steps})",
+        )
+        ep.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
+        ep.add_argument(
+            "--seed", type=int, default=0, help="seed of the run's start and leader (0)"
+        )
+        for option in spec.options:
+            ep.add_argument(option.flag, type=option.kind, default=option.default, help=option.help)
+        ep.add_argument("--trajectory", help="write the run to this .npz file")
+        ep.add_argument("--json", action="store_true", help="print the metrics as JSON")
+        _common(ep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``boidlab`` program."""
     parser = _Parser(
@@ -59,100 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"boidlab {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    train = sub.add_parser("train", help="train a Q-learning policy")
-    train_sub = train.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
-    tf = train_sub.add_parser("follow", help="learn to follow a leader")
-    tf.add_argument("--features", default="follow-v2", help="follow-v1 or follow-v2")
-    tf.add_argument("--episodes", type=int, help="training episodes (40)")
-    tf.add_argument("--steps", type=int, help="steps per episode (400)")
-    tf.add_argument("--seed", type=int, default=0, help="root seed (0)")
-    tf.add_argument("--gamma", type=float, help="discount factor (0.75)")
-    tf.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
-    tf.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
-    tf.add_argument(
-        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
-    )
-    tf.add_argument("--out", help="output folder (default runs/train-follow-<features>-seed<S>)")
-    _common(tf)
-
-    ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
-    ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
-    ef = ev_sub.add_parser("follow", help="follow a leader")
-    ef.add_argument("--policy", default="q", help="q, dqn, rules or random (default q)")
-    ef.add_argument("--weights", help="weights.json of a q policy, model.json of a dqn one")
-    ef.add_argument("--features", help="feature set the weights must have been trained for")
-    ef.add_argument("--steps", type=int, default=5000, help="evaluation steps (5000)")
-    ef.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
-    ef.add_argument("--seed", type=int, default=0, help="seed of the leader's flight (0)")
-    ef.add_argument("--trajectory", help="write the run to this .npz file")
-    ef.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    _common(ef)
-
-    tk = train_sub.add_parser("flock", help="learn to flock (the paper's curriculum)")
-    tk.add_argument("--features", default="flock-v1", help="flock-v1 or flock-v2")
-    tk.add_argument("--episodes", type=int, help="training episodes of the flocking bird (40)")
-    tk.add_argument("--steps", type=int, help="steps per episode (400)")
-    tk.add_argument("--seed", type=int, default=0, help="root seed (0)")
-    tk.add_argument(
-        "--follower-weights",
-        help="weights.json of a trained follower (default: train one first, same seed)",
-    )
-    tk.add_argument("--gamma", type=float, help="discount factor (0.75)")
-    tk.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
-    tk.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
-    tk.add_argument(
-        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
-    )
-    tk.add_argument("--out", help="output folder (default runs/train-flock-<features>-seed<S>)")
-    _common(tk)
-
-    ek = ev_sub.add_parser("flock", help="a flock: the leader and N - 1 birds of one policy")
-    ek.add_argument("--policy", default="q", help="q, dqn, rules or random (default q)")
-    ek.add_argument("--weights", help="weights.json of a q flock policy")
-    ek.add_argument("--features", help="feature set the weights must have been trained for")
-    ek.add_argument("--size", type=int, default=16, help="birds in the flock, leader included")
-    ek.add_argument(
-        "--follower-weights",
-        help="at size 3, the trained follower (default: the one inside --weights, else rules)",
-    )
-    ek.add_argument("--steps", type=int, default=5000, help="evaluation steps (5000)")
-    ek.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
-    ek.add_argument("--seed", type=int, default=0, help="seed of the leader and the start (0)")
-    ek.add_argument("--trajectory", help="write the run to this .npz file")
-    ek.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    _common(ek)
-
-    tm = train_sub.add_parser("maze", help="learn to follow a planning leader through a maze")
-    tm.add_argument("--maze", default="train", help="maze file, or train / test (default train)")
-    tm.add_argument("--features", default=None, help="maze-v1 or maze-v1+bias (default)")
-    tm.add_argument("--episodes", type=int, help="training trials (30; the paper 100)")
-    tm.add_argument("--steps", type=int, help="steps per trial (1200)")
-    tm.add_argument("--seed", type=int, default=0, help="root seed (0)")
-    tm.add_argument("--gamma", type=float, help="discount factor (0.75)")
-    tm.add_argument("--epsilon", type=float, help="exploration rate while training (0.2)")
-    tm.add_argument("--eta0", type=float, help="step size scale: eta_t = eta0 / sqrt(t) (0.1)")
-    tm.add_argument(
-        "--learner", default="linear", help="linear (the paper's) or dqn (needs boidlab[deep])"
-    )
-    tm.add_argument("--out", help="output folder (default runs/train-maze-seed<S>)")
-    _common(tm)
-
-    em = ev_sub.add_parser("maze", help="follow the planning leader through a maze")
-    em.add_argument("--maze", default="test", help="maze file, or train / test (default test)")
-    em.add_argument(
-        "--policy", default="q", help="q, dqn, rules, rules-walls or random (default q)"
-    )
-    em.add_argument("--weights", help="weights.json of a q maze policy")
-    em.add_argument("--features", help="feature set the weights must have been trained for")
-    em.add_argument("--steps", type=int, default=1200, help="evaluation steps (1200)")
-    em.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
-    em.add_argument("--seed", type=int, default=0, help="seed of the follower's start (0)")
-    em.add_argument("--trajectory", help="write the run, walls and plan to this .npz file")
-    em.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    _common(em)
+    _task_commands(sub)
 
     vw = sub.add_parser("view", help="watch a simulation live (needs boidlab[viewer])")
-    vw.add_argument("experiment", help="follow, flock or maze")
+    vw.add_argument("experiment", help=", ".join(TASKS))
     vw.add_argument("--policy", default="q", help="q, rules or random (maze: also rules-walls)")
     vw.add_argument("--weights", help="weights.json of a q policy (default: the shipped ones)")
     vw.add_argument("--size", type=int, default=16, help="flock size, leader included (16)")
@@ -168,6 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
     _common(vw)
 
     sub.add_parser("bench", help="time the steps (see boidlab bench --help)", add_help=False)
+
+    cf = sub.add_parser("config", help="list every configuration field of a task")
+    cf.add_argument("task", nargs="?", help=f"{', '.join(TASKS)} (default: all)")
+    cf.add_argument("--json", action="store_true", help="print the fields as JSON")
 
     mz = sub.add_parser("maze", help="maze files")
     mz_sub = mz.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
@@ -215,11 +187,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _configure(config: Any, args: argparse.Namespace) -> Any:
-    """``config`` (a FollowConfig or FlockConfig) with the common options and --set applied."""
+def _section(config: Any, spec: TaskSpec) -> Any:
+    """The part of a task's configuration that holds its learner, world and leader (the
+    whole of it, or its ``spec.section``: the obstacle course's flock)."""
+    return getattr(config, spec.section) if spec.section else config
+
+
+def _with_section(config: Any, spec: TaskSpec, section: Any) -> Any:
+    """``config`` with its learner's section replaced."""
+    return replace(config, **{spec.section: section}) if spec.section else section
+
+
+def _configure(config: Any, args: argparse.Namespace, spec: TaskSpec) -> Any:
+    """``config`` with the common options and --set applied."""
     from boidlab.core.overrides import apply_overrides
 
-    world, leader, q = config.world, config.leader, config.q
+    section = _section(config, spec)
+    world, leader, q = section.world, section.leader, section.q
     if args.crash_radius is not None:
         world = replace(world, crash_radius=args.crash_radius)
     if args.max_speed is not None:
@@ -234,46 +218,28 @@ def _configure(config: Any, args: argparse.Namespace) -> Any:
         for name in ("gamma", "epsilon", "eta0"):
             if getattr(args, name) is not None:
                 q = replace(q, **{name: getattr(args, name)})
-    config = replace(config, world=world, leader=leader, q=q)
+    config = _with_section(config, spec, replace(section, world=world, leader=leader, q=q))
     return apply_overrides(config, args.overrides)
 
 
-def _follow_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.tasks.follow import FollowConfig
-
-    return _configure(FollowConfig(**{k: v for k, v in train.items() if v is not None}), args)
-
-
-def _maze_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.tasks.maze import MazeConfig
-
-    return _configure(MazeConfig(**{k: v for k, v in train.items() if v is not None}), args)
+def _task_config(args: argparse.Namespace, spec: TaskSpec, **train: object) -> Any:
+    """The task's configuration: its defaults, ``train``'s values where given (features,
+    episodes, steps of its learner), the common options and --set."""
+    given = {k: v for k, v in train.items() if v is not None}
+    config = spec.config()
+    if given:
+        config = _with_section(config, spec, replace(_section(config, spec), **given))
+    return _configure(config, args, spec)
 
 
-def _flock_config(args: argparse.Namespace, **train: object) -> Any:
-    from boidlab.tasks.flock import FlockConfig
-
-    return _configure(FlockConfig(**{k: v for k, v in train.items() if v is not None}), args)
-
-
-def _trained_too_close(config: Any, weights: Any, overrides: list[str]) -> Any:
-    """``config`` with the too-close factor the flock weights were trained with.
-
-    The learner's too-close radius is part of its policy (its Crash-bird
-    features), so eval takes it from the weights file unless ``--set`` names
-    it; files written before the setting existed were trained with 1.
-    """
-    if any(o.partition("=")[0] == "world.too_close_factor" for o in overrides):
-        return config
-    world = weights.config.get("world")
-    stored = world.get("too_close_factor", 1.0) if isinstance(world, dict) else 1.0
-    try:
-        factor = float(stored)
-        return replace(config, world=replace(config.world, too_close_factor=factor))
-    except (TypeError, ValueError, BoidlabError):
-        raise BoidlabError(
-            f"the weights file's world.too_close_factor is not usable: {stored!r}"
-        ) from None
+def _options(args: argparse.Namespace, spec: TaskSpec, *, train: bool = False) -> dict[str, Any]:
+    """The run's options from their flags, checked."""
+    given = {
+        o.name: getattr(args, o.name)
+        for o in spec.options
+        if (o.train_default is not None or not train) and hasattr(args, o.name)
+    }
+    return spec.options_for(given, train=train)
 
 
 def _check_training_length(args: argparse.Namespace) -> None:
@@ -331,84 +297,57 @@ def _save_dqn(out: Path, policy: Any, config: Any, seed: int, task: str, **extra
     return 0
 
 
-def _train_follow(args: argparse.Namespace) -> int:
+def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from boidlab.io.atomic import ensure_writable_folder
-    from boidlab.io.weights import save_weights
-    from boidlab.tasks.follow import train_follow
+    from boidlab.io.weights import WeightsFile, save_weights
 
+    spec = get_task(args.experiment)
     _check_training_length(args)
-    config = _follow_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
-    learner = _learner(args, config.features, config.q)
-    out = ensure_writable_folder(args.out or f"runs/train-follow-{config.features}-seed{args.seed}")
-    with tqdm(total=config.episodes, desc="training", unit="episode", disable=args.quiet) as bar:
-
-        def progress(_episode: int, reward: float) -> None:
-            bar.set_postfix(reward=f"{reward:.0f}")
-            bar.update()
-
-        result = train_follow(config, args.seed, progress, learner=learner)
-    _write_curve(out, result.episode_rewards, result.episode_td_errors)
-    if learner is not None:
-        return _save_dqn(out, learner, config, args.seed, "follow")
-    save_weights(out / "weights.json", result.weights_file(config, args.seed))
-    _print_weights(result.policy, f"{config.features} over {config.episodes} episodes")
-    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
-    return 0
-
-
-def _train_flock(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from boidlab.io.atomic import ensure_writable_folder
-    from boidlab.io.weights import load_weights, save_weights
-    from boidlab.tasks.flock import train_flock
-
-    _check_training_length(args)
-    config = _flock_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
-    learner = _learner(args, config.features, config.q)
-    follower = None
-    if args.follower_weights is not None:
-        follower = load_weights(args.follower_weights, task="follow")
-    out = ensure_writable_folder(args.out or f"runs/train-flock-{config.features}-seed{args.seed}")
-    if follower is None and not args.quiet:
-        print(f"training the follower first ({config.follow_config.episodes} episodes)")
+    config = _task_config(
+        args, spec, features=args.features, episodes=args.episodes, steps=args.steps
+    )
+    section = _section(config, spec)
+    options = _options(args, spec, train=True)
+    learner = _learner(args, section.features, section.q) if spec.deep else None
+    out = ensure_writable_folder(
+        args.out or f"runs/train-{spec.name}-{section.features}-seed{args.seed}"
+    )
+    total = getattr(section, "training_episodes", section.episodes)
+    curriculum = getattr(section, "follow_config", None)  # a follower to train first
+    if curriculum is not None and not options.get("follower_weights") and not args.quiet:
+        print(f"training the follower first ({curriculum.episodes} episodes)")
     with tqdm(
-        total=config.training_episodes,
-        desc="flocking bird",
-        unit="episode",
-        disable=args.quiet,
+        total=total, desc=f"training {spec.name}", unit=spec.train_unit, disable=args.quiet
     ) as bar:
 
         def progress(_episode: int, reward: float) -> None:
             bar.set_postfix(reward=f"{reward:.0f}")
             bar.update()
 
-        result = train_flock(
-            config, args.seed, follower=follower, progress=progress, learner=learner
-        )
-    save_weights(out / "follower.json", result.follower)
+        result = spec.train(config, args.seed, options, progress, learner)
+    follower = getattr(result, "follower", None)
+    if isinstance(follower, WeightsFile):
+        save_weights(out / "follower.json", follower)
     _write_curve(out, result.episode_rewards, result.episode_td_errors)
+    simple = {k: v for k, v in options.items() if isinstance(v, int | float | str) and v != ""}
     if learner is not None:
-        return _save_dqn(out, learner, config, args.seed, "flock")
-    save_weights(out / "weights.json", result.weights_file(config, args.seed))
-    _print_weights(
-        result.policy,
-        f"{config.features} over {config.episodes} trio and {config.crowd_episodes} crowd episodes",
-    )
-    print(f"wrote {out / 'weights.json'} (follower inside and in follower.json), learning_curve.*")
+        return _save_dqn(out, learner, config, args.seed, spec.name, **simple)
+    save_weights(out / "weights.json", spec.weights(result, config, args.seed, options))
+    _print_weights(result.policy, f"{section.features} over {total} {spec.train_unit}s")
+    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
     return 0
 
 
-def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | None = None) -> Any:
+def _eval_inputs(args: argparse.Namespace, spec: TaskSpec) -> Any:
     """Check the options every ``eval`` shares; return the q policy's weights (or None)."""
     from boidlab.core.config import require_choice, require_probability
     from boidlab.features import get_feature_set
     from boidlab.io.weights import load_weights
-    from boidlab.policies import POLICY_NAMES
 
-    require_choice("eval", "policy", args.policy, (*(policies or POLICY_NAMES), "dqn"))
+    policies = (*spec.policies, *(("dqn",) if spec.deep else ()))
+    require_choice("eval", "policy", args.policy, policies)
     require_probability("eval", epsilon=args.epsilon)
     if args.steps <= 0:
         raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
@@ -416,13 +355,14 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
     if args.features is not None:
         get_feature_set(args.features)
+    task = spec.weights_kind
     if args.policy == "dqn":
         from boidlab.policies.deep import load_dqn
 
         if args.weights is None:
             raise BoidlabError(
                 f"the dqn policy needs --weights FILE (train one with: "
-                f"boidlab train {task} --learner dqn)"
+                f"boidlab train {spec.name} --learner dqn)"
             )
         return load_dqn(args.weights, task=task)
     if args.policy != "q":
@@ -431,7 +371,7 @@ def _eval_inputs(args: argparse.Namespace, task: str, policies: Sequence[str] | 
         return None
     if args.weights is None:
         raise BoidlabError(
-            f"the q policy needs --weights FILE (train one with: boidlab train {task})"
+            f"the q policy needs --weights FILE (train one with: boidlab train {spec.name})"
         )
     return load_weights(args.weights, features=args.features, task=task)
 
@@ -474,146 +414,67 @@ def _finish_eval(
         print(f"wrote {args.trajectory}")
 
 
-def _eval_follow(args: argparse.Namespace) -> int:
-    from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS, summarize_follow
-    from boidlab.tasks.follow import evaluate_follow, make_policy
+def _eval(args: argparse.Namespace) -> int:
+    from boidlab.io.weights import WeightsFile
 
-    weights = _eval_inputs(args, "follow")
-    config = _follow_config(args)
-    if weights is not None:
-        config = replace(config, features=weights.feature_set.name)
-    policy = _made(args, make_policy, config, weights)
-    episode = evaluate_follow(config, policy, args.seed, args.steps, record=bool(args.trajectory))
-    totals = summarize_follow(episode.metrics)
-    _finish_eval(
-        args,
-        episode,
-        totals,
-        f"follow: policy {args.policy}, {args.steps} steps, epsilon {args.epsilon}, "
-        f"seed {args.seed}",
-        FOLLOW_METRICS,
-        {m: ".0f" if m in COUNT_METRICS else ".2f" for m in FOLLOW_METRICS},
-    )
-    return 0
-
-
-def _eval_flock(args: argparse.Namespace) -> int:
-    from boidlab.io.weights import load_weights
-    from boidlab.metrics.flock import FLOCK_METRICS
-    from boidlab.policies import LinearQPolicy
-    from boidlab.tasks.flock import (
-        check_size,
-        default_follower,
-        evaluate_flock,
-        follower_from_weights,
-        make_flock_policy,
-    )
-
-    check_size(args.size)
-    weights = _eval_inputs(args, "flock")
-    config = _flock_config(args)
-    if weights is not None and args.policy == "q":
-        config = _trained_too_close(config, weights, args.overrides)
-    follower = None
-    if args.size == 3:
-        if args.follower_weights is not None:
-            fw = load_weights(args.follower_weights, task="follow")
-            follower = LinearQPolicy(fw.feature_set, fw.weights)
-        elif weights is not None and args.policy == "q":
-            follower = follower_from_weights(weights)
-        if follower is None:
-            follower = default_follower(config)
-    policy = _made(args, make_flock_policy, config, weights)
-    episode = evaluate_flock(
+    spec = get_task(args.experiment)
+    options = _options(args, spec)
+    weights = _eval_inputs(args, spec)
+    config = _task_config(args, spec)
+    if isinstance(weights, WeightsFile):
+        config = spec.adapt(config, weights, args.overrides)
+    policy = _made(args, spec.make_policy, config, weights)
+    episode = spec.run(
         config,
         policy,
-        args.size,
         args.seed,
         args.steps,
-        follower=follower,
+        {**options, "weights": weights},
         record=bool(args.trajectory),
     )
-    totals = {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
-    with_follower = f", follower {follower.name}" if follower is not None else ""
+    totals = spec.summarize(config, episode, options)
+    arrays = spec.track(config, options) if spec.track is not None else None
+    info = {o.name: options[o.name] for o in spec.options if o.sweep}
     _finish_eval(
         args,
         episode,
         totals,
-        f"flock of {args.size}: policy {args.policy}{with_follower}, {args.steps} steps, "
-        f"epsilon {args.epsilon}, seed {args.seed} (means over the steps)",
-        FLOCK_METRICS,
-        dict.fromkeys(FLOCK_METRICS, ".3f"),
-        size=args.size,
-    )
-    return 0
-
-
-def _train_maze(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from boidlab.io.atomic import ensure_writable_folder
-    from boidlab.io.weights import save_weights
-    from boidlab.mazes import resolve_maze
-    from boidlab.tasks.maze import train_maze
-
-    _check_training_length(args)
-    config = _maze_config(args, features=args.features, episodes=args.episodes, steps=args.steps)
-    maze = resolve_maze(args.maze)
-    learner = _learner(args, config.features, config.q)
-    out = ensure_writable_folder(args.out or f"runs/train-maze-seed{args.seed}")
-    with tqdm(total=config.episodes, desc="training", unit="trial", disable=args.quiet) as bar:
-
-        def progress(_episode: int, reward: float) -> None:
-            bar.set_postfix(reward=f"{reward:.0f}")
-            bar.update()
-
-        result = train_maze(config, args.seed, maze, progress, learner=learner)
-    if learner is not None:
-        _write_curve(out, result.episode_rewards, result.episode_td_errors)
-        return _save_dqn(out, learner, config, args.seed, "maze", maze=maze.name)
-    wf = result.weights_file(config, args.seed)
-    wf.config["maze"] = maze.name
-    save_weights(out / "weights.json", wf)
-    _write_curve(out, result.episode_rewards, result.episode_td_errors)
-    _print_weights(result.policy, f"{config.features} over {config.episodes} trials")
-    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
-    return 0
-
-
-def _eval_maze(args: argparse.Namespace) -> int:
-    from boidlab.mazes import resolve_maze
-    from boidlab.metrics.maze import MAZE_METRICS
-    from boidlab.tasks.maze import (
-        MAZE_POLICIES,
-        evaluate_maze,
-        leader_path,
-        make_maze_policy,
-        summarize_maze_run,
-    )
-
-    weights = _eval_inputs(args, "maze", MAZE_POLICIES)
-    config = _maze_config(args)
-    maze = resolve_maze(args.maze)
-    policy = _made(args, make_maze_policy, config, weights)
-    episode = evaluate_maze(
-        config, maze, policy, args.seed, steps=args.steps, record=bool(args.trajectory)
-    )
-    totals = summarize_maze_run(config, episode)
-    _finish_eval(
-        args,
-        episode,
-        totals,
-        f"maze {maze.name}: policy {args.policy}, {args.steps} steps, "
+        f"{spec.title(options)}: policy {args.policy}, {args.steps} steps, "
         f"epsilon {args.epsilon}, seed {args.seed}",
-        MAZE_METRICS,
-        dict.fromkeys(MAZE_METRICS, ".1f"),
-        arrays={
-            "walls": maze.walls,
-            "cell_size": maze.cell_size,
-            "waypoints": leader_path(config, maze).waypoints,
-        },
-        maze=maze.name,
+        dict(spec.metrics),
+        dict(spec.formats),
+        arrays=arrays,
+        **info,
     )
+    return 0
+
+
+def _config(args: argparse.Namespace) -> int:
+    """``boidlab config [TASK]``: every field of the task's configuration."""
+    from boidlab.core.config import describe_fields
+
+    names = [get_task(args.task).name] if args.task else list(TASKS)
+    if args.json:
+        rows = {
+            name: [
+                {"name": f, "type": t, "default": v, "help": h}
+                for f, t, v, h in describe_fields(get_task(name).config())
+            ]
+            for name in names
+        }
+        print(json.dumps(rows if args.task is None else rows[names[0]], indent=1, default=str))
+        return 0
+    for name in names:
+        spec = get_task(name)
+        print(f"{name}: {spec.summary} (set any field with --set NAME=VALUE)")
+        for field_name, kind, value, text in describe_fields(spec.config()):
+            print(f"  {field_name} ({kind}, default {value!r})")
+            if text:
+                print(f"      {text}")
+        options = ", ".join(f"{o.flag} ({o.kind.__name__})" for o in spec.options)
+        if options:
+            print(f"  run options: {options}")
+        print()
     return 0
 
 
@@ -642,10 +503,10 @@ def _maze_check(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from boidlab.apps.live import EXPERIMENTS, LiveSpec
+    from boidlab.apps.live import LiveSpec
     from boidlab.core.config import require_choice, require_probability
 
-    require_choice("view", "experiment", args.experiment, EXPERIMENTS)
+    require_choice("view", "experiment", args.experiment, TASKS)
     require_probability("view", epsilon=args.epsilon)
     if args.frames <= 0:
         raise BoidlabError(f"--frames must be a whole number greater than 0, got {args.frames}")
@@ -665,50 +526,31 @@ def _view(args: argparse.Namespace) -> int:
 
     require_pygame()
     experiment = args.experiment
-    maze = None
-    if experiment == "maze":
-        from boidlab.mazes import resolve_maze
-
-        maze = resolve_maze(args.maze)
-    config = {"follow": _follow_config, "flock": _flock_config, "maze": _maze_config}[experiment](
-        args
-    )
-    if experiment == "flock":
-        from boidlab.tasks.flock import check_size
-
-        check_size(args.size)
+    task = get_task(experiment)
+    config = _task_config(args, task)
+    options = {
+        o.name: getattr(args, o.name) for o in task.options if o.sweep and hasattr(args, o.name)
+    }
+    options = {k: v for k, v in task.options_for(options).items() if k in options}
 
     def spec(policy: str) -> LiveSpec:
         weights = None
+        own = config
         if policy == "q":
             from boidlab.io.weights import load_weights
             from boidlab.reference import reference_weights
 
             weights = (
-                load_weights(args.weights, task=experiment)
+                load_weights(args.weights, task=task.weights_kind)
                 if args.weights
-                else reference_weights(experiment)
+                else reference_weights(task.weights_kind)
             )
-        follower = None
-        if experiment == "flock" and args.size == 3:
-            from boidlab.reference import reference_weights
-            from boidlab.tasks.flock import default_follower, follower_from_weights
-
-            follower = follower_from_weights(weights or reference_weights("flock"))
-            follower = follower or default_follower(config)
-        own = config
-        if experiment == "flock" and weights is not None:
-            own = _trained_too_close(config, weights, args.overrides)
-        return LiveSpec(experiment, own, policy, weights, args.epsilon, args.size, maze, follower)
+            own = task.adapt(config, weights, args.overrides)
+        return LiveSpec(experiment, own, policy, weights, args.epsilon, options)
 
     policies = ["q", "rules"] if args.compare else [args.policy]
-    valid = (
-        ("q", "rules", "rules-walls", "random")
-        if experiment == "maze"
-        else ("q", "rules", "random")
-    )
     for policy in policies:
-        require_choice("view", "policy", policy, valid)
+        require_choice("view", "policy", policy, task.policies)
     if args.record and not args.record.lower().endswith((".gif", ".mp4")):
         raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
     mode = "rgb_array" if args.headless else "human"
@@ -842,29 +684,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return int(exc.code or 0)
-    handlers = {
-        ("train", "follow"): _train_follow,
-        ("train", "flock"): _train_flock,
-        ("eval", "follow"): _eval_follow,
-        ("eval", "flock"): _eval_flock,
-        ("train", "maze"): _train_maze,
-        ("eval", "maze"): _eval_maze,
-        ("maze", "check"): _maze_check,
-    }
     try:
+        if args.command == "train":
+            return _train(args)
+        if args.command == "eval":
+            return _eval(args)
+        if args.command == "config":
+            return _config(args)
+        if args.command == "maze":
+            return _maze_check(args)
         if args.command == "reproduce":
             return _reproduce(args)
         if args.command == "view":
             return _view(args)
         if args.command == "sweep":
             return _sweep(args)
-        return handlers[(args.command, args.experiment)](args)
+        raise AssertionError(f"no handler for {args.command}")  # argparse allows no other
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("boidlab: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (head, less) stopped reading: nothing to report
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -67,3 +67,22 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
             value = from_dict(type(default), value, f"{where}.{name}")
         kwargs[name] = value
     return cls(**kwargs)
+
+
+def describe_fields(config: Any, prefix: str = "") -> list[tuple[str, str, Any, str]]:
+    """Every field of a configuration, nested sections flattened to dotted names (as
+    ``--set`` names them): (name, type, default value, help), in declaration order.
+
+    >>> from boidlab.core.world import WorldConfig
+    >>> describe_fields(WorldConfig())[0][:3]
+    ('width', 'float', 1000.0)
+    """
+    rows: list[tuple[str, str, Any, str]] = []
+    for f in fields(config):
+        value = getattr(config, f.name)
+        name = prefix + f.name
+        if is_dataclass(value):
+            rows += describe_fields(value, name + ".")
+        else:
+            rows.append((name, type(value).__name__, value, help_of(f)))
+    return rows

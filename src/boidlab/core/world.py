@@ -84,6 +84,15 @@ LEARNED_ROLES: tuple[Role, ...] = (Role.LEARNER, Role.FOLLOWER)
 """Roles of birds flown by a learned policy (the linear learner, a trained follower, a
 DQN): the birds a metric definition's learner heading offset applies to."""
 
+_POLICY_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "rules-walls": Role.RULES}
+_POLICY_ROLES["random"] = Role.RANDOM
+
+
+def policy_role(name: str, default: Role) -> Role:
+    """The role of a bird flown by the policy called ``name``: q a learner, the
+    rule-based ones rules, random random; any other (a DQN) ``default``."""
+    return _POLICY_ROLES.get(name, default)
+
 
 @dataclass(frozen=True)
 class FlockState:

@@ -1,7 +1,7 @@
 """Sweep files: an experiment, fixed settings, a grid of settings and a number of seeds.
 
 ```toml
-experiment = "flock"        # follow, flock or maze
+experiment = "flock"        # follow, flock, maze or split
 seeds = 4                   # seeds per setting, from SeedSequence(root_seed).spawn
 root_seed = 0               # optional (0)
 eval_steps = 1000           # optional: evaluation steps of each trial
@@ -11,7 +11,7 @@ metric = "separation"       # optional: the metric the summary plot shows
 episodes = 20
 
 [grid]                      # every combination is one setting
-size = [3, 16]              # trial keys: size (flock), maze (maze), policy, epsilon
+size = [3, 16]              # trial keys: policy, epsilon, the task's options (size, maze)
 "q.gamma" = [0.5, 0.75]     # or any configuration field, as --set names it
 ```
 
@@ -31,16 +31,18 @@ from typing import Any
 import numpy as np
 
 from boidlab.core.errors import BoidlabError
+from boidlab.tasks.registry import TASKS, get_task
 
-EXPERIMENTS = ("follow", "flock", "maze")
-DEFAULT_METRIC = {"follow": "ideal_distance", "flock": "separation", "maze": "total_reward"}
-DEFAULT_EVAL_STEPS = {"follow": 1000, "flock": 1000, "maze": 1200}
-TRIAL_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {
-    "follow": {"policy": str, "epsilon": (int, float)},
-    "flock": {"policy": str, "epsilon": (int, float), "size": int},
-    "maze": {"policy": str, "epsilon": (int, float), "maze": str},
-}
-"""Keys a trial reads itself (not configuration fields), with their types."""
+
+def trial_keys(experiment: str) -> dict[str, type | tuple[type, ...]]:
+    """Keys a trial reads itself (not configuration fields), with their types: the
+    policy, its exploration rate and the task's options (a flock's size, the maze)."""
+    spec = get_task(experiment)
+    keys: dict[str, type | tuple[type, ...]] = {"policy": str, "epsilon": (int, float)}
+    keys.update({o.name: o.kind for o in spec.options if o.sweep})
+    return keys
+
+
 TOP_LEVEL = ("experiment", "seeds", "root_seed", "eval_steps", "metric", "settings", "grid")
 
 
@@ -98,23 +100,14 @@ class SweepSpec:
 
 def config_class(experiment: str) -> Any:
     """The configuration class of ``experiment``."""
-    if experiment == "follow":
-        from boidlab.tasks.follow import FollowConfig
-
-        return FollowConfig
-    if experiment == "flock":
-        from boidlab.tasks.flock import FlockConfig
-
-        return FlockConfig
-    from boidlab.tasks.maze import MazeConfig
-
-    return MazeConfig
+    return get_task(experiment).config
 
 
 def _field_type(experiment: str, name: str, where: str) -> type | tuple[type, ...]:
     """The type of configuration field ``name`` (dotted), or one clear error."""
-    if name in TRIAL_KEYS[experiment]:
-        return TRIAL_KEYS[experiment][name]
+    keys = trial_keys(experiment)
+    if name in keys:
+        return keys[name]
     owner: Any = config_class(experiment)()
     parts = name.split(".")
     for depth, part in enumerate(parts):
@@ -170,9 +163,9 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
             f"{source}: unknown key {unknown[0]!r}; a sweep file has {', '.join(TOP_LEVEL)}"
         )
     experiment = data.get("experiment")
-    if experiment not in EXPERIMENTS:
+    if experiment not in TASKS:
         raise BoidlabError(
-            f"{source}: experiment must be one of {', '.join(EXPERIMENTS)}, got {experiment!r}"
+            f"{source}: experiment must be one of {', '.join(TASKS)}, got {experiment!r}"
         )
     n_seeds = _whole(data, "seeds", None, source)
     if n_seeds < 1:
@@ -180,7 +173,7 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
     root = _whole(data, "root_seed", 0, source)
     if root < 0:
         raise BoidlabError(f"{source}: root_seed must not be negative, got {root}")
-    eval_steps = _whole(data, "eval_steps", DEFAULT_EVAL_STEPS[experiment], source)
+    eval_steps = _whole(data, "eval_steps", get_task(experiment).sweep_steps, source)
     if eval_steps < 1:
         raise BoidlabError(f"{source}: eval_steps must be at least 1, got {eval_steps}")
     settings = data.get("settings", {})
@@ -198,7 +191,7 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
             raise BoidlabError(f"{source}: {name} is both in [settings] and in [grid]")
         for value in values:
             _check_value(experiment, name, value, f"{source} [grid]")
-    metric = data.get("metric", DEFAULT_METRIC[experiment])
+    metric = data.get("metric", get_task(experiment).default_metric)
     metrics = metric_names(experiment)
     if metric not in metrics:
         raise BoidlabError(f"{source}: metric must be one of {', '.join(metrics)}, got {metric!r}")
@@ -216,12 +209,4 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
 
 def metric_names(experiment: str) -> tuple[str, ...]:
     """The metrics a trial of ``experiment`` reports."""
-    if experiment == "follow":
-        from boidlab.metrics.follow import FOLLOW_METRICS
-
-        return tuple(FOLLOW_METRICS)
-    if experiment == "flock":
-        from boidlab.metrics.flock import FLOCK_METRICS
-
-        return tuple(FLOCK_METRICS)
-    return ("total_reward", "wall_touches", "ideal_distance", "lost_leader")
+    return tuple(get_task(experiment).metrics)

@@ -11,43 +11,32 @@ import numpy as np
 
 from boidlab.core.errors import BoidlabError
 from boidlab.core.overrides import apply_overrides
-from boidlab.sweeps.spec import TRIAL_KEYS, Trial, config_class
-
-DEFAULTS: dict[str, Any] = {"policy": "q", "epsilon": 0.0, "size": 16, "maze": "test"}
+from boidlab.sweeps.spec import Trial, trial_keys
+from boidlab.tasks.registry import get_task
 
 
 def _split(experiment: str, settings: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     """Trial keys with their defaults, and the configuration fields as --set strings."""
-    own = {k: settings.get(k, DEFAULTS[k]) for k in TRIAL_KEYS[experiment]}
-    assignments = [
-        f"{k}={json.dumps(v)}" for k, v in settings.items() if k not in TRIAL_KEYS[experiment]
-    ]
+    keys = trial_keys(experiment)
+    spec = get_task(experiment)
+    defaults = {"policy": "q", "epsilon": 0.0, **{o.name: o.default for o in spec.options}}
+    own = {k: settings.get(k, defaults[k]) for k in keys}
+    assignments = [f"{k}={json.dumps(v)}" for k, v in settings.items() if k not in keys]
     return own, assignments
 
 
 def build(experiment: str, settings: dict[str, Any], where: str = "sweep") -> tuple[Any, dict]:
     """The configuration and the trial keys of one setting."""
+    spec = get_task(experiment)
     own, assignments = _split(experiment, settings)
-    config = apply_overrides(config_class(experiment)(), assignments, where)
+    config = apply_overrides(spec.config(), assignments, where)
     if not 0.0 <= float(own["epsilon"]) <= 1.0:
         raise BoidlabError(f"{where}: epsilon must be between 0 and 1, got {own['epsilon']!r}")
-    policies = (
-        ("q", "rules", "rules-walls", "random")
-        if experiment == "maze"
-        else ("q", "rules", "random")
-    )
-    if own["policy"] not in policies:
+    if own["policy"] not in spec.policies:
         raise BoidlabError(
-            f"{where}: policy must be one of {', '.join(policies)}, got {own['policy']!r}"
+            f"{where}: policy must be one of {', '.join(spec.policies)}, got {own['policy']!r}"
         )
-    if experiment == "flock":
-        from boidlab.tasks.flock import check_size
-
-        check_size(own["size"])
-    if experiment == "maze":
-        from boidlab.mazes import resolve_maze
-
-        resolve_maze(own["maze"])
+    spec.options_for({k: v for k, v in own.items() if k not in ("policy", "epsilon")})
     return config, own
 
 
@@ -59,55 +48,18 @@ def check_trial(experiment: str, settings: dict[str, Any], where: str) -> None:
         raise BoidlabError(str(exc).replace("--set ", "")) from None
 
 
-def _weights(train: Any, policy_name: str, config: Any, seed: int) -> Any:
-    """The weights a q trial trains first (``train(config, seed)``); None for the others."""
-    return train(config, seed).weights_file(config, seed) if policy_name == "q" else None
-
-
 def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps: int) -> dict:
+    """Train (a q trial), then evaluate and summarize one run: the task's spec does each."""
+    spec = get_task(experiment)
     policy_name, epsilon = own["policy"], float(own["epsilon"])
-    if experiment == "follow":
-        from boidlab.metrics.follow import COUNT_METRICS, FOLLOW_METRICS
-        from boidlab.tasks.follow import evaluate_follow, make_policy, train_follow
-
-        weights = _weights(train_follow, policy_name, config, seed)
-        policy = make_policy(policy_name, config, weights=weights, epsilon=epsilon)
-        ep = evaluate_follow(config, policy, seed, steps)
-        return {
-            m: float(ep.metrics[m].sum() if m in COUNT_METRICS else ep.metrics[m].mean())
-            for m in FOLLOW_METRICS
-        }
-    if experiment == "flock":
-        from boidlab.metrics.flock import FLOCK_METRICS
-        from boidlab.tasks.flock import (
-            default_follower,
-            evaluate_flock,
-            follower_from_weights,
-            make_flock_policy,
-            train_flock,
-        )
-
-        weights = _weights(train_flock, policy_name, config, seed)
-        policy = make_flock_policy(policy_name, config, weights=weights, epsilon=epsilon)
-        follower = None
-        if own["size"] == 3:
-            follower = (follower_from_weights(weights) if weights else None) or default_follower(
-                config
-            )
-        ep = evaluate_flock(config, policy, own["size"], seed, steps, follower=follower)
-        return {m: float(ep.metrics[m].mean()) for m in FLOCK_METRICS}
-    from boidlab.mazes import resolve_maze
-    from boidlab.tasks.maze import (
-        evaluate_maze,
-        make_maze_policy,
-        summarize_maze_run,
-        train_maze,
-    )
-
-    weights = _weights(train_maze, policy_name, config, seed)
-    policy = make_maze_policy(policy_name, config, weights=weights, epsilon=epsilon)
-    ep = evaluate_maze(config, resolve_maze(own["maze"]), policy, seed, steps=steps)
-    return summarize_maze_run(config, ep)
+    options = spec.options_for({k: v for k, v in own.items() if k not in ("policy", "epsilon")})
+    weights = None
+    if policy_name == "q":
+        trained = spec.train(config, seed, spec.options_for(train=True), None, None)
+        weights = spec.weights(trained, config, seed, spec.options_for(train=True))
+    policy = spec.make_policy(policy_name, config, weights=weights, epsilon=epsilon)
+    episode = spec.run(config, policy, seed, steps, {**options, "weights": weights})
+    return spec.summarize(config, episode, options)
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:

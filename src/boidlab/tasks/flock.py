@@ -30,7 +30,7 @@ from boidlab.core.geometry import distances, heading_vectors, signed_turn, vecto
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import count_within
-from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state, policy_role
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
@@ -39,12 +39,10 @@ from boidlab.io.weights import WeightsFile
 from boidlab.metrics.flock import FLOCK_METRICS, batch_flock_metrics, flock_step_metrics
 from boidlab.planning.leader import WaypointPath
 from boidlab.policies import (
-    POLICY_NAMES,
     FollowerRulesPolicy,
     LinearQPolicy,
     Policy,
     QConfig,
-    RandomPolicy,
 )
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.rewards import kernels as reward_kernels
@@ -54,9 +52,9 @@ from boidlab.sim.learning import q_learn
 from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.tasks.follow import FollowConfig, train_follow
+from boidlab.tasks.spec import Option, TaskSpec
 
 LEADER = 0
-_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
 
 
 @dataclass(frozen=True)
@@ -314,7 +312,7 @@ def flock_roles(policy: str, size: int, follower: bool = False) -> NDArray[np.in
     """(size,) the roles of a flock of ``size`` flown by the policy called ``policy``: the
     leader, the follower (bird 1) if there is one, then the policy's birds."""
     n_follow = 1 if follower else 0
-    role = _ROLES.get(policy, Role.LEARNER)
+    role = policy_role(policy, Role.LEARNER)
     return np.array(
         [Role.LEADER] + [Role.FOLLOWER] * n_follow + [role] * (size - 1 - n_follow), np.int8
     )
@@ -540,15 +538,8 @@ def crowd_stage(
 def make_flock_policy(
     name: str, config: FlockConfig, *, weights: WeightsFile | None = None, epsilon: float = 0.0
 ) -> Policy:
-    """The flock policy called ``name`` (q needs weights)."""
-    require_choice("eval", "policy", name, POLICY_NAMES)
-    if name == "rules":
-        return FlockRulesPolicy(config.rules)
-    if name == "random":
-        return RandomPolicy()
-    if weights is None:
-        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
-    return LinearQPolicy(weights.feature_set, weights.weights, epsilon=epsilon)
+    """The flock policy called ``name`` (q needs weights): :meth:`TaskSpec.make_policy`."""
+    return SPEC.make_policy(name, config, weights=weights, epsilon=epsilon)
 
 
 def evaluate_flock(
@@ -627,3 +618,106 @@ def evaluate_rules_seeds(
 def default_follower(config: FlockConfig) -> Policy:
     """The follower used at size 3 when no trained one is given: the rule-based one."""
     return FollowerRulesPolicy(config.follow.rules)
+
+
+def trained_too_close(
+    config: FlockConfig, weights: Any, overrides: Sequence[str] = ()
+) -> FlockConfig:
+    """``config`` with the too-close factor the flock weights were trained with.
+
+    The learner's too-close radius is part of its policy (its Crash-bird features), so a
+    run takes it from the weights file unless ``overrides`` (``--set`` assignments) name
+    it; files written before the setting existed were trained with 1.
+    """
+    if not isinstance(weights, WeightsFile):
+        return config
+    if any(o.partition("=")[0] == "world.too_close_factor" for o in overrides):
+        return config
+    world = weights.config.get("world")
+    stored = world.get("too_close_factor", 1.0) if isinstance(world, dict) else 1.0
+    try:
+        factor = float(stored)
+        return replace(config, world=replace(config.world, too_close_factor=factor))
+    except (TypeError, ValueError, BoidlabError):
+        raise BoidlabError(
+            f"the weights file's world.too_close_factor is not usable: {stored!r}"
+        ) from None
+
+
+def _follower_file(path: str) -> WeightsFile | None:
+    from boidlab.io.weights import load_weights
+
+    return load_weights(path, task="follow") if path else None
+
+
+def trio_follower(config: FlockConfig, options: Any) -> Policy | None:
+    """The follower (bird 1) of a run's trio: given (``follower``, or the weights file
+    ``follower_weights``), else the one inside the flock's weights, else the rule-based
+    one; None for a flock of any other size."""
+    if options["size"] != 3:
+        return None
+    follower = options.get("follower")
+    if follower is None:
+        fw = _follower_file(options.get("follower_weights", ""))
+        if fw is not None:
+            follower = LinearQPolicy(fw.feature_set, fw.weights)
+    weights = options.get("weights")
+    if follower is None and isinstance(weights, WeightsFile):
+        follower = follower_from_weights(weights)
+    return follower or default_follower(config)
+
+
+def _setup_run(config: FlockConfig, policy: Policy, streams: Streams, options: Any) -> Setup:
+    return flock_setup(config, policy, options["size"], streams, trio_follower(config, options))
+
+
+def _train_run(
+    config: FlockConfig, seed: int, options: Any, progress: Any, learner: Any
+) -> FlockTrainResult:
+    follower = _follower_file(options.get("follower_weights", ""))
+    if progress is None and learner is None and follower is None:
+        return train_flock(config, seed)  # shared inside a reproduction
+    return train_flock(config, seed, follower=follower, progress=progress, learner=learner)
+
+
+def _summarize(config: FlockConfig, episode: Episode, options: Any) -> dict[str, float]:
+    return {m: float(episode.metrics[m].mean()) for m in FLOCK_METRICS}
+
+
+def _flock_rules(config: FlockConfig) -> Policy:
+    return FlockRulesPolicy(config.rules)
+
+
+def _title(options: Any) -> str:
+    return f"flock of {options['size']}"
+
+
+SPEC = TaskSpec(
+    name="flock",
+    summary="learn to flock (the paper's curriculum), fly a flock of any size",
+    config=FlockConfig,
+    rules={"rules": _flock_rules},
+    setup=_setup_run,
+    train=_train_run,
+    summarize=_summarize,
+    metrics=FLOCK_METRICS,
+    formats=dict.fromkeys(FLOCK_METRICS, ".3f"),
+    default_metric="separation",
+    eval_steps=5000,
+    title=_title,
+    options=(
+        Option("size", int, "birds in the flock, leader included (16)", 16, check=check_size),
+        Option(
+            "follower_weights",
+            str,
+            "weights.json of a trained follower (training: default train one first, same "
+            "seed; a trio's run: default the one inside --weights, else rules)",
+            "",
+            train_default="",
+            check=_follower_file,
+            sweep=False,
+        ),
+    ),
+    adapt=trained_too_close,
+)
+"""The flock experiment, as the CLI, the sweeps, the viewer and the API see it."""

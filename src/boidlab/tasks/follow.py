@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -14,7 +14,7 @@ from boidlab.core.config import doc, require_choice, require_positive, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
-from boidlab.core.world import LEARNED_ROLES, FlockState, Role, WorldConfig, make_state
+from boidlab.core.world import LEARNED_ROLES, FlockState, Role, WorldConfig, make_state, policy_role
 from boidlab.features import feature_set_names
 from boidlab.io.memo import remembered
 from boidlab.io.weights import WeightsFile
@@ -26,23 +26,20 @@ from boidlab.metrics.follow import (
     summarize_follow,
 )
 from boidlab.policies import (
-    POLICY_NAMES,
     FollowerRulesConfig,
     FollowerRulesPolicy,
-    LinearQPolicy,
     Policy,
     QConfig,
-    RandomPolicy,
 )
 from boidlab.rewards.follow import FollowReward
 from boidlab.sim.episode import Episode, Setup, TaskBase, Team
 from boidlab.sim.learning import q_learn
 from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
+from boidlab.tasks.spec import TaskSpec
 
 LEADER = 0
 FOLLOWER = 1
-_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "random": Role.RANDOM}
 
 
 @dataclass(frozen=True)
@@ -200,7 +197,7 @@ def start_state(
 
 def follow_setup(config: FollowConfig, policy: Policy, streams: Streams) -> Setup:
     """The start of a follow episode: leader, one follower flown by ``policy``."""
-    role = _ROLES.get(policy.name, Role.FOLLOWER)
+    role = policy_role(policy.name, Role.FOLLOWER)
     state, path = start_state(config, streams, role)
     team = Team(np.array([FOLLOWER]), policy)
     return Setup(state, path, LEADER, [team], FollowTask(config), config.world, streams)
@@ -278,17 +275,8 @@ def make_policy(
     weights: WeightsFile | None = None,
     epsilon: float = 0.0,
 ) -> Policy:
-    """The follower policy called ``name`` (q needs weights)."""
-    require_choice("eval", "policy", name, POLICY_NAMES)
-    if name == "rules":
-        return FollowerRulesPolicy(config.rules)
-    if name == "random":
-        return RandomPolicy()
-    if weights is None:
-        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
-    return LinearQPolicy(
-        weights.feature_set, weights.weights, epsilon=epsilon, n_updates=weights.n_updates
-    )
+    """The follower policy called ``name`` (q needs weights): :meth:`TaskSpec.make_policy`."""
+    return SPEC.make_policy(name, config, weights=weights, epsilon=epsilon)
 
 
 def evaluate_follow_seeds(
@@ -321,3 +309,49 @@ def evaluate_follow(
     """One evaluation episode of ``steps`` steps; the seed fixes the leader's flight."""
     (streams,) = episode_streams(seed, Purpose.EVAL, 1)
     return run_follow_episode(config, policy, streams, steps, record=record)
+
+
+def _train(
+    config: FollowConfig, seed: int, options: Any, progress: Any, learner: Any
+) -> TrainResult:
+    return train_follow(config, seed, progress, learner=learner)
+
+
+def _setup(config: FollowConfig, policy: Policy, streams: Streams, options: Any) -> Setup:
+    return follow_setup(config, policy, streams)
+
+
+def _summarize(config: FollowConfig, episode: Episode, options: Any) -> dict[str, float]:
+    return summarize_follow(episode.metrics)
+
+
+def _adapt(config: FollowConfig, weights: WeightsFile, overrides: list[str]) -> FollowConfig:
+    """A follower's features are those it was trained on."""
+    return replace(config, features=weights.feature_set.name)
+
+
+def _follower_rules(config: FollowConfig) -> Policy:
+    return FollowerRulesPolicy(config.rules)
+
+
+def _title(options: Any) -> str:
+    return "follow"
+
+
+SPEC = TaskSpec(
+    name="follow",
+    summary="learn to follow a leader",
+    config=FollowConfig,
+    rules={"rules": _follower_rules},
+    setup=_setup,
+    train=_train,
+    summarize=_summarize,
+    metrics=FOLLOW_METRICS,
+    formats={m: ".0f" if m in COUNT_METRICS else ".2f" for m in FOLLOW_METRICS},
+    default_metric="ideal_distance",
+    eval_steps=5000,
+    sweep_steps=1000,
+    title=_title,
+    adapt=_adapt,
+)
+"""The follow experiment, as the CLI, the sweeps, the viewer and the API see it."""

@@ -15,21 +15,19 @@ from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig
 from boidlab.core.maze import Maze
-from boidlab.core.world import FlockState, Role, WorldConfig, make_state
+from boidlab.core.world import FlockState, Role, WorldConfig, make_state, policy_role
 from boidlab.features import feature_set_names
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.io.weights import WeightsFile
 from boidlab.mazes import resolve_maze
 from boidlab.metrics.follow import FollowMetricsConfig
-from boidlab.metrics.maze import lost_leader_events
+from boidlab.metrics.maze import MAZE_METRICS, lost_leader_events
 from boidlab.planning.leader import WaypointPath
 from boidlab.policies import (
     FollowerRulesConfig,
     FollowerRulesPolicy,
-    LinearQPolicy,
     Policy,
     QConfig,
-    RandomPolicy,
 )
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
 from boidlab.rewards.maze import MazeReward
@@ -38,11 +36,11 @@ from boidlab.sim.learning import q_learn
 from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
 from boidlab.tasks.follow import TrainResult
+from boidlab.tasks.spec import Option, TaskSpec
 
 LEADER = 0
 FOLLOWER = 1
 MAZE_POLICIES = ("q", "rules", "rules-walls", "random")
-_ROLES = {"q": Role.LEARNER, "rules": Role.RULES, "rules-walls": Role.RULES, "random": Role.RANDOM}
 
 
 @dataclass(frozen=True)
@@ -183,7 +181,7 @@ def start_state(
 def maze_setup(config: MazeConfig, maze: Maze, policy: Policy, streams: Streams) -> Setup:
     """The start of a maze run: the planning leader and one follower flown by ``policy``."""
     path = leader_path(config, maze)
-    state = start_state(config, maze, path, streams, _ROLES.get(policy.name, Role.FOLLOWER))
+    state = start_state(config, maze, path, streams, policy_role(policy.name, Role.FOLLOWER))
     team = Team(np.array([FOLLOWER]), policy)
     return Setup(state, path, LEADER, [team], MazeTask(config), config.world, streams, maze)
 
@@ -231,17 +229,9 @@ def train_maze(
 def make_maze_policy(
     name: str, config: MazeConfig, *, weights: WeightsFile | None = None, epsilon: float = 0.0
 ) -> Policy:
-    """The maze follower called ``name``: q (needs weights), rules, rules-walls or random."""
-    require_choice("eval", "policy", name, MAZE_POLICIES)
-    if name == "rules":
-        return FollowerRulesPolicy(config.rules)
-    if name == "rules-walls":
-        return WallAwareFollowerPolicy(config.rules, config.wall_rules)
-    if name == "random":
-        return RandomPolicy()
-    if weights is None:
-        raise BoidlabError("the q policy needs a weights file (--weights FILE)")
-    return LinearQPolicy(weights.feature_set, weights.weights, epsilon=epsilon)
+    """The maze follower called ``name``: q (needs weights), rules, rules-walls or random
+    (:meth:`TaskSpec.make_policy`)."""
+    return SPEC.make_policy(name, config, weights=weights, epsilon=epsilon)
 
 
 def evaluate_maze(
@@ -297,3 +287,85 @@ def summarize_maze_run(config: MazeConfig, episode: Episode) -> dict[str, float]
             )
         ),
     }
+
+
+def maze_of(value: str | Maze) -> Maze:
+    """A run's ``maze`` option as a maze: one already made, a shipped one's name or a
+    maze file's path."""
+    return value if isinstance(value, Maze) else resolve_maze(value)
+
+
+def _check_maze(value: str | Maze) -> None:
+    maze_of(value)
+
+
+def _setup_run(config: MazeConfig, policy: Policy, streams: Streams, options: Any) -> Setup:
+    return maze_setup(config, maze_of(options["maze"]), policy, streams)
+
+
+def _train_run(
+    config: MazeConfig, seed: int, options: Any, progress: Any, learner: Any
+) -> TrainResult:
+    return train_maze(config, seed, maze_of(options["maze"]), progress, learner=learner)
+
+
+def _summarize(config: MazeConfig, episode: Episode, options: Any) -> dict[str, float]:
+    return summarize_maze_run(config, episode)
+
+
+def _weights_run(result: TrainResult, config: MazeConfig, seed: int, options: Any) -> WeightsFile:
+    wf = result.weights_file(config, seed)
+    wf.config["maze"] = maze_of(options["maze"]).name
+    return wf
+
+
+def _track(config: MazeConfig, options: Any) -> dict[str, Any]:
+    maze = maze_of(options["maze"])
+    return {
+        "walls": maze.walls,
+        "cell_size": maze.cell_size,
+        "waypoints": leader_path(config, maze).waypoints,
+    }
+
+
+def _title(options: Any) -> str:
+    return f"maze {maze_of(options['maze']).name}"
+
+
+def _rules(config: MazeConfig) -> Policy:
+    return FollowerRulesPolicy(config.rules)
+
+
+def _rules_walls(config: MazeConfig) -> Policy:
+    return WallAwareFollowerPolicy(config.rules, config.wall_rules)
+
+
+SPEC = TaskSpec(
+    name="maze",
+    summary="learn to follow a planning leader through a maze",
+    config=MazeConfig,
+    rules={"rules": _rules, "rules-walls": _rules_walls},
+    setup=_setup_run,
+    train=_train_run,
+    summarize=_summarize,
+    metrics=MAZE_METRICS,
+    formats=dict.fromkeys(MAZE_METRICS, ".1f"),
+    default_metric="total_reward",
+    eval_steps=1200,
+    sweep_steps=1200,
+    title=_title,
+    options=(
+        Option(
+            "maze",
+            str,
+            "maze file, or train / test (default: train to learn, test to evaluate)",
+            "test",
+            train_default="train",
+            check=_check_maze,
+        ),
+    ),
+    train_unit="trial",
+    weights=_weights_run,
+    track=_track,
+)
+"""The maze experiment, as the CLI, the sweeps, the viewer and the API see it."""

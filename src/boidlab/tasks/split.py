@@ -21,19 +21,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.config import doc, require_positive
-from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.core.errors import ConfigError
 from boidlab.core.maze import Maze
-from boidlab.policies import LinearQPolicy, Policy
+from boidlab.core.world import Role
+from boidlab.io.weights import WeightsFile
+from boidlab.policies import Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
-from boidlab.sim.episode import Episode
+from boidlab.sim.episode import Episode, Setup
+from boidlab.sim.seeding import Streams
 from boidlab.tasks.flock import (
     Course,
     FlockConfig,
     FlockTrainResult,
+    check_size,
     evaluate_flock,
+    flock_setup,
     train_flock,
 )
+from boidlab.tasks.spec import Option, TaskSpec
 
 Obstacle = tuple[float, float, float]
 
@@ -115,16 +121,9 @@ class SplitConfig:
 
 
 def make_split_policy(name: str, config: SplitConfig, weights: Any = None) -> Policy:
-    """``q`` (the learned flock, needs weights) or ``rules`` (Reynolds with the wall urge)."""
-    if name == "rules":
-        return WallAwareFollowerPolicy(
-            walls=config.walls, base=FlockRulesPolicy(config.flock.rules)
-        )
-    if name == "q":
-        if weights is None:
-            raise BoidlabError("the q policy needs a weights file (--weights FILE)")
-        return LinearQPolicy(weights.feature_set, weights.weights)
-    raise BoidlabError(f"split policy must be q or rules, got {name!r}")
+    """``q`` (the learned flock, needs weights), ``rules`` (Reynolds with the wall urge)
+    or ``random``: :meth:`TaskSpec.make_policy`."""
+    return SPEC.make_policy(name, config, weights=weights)
 
 
 def split_course(config: SplitConfig) -> Course:
@@ -224,3 +223,73 @@ HIGHER_IS_BETTER: dict[str, bool] = {
     "merge_time": False,
     "passage_steps": False,
 }
+
+
+SPLIT_METRICS: dict[str, str] = {
+    "cohesion": "mean distance to the flock's centroid (lower is tighter)",
+    "separation": "pairs of birds closer than the crash radius (lower is better)",
+    "alignment": "mean heading difference, degrees (lower is better)",
+    "groups": "groups the flock is in, on average (1: one flock)",
+    "wall_touches": "moves stopped by an obstacle or wall (fewer is better)",
+    "inside_obstacle": "bird-steps inside an obstacle (0 unless a bird overflies one)",
+    "max_groups_passing": "the most groups while passing the first obstacle",
+    "split": "1 if the flock split round the first obstacle, else 0",
+    "merge_time": "steps after the obstacle until one group again (nan: never)",
+    "passage_steps": "steps from meeting the first obstacle to all birds past it",
+}
+
+
+def _setup_run(config: SplitConfig, policy: Policy, streams: Streams, options: Any) -> Setup:
+    return flock_setup(config.flock, policy, options["size"], streams, course=split_course(config))
+
+
+def _train_run(
+    config: SplitConfig, seed: int, options: Any, progress: Any, learner: Any
+) -> FlockTrainResult:
+    return train_split(config, seed)
+
+
+def _summarize(config: SplitConfig, episode: Episode, options: Any) -> dict[str, float]:
+    is_leader = episode.final.roles == Role.LEADER
+    return summarize_split(config, episode, is_leader, split_course(config).maze)
+
+
+def _weights_run(
+    result: FlockTrainResult, config: SplitConfig, seed: int, options: Any
+) -> WeightsFile:
+    return result.weights_file(config.flock, seed)
+
+
+def _rules(config: SplitConfig) -> Policy:
+    return WallAwareFollowerPolicy(walls=config.walls, base=FlockRulesPolicy(config.flock.rules))
+
+
+def _title(options: Any) -> str:
+    return f"obstacle course, flock of {options['size']}"
+
+
+SPEC = TaskSpec(
+    name="split",
+    summary="a flock round the obstacles of a course: does it split, and merge again?",
+    config=SplitConfig,
+    rules={"rules": _rules},
+    setup=_setup_run,
+    train=_train_run,
+    summarize=_summarize,
+    metrics=SPLIT_METRICS,
+    formats=dict.fromkeys(SPLIT_METRICS, ".3g"),
+    default_metric="max_groups_passing",
+    eval_steps=850,
+    sweep_steps=850,
+    title=_title,
+    options=(
+        Option("size", int, "birds in the flock, leader included (16)", 16, check=check_size),
+    ),
+    deep=False,
+    records=True,
+    weights=_weights_run,
+    weights_task="flock",
+    section="flock",
+)
+"""The obstacle course (the paper's future work), as the CLI, the sweeps, the viewer and
+the API see it: trained with the flocking curriculum among the obstacles."""

@@ -1,0 +1,169 @@
+"""What every task tells the rest of boidlab about itself: a :class:`TaskSpec`.
+
+The command line (``boidlab train``, ``eval``, ``view``, ``config``), the sweeps, the
+viewer and the Python API (:func:`boidlab.make`) read a task only through its spec, in
+the registry :data:`boidlab.tasks.registry.TASKS`; a new experiment is its task module
+(a config, a :class:`~boidlab.sim.episode.TaskBase` and a spec) and one line there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from boidlab.core.config import require_choice
+from boidlab.core.errors import BoidlabError, ConfigError
+from boidlab.io.weights import WeightsFile
+from boidlab.policies import LinearQPolicy, Policy, RandomPolicy
+from boidlab.sim.episode import Episode, Setup
+from boidlab.sim.loop import run_episode
+from boidlab.sim.seeding import Purpose, Streams, episode_streams
+
+Options = Mapping[str, Any]
+"""A run's choices beyond its configuration (the flock's size, the maze, ...), by name."""
+
+Progress = Callable[[int, float], None]
+
+
+@dataclass(frozen=True)
+class Option:
+    """A choice of a run beyond its configuration: the flock's size, the maze's name.
+
+    ``default``: its value in an evaluation (and a sweep trial); ``train_default``: in
+    training, or None where training does not take it. ``check(value)`` raises a
+    :class:`ConfigError` naming what is wrong. ``flag``: its command-line form.
+    """
+
+    name: str
+    kind: type
+    help: str
+    default: Any
+    train_default: Any = None
+    check: Callable[[Any], Any] | None = None
+    sweep: bool = True
+
+    @property
+    def flag(self) -> str:
+        """``--name`` on the command line."""
+        return "--" + self.name.replace("_", "-")
+
+
+def _same_config(config: Any, weights: WeightsFile, overrides: list[str]) -> Any:
+    return config
+
+
+def _weights_of(result: Any, config: Any, seed: int, options: Options) -> WeightsFile:
+    return result.weights_file(config, seed)  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One experiment as the rest of boidlab sees it.
+
+    ``config``: its configuration class (every field has a default and help text);
+    ``rules``: its policies besides ``q`` (learned, from weights) and ``random``, name ->
+    ``make(config)``; ``setup(config, policy, streams, options)``: the start of a run;
+    ``train(config, seed, options, progress, learner)``: Q-learn a policy (``learner``:
+    a fresh DQN to train instead, where ``deep``); ``summarize(config, episode,
+    options)``: a run's metrics (``metrics``: name -> description, ``formats``: name ->
+    format); ``default_metric``: what a sweep plots by default; ``eval_steps``: an
+    evaluation's default length; ``options``: its run choices; ``adapt(config, weights,
+    overrides)``: the configuration a loaded policy needs (what it was trained with);
+    ``weights(result, config, seed, options)``: a trained result as a weights file;
+    ``records``: its metrics need the run's track; ``sweep_steps``: a sweep trial's
+    default length; ``weights_task``: the task its weights files are written for (its
+    own name unless given); ``track``: extra arrays a saved trajectory carries;
+    ``section``: the field of its configuration that holds the learner, its world and
+    leader (empty: the whole configuration).
+    """
+
+    name: str
+    summary: str
+    config: type
+    rules: Mapping[str, Callable[[Any], Policy]]
+    setup: Callable[[Any, Policy, Streams, Options], Setup]
+    train: Callable[[Any, int, Options, Progress | None, Any], Any]
+    summarize: Callable[[Any, Episode, Options], dict[str, float]]
+    metrics: Mapping[str, str]
+    formats: Mapping[str, str]
+    default_metric: str
+    eval_steps: int
+    title: Callable[[Options], str]
+    sweep_steps: int = 1000
+    options: tuple[Option, ...] = ()
+    train_unit: str = "episode"
+    deep: bool = True
+    records: bool = False
+    adapt: Callable[[Any, WeightsFile, list[str]], Any] = _same_config
+    weights: Callable[[Any, Any, int, Options], WeightsFile] = _weights_of
+    weights_task: str | None = None
+    section: str = ""
+    track: Callable[[Any, Options], dict[str, Any]] | None = None
+
+    @property
+    def weights_kind(self) -> str:
+        """The task named in its weights files."""
+        return self.weights_task or self.name
+
+    @property
+    def policies(self) -> tuple[str, ...]:
+        """The policy names a run of this task takes."""
+        return ("q", *self.rules, "random")
+
+    def make_policy(
+        self,
+        name: str,
+        config: Any,
+        *,
+        weights: WeightsFile | None = None,
+        epsilon: float = 0.0,
+    ) -> Policy:
+        """The policy called ``name`` for ``config``: ``q`` from ``weights`` (exploring
+        with ``epsilon``), one of the task's rule-based ones, or ``random``."""
+        require_choice(self.name, "policy", name, self.policies)
+        if name == "random":
+            return RandomPolicy()
+        if name != "q":
+            return self.rules[name](config)
+        if weights is None:
+            raise BoidlabError("the q policy needs a weights file (--weights FILE)")
+        return LinearQPolicy(
+            weights.feature_set, weights.weights, epsilon=epsilon, n_updates=weights.n_updates
+        )
+
+    def options_for(self, given: Options | None = None, *, train: bool = False) -> dict[str, Any]:
+        """The run's options: each one ``given`` or its default (training's, with
+        ``train``), checked; an unknown name is a ConfigError naming the valid ones."""
+        given = dict(given or {})
+        known = {o.name: o for o in self.options if not train or o.train_default is not None}
+        extra = {"weights", "follower"}  # objects a run may be handed, not choices
+        for name in given:
+            if name not in known and name not in extra:
+                valid = ", ".join(known) or "none"
+                raise ConfigError(f"{self.name} has no option {name!r} (its options: {valid})")
+        out: dict[str, Any] = {}
+        for option in known.values():
+            value = given.get(option.name, option.train_default if train else option.default)
+            if option.check is not None:
+                option.check(value)
+            out[option.name] = value
+        out.update({k: v for k, v in given.items() if k in extra})
+        return out
+
+    def run(
+        self,
+        config: Any,
+        policy: Policy,
+        seed: int,
+        steps: int | None = None,
+        options: Options | None = None,
+        *,
+        record: bool = False,
+    ) -> Episode:
+        """One evaluation run of ``policy``: the seed fixes its start and leader."""
+        (streams,) = episode_streams(seed, Purpose.EVAL, 1)
+        setup = self.setup(config, policy, streams, self.options_for(options))
+        return run_episode(
+            setup, steps or self.eval_steps, record=record or self.records, metrics=True
+        )
