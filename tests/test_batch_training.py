@@ -35,9 +35,7 @@ from boidlab.training.batch import (
 )
 from conftest import assert_same_learning
 
-SMALL = FlockConfig(
-    episodes=3, steps=60, crowd_episodes=2, follow=FollowConfig(episodes=2, steps=50)
-)
+SMALL = FlockConfig.small(episodes=3, steps=60, crowd_episodes=2)
 WORLD = WorldConfig()
 
 

@@ -42,7 +42,7 @@ from boidlab.training.batch import (
 )
 from conftest import assert_same_learning
 
-SMALL = MazeConfig(episodes=2, steps=150)
+SMALL = MazeConfig.small()
 
 
 @pytest.fixture(scope="module")

@@ -61,9 +61,7 @@ def test_curriculum_trains_the_third_bird_beside_a_follower():
 def test_crowd_stage_goes_on_training_one_bird_among_its_copies():
     from dataclasses import replace
 
-    trio = replace(
-        CONFIG, episodes=2, steps=50, crowd_episodes=0, follow=replace(CONFIG.follow, episodes=2)
-    )
+    trio = FlockConfig.small(crowd_episodes=0)
     crowd = replace(trio, crowd_episodes=3, crowd_size=5)
     first = train_flock(trio, seed=1)
     result = train_flock(crowd, seed=1)
@@ -92,6 +90,7 @@ def test_crowd_stage_settings_are_checked(field, value, message):
         replace(CONFIG, **{field: value})
 
 
+@pytest.mark.slow  # the full default curriculum
 def test_learned_flock_of_16_crashes_less_than_random_and_stays_together():
     result = train_flock(CONFIG, seed=0)
     learned = evaluate_flock(CONFIG, result.policy, 16, seed=0, steps=1000)

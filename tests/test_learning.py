@@ -12,6 +12,7 @@ def trained():
     return config, train_follow(config, seed=0)
 
 
+@pytest.mark.slow  # the full default training
 def test_learned_follower_keeps_the_ideal_distance_and_crashes_less_than_random(trained):
     config, result = trained
     learned = evaluate_follow(config, result.policy, seed=0, steps=2000)
@@ -23,6 +24,7 @@ def test_learned_follower_keeps_the_ideal_distance_and_crashes_less_than_random(
     assert crash_q < crash_r
 
 
+@pytest.mark.slow  # the full default training
 def test_learned_weights_have_the_expected_signs(trained):
     _, result = trained
     w = dict(zip(result.policy.feature_set.feature_names, result.policy.weights_, strict=True))

@@ -156,6 +156,7 @@ def trained_maze():
     return config, train_maze(config, seed=0)
 
 
+@pytest.mark.slow  # the full default training
 def test_learned_follower_on_the_test_maze_beats_random_and_rules(trained_maze):
     from boidlab.tasks.maze import evaluate_maze, make_maze_policy, summarize_maze_run
 

@@ -8,7 +8,7 @@ from boidlab.io.memo import ENV, training_cache
 from boidlab.tasks import follow as follow_module
 from boidlab.tasks.follow import FollowConfig, train_follow
 
-SMALL = FollowConfig(episodes=2, steps=30)
+SMALL = FollowConfig.small(steps=30)
 
 
 def counting(monkeypatch):

@@ -101,6 +101,18 @@ class FlockConfig:
         if self.crowd_size < 3:
             raise ConfigError(f"flock.crowd_size must be at least 3, got {self.crowd_size}")
 
+    @classmethod
+    def small(cls, **fields: Any) -> FlockConfig:
+        """A curriculum of a few short episodes (the trio, a crowd stage, the follower's
+        own training), for tests and quick looks; ``fields`` override it."""
+        short = {
+            "episodes": 2,
+            "steps": 50,
+            "crowd_episodes": 1,
+            "follow": FollowConfig.small(),
+        }
+        return cls(**{**short, **fields})
+
     @property
     def training_episodes(self) -> int:
         """Episodes the flocking learner trains: the trio's, then the crowd stage's."""

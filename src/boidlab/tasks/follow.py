@@ -66,6 +66,11 @@ class FollowConfig:
     metrics: FollowMetricsConfig = doc("Distances of the follow metrics.", FollowMetricsConfig())
     rules: FollowerRulesConfig = doc("The rule-based follower.", FollowerRulesConfig())
 
+    @classmethod
+    def small(cls, **fields: Any) -> FollowConfig:
+        """A few short training episodes, for tests and quick looks; ``fields`` override."""
+        return cls(**{"episodes": 2, "steps": 50, **fields})
+
     def __post_init__(self) -> None:
         require_choice("follow", "features", self.features, feature_set_names("follow"))
         require_positive("follow", episodes=self.episodes, steps=self.steps)

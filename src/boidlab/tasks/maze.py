@@ -69,6 +69,11 @@ class MazeConfig:
     rules: FollowerRulesConfig = doc("The rule-based follower.", FollowerRulesConfig())
     wall_rules: WallRulesConfig = doc("How rules-walls keeps off walls.", WallRulesConfig())
 
+    @classmethod
+    def small(cls, **fields: Any) -> MazeConfig:
+        """A few short training trials, for tests and quick looks; ``fields`` override."""
+        return cls(**{"episodes": 2, "steps": 150, **fields})
+
     def __post_init__(self) -> None:
         require_choice("maze", "features", self.features, feature_set_names("maze"))
         require_positive("maze", episodes=self.episodes, steps=self.steps)

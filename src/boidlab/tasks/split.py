@@ -113,6 +113,13 @@ class SplitConfig:
     steps: int = doc("Steps of an evaluation run.", 850)
     settle: int = doc("Steps one group must last to count as merged.", 10)
 
+    @classmethod
+    def small(cls, **fields: Any) -> SplitConfig:
+        """A short curriculum among the obstacles and a short run, for tests and quick
+        looks; ``fields`` override."""
+        flock = FlockConfig.small(features="flock-walls-v1")
+        return cls(**{"flock": flock, "steps": 200, **fields})
+
     def __post_init__(self) -> None:
         if not isinstance(self.steps, int) or self.steps < 1:
             raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
