@@ -213,7 +213,7 @@ def train(task: str, *, seed: int = 0, config: Any = None, **fields: Any) -> Tra
     spec = get_task(task)
     config = configure(task, config, **fields)
     options = spec.options_for(train=True)
-    result = spec.train(config, seed, options, None, None)
+    result = spec.trained(config, seed, options)
     return Trained(
         result.policy,
         spec.weights(result, config, seed, options),

@@ -59,6 +59,9 @@ def _task_commands(sub: Any) -> None:
     ev = sub.add_parser("eval", help="evaluate a policy and print its metrics")
     ev_sub = ev.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     for spec in TASKS.values():
+        _eval_command(ev_sub, spec)
+        if not spec.trains:
+            continue
         section = _section(spec.config(), spec)
         tp = train_sub.add_parser(spec.name, help=spec.summary)
         tp.add_argument("--features", help=f"feature set (default {section.features})")
@@ -86,26 +89,27 @@ def _task_commands(sub: Any) -> None:
         )
         _common(tp)
 
-        ep = ev_sub.add_parser(spec.name, help=spec.summary)
-        policies = [*spec.policies, *(["dqn"] if spec.deep else [])]
-        ep.add_argument("--policy", default="q", help=f"{', '.join(policies)} (default q)")
-        ep.add_argument("--weights", help="weights.json of a q policy, model.json of a dqn one")
-        ep.add_argument("--features", help="feature set the weights must have been trained for")
-        ep.add_argument(
-            "--steps",
-            type=int,
-            default=spec.eval_steps,
-            help=f"evaluation steps ({spec.eval_steps})",
-        )
-        ep.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
-        ep.add_argument(
-            "--seed", type=int, default=0, help="seed of the run's start and leader (0)"
-        )
-        for option in spec.options:
-            ep.add_argument(option.flag, type=option.kind, default=option.default, help=option.help)
-        ep.add_argument("--trajectory", help="write the run to this .npz file")
-        ep.add_argument("--json", action="store_true", help="print the metrics as JSON")
-        _common(ep)
+
+def _eval_command(ev_sub: Any, spec: TaskSpec) -> None:
+    """``eval TASK``."""
+    ep = ev_sub.add_parser(spec.name, help=spec.summary)
+    policies = [*spec.policies, *(["dqn"] if spec.deep else [])]
+    ep.add_argument("--policy", default="q", help=f"{', '.join(policies)} (default q)")
+    ep.add_argument("--weights", help="weights.json of a q policy, model.json of a dqn one")
+    ep.add_argument("--features", help="feature set the weights must have been trained for")
+    ep.add_argument(
+        "--steps",
+        type=int,
+        default=spec.eval_steps,
+        help=f"evaluation steps ({spec.eval_steps})",
+    )
+    ep.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0)")
+    ep.add_argument("--seed", type=int, default=0, help="seed of the run's start and leader (0)")
+    for option in spec.options:
+        ep.add_argument(option.flag, type=option.kind, default=option.default, help=option.help)
+    ep.add_argument("--trajectory", help="write the run to this .npz file")
+    ep.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _common(ep)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -199,26 +203,28 @@ def _with_section(config: Any, spec: TaskSpec, section: Any) -> Any:
 
 
 def _configure(config: Any, args: argparse.Namespace, spec: TaskSpec) -> Any:
-    """``config`` with the common options and --set applied."""
+    """``config`` with the common options and --set applied (an option for a section
+    the task does not have, such as --leader where there is no leader, is an error)."""
     from boidlab.core.overrides import apply_overrides
 
     section = _section(config, spec)
-    world, leader, q = section.world, section.leader, section.q
-    if args.crash_radius is not None:
-        world = replace(world, crash_radius=args.crash_radius)
-    if args.max_speed is not None:
-        world = replace(world, max_speed=args.max_speed)
-    if args.predict_others is not None:
-        world = replace(world, predict_others=args.predict_others)
-    if args.leader is not None:
-        leader = replace(leader, path=args.leader)
-    if args.leader_speed is not None:
-        leader = replace(leader, speed=args.leader_speed)
-    if args.command == "train":
-        for name in ("gamma", "epsilon", "eta0"):
-            if getattr(args, name) is not None:
-                q = replace(q, **{name: getattr(args, name)})
-    config = _with_section(config, spec, replace(section, world=world, leader=leader, q=q))
+    changes: dict[str, Any] = {}
+    world = {
+        "crash_radius": args.crash_radius,
+        "max_speed": args.max_speed,
+        "predict_others": args.predict_others,
+    }
+    leader = {"path": args.leader, "speed": args.leader_speed}
+    q = {n: getattr(args, n, None) for n in ("gamma", "epsilon", "eta0")}
+    for name, given in (("world", world), ("leader", leader), ("q", q)):
+        given = {k: v for k, v in given.items() if v is not None}
+        if not given:
+            continue
+        if not hasattr(section, name):
+            flag = "--" + next(iter(given)).replace("_", "-")
+            raise BoidlabError(f"{flag}: the {spec.name} task has no {name} settings")
+        changes[name] = replace(getattr(section, name), **given)
+    config = _with_section(config, spec, replace(section, **changes))
     return apply_overrides(config, args.overrides)
 
 
@@ -326,6 +332,7 @@ def _train(args: argparse.Namespace) -> int:
             bar.set_postfix(reward=f"{reward:.0f}")
             bar.update()
 
+        assert spec.train is not None  # only a task that trains has the subcommand
         result = spec.train(config, args.seed, options, progress, learner)
     follower = getattr(result, "follower", None)
     if isinstance(follower, WeightsFile):

@@ -55,7 +55,7 @@ def _metrics(experiment: str, config: Any, own: dict[str, Any], seed: int, steps
     options = spec.options_for({k: v for k, v in own.items() if k not in ("policy", "epsilon")})
     weights = None
     if policy_name == "q":
-        trained = spec.train(config, seed, spec.options_for(train=True), None, None)
+        trained = spec.trained(config, seed)
         weights = spec.weights(trained, config, seed, spec.options_for(train=True))
     policy = spec.make_policy(policy_name, config, weights=weights, epsilon=epsilon)
     episode = spec.run(config, policy, seed, steps, {**options, "weights": weights})

@@ -83,7 +83,7 @@ class TaskSpec:
     config: type
     rules: Mapping[str, Callable[[Any], Policy]]
     setup: Callable[[Any, Policy, Streams, Options], Setup]
-    train: Callable[[Any, int, Options, Progress | None, Any], Any]
+    train: Callable[[Any, int, Options, Progress | None, Any], Any] | None
     summarize: Callable[[Any, Episode, Options], dict[str, float]]
     metrics: Mapping[str, str]
     formats: Mapping[str, str]
@@ -110,6 +110,21 @@ class TaskSpec:
     def policies(self) -> tuple[str, ...]:
         """The policy names a run of this task takes."""
         return ("q", *self.rules, "random")
+
+    @property
+    def trains(self) -> bool:
+        """Whether the task trains a policy of its own (``boidlab train TASK``)."""
+        return self.train is not None
+
+    def trained(self, config: Any, seed: int, options: Options | None = None) -> Any:
+        """:attr:`train` with no progress and the linear learner; a task that trains
+        nothing is a ConfigError that says whose weights its q flies."""
+        if self.train is None:
+            raise ConfigError(
+                f"{self.name} trains no policy of its own; its q flies {self.weights_kind} "
+                f"weights (boidlab train {self.weights_kind})"
+            )
+        return self.train(config, seed, self.options_for(options, train=True), None, None)
 
     def make_policy(
         self,
