@@ -215,7 +215,8 @@ def _configure(config: Any, args: argparse.Namespace, spec: TaskSpec) -> Any:
         "predict_others": args.predict_others,
     }
     leader = {"path": args.leader, "speed": args.leader_speed}
-    q = {n: getattr(args, n, None) for n in ("gamma", "epsilon", "eta0")}
+    train = args.command == "train"  # eval's --epsilon is its policy's, not the learner's
+    q = {n: getattr(args, n) if train else None for n in ("gamma", "epsilon", "eta0")}
     for name, given in (("world", world), ("leader", leader), ("q", q)):
         given = {k: v for k, v in given.items() if v is not None}
         if not given:
