@@ -4,11 +4,11 @@ viewer and the API read (:class:`boidlab.tasks.spec.TaskSpec`)."""
 from __future__ import annotations
 
 from boidlab.core.errors import ConfigError
-from boidlab.tasks import flock, follow, maze, split
+from boidlab.tasks import flock, follow, leaderless, maze, split
 from boidlab.tasks.spec import TaskSpec
 
 TASKS: dict[str, TaskSpec] = {
-    spec.name: spec for spec in (follow.SPEC, flock.SPEC, maze.SPEC, split.SPEC)
+    spec.name: spec for spec in (follow.SPEC, flock.SPEC, maze.SPEC, split.SPEC, leaderless.SPEC)
 }
 """The tasks by name, in the order the help lists them."""
 
