@@ -290,7 +290,9 @@ def test_every_sets_batched_form_is_each_worlds_features_alone(name, n):
     from boidlab.mazes import builtin_maze
 
     fs = get_feature_set(name)
-    assert fs.batch is not None, f"{name} has no batched form"
+    if fs.batched is None:
+        pytest.skip(f"{name} declares no batched form (its learners batch world by world)")
+    assert fs.batch is not None, f"{name}'s batched form is off on the fast path"
     maze = builtin_maze("train") if fs.name.startswith(("maze", "flock-walls")) else None
     batch = random_batch(4, n, n + len(name), spread=80.0 if n == 3 else 200.0)
     batch = FlockBatch(batch.positions + 100.0, batch.headings, batch.speeds, leader=0)
