@@ -16,6 +16,7 @@ from boidlab.core.world import Role  # noqa: E402
 from boidlab.mazes import builtin_maze  # noqa: E402
 from boidlab.tasks.flock import FlockConfig  # noqa: E402
 from boidlab.tasks.maze import MazeConfig  # noqa: E402
+from boidlab.tasks.registry import TASKS  # noqa: E402
 from boidlab.viz.render import BACKGROUND, ROLE_COLOURS, WALL  # noqa: E402
 
 
@@ -130,7 +131,7 @@ def test_screenshot_and_recording(tmp_path):
 
 def test_view_bad_input(capsys):
     assert main(["view", "nest"]) == 2
-    assert "view.experiment must be one of flock, follow, maze" in capsys.readouterr().err
+    assert "view.experiment must be one of " + ", ".join(sorted(TASKS)) in capsys.readouterr().err
     assert main(["view", "flock", "--headless"]) == 2
     assert "--headless needs --record" in capsys.readouterr().err
     assert main(["view", "flock", "--headless", "--record", "x.avi"]) == 2

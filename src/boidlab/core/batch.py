@@ -54,6 +54,22 @@ class FlockBatch:
             roles[self.leader] = Role.LEADER
         return make_state(self.positions[w], self.headings[w], self.speeds[w], roles)
 
+    def states(
+        self, roles: NDArray[np.int8], touched: NDArray[np.bool_] | None = None
+    ) -> list[FlockState]:
+        """Every world as a :class:`FlockState` (its rows of the batch's arrays, not
+        copies; ``roles`` (N,) the birds' roles, ``touched`` (B, N) who a wall stopped)."""
+        return [
+            FlockState(
+                self.positions[w],
+                self.headings[w],
+                self.speeds[w],
+                roles,
+                None if touched is None else touched[w],
+            )
+            for w in range(self.shape[0])
+        ]
+
     def flat(self) -> FlockState:
         """Every bird of every world as one flock of B N birds (roles unset), for the
         steps that treat each bird alone (moving, the walls, candidate moves)."""

@@ -4,7 +4,7 @@ world (:meth:`Policy.act`) or in every world of a batch (:meth:`Policy.batched`)
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -97,16 +97,23 @@ class Policy(ABC):
 
 @dataclass
 class WorldByWorld:
-    """Any policies, each world's acting on its own snapshot, as in the world alone."""
+    """Any policies, each world's acting on its own snapshot, as in the world alone.
+
+    ``views``: where the snapshots come from (``views(batch, world)``: one a world), for
+    a loop that makes each step's once for all its teams; by default each is made here.
+    """
 
     birds: NDArray[np.intp]
     policies: list[Policy]
     roles: NDArray[np.int8]
     maze: Maze | None
     learning: bool = True  # its policies observe every reward, as the runner gives them
+    views: Callable[[FlockBatch, WorldConfig], Sequence[Snapshot]] | None = None
 
-    def _snapshot(self, batch: FlockBatch, w: int, world: WorldConfig) -> Snapshot:
-        return Snapshot.of(batch.world(w, self.roles), world, self.maze)
+    def _snapshots(self, batch: FlockBatch, world: WorldConfig) -> Sequence[Snapshot]:
+        if self.views is not None:
+            return self.views(batch, world)
+        return [Snapshot.of(s, world, self.maze) for s in batch.states(self.roles)]
 
     def controls(
         self,
@@ -117,8 +124,9 @@ class WorldByWorld:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         b, m = batch.shape[0], self.birds.shape[0]
         turns, speed_changes = np.empty((b, m)), np.empty((b, m))
+        snapshots = self._snapshots(batch, world)
         for w, (p, rng) in enumerate(zip(self.policies, rngs, strict=True)):
-            c = p.act(self._snapshot(batch, w, world), self.birds, rng)
+            c = p.act(snapshots[w], self.birds, rng)
             turns[w], speed_changes[w] = c.turns, c.speed_changes
         return turns, speed_changes
 
@@ -127,8 +135,9 @@ class WorldByWorld:
             p.observe(r)
 
     def finish(self, batch: FlockBatch, predicted: NDArray[np.float64], world: WorldConfig) -> None:
+        snapshots = self._snapshots(batch, world)
         for w, p in enumerate(self.policies):
-            p.end_episode(self._snapshot(batch, w, world), self.birds)
+            p.end_episode(snapshots[w], self.birds)
 
 
 class Unlearning:

@@ -175,7 +175,7 @@ def _batch_job(
             )
             for policy, seed, fw in zip(policies, seeds, trio_weights, strict=True)
         ]
-        flown = fly_batch(setups, steps, metrics=True, record=True)
+        flown = fly_batch(setups, steps, metrics=True, record=True, scored=False)
         assert flown.positions is not None and flown.headings is not None
         metrics = flown.metrics
         first = (

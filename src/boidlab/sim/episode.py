@@ -4,7 +4,8 @@ that flies it is :mod:`boidlab.sim.loop`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -84,7 +85,9 @@ class TaskBase:
         roles: NDArray[np.int8],
     ) -> NDArray[np.float64]:
         """:meth:`reward` (B, M) in every world, world by world."""
-        return rewards_world_by_world(self, before, after, birds, touched, roles)
+        return rewards_world_by_world(
+            self, before.states(roles), after.states(roles, touched), birds
+        )
 
     def metrics_batch(
         self,
@@ -94,53 +97,33 @@ class TaskBase:
         roles: NDArray[np.int8],
     ) -> NDArray[np.float64]:
         """:meth:`step_metrics` in every world (B, metrics), world by world."""
-        return metrics_world_by_world(self, before, after, touched, roles)
+        return metrics_world_by_world(self, before.states(roles), after.states(roles, touched))
 
 
 def rewards_world_by_world(
     task: Task,
-    before: FlockBatch,
-    after: FlockBatch,
+    before: Sequence[FlockState],
+    after: Sequence[FlockState],
     birds: NDArray[np.intp],
-    touched: NDArray[np.bool_] | None,
-    roles: NDArray[np.int8],
 ) -> NDArray[np.float64]:
-    """The task's one-world :meth:`Task.reward` (B, M) in each world of a batch."""
-    out = np.empty((before.shape[0], birds.shape[0]))
-    for w in range(before.shape[0]):
-        out[w] = task.reward(*world_states(before, after, touched, w, roles), birds)
+    """The task's one-world :meth:`Task.reward` (B, M) of ``birds`` in each world (its
+    states before and after the step, one a world)."""
+    out = np.empty((len(before), birds.shape[0]))
+    for w, (b, a) in enumerate(zip(before, after, strict=True)):
+        out[w] = task.reward(b, a, birds)
     return out
 
 
 def metrics_world_by_world(
-    task: Task,
-    before: FlockBatch,
-    after: FlockBatch,
-    touched: NDArray[np.bool_] | None,
-    roles: NDArray[np.int8],
+    task: Task, before: Sequence[FlockState], after: Sequence[FlockState]
 ) -> NDArray[np.float64]:
-    """The task's one-world :meth:`Task.step_metrics` (B, metrics) in each world of a
-    batch, in ``metric_names``' order."""
+    """The task's one-world :meth:`Task.step_metrics` (B, metrics) in each world, in
+    ``metric_names``' order."""
     rows = []
-    for w in range(before.shape[0]):
-        values = task.step_metrics(*world_states(before, after, touched, w, roles))
+    for b, a in zip(before, after, strict=True):
+        values = task.step_metrics(b, a)
         rows.append([values[name] for name in task.metric_names])
-    return np.array(rows, dtype=np.float64).reshape(before.shape[0], len(task.metric_names))
-
-
-def world_states(
-    before: FlockBatch,
-    after: FlockBatch,
-    touched: NDArray[np.bool_] | None,
-    w: int,
-    roles: NDArray[np.int8] | None = None,
-) -> tuple[FlockState, FlockState]:
-    """World ``w`` of a batch before and after a step, as the runner hands a world's
-    states to its task."""
-    state_after = after.world(w, roles)
-    if touched is not None:
-        state_after = replace(state_after, touched=touched[w].copy())
-    return before.world(w, roles), state_after
+    return np.array(rows, dtype=np.float64).reshape(len(before), len(task.metric_names))
 
 
 @dataclass

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,7 +37,8 @@ from boidlab.core.batch import FlockBatch, collide_batch, integrate_batch
 from boidlab.core.errors import BoidlabError
 from boidlab.core.leaders import fly_as_one, one_flight
 from boidlab.core.maze import Maze
-from boidlab.core.world import FlockState
+from boidlab.core.world import FlockState, WorldConfig
+from boidlab.features.base import Snapshot
 from boidlab.policies import Policy
 from boidlab.policies.base import BatchTeam, WorldByWorld
 from boidlab.sim.episode import (
@@ -82,6 +82,7 @@ class Flight:
                     f"{su.state.n} in {len(su.teams)}"
                 )
         self.setups = list(setups)
+        self.batched = batched
         self.world, self.maze, self.task = first.world, first.maze, first.task
         self.roles = first.state.roles
         teams = [[su.teams[k] for su in setups] for k in range(len(first.teams))]
@@ -91,20 +92,62 @@ class Flight:
             self._metrics: Callable[..., NDArray[np.float64]] = self.task.metrics_batch
         else:
             self.teams = [
-                WorldByWorld(t[0].birds, [x.policy for x in t], self.roles, self.maze)
+                WorldByWorld(
+                    t[0].birds, [x.policy for x in t], self.roles, self.maze, views=self._views
+                )
                 for t in teams
             ]
-            self._reward = partial(rewards_world_by_world, self.task)
-            self._metrics = partial(metrics_world_by_world, self.task)
+            self._reward = self._reward_alone
+            self._metrics = self._metrics_alone
         self.rewarded = frozenset(range(len(teams)) if rewarded is None else rewarded)
         self.rngs = [su.streams.policy for su in setups]
         self.leaders = _Leaders(self.setups, first.leader)
         self.batch = FlockBatch.stack([su.state for su in setups], leader=first.leader)
         self.touched: NDArray[np.bool_] | None = None
+        self._now: list[FlockState] | None = None  # the worlds now, made once a step
+        self._snapshots: list[Snapshot] | None = None
+        self._next: tuple[FlockBatch, list[FlockState]] | None = None
         self.t = 0
         self._extrapolate = self.world.predict_others != "current"
         mover = getattr(self.teams[0], "step", None) if len(self.teams) == 1 else None
         self._mover = mover if self.maze is None and self._controls_all() else None
+
+    def _worlds(self) -> list[FlockState]:
+        """Every world now as a :class:`FlockState` (the same objects all step long)."""
+        if self._now is None:
+            self._now = self.batch.states(self.roles, self.touched)
+        return self._now
+
+    def _views(self, batch: FlockBatch, world: WorldConfig) -> list[Snapshot]:
+        """Every world's snapshot now, made once a step for all the teams."""
+        assert batch is self.batch, "a flight's snapshots are of its worlds now"
+        if self._snapshots is None:
+            self._snapshots = [Snapshot.of(s, world, self.maze) for s in self._worlds()]
+        return self._snapshots
+
+    def _after(self, after: FlockBatch, touched: NDArray[np.bool_] | None) -> list[FlockState]:
+        if self._next is None or self._next[0] is not after:
+            self._next = (after, after.states(self.roles, touched))
+        return self._next[1]
+
+    def _reward_alone(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        birds: NDArray[np.intp],
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        return rewards_world_by_world(self.task, self._worlds(), self._after(after, touched), birds)
+
+    def _metrics_alone(
+        self,
+        before: FlockBatch,
+        after: FlockBatch,
+        touched: NDArray[np.bool_] | None,
+        roles: NDArray[np.int8],
+    ) -> NDArray[np.float64]:
+        return metrics_world_by_world(self.task, self._worlds(), self._after(after, touched))
 
     def _controls_all(self) -> bool:
         """Whether the one team flies every bird but the leader."""
@@ -123,7 +166,8 @@ class Flight:
         rewards (B, teams; 0 for a team not rewarded) and, with ``metrics``, the task's
         metrics (B, metrics)."""
         batch = self.batch
-        predicted = self._predicted()
+        # alone, each policy's snapshot places the others itself (Snapshot.of)
+        predicted = self._predicted() if self.batched else batch.positions
         turns = np.zeros(batch.shape)
         speed_changes = np.zeros(batch.shape)
         lead = batch.leader
@@ -148,23 +192,20 @@ class Flight:
                 rewards[:, k] = r.sum(axis=1)
         values = self._metrics(batch, after, touched, self.roles) if metrics else None
         self.batch, self.touched = after, touched
+        self._now = self._next[1] if self._next is not None and self._next[0] is after else None
+        self._snapshots = self._next = None
         self.t += 1
         return rewards, values
 
     def finish(self) -> None:
         """Let the teams close every world's episode from its final state."""
-        predicted = self._predicted()
+        predicted = self._predicted() if self.batched else self.batch.positions
         for team in self.teams:
             team.finish(self.batch, predicted, self.world)
 
     def state(self, w: int = 0) -> FlockState:
         """World ``w`` now, as a :class:`FlockState` (its roles; who touched a wall)."""
-        state = self.batch.world(w, self.roles)
-        if self.touched is None:
-            return state
-        return FlockState(
-            state.positions, state.headings, state.speeds, state.roles, self.touched[w].copy()
-        )
+        return self._worlds()[w]
 
 
 @dataclass
@@ -300,6 +341,7 @@ def fly_batch(
     metrics: bool = False,
     record: bool = False,
     score_all: bool = False,
+    scored: bool = True,
 ) -> BatchEpisode:
     """The episodes of ``setups`` (one a world: the same flock size, teams, task, world
     and maze) flown in lockstep as one batched :class:`Flight`, each world as
@@ -307,17 +349,18 @@ def fly_batch(
     see the module's text).
 
     The rewards reported are the scored teams' (the last team, or every team with
-    ``score_all``); the teams that learn take theirs. ``metrics``: the task's metrics
-    each step; ``record``: every world's birds after each step.
+    ``score_all``; none where not ``scored``, and the rewards are then 0); the teams that
+    learn take theirs. ``metrics``: the task's metrics each step; ``record``: every
+    world's birds after each step.
     """
     if not setups:
         raise BoidlabError("a batch of episodes needs at least one setup")
     k = len(setups[0].teams)
-    scored = list(range(k)) if score_all else [k - 1]
-    flight = Flight(setups, rewarded=scored)
+    teams = list(range(k)) if score_all else [k - 1]
+    flight = Flight(setups, rewarded=teams if scored else [])
     flown = _fly(flight, steps, metrics=metrics, record=record)
     out = BatchEpisode(
-        flown.rewards[:, :, scored].sum(axis=2),
+        flown.rewards[:, :, teams].sum(axis=2),
         flown.metrics,
         flight.batch,
         [su.state for su in setups],

@@ -1,7 +1,7 @@
 """Sweep files: an experiment, fixed settings, a grid of settings and a number of seeds.
 
 ```toml
-experiment = "flock"        # follow, flock, maze or split
+experiment = "flock"        # a task: follow, flock, maze, split, leaderless
 seeds = 4                   # seeds per setting, from SeedSequence(root_seed).spawn
 root_seed = 0               # optional (0)
 eval_steps = 1000           # optional: evaluation steps of each trial

@@ -606,7 +606,7 @@ def evaluate_seeds(
         flock_setup(config, policy, size, episode_streams(seed, Purpose.EVAL, 1)[0])
         for policy, seed in zip(policies, seeds, strict=True)
     ]
-    flown = fly_batch(setups, steps, metrics=True, record=bool(record_at))
+    flown = fly_batch(setups, steps, metrics=True, record=bool(record_at), scored=False)
     recorded: dict[int, tuple[NDArray[np.float64], ...]] = {}
     if record_at:
         assert flown.positions is not None and flown.headings is not None
