@@ -10,6 +10,8 @@ Whether these run or the NumPy reference does: :mod:`boidlab.core.backend`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
@@ -228,24 +230,45 @@ def _batch_flock_v1_features_all(
             out_phi[w, m] = phi
 
 
-def _flock_v1_phi(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    """flock-v1 phi (M, 4, 91), as the kernels lay it out."""
-    s, w = snapshot.state, snapshot.world
-    out = np.empty((birds.shape[0], 4, N_ACTIONS))
-    _flock_v1_features_all(
-        np.ascontiguousarray(s.positions),
-        s.headings,
-        s.speeds,
-        np.ascontiguousarray(snapshot.predicted),
-        birds.astype(np.int64),
-        snapshot.leader,
-        float(w.too_close_radius),
-        float(w.max_speed),
+def flock_v1_inputs(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+) -> tuple[Any, ...]:
+    """The first arguments of every flock-v1 kernel (its features alone, or with the
+    linear Q's choice), one world's arrays (N, ...) or B worlds' (B, N, ...): the birds'
+    arrays contiguous, the deciders, the leader, the too-close radius, the top speed and
+    the actions' turn sines and cosines and speed changes."""
+    return (
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.ascontiguousarray(predicted),
+        np.asarray(birds).astype(np.int64),
+        int(leader),
+        float(world.too_close_radius),
+        float(world.max_speed),
         _SIN_T,
         _COS_T,
         ACTION_SPEED_CHANGES,
-        out,
     )
+
+
+def snapshot_inputs(snapshot: Snapshot, birds: NDArray[np.intp]) -> tuple[Any, ...]:
+    """:func:`flock_v1_inputs` of one world's snapshot."""
+    s = snapshot.state
+    args = (s.positions, s.headings, s.speeds, snapshot.predicted, birds, snapshot.leader)
+    return flock_v1_inputs(*args, snapshot.world)
+
+
+def _flock_v1_phi(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    """flock-v1 phi (M, 4, 91), as the kernels lay it out."""
+    out = np.empty((birds.shape[0], 4, N_ACTIONS))
+    _flock_v1_features_all(*snapshot_inputs(snapshot, birds), out)
     return out
 
 
@@ -265,20 +288,8 @@ def _batch_flock_v1_phi(
 ) -> NDArray[np.float64]:
     """flock-v1 phi (B, M, 4, 91) in each of B worlds, as the kernels lay it out."""
     out = np.empty((positions.shape[0], birds.shape[0], 4, N_ACTIONS))
-    _batch_flock_v1_features_all(
-        np.ascontiguousarray(positions),
-        np.ascontiguousarray(headings),
-        np.ascontiguousarray(speeds),
-        np.ascontiguousarray(predicted),
-        birds.astype(np.int64),
-        int(leader),
-        float(world.too_close_radius),
-        float(world.max_speed),
-        _SIN_T,
-        _COS_T,
-        ACTION_SPEED_CHANGES,
-        out,
-    )
+    args = (positions, headings, speeds, predicted, birds, leader, world)
+    _batch_flock_v1_features_all(*flock_v1_inputs(*args), out)
     return out
 
 

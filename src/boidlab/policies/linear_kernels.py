@@ -14,16 +14,16 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from boidlab.core.actions import ACTION_SPEED_CHANGES, N_ACTIONS
+from boidlab.core.actions import N_ACTIONS
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import Snapshot
 from boidlab.features.fast import (
-    _COS_T,
-    _SIN_T,
     CHUNK,
     _flock_v1_bird,
     _flock_v1_scratch,
     _flock_v1_world,
+    flock_v1_inputs,
+    snapshot_inputs,
 )
 
 
@@ -124,7 +124,6 @@ def _run_flock_v1(
     keep_all: bool,
     out: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
-    s, w = snapshot.state, snapshot.world
     m = birds.shape[0]
     if not keep_all:
         out_phi = np.empty((0, 4, N_ACTIONS))
@@ -136,17 +135,7 @@ def _run_flock_v1(
     out_max = np.empty(m)
     out_arg = np.empty(m, np.int64)
     _flock_v1_all(
-        np.ascontiguousarray(s.positions),
-        s.headings,
-        s.speeds,
-        np.ascontiguousarray(snapshot.predicted),
-        birds.astype(np.int64),
-        snapshot.leader,
-        float(w.too_close_radius),
-        float(w.max_speed),
-        _SIN_T,
-        _COS_T,
-        ACTION_SPEED_CHANGES,
+        *snapshot_inputs(snapshot, birds),
         np.ascontiguousarray(weights, dtype=np.float64),
         np.full(m, -1, np.int64) if override is None else override.astype(np.int64),
         out_phi,
@@ -242,17 +231,7 @@ def _run_batch_flock_v1(
     out_max = np.empty((b, m))
     out_arg = np.empty((b, m), np.int64)
     _batch_flock_v1(
-        np.ascontiguousarray(positions),
-        np.ascontiguousarray(headings),
-        np.ascontiguousarray(speeds),
-        np.ascontiguousarray(predicted),
-        birds.astype(np.int64),
-        int(leader),
-        float(world.too_close_radius),
-        float(world.max_speed),
-        _SIN_T,
-        _COS_T,
-        ACTION_SPEED_CHANGES,
+        *flock_v1_inputs(positions, headings, speeds, predicted, birds, leader, world),
         np.ascontiguousarray(weights, dtype=np.float64),
         np.ascontiguousarray(override, dtype=np.int64),
         actions_only,
