@@ -61,21 +61,25 @@ def _weights_of(result: Any, config: Any, seed: int, options: Options) -> Weight
 class TaskSpec:
     """One experiment as the rest of boidlab sees it.
 
-    ``config``: its configuration class (every field has a default and help text);
-    ``rules``: its policies besides ``q`` (learned, from weights) and ``random``, name ->
-    ``make(config)``; ``setup(config, policy, streams, options)``: the start of a run;
-    ``train(config, seed, options, progress, learner)``: Q-learn a policy (``learner``:
-    a fresh DQN to train instead, where ``deep``); ``summarize(config, episode,
-    options)``: a run's metrics (``metrics``: name -> description, ``formats``: name ->
-    format); ``default_metric``: what a sweep plots by default; ``eval_steps``: an
-    evaluation's default length; ``options``: its run choices; ``adapt(config, weights,
-    overrides)``: the configuration a loaded policy needs (what it was trained with);
-    ``weights(result, config, seed, options)``: a trained result as a weights file;
-    ``records``: its metrics need the run's track; ``sweep_steps``: a sweep trial's
-    default length; ``weights_task``: the task its weights files are written for (its
-    own name unless given); ``track``: extra arrays a saved trajectory carries;
-    ``section``: the field of its configuration that holds the learner, its world and
-    leader (empty: the whole configuration).
+    - ``config``: its configuration class (every field has a default and help text);
+      ``section``: the field of it that holds the learner, its world and leader (empty:
+      the whole configuration).
+    - ``rules``: its policies besides ``q`` (learned, from weights) and ``random``:
+      name -> ``make(config)``.
+    - ``setup(config, policy, streams, options)``: the start of a run; ``options``: its
+      run choices (:class:`Option`).
+    - ``train(config, seed, options, progress, learner)``: Q-learn a policy
+      (``learner``: a fresh DQN to train instead, where ``deep``), or None for a task
+      that trains nothing of its own; ``weights(result, config, seed, options)``: a
+      trained result as a weights file, written for ``weights_task`` (its own name
+      unless given); ``adapt(config, weights, overrides)``: the configuration a loaded
+      policy needs (what it was trained with); ``train_unit``: what an episode is called.
+    - ``summarize(config, episode, options)``: a run's metrics (``metrics``: name ->
+      description, ``formats``: name -> format); ``records``: they need the run's track;
+      ``track(config, options)``: extra arrays a saved trajectory carries;
+      ``title(options)``: a run's name in a table's header.
+    - ``eval_steps`` and ``sweep_steps``: the default length of an evaluation and of a
+      sweep trial; ``default_metric``: what a sweep plots by default.
     """
 
     name: str
