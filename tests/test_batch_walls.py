@@ -189,17 +189,8 @@ def test_walls_stop_every_world_as_they_stop_a_world_alone():
 
 @pytest.mark.parametrize("over", [True, False], ids=["leader over the walls", "planned leader"])
 def test_flocks_trained_on_the_course_as_one_batch_learn_what_each_learns_alone(over):
-    config = SplitConfig()
-    config = replace(
-        config,
-        flock=replace(
-            config.flock,
-            episodes=2,
-            crowd_episodes=1,
-            steps=80,
-            follow=FollowConfig(episodes=2, steps=40),
-        ),
-    )
+    config = SplitConfig.small()
+    config = replace(config, flock=replace(config.flock, steps=80))
     course = replace(split_course(config), leader_over_walls=over)
     assert batchable(config.flock)
     seeds = [0, 4]

@@ -44,12 +44,10 @@ def test_compiled_flock_features_match_the_reference(n, clustered):
 
 
 def test_learning_through_the_fast_path_matches_the_reference():
-    from dataclasses import replace
 
     from boidlab.tasks.flock import FlockConfig, train_flock
 
-    config = replace(FlockConfig(), episodes=2, steps=120)
-    config = replace(config, follow=replace(config.follow, episodes=2, steps=100))
+    config = FlockConfig.small(episodes=2, steps=120)  # and a short crowd stage
     fast_result = train_flock(config, seed=3)
     with backend.use_reference():
         reference = train_flock(config, seed=3)

@@ -45,11 +45,8 @@ def test_same_seed_same_flock_bit_for_bit():
 
 
 def test_curriculum_trains_the_third_bird_beside_a_follower():
-    from dataclasses import replace
 
-    config = replace(
-        CONFIG, episodes=2, steps=50, crowd_episodes=0, follow=replace(CONFIG.follow, episodes=2)
-    )
+    config = FlockConfig.small(crowd_episodes=0)
     result = train_flock(config, seed=1)
     assert result.policy.n_updates_ == 2 * 50
     assert result.follower.feature_set.name == "follow-v2"
@@ -159,7 +156,15 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     from boidlab.reports.reproduce import reproduce
 
     monkeypatch.setattr(
-        fr, "DEFAULT_SCALE", fr.FlockScale(episodes=2, steps=40, eval_steps=((3, 60), (16, 60)))
+        fr,
+        "DEFAULT_SCALE",
+        fr.FlockScale(
+            episodes=2,
+            steps=40,
+            eval_steps=((3, 60), (16, 60)),
+            crowd_episodes=1,
+            follow_episodes=2,
+        ),
     )
     monkeypatch.setattr(fr, "SNAPSHOT_STEP", 50)
     small = AuthorsProtocol.small()

@@ -32,6 +32,7 @@ from boidlab.tasks.flock import (
     make_flock_policy,
     train_flock,
 )
+from boidlab.tasks.follow import FollowConfig
 from boidlab.training.batch import train_flock_seeds
 from boidlab.training.parallel import run_jobs, train_variants
 from boidlab.viz.plots import (
@@ -111,6 +112,8 @@ class FlockScale:
     episodes: int
     steps: int
     eval_steps: tuple[tuple[int, int], ...]
+    crowd_episodes: int = FlockConfig.crowd_episodes
+    follow_episodes: int = FollowConfig.episodes
 
     @property
     def sizes(self) -> tuple[int, ...]:
@@ -252,7 +255,12 @@ def _boidlab_flock(
     """boidlab's protocol: the results' keys ``steps``, ``steps_by_size``, ``sizes``,
     ``authors_definitions`` and ``settings``, and the figures."""
     scale = FULL_SCALE if full else DEFAULT_SCALE
-    base = FlockConfig(episodes=scale.episodes, steps=scale.steps)
+    base = FlockConfig(
+        episodes=scale.episodes,
+        steps=scale.steps,
+        crowd_episodes=scale.crowd_episodes,
+        follow=replace(FlockConfig.follow, episodes=scale.follow_episodes),
+    )
     configs = trained_configs(base)
     weights, curves = train_variants(
         _train_job,
