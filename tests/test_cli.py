@@ -134,7 +134,7 @@ def bad(capsys, *argv):
         (["eval", "follow", "--policy", "rules", "--max-speed", "-1"], "max_speed"),
         (
             ["eval", "follow", "--policy", "rules", "--steps", "0"],
-            "--steps must be a whole number greater than 0, got 0",
+            "--steps must be a whole number from 1 to 10,000,000, got 0",
         ),
         (["train", "follow", "--steps", "-3"], "--steps must be"),
         (["train", "follow", "--episodes", "0"], "--episodes must be"),
@@ -168,7 +168,7 @@ def bad(capsys, *argv):
             "has no field 'crash_penalty'",
         ),
         (["reproduce", "nest"], "unknown experiment 'nest'"),
-        (["reproduce", "--seeds", "0"], "--seeds must be at least 1"),
+        (["reproduce", "--seeds", "0"], "--seeds must be a whole number from 1 to 1,000, got 0"),
         (["eval", "follow", "--policy", "nonsense", "--bogus"], "unrecognized arguments: --bogus"),
     ],
 )

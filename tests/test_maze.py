@@ -116,8 +116,11 @@ BAD_MAZES = [
     ("#####\n#S###\n#####\n#..G#\n#####\n", "the start is inside a wall"),
     ("#######\n#S.#..#\n#..#.G#\n#######\n", "line 3, column 6: the goal cannot be reached"),
     ("", "has no grid rows (it is empty)"),
-    ("cell_size: -3\n###\n#SG\n###\n", "line 1: cell_size must be a positive number, got '-3'"),
-    ("cell_size: big\n###\n#SG\n###\n", "cell_size must be a positive number, got 'big'"),
+    (
+        "cell_size: -3\n###\n#SG\n###\n",
+        "line 1: cell_size must be a number from 0.01 to 1e+06, got '-3'",
+    ),
+    ("cell_size: big\n###\n#SG\n###\n", "cell_size must be a number from 0.01 to 1e+06, got 'big'"),
 ]
 
 

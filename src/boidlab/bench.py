@@ -344,12 +344,16 @@ def _bad_arguments(args: argparse.Namespace) -> str | None:
     """One sentence naming the first bad option, or None."""
     if any(n < 2 for n in args.sizes):
         return f"--sizes must all be at least 2 (a leader and one bird), got {args.sizes}"
-    if not args.seconds > 0:
-        return f"--seconds must be positive, got {args.seconds}"
-    if args.worlds < 0:
-        return f"--worlds must be 0 or more, got {args.worlds}"
-    if args.world_size < 2:
-        return f"--world-size must be at least 2, got {args.world_size}"
+    if any(n > 10**7 for n in args.sizes):
+        return f"--sizes must all be at most 10,000,000, got {args.sizes}"
+    if not 0 < args.seconds <= 3600:
+        return f"--seconds must be above 0 and at most 3600, got {args.seconds}"
+    if os.path.isdir(args.json):
+        return f"--json {args.json!r} is a folder; name a file"
+    if not 0 <= args.worlds <= 10**6:
+        return f"--worlds must be from 0 to 1,000,000, got {args.worlds}"
+    if not 2 <= args.world_size <= 10**5:
+        return f"--world-size must be from 2 to 100,000, got {args.world_size}"
     return None
 
 

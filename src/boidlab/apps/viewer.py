@@ -195,7 +195,11 @@ class Viewer:
         path = os.path.join(
             self.screenshot_dir, f"boidlab-seed{self.seed}-step{self.panes[0].sim.t}.png"
         )
-        self.pygame.image.save(self.surface, path)
+        from boidlab.io.atomic import atomic_path
+
+        with atomic_path(path) as tmp:
+            self.pygame.image.save(self.surface, str(tmp.with_suffix(".png")))
+            os.replace(tmp.with_suffix(".png"), tmp)
         self.screenshots.append(path)
         return path
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from boidlab.core.config import doc, require_positive, require_probability
+from boidlab.core.config import check_fields, doc, require_positive, require_probability
 from boidlab.core.errors import ConfigError
 from boidlab.metrics.flock import AUTHORS_FLOCK_METRICS, FlockMetricsDefinition
 from boidlab.metrics.follow import AUTHORS_FOLLOW_METRICS, FollowMetricsConfig
@@ -122,6 +122,7 @@ class AuthorsProtocol:
     metric_stride: int = doc("The flock metrics are taken every this many steps (10).", 10)
 
     def __post_init__(self) -> None:
+        check_fields(self, "authors")
         for name in SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -23,6 +24,13 @@ from boidlab.tasks.registry import TASKS, get_task
 from boidlab.tasks.spec import TaskSpec
 
 EXIT_USAGE = 2
+
+
+def threading_main() -> bool:
+    """Whether this is the main thread (only it may install signal handlers)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -249,6 +257,37 @@ def _options(args: argparse.Namespace, spec: TaskSpec, *, train: bool = False) -
     return spec.options_for(given, train=train)
 
 
+MAX_STEPS = 10**7
+"""Most steps one run may take (a few hours; its per-step records fit in memory)."""
+
+_LIMITS: dict[str, tuple[int, int]] = {
+    "seed": (0, 2**63 - 1),
+    "seeds": (1, 1000),
+    "steps": (1, MAX_STEPS),
+    "episodes": (1, 10**6),
+    "frames": (1, 10**6),
+    "size": (1, 10**6),
+    "speed": (1, 10**4),
+    "workers": (1, 1024),
+}
+"""The range of each whole-number flag, where it is given."""
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Every whole-number flag inside its range, and every number flag finite: a mistake
+    is one sentence naming the flag, before anything runs."""
+    for name, value in vars(args).items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise BoidlabError(f"{flag} must be a finite number, got {value}")
+        if name in _LIMITS and isinstance(value, int) and not isinstance(value, bool):
+            lo, hi = _LIMITS[name]
+            if not lo <= value <= hi:
+                raise BoidlabError(
+                    f"{flag} must be a whole number from {lo} to {hi:,}, got {value}"
+                )
+
+
 def _check_training_length(args: argparse.Namespace) -> None:
     for name in ("steps", "episodes"):
         value = getattr(args, name)
@@ -305,10 +344,7 @@ def _save_dqn(out: Path, policy: Any, config: Any, seed: int, task: str, **extra
 
 
 def _train(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from boidlab.io.atomic import ensure_writable_folder
-    from boidlab.io.weights import WeightsFile, save_weights
+    from boidlab.io.folders import claim_folder
 
     spec = get_task(args.experiment)
     _check_training_length(args)
@@ -318,9 +354,21 @@ def _train(args: argparse.Namespace) -> int:
     section = _section(config, spec)
     options = _options(args, spec, train=True)
     learner = _learner(args, section.features, section.q) if spec.deep else None
-    out = ensure_writable_folder(
+    with claim_folder(
         args.out or f"runs/train-{spec.name}-{section.features}-seed{args.seed}"
-    )
+    ) as out:
+        return _train_into(out, args, spec, config, options, learner)
+
+
+def _train_into(
+    out: Path, args: argparse.Namespace, spec: TaskSpec, config: Any, options: Any, learner: Any
+) -> int:
+    """Train and write the run's files into ``out`` (claimed)."""
+    from tqdm import tqdm
+
+    from boidlab.io.weights import WeightsFile, save_weights
+
+    section = _section(config, spec)
     total = getattr(section, "training_episodes", section.episodes)
     curriculum = getattr(section, "follow_config", None)  # a follower to train first
     if curriculum is not None and not options.get("follower_weights") and not args.quiet:
@@ -335,14 +383,23 @@ def _train(args: argparse.Namespace) -> int:
 
         assert spec.train is not None  # only a task that trains has the subcommand
         result = spec.train(config, args.seed, options, progress, learner)
-    follower = getattr(result, "follower", None)
-    if isinstance(follower, WeightsFile):
-        save_weights(out / "follower.json", follower)
-    _write_curve(out, result.episode_rewards, result.episode_td_errors)
-    simple = {k: v for k, v in options.items() if isinstance(v, int | float | str) and v != ""}
-    if learner is not None:
-        return _save_dqn(out, learner, config, args.seed, spec.name, **simple)
-    save_weights(out / "weights.json", spec.weights(result, config, args.seed, options))
+    written = [out / n for n in ("follower.json", "learning_curve.csv", "learning_curve.png")]
+    written += [out / "model.json", out / "weights.json"]
+    started = time.time_ns()
+    try:
+        follower = getattr(result, "follower", None)
+        if isinstance(follower, WeightsFile):
+            save_weights(out / "follower.json", follower)
+        _write_curve(out, result.episode_rewards, result.episode_td_errors)
+        simple = {k: v for k, v in options.items() if isinstance(v, int | float | str) and v != ""}
+        if learner is not None:
+            return _save_dqn(out, learner, config, args.seed, spec.name, **simple)
+        save_weights(out / "weights.json", spec.weights(result, config, args.seed, options))
+    except BaseException:  # a full disk: none of this run's files, rather than some of them
+        for path in written:
+            if path.exists() and path.stat().st_mtime_ns >= started:
+                path.unlink()
+        raise
     _print_weights(result.policy, f"{section.features} over {total} {spec.train_unit}s")
     print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
     return 0
@@ -361,6 +418,8 @@ def _eval_inputs(args: argparse.Namespace, spec: TaskSpec) -> Any:
         raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
     if args.trajectory is not None and not args.trajectory.endswith(".npz"):
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
+    if args.trajectory is not None and Path(args.trajectory).is_dir():
+        raise BoidlabError(f"--trajectory {args.trajectory!r} is a folder; name a .npz file")
     if args.features is not None:
         get_feature_set(args.features)
     task = spec.weights_kind
@@ -413,7 +472,9 @@ def _finish_eval(
     if args.trajectory:
         save_trajectory(args.trajectory, episode, episode.final.roles == 0, **(arrays or {}))
     if args.json:
-        print(json.dumps({"policy": args.policy, **info, "steps": args.steps, "metrics": totals}))
+        finite = {k: (v if math.isfinite(v) else None) for k, v in totals.items()}
+        line = {"policy": args.policy, **info, "steps": args.steps, "metrics": finite}
+        print(json.dumps(line, allow_nan=False))
         return
     print(header)
     for m, v in totals.items():
@@ -491,8 +552,10 @@ def _maze_check(args: argparse.Namespace) -> int:
     from boidlab.tasks.maze import MazeConfig, leader_path
 
     maze = resolve_maze(args.file)
-    path = leader_path(MazeConfig(), maze)
     rows, cols = maze.shape
+    if rows * cols >= 100_000:
+        print(f"planning the leader's path through {rows * cols:,} cells...", file=sys.stderr)
+    path = leader_path(MazeConfig(), maze)
     width, height = maze.size
     print(
         f"maze {maze.name}: {rows} rows x {cols} columns of {maze.cell_size:g} units "
@@ -561,6 +624,13 @@ def _view(args: argparse.Namespace) -> int:
         require_choice("view", "policy", policy, task.policies)
     if args.record and not args.record.lower().endswith((".gif", ".mp4")):
         raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
+    if args.record and Path(args.record).is_dir():
+        raise BoidlabError(f"--record {args.record!r} is a folder; name a .gif or .mp4 file")
+    if not args.headless and not _has_display():
+        raise BoidlabError(
+            "no display to open a window on here; record the run instead with "
+            "--headless --record FILE.gif"
+        )
     mode = "rgb_array" if args.headless else "human"
     if args.headless:
         os.environ["SDL_VIDEODRIVER"] = "dummy"
@@ -577,14 +647,24 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _has_display() -> bool:
+    """Whether a window can open: a display on Linux and the like (X11 or Wayland, or an
+    SDL video driver chosen by hand); elsewhere assumed."""
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return True
+    return any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from boidlab.sweeps import load_spec, run_sweep, summary_markdown
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, progress=not args.quiet)
     if args.address and args.backend != "ray":
         raise BoidlabError("--address needs --backend ray")
     out = Path(args.out or f"runs/sweep-{Path(args.spec).stem}")
-    workers = args.workers or os.cpu_count() or 1
+    from boidlab.training.parallel import default_workers
+
+    workers = args.workers if args.workers is not None else default_workers()
     n = len(spec.trials())
     start = time.perf_counter()
     try:
@@ -596,13 +676,13 @@ def _sweep(args: argparse.Namespace) -> int:
             address=args.address,
             progress=not args.quiet,
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print(
             f"boidlab: interrupted; finished trials are kept in {out}: run the same "
             f"command with --out {out} to finish the sweep",
             file=sys.stderr,
         )
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
     failed = sum(e["failed"] for e in result["summary"])
     print(summary_markdown(result))
     print(
@@ -622,23 +702,31 @@ def _reproduce(args: argparse.Namespace) -> int:
     protocols = protocols_of(args.protocol)
     authors = _authors_protocol(args.overrides, protocols)
     out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
-    parts = ["boidlab reproduce", *args.experiments]
+    parts = ["boidlab reproduce", *dict.fromkeys(args.experiments)]
     parts += [f"--seeds {args.seeds}"] if args.seeds != 5 else []
     parts += ["--full"] if args.full else []
     parts += [f"--protocol {args.protocol}"] if args.protocol != "both" else []
     parts += [f"--set {o}" for o in args.overrides]
     parts += [f"--out {args.out}"] if args.out else []
-    reproduce(
-        args.experiments,
-        out,
-        seeds=args.seeds,
-        full=args.full,
-        workers=workers,
-        progress=not args.quiet,
-        command=" ".join(parts),
-        protocol=args.protocol,
-        authors=authors,
-    )
+    try:
+        reproduce(
+            args.experiments,
+            out,
+            seeds=args.seeds,
+            full=args.full,
+            workers=workers,
+            progress=not args.quiet,
+            command=" ".join(parts),
+            protocol=args.protocol,
+            authors=authors,
+        )
+    except KeyboardInterrupt as exc:
+        print(
+            f"boidlab: interrupted; what was trained is kept in {out}: run the same command "
+            f"with --out {out} to go on from there",
+            file=sys.stderr,
+        )
+        return 143 if isinstance(exc, Terminated) else 130
     print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
     return 0
 
@@ -678,8 +766,20 @@ def _authors_protocol(overrides: list[str], protocols: tuple[str, ...]) -> Any:
     return apply_overrides(AuthorsProtocol(), assignments, where="--set authors:")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a scheduler's stop): the run stops as it stops on Ctrl-C."""
+
+
+def _on_terminate(signum: int, _frame: Any) -> None:
+    raise Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the program; return its exit code."""
+    import signal
+
+    import numpy as np
+
     from boidlab.core.heap import keep_headroom
 
     keep_headroom()
@@ -692,7 +792,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return int(exc.code or 0)
+    previous = signal.signal(signal.SIGTERM, _on_terminate) if threading_main() else None
     try:
+        # Non-finite numbers are checked where they matter (training stops with a
+        # sentence); NumPy's warnings about them would only be noise around it.
+        with np.errstate(all="ignore"):
+            return _dispatch(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the command ``args`` names; every error a user can cause is one sentence."""
+    try:
+        _check_numbers(args)
         if args.command == "train":
             return _train(args)
         if args.command == "eval":
@@ -711,12 +825,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("boidlab: interrupted", file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
+    except MemoryError as exc:
+        print(
+            f"boidlab: error: not enough memory for this run ({exc or 'out of memory'}); "
+            "ask for fewer steps, birds or seeds",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     except BrokenPipeError:  # the reader (head, less) stopped reading: nothing to report
         sys.stderr.close()
         return 0
+    except OSError as exc:  # one the checks above did not name: the path and the reason
+        where = f" {str(exc.filename)!r}" if exc.filename else ""
+        print(f"boidlab: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -40,24 +40,35 @@ def _grid(points, radius):
             0.0,
             1.0 / radius,
         )
-    x0 = x1 = points[0, 0]
-    y0 = y1 = points[0, 1]
-    for p in range(1, n):
+    # The extent of the finite points (any other point goes to an edge cell: a NaN or an
+    # infinity gets a wrong answer, never an index off the grid).
+    x0 = y0 = np.inf
+    x1 = y1 = -np.inf
+    for p in range(n):
         x, y = points[p, 0], points[p, 1]
-        x0 = min(x0, x)
-        x1 = max(x1, x)
-        y0 = min(y0, y)
-        y1 = max(y1, y)
+        if abs(x) < np.inf:
+            x0 = min(x0, x)
+            x1 = max(x1, x)
+        if abs(y) < np.inf:
+            y0 = min(y0, y)
+            y1 = max(y1, y)
+    if x0 > x1:
+        x0 = x1 = 0.0
+    if y0 > y1:
+        y0 = y1 = 0.0
+    # Spans in floating point (no integer overflow), capped at the largest double.
+    span_x = min(x1 - x0, 1.7e308)
+    span_y = min(y1 - y0, 1.7e308)
     inv = 1.0 / (radius * (1.0 + MARGIN))
     cap = 4 * n + 64
-    while (int((x1 - x0) * inv) + 1) * (int((y1 - y0) * inv) + 1) > cap:
+    while (np.floor(span_x * inv) + 1.0) * (np.floor(span_y * inv) + 1.0) > cap:
         inv *= 0.5
-    nx = int((x1 - x0) * inv) + 1
-    ny = int((y1 - y0) * inv) + 1
+    nx = int(span_x * inv) + 1
+    ny = int(span_y * inv) + 1
     ids = np.empty(n, np.int64)
     starts = np.zeros(nx * ny + 1, np.int64)
     for p in range(n):
-        c = int((points[p, 1] - y0) * inv) * nx + int((points[p, 0] - x0) * inv)
+        c = _clamped(points[p, 1], y0, inv, ny) * nx + _clamped(points[p, 0], x0, inv, nx)
         ids[p] = c
         starts[c + 1] += 1
     for c in range(nx * ny):
@@ -71,6 +82,18 @@ def _grid(points, radius):
         cells[k] = ids[p]
         fill[ids[p]] = k + 1
     return order, starts, cells, nx, ny, x0, y0, inv
+
+
+@njit(cache=True, inline="always")
+def _clamped(x, x0, inv, nx):
+    """The column (or row) of a grid point's coordinate ``x``, in [0, nx): the formula
+    ``int((x - x0) * inv)``, with a non-finite coordinate put at an edge."""
+    t = (x - x0) * inv
+    if not t >= 0.0:  # also NaN
+        return 0
+    if t >= nx - 1.0:
+        return nx - 1
+    return int(t)
 
 
 @njit(cache=True, inline="always")

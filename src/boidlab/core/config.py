@@ -17,6 +17,65 @@ def doc(text: str, default: Any = MISSING, **kwargs: Any) -> Any:
     return field(default=default, metadata={"help": text}, **kwargs)
 
 
+MAX_MAGNITUDE = 1e9
+"""Largest magnitude any number in a configuration may have: far beyond every sensible
+setting, and small enough that positions, speeds and rewards built from it stay finite."""
+
+MAX_COUNT = 10**9
+"""Largest count (episodes, steps, birds, seeds) a configuration or a flag may hold."""
+
+
+def check_fields(config: Any, owner: str) -> None:
+    """Raise ConfigError naming the first field of ``config`` whose value does not have
+    its default's type (a bool where a number goes, text where a number goes), or is a
+    number that is not finite or beyond :data:`MAX_MAGNITUDE` (counts: :data:`MAX_COUNT`).
+
+    Every configuration calls it first in ``__post_init__``, so that whatever builds one
+    (a flag, ``--set``, a file, the Python API) hands the kernels only finite numbers.
+    Fields whose default is None or a section (checked by its own class) are left alone.
+    """
+    for f in fields(config):
+        if f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:
+            continue
+        check_value(f"{owner}.{f.name}", getattr(config, f.name), default)
+
+
+def check_value(name: str, value: Any, default: Any) -> None:
+    """Raise ConfigError if ``value`` cannot stand where ``default`` stands (see
+    :func:`check_fields`); ``name`` is what the message calls it."""
+    if default is None or is_dataclass(default):
+        return
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} must be a whole number, got {value!r}")
+        if abs(value) > MAX_COUNT:
+            raise ConfigError(f"{name} must be at most {MAX_COUNT:,} in size, got {value!r}")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+            raise ConfigError(
+                f"{name} must be a finite number of at most {MAX_MAGNITUDE:g} in size, "
+                f"got {value!r}"
+            )
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} must be text, got {value!r}")
+    elif isinstance(default, tuple):
+        if not isinstance(value, tuple):
+            raise ConfigError(f"{name} must be a list, got {value!r}")
+        if default and not is_dataclass(default[0]):
+            for k, item in enumerate(value):
+                check_value(f"{name}[{k}]", item, default[0])
+
+
 def require_positive(owner: str, **values: float) -> None:
     """Raise ConfigError naming the first value that is not a finite number > 0."""
     for name, value in values.items():
@@ -65,6 +124,8 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
         default = known[name].default
         if is_dataclass(default) and isinstance(value, Mapping):
             value = from_dict(type(default), value, f"{where}.{name}")
+        elif isinstance(default, tuple) and isinstance(value, list):
+            value = tuple(value)  # JSON and TOML have lists where the fields have tuples
         kwargs[name] = value
     return cls(**kwargs)
 

@@ -11,3 +11,7 @@ class BoidlabError(Exception):
 
 class ConfigError(BoidlabError, ValueError):
     """A configuration field holds a value outside what it accepts."""
+
+
+class TrainingDiverged(BoidlabError, ArithmeticError):
+    """Training made the learner's weights, its TD errors or its rewards non-finite."""

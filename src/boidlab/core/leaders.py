@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import signed_turn, vector_headings
 from boidlab.core.world import WorldConfig
@@ -42,6 +42,7 @@ class LeaderConfig:
     margin: float = doc("Distance from an edge at which the leader turns back, world units.", 100.0)
 
     def __post_init__(self) -> None:
+        check_fields(self, "leader")
         require_choice("leader", "path", self.path, LEADER_PATHS)
         require_positive(
             "leader",

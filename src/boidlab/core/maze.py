@@ -30,6 +30,10 @@ from boidlab.core.world import FlockState
 WALL, FREE, START, GOAL = "#", ".", "S", "G"
 DEFAULT_CELL_SIZE = 20.0
 HEADER_KEYS = ("cell_size",)
+CELL_SIZE_RANGE = (0.01, 1e6)
+"""The smallest and largest cell_size a maze file may give, world units."""
+MAX_CELLS = 1_000_000
+"""Most cells a maze may have (1000 x 1000): the leader's planning stays within seconds."""
 
 
 @dataclass(frozen=True)
@@ -193,9 +197,10 @@ def parse_maze(text: str, name: str = "<maze>") -> Maze:
             cell_size = float(value)
         except ValueError:
             cell_size = float("nan")
-        if not (np.isfinite(cell_size) and cell_size > 0):
+        lo, hi = CELL_SIZE_RANGE
+        if not (np.isfinite(cell_size) and lo <= cell_size <= hi):
             raise BoidlabError(
-                f"{where}: cell_size must be a positive number, got {value.strip()!r}"
+                f"{where}: cell_size must be a number from {lo:g} to {hi:g}, got {value.strip()!r}"
             )
         first += 1
     rows = lines[first:]
@@ -204,6 +209,11 @@ def parse_maze(text: str, name: str = "<maze>") -> Maze:
     if not rows:
         raise BoidlabError(f"maze file {name!r} has no grid rows (it is empty)")
     width = len(rows[0])
+    if len(rows) * width > MAX_CELLS:
+        raise BoidlabError(
+            f"maze file {name!r} has {len(rows):,} rows of {width:,} cells; a maze may have "
+            f"at most {MAX_CELLS:,} cells"
+        )
     starts: list[tuple[int, int]] = []
     goals: list[tuple[int, int]] = []
     for r, row in enumerate(rows):

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
-from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, wrap_degrees
 
@@ -50,6 +50,7 @@ class WorldConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "world")
         require_positive(
             "world",
             width=self.width,

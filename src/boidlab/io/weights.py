@@ -79,6 +79,22 @@ def load_weights(
     for key in ("features", "weights", "n_updates"):
         if key not in data:
             raise BoidlabError(f"weights file {name!r} has no {key!r} field")
+    version = data.get("format_version", FORMAT_VERSION)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise BoidlabError(f"weights file {name!r} has a format_version that is not a version")
+    if version > FORMAT_VERSION:
+        raise BoidlabError(
+            f"weights file {name!r} is format version {version}, from a newer boidlab; this "
+            f"one reads version {FORMAT_VERSION} (upgrade boidlab)"
+        )
+    n_updates = data["n_updates"]
+    if isinstance(n_updates, bool) or not isinstance(n_updates, int) or n_updates < 0:
+        raise BoidlabError(
+            f"weights file {name!r}: n_updates must be a whole number of at least 0, "
+            f"got {n_updates!r}"
+        )
+    if not isinstance(data.get("config") or {}, dict):
+        raise BoidlabError(f"weights file {name!r}: config must be a mapping of settings")
     try:
         fs = get_feature_set(str(data["features"]))
     except BoidlabError:
@@ -109,7 +125,7 @@ def load_weights(
     return WeightsFile(
         feature_set=fs,
         weights=vector,
-        n_updates=int(data["n_updates"]),
+        n_updates=n_updates,
         seed=data.get("seed"),
         config=data.get("config") or {},
         boidlab_version=str(data.get("boidlab_version", "unknown")),

@@ -19,7 +19,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from boidlab.core.angles import circular_heading_difference, fold_heading
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import nearest_others, pairs_within
@@ -216,6 +216,7 @@ class FlockMetricsDefinition:
     group_radius: float = doc("Birds closer than this are in one group, world units.", 60.0)
 
     def __post_init__(self) -> None:
+        check_fields(self, "metrics")
         require_positive("metrics", crash_radius=self.crash_radius, group_radius=self.group_radius)
         if not isinstance(self.stride, int) or self.stride < 1:
             raise ConfigError(

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.angles import circular_heading_difference, paper_heading_difference
-from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
 
 FOLLOW_METRICS: dict[str, str] = {
@@ -63,6 +63,7 @@ class FollowMetricsConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "metrics")
         require_positive(
             "metrics",
             crash_distance=self.crash_distance,

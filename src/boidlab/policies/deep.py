@@ -30,7 +30,14 @@ from numpy.typing import NDArray
 
 from boidlab import __version__
 from boidlab.core.actions import N_ACTIONS
-from boidlab.core.config import doc, from_dict, require_positive, require_probability, to_dict
+from boidlab.core.config import (
+    check_fields,
+    doc,
+    from_dict,
+    require_positive,
+    require_probability,
+    to_dict,
+)
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.features import get_feature_set
 from boidlab.features.base import FeatureSet
@@ -78,6 +85,7 @@ class DQNConfig:
     threads: int = doc("Threads torch may use.", 1)
 
     def __post_init__(self) -> None:
+        check_fields(self, "dqn")
         if isinstance(self.hidden, list):  # as read back from JSON
             object.__setattr__(self, "hidden", tuple(self.hidden))
         if not self.hidden or not all(isinstance(h, int) and h > 0 for h in self.hidden):

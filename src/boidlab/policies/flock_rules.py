@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.batch import FlockBatch, integrate_batch
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import pairs_within
@@ -65,6 +65,7 @@ class FlockRulesConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "flock_rules")
         require_positive(
             "flock_rules",
             follow_distance=self.follow_distance,

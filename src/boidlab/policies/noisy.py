@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_choice
+from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors
 from boidlab.core.maze import Maze
@@ -58,6 +58,7 @@ class NoiseConfig:
     strength: float = doc("How strong: its meaning depends on the kind.", 0.0)
 
     def __post_init__(self) -> None:
+        check_fields(self, "noise")
         require_choice("noise", "kind", self.kind, NOISE_KINDS)
         s = self.strength
         if not (isinstance(s, int | float) and np.isfinite(s) and s >= 0):

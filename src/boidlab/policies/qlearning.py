@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS, decode
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_positive, require_probability
+from boidlab.core.config import check_fields, doc, require_positive, require_probability
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
 from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot
@@ -36,6 +36,7 @@ class QConfig:
     epsilon: float = doc("Exploration rate while training (epsilon-greedy).", 0.2)
 
     def __post_init__(self) -> None:
+        check_fields(self, "q")
         require_probability("q", gamma=self.gamma, epsilon=self.epsilon)
         require_positive("q", eta0=self.eta0)
 
@@ -194,6 +195,11 @@ class FeatureLearner(Policy):
     def mean_abs_td(self) -> float:
         """Mean |TD error| since the last :meth:`reset_td_stats` (nan if none)."""
         return self._td_abs_sum / self._td_count if self._td_count else float("nan")
+
+    @property
+    def td_finite(self) -> bool:
+        """Whether every TD error since the last :meth:`reset_td_stats` was finite."""
+        return bool(np.isfinite(self._td_abs_sum))
 
 
 class LinearQPolicy(FeatureLearner):

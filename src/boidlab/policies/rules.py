@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
@@ -54,6 +54,7 @@ class FollowerRulesConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "rules")
         require_positive(
             "rules",
             follow_distance=self.follow_distance,

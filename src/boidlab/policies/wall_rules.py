@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
@@ -37,6 +37,7 @@ class WallRulesConfig:
     wall_weight: float = doc("Speed away from the wall, times (D / d - 1).", 3.0)
 
     def __post_init__(self) -> None:
+        check_fields(self, "wall_rules")
         require_positive(
             "wall_rules", wall_distance=self.wall_distance, wall_weight=self.wall_weight
         )

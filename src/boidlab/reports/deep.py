@@ -28,7 +28,7 @@ from boidlab.mazes import builtin_maze
 from boidlab.metrics import flock as flock_metrics
 from boidlab.metrics import follow as follow_metrics
 from boidlab.metrics import maze as maze_metrics
-from boidlab.metrics.stats import Summary, format_summary, summarize, verdict
+from boidlab.metrics.stats import MIN_SEEDS, Summary, format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy, Policy
 from boidlab.policies.deep import DQNConfig, DQNPolicy, require_torch, save_dqn
 from boidlab.tasks.flock import FlockConfig, evaluate_flock, make_flock_policy, train_flock
@@ -338,6 +338,8 @@ def deep_report(results: dict[str, Any], folder: str) -> str:
 
 
 def _secs(s: Summary) -> str:
+    if len(s["per_seed"]) < MIN_SEEDS:
+        return f"{s['mean']:.3g} s"
     return f"{s['mean']:.3g} s [{s['ci95'][0]:.3g}, {s['ci95'][1]:.3g}]"
 
 

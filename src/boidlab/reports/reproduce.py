@@ -15,7 +15,8 @@ import numpy as np
 from boidlab import __version__
 from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.core.errors import BoidlabError
-from boidlab.io.atomic import ensure_writable_folder, write_text
+from boidlab.io.atomic import write_text
+from boidlab.io.folders import claim_folder
 from boidlab.io.memo import training_cache
 from boidlab.reports.deep import deep_report, reproduce_deep
 from boidlab.reports.flock import flock_report, reproduce_flock
@@ -119,34 +120,34 @@ def reproduce(
     chosen = [name for name in chosen if name not in skipped]
     if seeds < 1:
         raise BoidlabError(f"--seeds must be at least 1, got {seeds}")
-    folder = ensure_writable_folder(out)
-    seed_list = list(range(seeds))
-    results: dict[str, Any] = {}
-    sections: list[str] = []
-    started = time.perf_counter()
-    with training_cache(folder / ".training-cache"):  # what one experiment trains, others reuse
-        for name in chosen:
-            t0 = time.perf_counter()
-            extra: dict[str, Any] = {}
-            if name in WITH_AUTHORS:
-                extra = {"protocols": protocols, "authors": authors}
-            result, section = EXPERIMENTS[name](
-                folder / name, seed_list, full=full, workers=workers, progress=progress, **extra
-            )
-            result["wall_time_s"] = round(time.perf_counter() - t0, 2)
-            write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
-            results[name] = result
-            sections.append(section)
-    run = run_info(command, full, workers, time.perf_counter() - started, protocols)
-    top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
-    top = {**top, "run": run}
-    if skipped:
-        top = {**top, "skipped": skipped}
-    write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
-    report = report_header(run, results, skipped) + "\n".join(sections) + "\n"
-    write_text(folder / "report.md", report)
-    write_text(folder / "report.html", markdown_to_html(report, folder))
-    return top
+    with claim_folder(out) as folder:
+        seed_list = list(range(seeds))
+        results: dict[str, Any] = {}
+        sections: list[str] = []
+        started = time.perf_counter()
+        with training_cache(folder / ".training-cache"):  # what one experiment trains, others reuse
+            for name in chosen:
+                t0 = time.perf_counter()
+                extra: dict[str, Any] = {}
+                if name in WITH_AUTHORS:
+                    extra = {"protocols": protocols, "authors": authors}
+                result, section = EXPERIMENTS[name](
+                    folder / name, seed_list, full=full, workers=workers, progress=progress, **extra
+                )
+                result["wall_time_s"] = round(time.perf_counter() - t0, 2)
+                write_text(folder / name / "results.json", json.dumps(result, indent=2) + "\n")
+                results[name] = result
+                sections.append(section)
+        run = run_info(command, full, workers, time.perf_counter() - started, protocols)
+        top = results[chosen[0]] if len(chosen) == 1 else {"experiments": results}
+        top = {**top, "run": run}
+        if skipped:
+            top = {**top, "skipped": skipped}
+        write_text(folder / "results.json", json.dumps(top, indent=2) + "\n")
+        report = report_header(run, results, skipped) + "\n".join(sections) + "\n"
+        write_text(folder / "report.md", report)
+        write_text(folder / "report.html", markdown_to_html(report, folder))
+        return top
 
 
 def run_info(

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_choice
+from boidlab.core.config import check_fields, doc, require_choice
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,7 @@ class FollowReward:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "reward")
         require_choice("reward", "combine", self.combine, ("exclusive", "sum"))
 
     def __call__(

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc
+from boidlab.core.config import check_fields, doc
 
 
 @dataclass(frozen=True)
@@ -23,6 +23,9 @@ class MazeReward:
     too_close: float = doc("Times 1 / dist, inside the crash radius of the leader.", -2.0)
     away: float = doc("Times dist, after a step away from the leader.", -0.5)
     closer: float = doc("Times dist, after a step closer or at the same distance.", 0.125)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "reward")
 
     def __call__(
         self,

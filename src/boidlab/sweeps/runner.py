@@ -12,7 +12,7 @@ import io
 import json
 import logging
 import os
-import shutil
+import sys
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -22,7 +22,8 @@ from typing import Any
 from tqdm import tqdm
 
 from boidlab.core.errors import BoidlabError
-from boidlab.io.atomic import atomic_path, write_text
+from boidlab.io.atomic import atomic_path, copy_file, write_text
+from boidlab.io.folders import claim_folder
 from boidlab.metrics.stats import format_summary, summarize
 from boidlab.sweeps.spec import SweepSpec, Trial, metric_names
 from boidlab.sweeps.trials import run_trial
@@ -42,10 +43,27 @@ def finished(out: Path, trials: list[Trial]) -> dict[str, dict[str, Any]]:
         path = _trial_file(out, trial)
         if path.exists():
             try:
-                done[trial.key] = json.loads(path.read_text())
-            except (OSError, json.JSONDecodeError):
-                continue  # unreadable: run it again
+                record = json.loads(path.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                record = None
+            if _whole_record(record, trial.key):
+                done[trial.key] = record
+            else:
+                print(f"boidlab: {path} is damaged; running that trial again", file=sys.stderr)
     return done
+
+
+RECORD_KEYS = {"trial": str, "seed": int, "settings": dict, "status": str, "metrics": dict}
+
+
+def _whole_record(record: Any, key: str) -> bool:
+    """Whether ``record`` is a trial record of trial ``key`` with every field it needs."""
+    return (
+        isinstance(record, dict)
+        and all(isinstance(record.get(k), t) for k, t in RECORD_KEYS.items())
+        and record["trial"] == key
+        and "error" in record
+    )
 
 
 def _save(out: Path, record: dict[str, Any]) -> None:
@@ -152,7 +170,13 @@ def run_sweep(
         raise BoidlabError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if workers < 1:
         raise BoidlabError(f"--workers must be at least 1, got {workers}")
-    out.mkdir(parents=True, exist_ok=True)
+    with claim_folder(out):
+        return _run_sweep(spec, out, backend, workers, address, progress)
+
+
+def _run_sweep(
+    spec: SweepSpec, out: Path, backend: str, workers: int, address: str | None, progress: bool
+) -> dict[str, Any]:
     _claim(out, spec)
     trials = spec.trials()
     done = finished(out, trials)
@@ -208,7 +232,7 @@ def _claim(out: Path, spec: SweepSpec) -> None:
             )
     write_text(path, json.dumps(stamp, indent=1))
     if Path(spec.source).is_file():
-        shutil.copyfile(spec.source, out / "sweep.toml")
+        copy_file(spec.source, out / "sweep.toml")
 
 
 def rows(spec: SweepSpec, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -252,9 +276,8 @@ def write_tables(spec: SweepSpec, out: Path, records: list[dict[str, Any]]) -> d
             "trials": len(g["rows"]),
             "failed": len(g["rows"]) - len(ok),
         }
-        entry["metrics"] = {
-            m: summarize([r[m] for r in ok if r[m] is not None]) if ok else None for m in names
-        }
+        values = {m: [r[m] for r in ok if r[m] is not None] for m in names}
+        entry["metrics"] = {m: summarize(values[m]) if values[m] else None for m in names}
         summary.append(entry)
     result = {
         "experiment": spec.experiment,

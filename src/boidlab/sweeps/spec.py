@@ -23,12 +23,14 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import tomllib
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from boidlab.core.errors import BoidlabError
 from boidlab.tasks.registry import TASKS, get_task
@@ -42,6 +44,11 @@ def trial_keys(experiment: str) -> dict[str, type | tuple[type, ...]]:
     keys.update({o.name: o.kind for o in spec.options if o.sweep})
     return keys
 
+
+MAX_SEEDS = 1000
+"""Most seeds a sweep may run for each setting."""
+MAX_TRIALS = 100_000
+"""Most trials (settings times seeds) one sweep may hold."""
 
 TOP_LEVEL = ("experiment", "seeds", "root_seed", "eval_steps", "metric", "settings", "grid")
 
@@ -141,7 +148,7 @@ def _whole(data: dict[str, Any], name: str, default: int | None, path: str) -> i
     return value
 
 
-def load_spec(path: str | Path) -> SweepSpec:
+def load_spec(path: str | Path, *, progress: bool = False) -> SweepSpec:
     """Read and check a sweep file; every mistake is a BoidlabError naming it."""
     p = Path(path)
     try:
@@ -152,10 +159,12 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise BoidlabError(f"cannot read sweep file {p}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise BoidlabError(f"{p} is not valid TOML: {exc}") from None
-    return parse_spec(data, str(p))
+    return parse_spec(data, str(p), progress=progress)
 
 
-def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
+def parse_spec(
+    data: dict[str, Any], source: str = "<sweep>", *, progress: bool = False
+) -> SweepSpec:
     """Check a sweep file's contents (see the module docstring)."""
     unknown = sorted(set(data) - set(TOP_LEVEL))
     if unknown:
@@ -168,8 +177,8 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
             f"{source}: experiment must be one of {', '.join(TASKS)}, got {experiment!r}"
         )
     n_seeds = _whole(data, "seeds", None, source)
-    if n_seeds < 1:
-        raise BoidlabError(f"{source}: seeds must be at least 1, got {n_seeds}")
+    if not 1 <= n_seeds <= MAX_SEEDS:
+        raise BoidlabError(f"{source}: seeds must be from 1 to {MAX_SEEDS:,}, got {n_seeds}")
     root = _whole(data, "root_seed", 0, source)
     if root < 0:
         raise BoidlabError(f"{source}: root_seed must not be negative, got {root}")
@@ -195,6 +204,12 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
     metrics = metric_names(experiment)
     if metric not in metrics:
         raise BoidlabError(f"{source}: metric must be one of {', '.join(metrics)}, got {metric!r}")
+    n_points = math.prod(len(v) for v in grid.values())
+    if n_points * n_seeds > MAX_TRIALS:
+        raise BoidlabError(
+            f"{source}: the grid has {n_points:,} settings, {n_points * n_seeds:,} trials with "
+            f"{n_seeds} seeds; a sweep may have at most {MAX_TRIALS:,} trials (split it)"
+        )
     seeds = [
         int(s.generate_state(1, dtype=np.uint32)[0])
         for s in np.random.SeedSequence(root).spawn(n_seeds)
@@ -202,8 +217,18 @@ def parse_spec(data: dict[str, Any], source: str = "<sweep>") -> SweepSpec:
     spec = SweepSpec(experiment, seeds, eval_steps, metric, dict(settings), dict(grid), source)
     from boidlab.sweeps.trials import check_trial
 
-    for point in spec.points():  # builds each configuration: value errors surface now
-        check_trial(experiment, point, source)
+    points = spec.points()
+    bar = tqdm(
+        total=len(points),
+        desc="checking the grid",
+        unit="setting",
+        disable=not progress or len(points) < 1000,
+        leave=False,
+    )
+    with bar:
+        for point in points:  # builds each configuration: value errors surface now
+            check_trial(experiment, point, source)
+            bar.update()
     return spec
 
 

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from boidlab.core import backend
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import (
+    check_fields,
     doc,
     require_choice,
     require_positive,
@@ -48,7 +49,7 @@ from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
 from boidlab.sim.episode import Episode, Setup, TaskBase, Team
-from boidlab.sim.learning import q_learn
+from boidlab.sim.learning import check_converging, q_learn
 from boidlab.sim.loop import run_episode
 from boidlab.sim.seeding import Purpose, Streams, episode_stream, episode_streams
 from boidlab.tasks.follow import FollowConfig, train_follow
@@ -89,6 +90,7 @@ class FlockConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "flock")
         require_choice("flock", "features", self.features, feature_set_names("flock"))
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
@@ -433,6 +435,10 @@ def follower_from_weights(weights: WeightsFile) -> LinearQPolicy | None:
         w = [float(data["weights"][name]) for name in fs.feature_names]
     except (KeyError, TypeError, ValueError, BoidlabError):
         raise BoidlabError("the follower stored in the weights file is malformed") from None
+    if not np.isfinite(w).all():
+        raise BoidlabError(
+            "the follower stored in the weights file has a weight that is not finite"
+        )
     return LinearQPolicy(fs, w)
 
 
@@ -541,6 +547,7 @@ def crowd_stage(
         episode = run_episode(setup, config.steps, metrics=False)
         rewards[e] = episode.team_rewards[:, -1].sum()
         td[e] = policy.mean_abs_td
+        check_converging(policy, rewards[e], index)
         if progress is not None:
             progress(index, float(rewards[e]))
     policy.learning, policy.epsilon = False, 0.0
@@ -666,11 +673,11 @@ def trio_follower(config: FlockConfig, options: Any) -> Policy | None:
     """The follower (bird 1) of a run's trio: given (``follower``, or the weights file
     ``follower_weights``), else the one inside the flock's weights, else the rule-based
     one; None for a flock of any other size."""
+    fw = _follower_file(options.get("follower_weights", ""))  # checked at every size
     if options["size"] != 3:
         return None
     follower = options.get("follower")
     if follower is None:
-        fw = _follower_file(options.get("follower_weights", ""))
         if fw is not None:
             follower = LinearQPolicy(fw.feature_set, fw.weights)
     weights = options.get("weights")

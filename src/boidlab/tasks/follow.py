@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_choice, require_positive, to_dict
+from boidlab.core.config import check_fields, doc, require_choice, require_positive, to_dict
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
@@ -72,6 +72,7 @@ class FollowConfig:
         return cls(**{"episodes": 2, "steps": 50, **fields})
 
     def __post_init__(self) -> None:
+        check_fields(self, "follow")
         require_choice("follow", "features", self.features, feature_set_names("follow"))
         require_positive("follow", episodes=self.episodes, steps=self.steps)
         require_positive("follow", start_distance=self.start_distance)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.geometry import heading_vectors
 from boidlab.core.leaders import LeaderConfig, LeaderPath
 from boidlab.core.neighbours import count_within
@@ -66,6 +66,7 @@ class LeaderlessConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "leaderless")
         require_positive(
             "leaderless",
             goal_distance=self.goal_distance,

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
-from boidlab.core.config import doc, require_choice, require_positive
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.core.geometry import distances, heading_vectors
 from boidlab.core.leaders import LeaderConfig
@@ -75,6 +75,7 @@ class MazeConfig:
         return cls(**{"episodes": 2, "steps": 150, **fields})
 
     def __post_init__(self) -> None:
+        check_fields(self, "maze")
         require_choice("maze", "features", self.features, feature_set_names("maze"))
         require_positive("maze", episodes=self.episodes, steps=self.steps)
         require_positive(

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import doc, require_positive
+from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role
@@ -58,6 +58,7 @@ class CourseConfig:
     )
 
     def __post_init__(self) -> None:
+        check_fields(self, "course")
         for name in ("start", "goal", "obstacles"):
             value = getattr(self, name)
             if isinstance(value, list):  # as read back from JSON or a --set
@@ -121,6 +122,7 @@ class SplitConfig:
         return cls(**{"flock": flock, "steps": 200, **fields})
 
     def __post_init__(self) -> None:
+        check_fields(self, "split")
         if not isinstance(self.steps, int) or self.steps < 1:
             raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
         if not isinstance(self.settle, int) or self.settle < 1:

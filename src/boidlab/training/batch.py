@@ -41,6 +41,7 @@ from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.sim.episode import Setup, Team
+from boidlab.sim.learning import check_converging
 from boidlab.sim.loop import fly_batch
 from boidlab.sim.seeding import Purpose, episode_stream
 from boidlab.tasks.flock import (
@@ -137,7 +138,7 @@ def _follow_batch(config: FollowConfig, seeds: list[int]) -> list[TrainResult]:
             follow_setup(config, learners[w], episode_stream(s, Purpose.TRAIN, e))
             for w, s in enumerate(seeds)
         ]
-        rewards[:, e], td[:, e] = _episode(setups, config.steps)
+        rewards[:, e], td[:, e] = _episode(setups, config.steps, e, seeds)
     for learner in learners:
         learner.learning, learner.epsilon = False, 0.0
     return [TrainResult(learners[w], rewards[w], td[w]) for w in range(len(seeds))]
@@ -171,7 +172,7 @@ def _maze_batch(config: MazeConfig, seeds: list[int]) -> list[TrainResult]:
             maze_setup(config, maze, learners[w], episode_stream(s, Purpose.TRAIN, e))
             for w, s in enumerate(seeds)
         ]
-        rewards[:, e], td[:, e] = _episode(setups, config.steps)
+        rewards[:, e], td[:, e] = _episode(setups, config.steps, e, seeds)
     for learner in learners:
         learner.learning, learner.epsilon = False, 0.0
     return [
@@ -247,7 +248,7 @@ def _train_batch(
             )
             for w, s in enumerate(seeds)
         ]
-        rewards[:, e], td[:, e] = _episode(setups, config.steps)
+        rewards[:, e], td[:, e] = _episode(setups, config.steps, e, seeds)
     for learner in learners:
         learner.learning, learner.epsilon = False, 0.0
     if config.crowd_episodes:
@@ -267,7 +268,7 @@ def _train_batch(
                     Team(learner_bird, learners[w]),
                 ]
                 setups.append(_setup(config, state, path, teams, streams, course))
-            rewards[:, index], td[:, index] = _episode(setups, config.steps)
+            rewards[:, index], td[:, index] = _episode(setups, config.steps, index, seeds)
         for learner in learners:
             learner.learning, learner.epsilon = False, 0.0
     return [
@@ -278,14 +279,20 @@ def _train_batch(
     ]
 
 
-def _episode(setups: list[Setup], steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Every world's training episode, in lockstep (see the module's text); returns per
-    world the last team's summed reward and its mean |TD error|, as q_learn records them."""
+def _episode(
+    setups: list[Setup], steps: int, episode: int, seeds: Sequence[int]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Every world's training episode ``episode``, in lockstep (see the module's text);
+    returns per world the last team's summed reward and its mean |TD error|, as q_learn
+    records them, each world checked as q_learn checks it (``seeds``: the worlds')."""
     learners = [_base(su.teams[-1].policy) for su in setups]
     for p in learners:
         p.reset_td_stats()
     flown = fly_batch(setups, steps)
-    return flown.rewards.sum(axis=1), np.array([p.mean_abs_td for p in learners])
+    rewards = flown.rewards.sum(axis=1)
+    for p, reward, seed in zip(learners, rewards, seeds, strict=True):
+        check_converging(p, reward, episode, f" of seed {seed}")
+    return rewards, np.array([p.mean_abs_td for p in learners])
 
 
 def _base(policy: Any) -> Any:

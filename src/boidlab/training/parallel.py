@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -28,6 +30,7 @@ def default_workers() -> int:
 
 
 PRELOAD = (
+    "boidlab.training.reaper",  # first: the server dies with the driver
     "boidlab.authors.reproduce",
     "boidlab.training.batch",
     "boidlab.reports.flock",
@@ -38,6 +41,44 @@ PRELOAD = (
     "boidlab.sweeps.trials",
 )
 """Imported once by the server the workers are forked from (not by each worker)."""
+
+
+DRIVER_ENV = "BOIDLAB_DRIVER_PID"
+"""The process id of the process that started the pools, as its children see it."""
+
+
+def die_with_parent() -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux; elsewhere
+    nothing), so that no worker outlives the command that started it, ``kill -9``
+    included."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # no prctl here: the watchdog still stands
+        pass
+
+
+def _watch(driver: int) -> None:
+    """In a worker: end this process soon after the driver ``driver`` is gone (a
+    thread; the kernel's parent-death signal covers the parent, this the grandparent)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(driver, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+
+    threading.Thread(target=watch, name="boidlab-driver-watch", daemon=True).start()
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:
@@ -59,7 +100,9 @@ def _switches() -> dict[str, Any]:
     from boidlab.core.heap import headroom
     from boidlab.io.memo import ENV
 
+    os.environ[DRIVER_ENV] = str(os.getpid())  # the pool's server reads it (training.reaper)
     return {
+        "driver": os.getpid(),
         "cache": os.environ.get(ENV),
         "backend": backend.switches(),
         "headroom": headroom(),
@@ -73,6 +116,8 @@ def _worker_start(switches: dict[str, Any]) -> None:
     from boidlab.core.heap import keep_headroom
     from boidlab.io.memo import ENV
 
+    die_with_parent()
+    _watch(switches["driver"])
     if switches["cache"] is None:
         os.environ.pop(ENV, None)
     else:
@@ -94,10 +139,11 @@ def one_thread_each() -> None:
 
 
 def process_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` processes that start as this process stands (see
-    :func:`_pool_context`): what every job runner of boidlab uses."""
+    """A pool of ``workers`` processes (no more than the cores) that start as this
+    process stands (see :func:`_pool_context`), each running its kernels on one thread
+    and dying with this process: what every job runner of boidlab uses."""
     return ProcessPoolExecutor(
-        max_workers=workers,
+        max_workers=max(1, min(workers, default_workers())),  # processes x 1 thread <= cores
         mp_context=_pool_context(),
         initializer=_worker_start,
         initargs=(_switches(),),

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from boidlab.core.geometry import heading_vectors
 from boidlab.io.atomic import atomic_path
+from boidlab.metrics.stats import MIN_SEEDS
 
 
 def _pyplot():
@@ -283,8 +284,9 @@ def plot_sweep(path: str | os.PathLike[str], result: Mapping[str, Any]) -> None:
                     continue
                 xs.append(x)
                 means.append(s["mean"])
-                lo.append(s["mean"] - s["ci95"][0])
-                hi.append(s["ci95"][1] - s["mean"])
+                few = len(s["per_seed"]) < MIN_SEEDS  # no interval to draw
+                lo.append(0.0 if few else s["mean"] - s["ci95"][0])
+                hi.append(0.0 if few else s["ci95"][1] - s["mean"])
             ax.errorbar(xs, means, yerr=[lo, hi], marker="o", capsize=3, label=label)
         ax.set_xticks(range(len(values)), [str(v[1] if v[0] == 0 else v[2]) for v in values])
         ax.set_xlabel(name)
