@@ -560,3 +560,40 @@ def test_one_seed_has_no_interval_and_no_winner():
     assert format_summary(one, ".1f") == "3.0"
     assert verdict(one, summarize([1.0]), higher_is_better=True) == "few"
     assert reproduces(one, 3.0) == "-"
+
+
+def _busy_then_report():
+    """In a worker: run the compiled Reynolds step (its thread pool starts), then say
+    which process this is and how many threads its kernels take."""
+    import numba
+
+    from boidlab.core.world import WorldConfig, make_state
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+
+    rng = np.random.default_rng(0)
+    n = 2048
+    state = make_state(
+        rng.uniform(0, 2000, (n, 2)), rng.uniform(0, 360, n), np.full(n, 2.0), [0] + [3] * (n - 1)
+    )
+    for _ in range(20):
+        state = FlockRulesPolicy().step(state, WorldConfig())
+    return os.getpid(), numba.get_num_threads()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_take_one_thread_each_and_an_idle_pool_does_not_spin():
+    from boidlab.training.parallel import default_workers, process_pool
+
+    def cpu_seconds(pid):
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    with process_pool(64) as pool:
+        assert pool._max_workers == default_workers()  # never more processes than cores
+        answers = [pool.submit(_busy_then_report).result() for _ in range(2)]
+        assert all(threads == 1 for _, threads in answers)
+        pids = {pid for pid, _ in answers}
+        before = {pid: cpu_seconds(pid) for pid in pids}
+        time.sleep(2.0)
+        spent = sum(cpu_seconds(pid) - before[pid] for pid in pids)
+    assert spent < 0.2, f"idle workers used {spent:.2f} CPU seconds in 2 s"

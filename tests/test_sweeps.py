@@ -51,9 +51,15 @@ def test_local_sweep_writes_one_row_per_trial(small, tmp_path):
 def test_local_and_ray_give_the_same_table(small, tmp_path):
     pytest.importorskip("ray")
     spec = load_spec(small)
+    import signal
+
     run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    before = signal.getsignal(signal.SIGTERM)
     run_sweep(spec, tmp_path / "ray", backend="ray", workers=2, progress=False)
     assert table(tmp_path / "local") == table(tmp_path / "ray")
+    # Ray installs its own SIGTERM handler; the sweep puts this process's back (else a
+    # SIGTERM to a test run or a script is swallowed)
+    assert signal.getsignal(signal.SIGTERM) == before
 
 
 def test_an_interrupted_sweep_resumes_without_repeating_trials(small, tmp_path, monkeypatch):

@@ -62,7 +62,8 @@ def _take(lock: Path, folder: Path) -> None:
             if owner is not None:
                 raise BoidlabError(
                     f"output folder {str(folder)!r} is in use by another boidlab run "
-                    f"({owner}); wait for it to finish or give another output folder"
+                    f"({owner}); wait for it to finish or give another output folder "
+                    f"(if no such run is going on, remove {str(lock)!r})"
                 ) from None
             with contextlib.suppress(FileNotFoundError):
                 lock.unlink()  # stale: its process is gone

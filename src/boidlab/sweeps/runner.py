@@ -7,11 +7,13 @@ finished; run again with the same ``--out`` it runs only what is missing.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import logging
 import os
+import signal
 import sys
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -126,6 +128,7 @@ def _run_ray(
                 on_done(json.loads(record))
 
     started = False
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     if not ray.is_initialized():
         if address:
             ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
@@ -154,6 +157,12 @@ def _run_ray(
     finally:
         if started:
             ray.shutdown()
+            # ray.init replaced the SIGTERM handler, and shutdown leaves it in place:
+            # put back this process's own (the command line's, which stops the sweep).
+            for sig, handler in handlers.items():
+                if handler is not None:
+                    with contextlib.suppress(ValueError):  # not the main thread
+                        signal.signal(sig, handler)
 
 
 def run_sweep(
