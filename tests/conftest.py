@@ -25,3 +25,19 @@ def reference_path():
     :func:`boidlab.core.backend.use_reference`) until the test ends."""
     with contextlib.ExitStack() as stack:
         yield lambda: stack.enter_context(backend.use_reference())
+
+
+def pytest_sessionstart(session):
+    """Compile the flock kernels once, before any test runs: on a cold numba cache (a
+    fresh clone, as in CI) that takes about half a minute, which would otherwise be
+    charged to whichever test first flies a learned flock. Nothing is compiled twice:
+    the kernels are cached on disk, and later tests load them."""
+    import numpy as np
+
+    from boidlab.features import get_feature_set
+    from boidlab.policies import LinearQPolicy
+    from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
+
+    policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
+    evaluate_flock(FlockConfig(), policy, 16, 0, 3)
+    evaluate_seeds(FlockConfig(), [policy, policy], 16, [0, 1], 3)

@@ -647,6 +647,16 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _interrupted(exc: KeyboardInterrupt, kept: str, out: Path, then: str) -> int:
+    """Say that a long run stopped, what it kept and how to resume; the exit code (143
+    after SIGTERM, 130 after Ctrl-C)."""
+    print(
+        f"boidlab: interrupted; {kept}: run the same command with --out {out} to {then}",
+        file=sys.stderr,
+    )
+    return 143 if isinstance(exc, Terminated) else 130
+
+
 def _has_display() -> bool:
     """Whether a window can open: a display on Linux and the like (X11 or Wayland, or an
     SDL video driver chosen by hand); elsewhere assumed."""
@@ -677,12 +687,7 @@ def _sweep(args: argparse.Namespace) -> int:
             progress=not args.quiet,
         )
     except KeyboardInterrupt as exc:
-        print(
-            f"boidlab: interrupted; finished trials are kept in {out}: run the same "
-            f"command with --out {out} to finish the sweep",
-            file=sys.stderr,
-        )
-        return 143 if isinstance(exc, Terminated) else 130
+        return _interrupted(exc, f"finished trials are kept in {out}", out, "finish the sweep")
     failed = sum(e["failed"] for e in result["summary"])
     print(summary_markdown(result))
     print(
@@ -721,12 +726,7 @@ def _reproduce(args: argparse.Namespace) -> int:
             authors=authors,
         )
     except KeyboardInterrupt as exc:
-        print(
-            f"boidlab: interrupted; what was trained is kept in {out}: run the same command "
-            f"with --out {out} to go on from there",
-            file=sys.stderr,
-        )
-        return 143 if isinstance(exc, Terminated) else 130
+        return _interrupted(exc, f"what was trained is kept in {out}", out, "go on from there")
     print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
     return 0
 
