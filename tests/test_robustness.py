@@ -597,3 +597,14 @@ def test_workers_take_one_thread_each_and_an_idle_pool_does_not_spin():
         time.sleep(2.0)
         spent = sum(cpu_seconds(pid) - before[pid] for pid in pids)
     assert spent < 0.2, f"idle workers used {spent:.2f} CPU seconds in 2 s"
+
+
+def test_lists_where_a_configuration_has_tuples_are_taken(capsys):
+    """JSON and --set give lists: the classes that hold tuples turn them into tuples
+    before the fields are checked."""
+    from boidlab.policies.deep import DQNConfig
+
+    assert DQNConfig(hidden=[32, 16]).hidden == (32, 16)
+    argv = ["eval", "split", "--policy", "rules", "--steps", "5"]
+    assert main([*argv, "--set", "course.obstacles=[[900, 400, 60]]"]) == 0
+    capsys.readouterr()

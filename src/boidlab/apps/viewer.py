@@ -197,9 +197,8 @@ class Viewer:
         )
         from boidlab.io.atomic import atomic_path
 
-        with atomic_path(path) as tmp:
-            self.pygame.image.save(self.surface, str(tmp.with_suffix(".png")))
-            os.replace(tmp.with_suffix(".png"), tmp)
+        with atomic_path(path) as tmp:  # named .NAME.XXXXXXXX.tmp.png: pygame sees a PNG
+            self.pygame.image.save(self.surface, str(tmp))
         self.screenshots.append(path)
         return path
 

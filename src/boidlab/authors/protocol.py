@@ -8,8 +8,7 @@ effect. ``boidlab reproduce --set authors.FIELD=VALUE`` changes any of them.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 from boidlab.core.config import check_fields, doc, require_positive, require_probability
 from boidlab.core.errors import ConfigError
@@ -122,20 +121,7 @@ class AuthorsProtocol:
     metric_stride: int = doc("The flock metrics are taken every this many steps (10).", 10)
 
     def __post_init__(self) -> None:
-        check_fields(self, "authors")
-        for name in SWITCHES:
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(
-                    f"authors.{name} must be true or false, got {getattr(self, name)!r}"
-                )
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in SWITCHES:
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"authors.{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ConfigError(f"authors.{f.name} must be a finite number, got {value!r}")
+        check_fields(self, "authors")  # switches true or false, numbers finite
         counts = (
             "jump_every",
             "follow_episodes",

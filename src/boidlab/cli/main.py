@@ -26,7 +26,7 @@ from boidlab.tasks.spec import TaskSpec
 EXIT_USAGE = 2
 
 
-def threading_main() -> bool:
+def _main_thread() -> bool:
     """Whether this is the main thread (only it may install signal handlers)."""
     import threading
 
@@ -288,13 +288,6 @@ def _check_numbers(args: argparse.Namespace) -> None:
                 )
 
 
-def _check_training_length(args: argparse.Namespace) -> None:
-    for name in ("steps", "episodes"):
-        value = getattr(args, name)
-        if value is not None and value <= 0:
-            raise BoidlabError(f"--{name} must be a whole number greater than 0, got {value}")
-
-
 def _write_curve(out: Path, rewards: Any, td: Any) -> None:
     from boidlab.io.atomic import write_text
     from boidlab.viz.plots import plot_single_curve
@@ -347,7 +340,6 @@ def _train(args: argparse.Namespace) -> int:
     from boidlab.io.folders import claim_folder
 
     spec = get_task(args.experiment)
-    _check_training_length(args)
     config = _task_config(
         args, spec, features=args.features, episodes=args.episodes, steps=args.steps
     )
@@ -414,8 +406,6 @@ def _eval_inputs(args: argparse.Namespace, spec: TaskSpec) -> Any:
     policies = (*spec.policies, *(("dqn",) if spec.deep else ()))
     require_choice("eval", "policy", args.policy, policies)
     require_probability("eval", epsilon=args.epsilon)
-    if args.steps <= 0:
-        raise BoidlabError(f"--steps must be a whole number greater than 0, got {args.steps}")
     if args.trajectory is not None and not args.trajectory.endswith(".npz"):
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
     if args.trajectory is not None and Path(args.trajectory).is_dir():
@@ -579,10 +569,6 @@ def _view(args: argparse.Namespace) -> int:
 
     require_choice("view", "experiment", args.experiment, TASKS)
     require_probability("view", epsilon=args.epsilon)
-    if args.frames <= 0:
-        raise BoidlabError(f"--frames must be a whole number greater than 0, got {args.frames}")
-    if args.speed <= 0:
-        raise BoidlabError(f"--speed must be a whole number greater than 0, got {args.speed}")
     if args.headless and not args.record:
         raise BoidlabError("--headless needs --record FILE.gif or FILE.mp4 to write the frames to")
     try:
@@ -667,13 +653,12 @@ def _has_display() -> bool:
 
 def _sweep(args: argparse.Namespace) -> int:
     from boidlab.sweeps import load_spec, run_sweep, summary_markdown
+    from boidlab.training.parallel import default_workers
 
     spec = load_spec(args.spec, progress=not args.quiet)
     if args.address and args.backend != "ray":
         raise BoidlabError("--address needs --backend ray")
     out = Path(args.out or f"runs/sweep-{Path(args.spec).stem}")
-    from boidlab.training.parallel import default_workers
-
     workers = args.workers if args.workers is not None else default_workers()
     n = len(spec.trials())
     start = time.perf_counter()
@@ -702,8 +687,6 @@ def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.training.parallel import default_workers
 
     workers = args.workers if args.workers is not None else default_workers()
-    if workers < 1:
-        raise BoidlabError(f"--workers must be at least 1, got {workers}")
     protocols = protocols_of(args.protocol)
     authors = _authors_protocol(args.overrides, protocols)
     out = Path(args.out or f"runs/reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
@@ -792,7 +775,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return int(exc.code or 0)
-    previous = signal.signal(signal.SIGTERM, _on_terminate) if threading_main() else None
+    previous = signal.signal(signal.SIGTERM, _on_terminate) if _main_thread() else None
     try:
         # Non-finite numbers are checked where they matter (training stops with a
         # sentence); NumPy's warnings about them would only be noise around it.

@@ -30,8 +30,10 @@ def check_fields(config: Any, owner: str) -> None:
     its default's type (a bool where a number goes, text where a number goes), or is a
     number that is not finite or beyond :data:`MAX_MAGNITUDE` (counts: :data:`MAX_COUNT`).
 
-    Every configuration calls it first in ``__post_init__``, so that whatever builds one
-    (a flag, ``--set``, a file, the Python API) hands the kernels only finite numbers.
+    Every configuration calls it in ``__post_init__`` (after turning the lists a JSON
+    file gives into its tuples), so that whatever builds one (a flag, ``--set``, a file,
+    the Python API) hands the kernels only finite numbers of the right kind; the class's
+    own checks are left with the ranges.
     Fields whose default is None or a section (checked by its own class) are left alone.
     """
     for f in fields(config):
@@ -124,8 +126,6 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
         default = known[name].default
         if is_dataclass(default) and isinstance(value, Mapping):
             value = from_dict(type(default), value, f"{where}.{name}")
-        elif isinstance(default, tuple) and isinstance(value, list):
-            value = tuple(value)  # JSON and TOML have lists where the fields have tuples
         kwargs[name] = value
     return cls(**kwargs)
 

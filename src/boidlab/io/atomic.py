@@ -34,7 +34,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             prefix=f".{target.name}.", suffix=f"{TEMPORARY}{target.suffix}", dir=folder
         )
     except OSError as exc:
-        raise BoidlabError(f"cannot write to folder {str(folder)!r}: {_why(exc)}") from None
+        raise BoidlabError(f"cannot write to folder {str(folder)!r}: {os_reason(exc)}") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -43,13 +43,13 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except OSError as exc:
-        raise BoidlabError(f"cannot write {str(target)!r}: {_why(exc)}") from None
+        raise BoidlabError(f"cannot write {str(target)!r}: {os_reason(exc)}") from None
     finally:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
 
 
-def _why(exc: OSError) -> str:
+def os_reason(exc: OSError) -> str:
     """An OS error in words (its strerror; the message of one without)."""
     return exc.strerror or str(exc)
 
@@ -82,5 +82,7 @@ def ensure_writable_folder(path: str | os.PathLike[str]) -> Path:
         with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as exc:
-        raise BoidlabError(f"cannot write to output folder {str(folder)!r}: {_why(exc)}") from None
+        raise BoidlabError(
+            f"cannot write to output folder {str(folder)!r}: {os_reason(exc)}"
+        ) from None
     return folder

@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from boidlab.core.errors import BoidlabError
-from boidlab.io.atomic import TEMPORARY, ensure_writable_folder
+from boidlab.io.atomic import TEMPORARY, ensure_writable_folder, os_reason
 
 LOCK_NAME = ".boidlab.lock"
 
@@ -69,7 +69,9 @@ def _take(lock: Path, folder: Path) -> None:
                 lock.unlink()  # stale: its process is gone
             continue
         except OSError as exc:
-            raise BoidlabError(f"cannot write to folder {str(folder)!r}: {exc.strerror}") from None
+            raise BoidlabError(
+                f"cannot write to folder {str(folder)!r}: {os_reason(exc)}"
+            ) from None
         try:
             os.write(fd, me.encode())
         finally:

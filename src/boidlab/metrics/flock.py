@@ -218,7 +218,7 @@ class FlockMetricsDefinition:
     def __post_init__(self) -> None:
         check_fields(self, "metrics")
         require_positive("metrics", crash_radius=self.crash_radius, group_radius=self.group_radius)
-        if not isinstance(self.stride, int) or self.stride < 1:
+        if self.stride < 1:
             raise ConfigError(
                 f"metrics.stride must be a whole number of at least 1, got {self.stride!r}"
             )

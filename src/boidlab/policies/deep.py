@@ -85,18 +85,18 @@ class DQNConfig:
     threads: int = doc("Threads torch may use.", 1)
 
     def __post_init__(self) -> None:
-        check_fields(self, "dqn")
         if isinstance(self.hidden, list):  # as read back from JSON
             object.__setattr__(self, "hidden", tuple(self.hidden))
-        if not self.hidden or not all(isinstance(h, int) and h > 0 for h in self.hidden):
+        check_fields(self, "dqn")
+        if not self.hidden or not all(h > 0 for h in self.hidden):
             raise ConfigError(f"dqn.hidden must be positive whole numbers, got {self.hidden!r}")
         require_positive("dqn", learning_rate=self.learning_rate, grad_clip=self.grad_clip)
         require_probability("dqn", gamma=self.gamma, epsilon=self.epsilon)
         for name in ("batch_size", "buffer_size", "train_every", "target_every", "threads"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if value < 1:
                 raise ConfigError(f"dqn.{name} must be a whole number of at least 1, got {value!r}")
-        if not isinstance(self.warmup, int) or self.warmup < 0:
+        if self.warmup < 0:
             raise ConfigError(
                 f"dqn.warmup must be a whole number of 0 or more, got {self.warmup!r}"
             )

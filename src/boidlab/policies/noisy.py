@@ -61,7 +61,7 @@ class NoiseConfig:
         check_fields(self, "noise")
         require_choice("noise", "kind", self.kind, NOISE_KINDS)
         s = self.strength
-        if not (isinstance(s, int | float) and np.isfinite(s) and s >= 0):
+        if s < 0:
             raise ConfigError(f"noise.strength must be a number of 0 or more, got {s!r}")
         if self.kind == "dropout" and s > 1:
             raise ConfigError(f"noise.strength of dropout is a probability, got {s!r}")

@@ -95,9 +95,6 @@ class FlockConfig:
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
         require_probability("flock", crowd_epsilon=self.crowd_epsilon)
-        for name in ("episodes", "steps", "crowd_episodes", "crowd_size"):
-            if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"flock.{name} must be a whole number")
         if self.crowd_episodes < 0:
             raise ConfigError(f"flock.crowd_episodes must be 0 or more, got {self.crowd_episodes}")
         if self.crowd_size < 3:

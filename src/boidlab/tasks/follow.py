@@ -80,9 +80,6 @@ class FollowConfig:
             raise ConfigError(
                 f"follow.start_spread must be between 0 and 180 degrees, got {self.start_spread!r}"
             )
-        for name in ("episodes", "steps"):
-            if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"follow.{name} must be a whole number")
         if self.start_distance <= self.world.crash_radius:
             raise ConfigError(
                 f"follow.start_distance ({self.start_distance}) must exceed the crash radius "

@@ -85,9 +85,6 @@ class MazeConfig:
             lost_distance=self.lost_distance,
             lost_steps=self.lost_steps,
         )
-        for name in ("episodes", "steps", "lost_steps", "clearance"):
-            if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"maze.{name} must be a whole number")
         if self.clearance < 0:
             raise ConfigError(f"maze.clearance must be 0 or more, got {self.clearance}")
 

@@ -58,12 +58,12 @@ class CourseConfig:
     )
 
     def __post_init__(self) -> None:
-        check_fields(self, "course")
         for name in ("start", "goal", "obstacles"):
             value = getattr(self, name)
             if isinstance(value, list):  # as read back from JSON or a --set
                 fixed = tuple(tuple(v) for v in value) if name == "obstacles" else tuple(value)
                 object.__setattr__(self, name, fixed)
+        check_fields(self, "course")
         require_positive("course", width=self.width, height=self.height, cell_size=self.cell_size)
         for name in ("start", "goal"):
             p = getattr(self, name)
@@ -123,9 +123,9 @@ class SplitConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, "split")
-        if not isinstance(self.steps, int) or self.steps < 1:
+        if self.steps < 1:
             raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
-        if not isinstance(self.settle, int) or self.settle < 1:
+        if self.settle < 1:
             raise ConfigError(f"split.settle must be a whole number >= 1, got {self.settle}")
 
 
