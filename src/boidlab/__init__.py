@@ -32,6 +32,9 @@ _API = (
 
 __all__ = ["__version__", *_API]
 
+# boidlab's Gymnasium environments are there for gymnasium.make after `import boidlab`.
+importlib.import_module("boidlab.envs")
+
 
 def __getattr__(name: str) -> Any:
     """The API's names, imported when first used (``import boidlab`` stays light)."""

@@ -1,32 +1,73 @@
 """Standard environment APIs: Gymnasium and PettingZoo.
 
-Importing this module registers ``boidlab/FollowLeader-v0`` and
-``boidlab/MazeFollow-v0`` with Gymnasium; the flock is the PettingZoo
-``boidlab.envs.flock_v0.parallel_env``. :func:`q_learn_env` trains boidlab's
-own linear Q-learner through a Gymnasium environment and gets, from the same
-seed, the same weights as ``boidlab train``; :func:`q_learn_parallel_env` does
-the same for the flock, one policy shared by every agent.
+``import boidlab`` registers ``boidlab/FollowLeader-v0`` and ``boidlab/MazeFollow-v0``
+with Gymnasium (this module does it, and imports nothing else of boidlab's); the flock is
+the PettingZoo ``boidlab.envs.flock_v0.parallel_env``. :func:`q_learn_env` trains
+boidlab's own linear Q-learner through a Gymnasium environment and gets, from the same
+seed, the same weights as ``boidlab train``; :func:`q_learn_parallel_env` does the same
+for the flock, one policy shared by every agent. docs/envs.md has the details.
 """
 
 from __future__ import annotations
 
-import gymnasium as gym
-
-from boidlab.envs.training import q_learn_env, q_learn_parallel_env
+import importlib
+from typing import Any
 
 ENV_IDS = ("boidlab/FollowLeader-v0", "boidlab/MazeFollow-v0")
 
+EPISODE_STEPS = {"boidlab/FollowLeader-v0": 400, "boidlab/MazeFollow-v0": 1200}
+"""Each environment's registered ``max_episode_steps``: its training episode's length."""
 
-def _register() -> None:
-    entry = {
-        "boidlab/FollowLeader-v0": "boidlab.envs.follow:FollowLeaderEnv",
-        "boidlab/MazeFollow-v0": "boidlab.envs.follow:MazeFollowEnv",
-    }
-    for env_id, entry_point in entry.items():
+MONITOR_KEYS = {
+    "boidlab/FollowLeader-v0": (
+        "good_follows",
+        "ideal_distance",
+        "crashes",
+        "alignment",
+        "alignment_circular",
+    ),
+    "boidlab/MazeFollow-v0": ("wall_touches", "ideal_distance", "lost_leader"),
+}
+"""The episode summary's keys in each environment's last ``info`` of an episode, for
+``stable_baselines3.common.monitor.Monitor(env, info_keywords=MONITOR_KEYS[env_id])``."""
+
+_ENTRY_POINTS = {
+    "boidlab/FollowLeader-v0": "boidlab.envs.follow:FollowLeaderEnv",
+    "boidlab/MazeFollow-v0": "boidlab.envs.follow:MazeFollowEnv",
+}
+
+
+def register() -> None:
+    """Register boidlab's Gymnasium environments (once; ``import boidlab`` calls it)."""
+    import gymnasium as gym
+
+    for env_id, entry_point in _ENTRY_POINTS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, disable_env_checker=True)
+            gym.register(
+                id=env_id,
+                entry_point=entry_point,
+                max_episode_steps=EPISODE_STEPS[env_id],
+                disable_env_checker=True,
+            )
 
 
-_register()
+register()
 
-__all__ = ["ENV_IDS", "q_learn_env", "q_learn_parallel_env"]
+_LAZY = {"q_learn_env": "boidlab.envs.training", "q_learn_parallel_env": "boidlab.envs.training"}
+
+
+def __getattr__(name: str) -> Any:
+    """The learners, imported when first used (registering stays light)."""
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'boidlab.envs' has no attribute {name!r}")
+
+
+__all__ = [
+    "ENV_IDS",
+    "EPISODE_STEPS",
+    "MONITOR_KEYS",
+    "q_learn_env",
+    "q_learn_parallel_env",
+    "register",
+]

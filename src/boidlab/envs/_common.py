@@ -1,26 +1,127 @@
 """What the Gymnasium and PettingZoo environments share: external control of
-some birds of a :class:`~boidlab.sim.episode.Simulation`, local sensing,
-seeding and rendering."""
+some birds of a :class:`~boidlab.sim.episode.Simulation`, local sensing in bounded
+boxes, seeding (training or evaluation episodes), an episode's metrics and rendering."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import importlib.util
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.actions import N_ACTIONS, decode
+from boidlab.core.batch import FlockBatch
 from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import heading_vectors
+from boidlab.core.maze import Maze
+from boidlab.core.world import WorldConfig
 from boidlab.features.base import Snapshot
-from boidlab.policies.base import Controls, Policy
+from boidlab.policies.base import BatchTeam, Controls, Policy
+from boidlab.sim.episode import Episode
 from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, Streams, episode_stream
+from boidlab.tasks.spec import TaskSpec
 
 RENDER_MODES = ("human", "rgb_array")
 RENDER_FPS = 30
 FRAME_SIZE = (640, 480)
+
+SENSE_RANGE = 20.0
+"""How far, in crash radii, a relative position is reported: a bird farther away is
+reported at this distance in its true direction (observations stay in their box)."""
+
+PURPOSES = {"train": Purpose.TRAIN, "eval": Purpose.EVAL}
+RESET_OPTIONS = ("purpose",)
+
+
+def check_purpose(purpose: str) -> Purpose:
+    """``'train'`` or ``'eval'`` as a :class:`Purpose`, or one clear error."""
+    if purpose not in PURPOSES:
+        raise BoidlabError(f"purpose must be 'train' or 'eval', got {purpose!r}")
+    return PURPOSES[purpose]
+
+
+def check_reset_options(
+    options: Mapping[str, Any] | None, ignored: tuple[str, ...] = ()
+) -> Purpose | None:
+    """The purpose a ``reset(options=...)`` asks for (None: as before); an option it does
+    not know is one clear error naming the ones it does. ``ignored``: names let through
+    (PettingZoo's API tests probe ``reset`` with ``options={"options": 1}``)."""
+    if options is None:
+        return None
+    if not isinstance(options, Mapping):
+        raise BoidlabError(f"reset options must be a dict, got {options!r}")
+    unknown = [k for k in options if k not in RESET_OPTIONS and k not in ignored]
+    if unknown:
+        raise BoidlabError(
+            f"reset has no option {unknown[0]!r} (its options: {', '.join(RESET_OPTIONS)})"
+        )
+    return check_purpose(options["purpose"]) if "purpose" in options else None
+
+
+def check_length(name: str, value: Any) -> int | None:
+    """An episode length argument: None or a whole number above 0."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+        raise BoidlabError(f"{name} must be a whole number above 0, got {value!r}")
+    return int(value)
+
+
+def capped(vectors: NDArray[np.float64], reach: float = SENSE_RANGE) -> NDArray[np.float64]:
+    """Vectors (..., 2) no longer than ``reach``, each in its own direction."""
+    norm = np.sqrt((vectors * vectors).sum(-1, keepdims=True))
+    scale = np.where(norm > reach, reach / np.maximum(norm, 1e-300), 1.0)
+    return vectors * scale
+
+
+def box(low: Sequence[float], high: Sequence[float]) -> Any:
+    """A float32 Box with these bounds."""
+    from gymnasium import spaces
+
+    return spaces.Box(
+        np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32), dtype=np.float32
+    )
+
+
+def relative_bounds(speed: float) -> tuple[list[float], list[float]]:
+    """Bounds of [relative position (2, crash radii), relative velocity (2)]."""
+    return [-SENSE_RANGE] * 2 + [-2 * speed] * 2, [SENSE_RANGE] * 2 + [2 * speed] * 2
+
+
+def in_box(values: NDArray[np.floating], space: Any) -> NDArray[np.float32]:
+    """``values`` as float32 inside ``space``'s bounds (rounding to float32 can step a
+    value just past a bound; nothing else does)."""
+    return np.clip(values.astype(np.float32), space.low, space.high)
+
+
+class Scorer:
+    """An episode's metrics as it goes: each step's (``task.step_metrics``) and, at its
+    end, the summary ``boidlab eval`` prints for the same episode (``spec.summarize``)."""
+
+    def __init__(self, spec: TaskSpec, config: Any, options: Mapping[str, Any]) -> None:
+        self.spec, self.config, self.options = spec, config, dict(options)
+        self.values: dict[str, list[float]] = {}
+        self.rewards: list[float] = []
+
+    def add(self, metrics: Mapping[str, float], reward: float) -> None:
+        for name, value in metrics.items():
+            self.values.setdefault(name, []).append(value)
+        self.rewards.append(reward)
+
+    def summary(self, sim: Simulation) -> dict[str, float]:
+        rewards = np.array(self.rewards)
+        episode = Episode(
+            float(np.sum(rewards)),
+            {k: np.array(v) for k, v in self.values.items()},
+            sim.state,
+            rewards=rewards,
+            team_rewards=rewards[:, None],
+        )
+        return self.spec.summarize(self.config, episode, self.options)
 
 
 class ExternalPolicy(Policy):
@@ -38,6 +139,46 @@ class ExternalPolicy(Policy):
 
     def observe(self, rewards: NDArray[np.float64]) -> None:
         self.rewards = np.asarray(rewards, dtype=np.float64)
+
+    @classmethod
+    def batched(
+        cls,
+        policies: Sequence[Policy],
+        birds: NDArray[np.intp],
+        roles: NDArray[np.int8],
+        maze: Maze | None,
+    ) -> BatchTeam:
+        """The callers' birds of every world: their actions decoded, no snapshot made."""
+        return ExternalTeam(birds, [p for p in policies if isinstance(p, ExternalPolicy)])
+
+
+@dataclass
+class ExternalTeam:
+    """:class:`ExternalPolicy`'s batched form: each world's actions, as given."""
+
+    birds: NDArray[np.intp]
+    policies: list[ExternalPolicy]
+    learning: bool = True  # its callers take every reward
+
+    def controls(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        rngs: Sequence[np.random.Generator],
+        world: WorldConfig,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        b, m = batch.shape[0], self.birds.shape[0]
+        turns, speed_changes = np.empty((b, m)), np.empty((b, m))
+        for w, p in enumerate(self.policies):
+            turns[w], speed_changes[w] = decode(p.actions)
+        return turns, speed_changes
+
+    def observe(self, rewards: NDArray[np.float64]) -> None:
+        for p, r in zip(self.policies, rewards, strict=True):
+            p.observe(r)
+
+    def finish(self, batch: FlockBatch, predicted: NDArray[np.float64], world: WorldConfig) -> None:
+        """Nothing to close: the caller learns."""
 
 
 def check_actions(actions: Sequence[Any]) -> NDArray[np.intp]:
@@ -57,7 +198,8 @@ def check_actions(actions: Sequence[Any]) -> NDArray[np.intp]:
 class EpisodeSeeds:
     """Streams per episode: ``reset(seed=s)`` starts episode 0 of root ``s``, and
     each ``reset()`` after it the next episode, exactly as boidlab's own training
-    loop numbers them (``episode_streams(s, TRAIN, n)``)."""
+    loop numbers them (``episode_streams(s, TRAIN, n)``). With ``Purpose.EVAL`` episode
+    0 of root ``s`` is ``boidlab eval --seed s``'s run."""
 
     def __init__(self, purpose: Purpose = Purpose.TRAIN) -> None:
         self.purpose = purpose
@@ -76,15 +218,37 @@ class EpisodeSeeds:
 
 def local(vectors: NDArray[np.float64], headings: NDArray[np.float64]) -> NDArray[np.float64]:
     """World vectors (..., 2) in each bird's frame: (ahead, to its right)."""
-    fwd = heading_vectors(headings)
-    right = heading_vectors(np.asarray(headings) + 90.0)
-    return np.stack([(vectors * fwd).sum(-1), (vectors * right).sum(-1)], axis=-1)
+    return Frame(headings).local(vectors)
+
+
+class Frame:
+    """The frames of birds with these headings (M,) (or one), made once for many vectors."""
+
+    def __init__(self, headings: NDArray[np.float64] | float) -> None:
+        self.ahead = heading_vectors(headings)
+        self.right = heading_vectors(np.asarray(headings) + 90.0)
+
+    def local(self, vectors: NDArray[np.float64], axis: int | None = None) -> NDArray[np.float64]:
+        """World vectors (M, 2) (or (M, K, 2) with ``axis=1``: K of each bird's) in each
+        bird's frame: (ahead, to its right)."""
+        ahead, right = self.ahead, self.right
+        if axis is not None:
+            ahead, right = np.expand_dims(ahead, axis), np.expand_dims(right, axis)
+        out = np.empty(np.broadcast_shapes(vectors.shape, ahead.shape))
+        out[..., 0] = vectors[..., 0] * ahead[..., 0] + vectors[..., 1] * ahead[..., 1]
+        out[..., 1] = vectors[..., 0] * right[..., 0] + vectors[..., 1] * right[..., 1]
+        return out
 
 
 def check_render_mode(render_mode: str | None) -> str | None:
+    """A render mode the environments draw, with pygame-ce there to draw it."""
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise BoidlabError(
             f"render_mode must be one of {', '.join(RENDER_MODES)} or None, got {render_mode!r}"
+        )
+    if render_mode is not None and importlib.util.find_spec("pygame") is None:
+        raise BoidlabError(
+            f"render_mode {render_mode!r} needs pygame-ce: pip install 'boidlab[viewer]'"
         )
     return render_mode
 

@@ -12,22 +12,33 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from boidlab.core.actions import N_ACTIONS
+from boidlab.core.errors import BoidlabError
 from boidlab.core.neighbours import nearest_others
 from boidlab.core.overrides import apply_overrides
 from boidlab.envs._common import (
     RENDER_FPS,
     RENDER_MODES,
+    SENSE_RANGE,
     EpisodeSeeds,
     ExternalPolicy,
+    Frame,
     Renderer,
+    Scorer,
+    box,
+    capped,
     check_actions,
+    check_length,
+    check_purpose,
     check_render_mode,
-    local,
+    check_reset_options,
+    in_box,
+    relative_bounds,
 )
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
 from boidlab.sim.loop import Simulation
+from boidlab.sim.seeding import Purpose
 
 N_OBSERVATIONS = 11
 
@@ -47,19 +58,35 @@ class FlockParallelEnv(ParallelEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (11,), float32)`` per agent, in the bird's own frame
-    (ahead, to its right), distances in units of the crash radius: the leader's
-    relative position (2) and velocity (2), the centroid of the other birds (2),
-    the two nearest other birds (4; zeros where the flock has fewer), and the
-    bird's speed (1). ``infos[agent]["features"]``: the ``flock-v1`` features
-    (91, F) of every action.
+    ``Box((11,), float32)`` per agent, bounded, in the bird's own frame (ahead, to its
+    right), distances in crash radii and within 20 of them (a bird farther away is
+    reported at 20 in its direction): the leader's relative position (2) and velocity
+    (2), the centroid of the other birds (2), the two nearest other birds (4; zeros
+    where the flock has fewer), and the bird's speed (1).
+
+    ``state()``: the whole flock for a centralized critic, ``state_space`` ``Box((4 n,),
+    float32)``: each bird's position relative to the leader in crash radii (within 20)
+    and its velocity, in the world's frame, leader first.
 
     ## Rewards
 
-    The flock reward of Section 4.2.3 with boidlab's defaults: -20 for one
-    bird inside the too-close radius, -40 for two or more (which then replace
-    the other terms); otherwise +2 for a step toward the others' centroid and
-    +5 for a step closer to the leader, else -1.
+    ``reward.kind=paper`` (default): the flock reward of Section 4.2.3 with boidlab's
+    defaults: -20 for one bird inside the too-close radius, -40 for two or more (which
+    then replace the other terms); otherwise +2 for a step toward the others' centroid
+    and +5 for a step closer to the leader, else -1. A learner trained on it scatters
+    (docs/envs.md). ``reward.kind=cohesive``: +1 for a step ending uncrowded within 80 of
+    the others' centroid and 150 of the leader, -2 for one too close to another bird,
+    and potential-based shaping toward those radii.
+
+    ## Info
+
+    Each agent's ``info`` after every step: ``step``; its ``distance`` to the leader,
+    ``nearest`` other bird's distance and ``crash`` (one closer than the crash radius);
+    ``metrics``, the flock's per-step metrics (cohesion, separation, alignment, ...),
+    one dict shared by all agents. When the episode is truncated every agent's ``info``
+    also holds the episode's summary as ``boidlab eval flock`` prints it, under
+    ``episode_metrics`` and as top-level keys. ``infos[agent]["features"]`` (the
+    ``flock-v1`` features of all 91 actions) only with ``info_features=True``.
 
     ## Starting State
 
@@ -68,13 +95,17 @@ class FlockParallelEnv(ParallelEnv):
 
     ## Episode End
 
-    No terminal state; every agent is truncated after ``max_steps`` steps.
+    No terminal state; every agent is truncated after ``max_cycles`` steps (default
+    400, the training episode; 5000, ``boidlab eval``'s run, in evaluation).
 
     ## Arguments
 
-    ``parallel_env(n_birds=16, render_mode=None, max_steps=400, settings=())``:
-    ``n_birds`` counts the leader; ``settings`` are ``NAME=VALUE`` strings for
-    any field of ``FlockConfig``.
+    ``parallel_env(n_birds=16, render_mode=None, max_cycles=None, settings=(),
+    purpose="train", info_features=False)``: ``n_birds`` counts the leader;
+    ``max_steps`` is another name of ``max_cycles``; ``settings`` are ``NAME=VALUE``
+    strings for any field of ``FlockConfig``; ``purpose="eval"`` (or ``reset(seed=s,
+    options={"purpose": "eval"})``): episode 0 of seed ``s`` is ``boidlab eval flock
+    --size n_birds --seed s``'s run.
 
     ## Version History
 
@@ -92,31 +123,68 @@ class FlockParallelEnv(ParallelEnv):
         self,
         n_birds: int = 16,
         render_mode: str | None = None,
-        max_steps: int = 400,
+        max_cycles: int | None = None,
         settings: Sequence[str] = (),
+        purpose: str = "train",
+        info_features: bool = False,
+        max_steps: int | None = None,
     ) -> None:
-        from boidlab.tasks.flock import FlockConfig, check_size
+        from boidlab.tasks.flock import SPEC, FlockConfig, check_size
 
         check_size(n_birds)
-        if int(max_steps) <= 0:
-            raise ValueError(f"max_steps must be a whole number above 0, got {max_steps!r}")
+        max_cycles = check_length("max_cycles", max_cycles)
+        max_steps = check_length("max_steps", max_steps)
+        if max_cycles is not None and max_steps is not None and max_cycles != max_steps:
+            raise BoidlabError(
+                f"max_steps is another name of max_cycles; got {max_steps} and {max_cycles}"
+            )
         self.config = apply_overrides(FlockConfig(), settings, "settings")
-        self.n_birds = n_birds
-        self.max_steps = int(max_steps)
+        self.n_birds = int(n_birds)
+        self.max_cycles = max_cycles if max_cycles is not None else max_steps
         self.render_mode = check_render_mode(render_mode)
+        self.info_features = bool(info_features)
+        self._purpose = check_purpose(purpose)
+        self.spec_ = SPEC
         self.possible_agents = [f"bird_{i}" for i in range(1, n_birds)]
         self.agents: list[str] = []
         self.feature_set = get_feature_set(self.config.features)
         self._birds = np.arange(1, n_birds)
-        self._seeds = EpisodeSeeds()
+        self._seeds = EpisodeSeeds(self._purpose)
         self._pilot = ExternalPolicy()
         self._sim: Simulation | None = None
+        self._scorer = Scorer(SPEC, self.config, {"size": self.n_birds})
         self._renderer: Renderer | None = None
         self.np_random = np.random.default_rng()
+        world = self.config.world
+        top = max(float(world.max_speed), float(self.config.leader.speed))
+        low, high = relative_bounds(top)
+        near = [-SENSE_RANGE] * 6
+        self._observation_space = box(
+            [*low, *near, 0.0], [*high, *(-x for x in near), world.max_speed]
+        )
+        per_bird = [-SENSE_RANGE, -SENSE_RANGE, -top, -top]
+        self.state_space = box(per_bird * self.n_birds, [-x for x in per_bird] * self.n_birds)
 
-    @functools.cache  # noqa: B019 - one space per agent, kept for seeding
+    @property
+    def max_steps(self) -> int:
+        """Another name of :attr:`episode_steps`."""
+        return self.episode_steps
+
+    @property
+    def purpose(self) -> str:
+        """'train' or 'eval': which of boidlab's episode streams reset draws from."""
+        return "eval" if self._purpose == Purpose.EVAL else "train"
+
+    @property
+    def episode_steps(self) -> int:
+        """The length of an episode now: ``max_cycles``, else the training episode's
+        length or, in evaluation, ``boidlab eval``'s."""
+        if self.max_cycles is not None:
+            return self.max_cycles
+        return 400 if self._purpose == Purpose.TRAIN else int(self.spec_.eval_steps)
+
     def observation_space(self, agent: str) -> spaces.Box:
-        return spaces.Box(-np.inf, np.inf, shape=(N_OBSERVATIONS,), dtype=np.float32)
+        return self._observation_space
 
     @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
@@ -127,13 +195,20 @@ class FlockParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
         from boidlab.tasks.flock import flock_setup
 
+        purpose = check_reset_options(options, ignored=("options",))
+        if purpose is not None:
+            self._purpose = self._seeds.purpose = purpose
         streams = self._seeds.next(seed)
         self.np_random = streams.policy
-        self._sim = Simulation(flock_setup(self.config, self._pilot, self.n_birds, streams))
+        self._sim = Simulation(
+            flock_setup(self.config, self._pilot, self.n_birds, streams), batched=True
+        )
+        self._scorer = Scorer(self.spec_, self.config, {"size": self.n_birds})
         self.agents = list(self.possible_agents)
         if self.render_mode == "human":
             self.render()
-        return self._observations(), self._infos()
+        observations, near = self._observations()
+        return observations, self._infos({}, near)
 
     def step(
         self, actions: dict[str, int]
@@ -145,15 +220,22 @@ class FlockParallelEnv(ParallelEnv):
         dict[str, dict[str, Any]],
     ]:
         if self._sim is None or not self.agents:
-            raise RuntimeError("call reset() before step()")
+            raise BoidlabError("call reset() before step()")
         missing = [a for a in self.agents if a not in actions]
         if missing:
-            raise ValueError(f"no action for {', '.join(missing)}")
+            raise BoidlabError(f"no action for {', '.join(missing)}")
         self._pilot.actions = check_actions([actions[a] for a in self.agents])
-        self._sim.step(metrics=False)
+        _, metrics = self._sim.step(metrics=True)
         rewards = {a: float(r) for a, r in zip(self.agents, self._pilot.rewards, strict=True)}
-        done = self._sim.t >= self.max_steps
-        observations, infos = self._observations(), self._infos()
+        self._scorer.add(metrics, float(self._pilot.rewards.sum()))
+        done = self._sim.t >= self.episode_steps
+        observations, near = self._observations()
+        infos = self._infos(metrics, near)
+        if done:
+            summary = self._scorer.summary(self._sim)
+            for info in infos.values():
+                info["episode_metrics"] = summary
+                info.update(summary)
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         if done:
@@ -161,6 +243,16 @@ class FlockParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> NDArray[np.float32]:
+        """The whole flock now, in :attr:`state_space`."""
+        if self._sim is None:
+            raise BoidlabError("call reset() before state()")
+        state = self._sim.state
+        r = self._sim.setup.world.crash_radius
+        rel = capped((state.positions - state.positions[0]) / r)
+        values = np.concatenate([rel, state.velocities], axis=1).ravel()
+        return in_box(values, self.state_space)
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None or self._sim is None:
@@ -174,33 +266,56 @@ class FlockParallelEnv(ParallelEnv):
             self._renderer.close()
             self._renderer = None
 
-    def _observations(self) -> dict[str, NDArray[np.float32]]:
+    def _observations(
+        self,
+    ) -> tuple[dict[str, NDArray[np.float32]], NDArray[np.float64]]:
+        """Every agent's observation, and its nearest other bird's distance (M,)."""
         assert self._sim is not None
         state = self._sim.state
         birds = self._birds
         r = self._sim.setup.world.crash_radius
-        pos, head = state.positions[birds], state.headings[birds]
+        pos = state.positions[birds]
+        frame = Frame(state.headings[birds])
         vel = state.velocities
-        leader = local(state.positions[0] - pos, head) / r
-        dv = local(vel[0] - vel[birds], head)
-        centre = local(centroids_of_others(state.positions, birds) - pos, head) / r
-        _, idx = nearest_others(pos, state.positions, birds, k=2)
-        near = []
-        for k in range(2):
-            j = idx[:, k]
-            has = j >= 0
-            rel = local(state.positions[np.where(has, j, birds)] - pos, head) / r
-            near.append(np.where(has[:, None], rel, 0.0))
-        obs = np.concatenate([leader, dv, centre, *near, state.speeds[birds, None]], axis=1)
-        obs = obs.astype(np.float32)
-        return {f"bird_{b}": obs[k] for k, b in enumerate(birds)}
+        leader = capped(frame.local(state.positions[0] - pos) / r)
+        dv = frame.local(vel[0] - vel[birds])
+        centre = capped(frame.local(centroids_of_others(state.positions, birds) - pos) / r)
+        dist, idx = nearest_others(pos, state.positions, birds, k=2)
+        has = idx >= 0  # (M, 2)
+        rel = state.positions[np.where(has, idx, birds[:, None])] - pos[:, None, :]
+        near = np.where(has[..., None], capped(frame.local(rel, axis=1) / r), 0.0)
+        obs = np.concatenate(
+            [leader, dv, centre, near.reshape(-1, 4), state.speeds[birds, None]], axis=1
+        )
+        obs = in_box(obs, self._observation_space)
+        nearest = np.where(idx[:, 0] >= 0, dist[:, 0], np.inf)
+        return {f"bird_{b}": obs[k] for k, b in enumerate(birds)}, nearest
 
-    def _infos(self) -> dict[str, dict[str, Any]]:
+    def _infos(
+        self, metrics: dict[str, float], nearest: NDArray[np.float64]
+    ) -> dict[str, dict[str, Any]]:
         assert self._sim is not None
         sim = self._sim
-        snapshot = Snapshot.of(sim.state, sim.setup.world, sim.setup.maze)
-        phi = self.feature_set(snapshot, self._birds)
-        return {f"bird_{b}": {"features": phi[k], "step": sim.t} for k, b in enumerate(self._birds)}
+        state = sim.state
+        birds = self._birds
+        to_leader = np.hypot(*(state.positions[birds] - state.positions[0]).T)
+        crash = nearest < sim.setup.world.crash_radius
+        infos = {
+            f"bird_{b}": {
+                "step": sim.t,
+                "distance": float(to_leader[k]),
+                "nearest": float(nearest[k]),
+                "crash": bool(crash[k]),
+                "metrics": metrics,
+            }
+            for k, b in enumerate(birds)
+        }
+        if self.info_features:
+            snapshot = Snapshot.of(state, sim.setup.world, sim.setup.maze)
+            phi = self.feature_set(snapshot, birds)
+            for k, b in enumerate(birds):
+                infos[f"bird_{b}"]["features"] = phi[k]
+        return infos
 
 
 def parallel_env(**kwargs: Any) -> FlockParallelEnv:

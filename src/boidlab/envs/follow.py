@@ -12,6 +12,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from boidlab.core.actions import N_ACTIONS
+from boidlab.core.errors import BoidlabError
 from boidlab.core.overrides import apply_overrides
 from boidlab.envs._common import (
     RENDER_FPS,
@@ -19,16 +20,24 @@ from boidlab.envs._common import (
     EpisodeSeeds,
     ExternalPolicy,
     Renderer,
+    Scorer,
+    box,
+    capped,
     check_actions,
+    check_length,
+    check_purpose,
     check_render_mode,
+    check_reset_options,
+    in_box,
     local,
+    relative_bounds,
 )
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.maze import WALL_REACH
 from boidlab.sim.episode import Setup
 from boidlab.sim.loop import Simulation
-from boidlab.sim.seeding import Streams
+from boidlab.sim.seeding import Purpose, Streams
 
 LEADER, LEARNER = 0, 1
 
@@ -41,25 +50,56 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
         "render_fps": RENDER_FPS,
     }
     title = "boidlab"
+    task = ""
 
-    def __init__(self, config: Any, render_mode: str | None, max_steps: int | None) -> None:
+    def __init__(
+        self,
+        config: Any,
+        render_mode: str | None,
+        max_steps: int | None,
+        purpose: str,
+        info_features: bool,
+        options: dict[str, Any],
+    ) -> None:
+        from boidlab.tasks.registry import TASKS
+
         self.config = config
         self.render_mode = check_render_mode(render_mode)
-        self.max_steps = int(max_steps if max_steps is not None else config.steps)
-        if self.max_steps <= 0:
-            raise ValueError(f"max_steps must be a whole number above 0, got {max_steps!r}")
+        self.max_steps = check_length("max_steps", max_steps)
+        self.info_features = bool(info_features)
+        self.spec_ = TASKS[self.task]
+        self._purpose = check_purpose(purpose)
         self.feature_set = get_feature_set(config.features)
         self.action_space = spaces.Discrete(N_ACTIONS)
-        n = self._n_observations()
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
-        self._seeds = EpisodeSeeds()
+        low, high = self._bounds()
+        self.observation_space = box(low, high)
+        self._seeds = EpisodeSeeds(self._purpose)
         self._pilot = ExternalPolicy()
         self._sim: Simulation | None = None
+        self._scorer = Scorer(self.spec_, config, options)
+        self._options = options
         self._renderer: Renderer | None = None
 
+    @property
+    def purpose(self) -> str:
+        """'train' or 'eval': which of boidlab's episode streams reset draws from."""
+        return "eval" if self._purpose == Purpose.EVAL else "train"
+
+    @property
+    def episode_steps(self) -> int:
+        """The length of an episode now: ``max_steps``, else the training episode's length
+        or, in evaluation, ``boidlab eval``'s."""
+        if self.max_steps is not None:
+            return self.max_steps
+        return int(self.config.steps if self._purpose == Purpose.TRAIN else self.spec_.eval_steps)
+
     # What subclasses provide.
-    def _n_observations(self) -> int:
-        return 5
+    def _bounds(self) -> tuple[list[float], list[float]]:
+        low, high = relative_bounds(self._top_speed())
+        return [*low, 0.0], [*high, self.config.world.max_speed]
+
+    def _top_speed(self) -> float:
+        return max(float(self.config.world.max_speed), float(self.config.leader.speed))
 
     def _setup(self, streams: Streams) -> Setup:
         raise NotImplementedError
@@ -71,26 +111,36 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        purpose = check_reset_options(options)
         super().reset(seed=seed)
+        if purpose is not None and purpose != self._purpose:
+            self._purpose = self._seeds.purpose = purpose
         streams = self._seeds.next(seed)
         # The learner's own draws (exploration) share the episode's policy stream,
         # as in boidlab's training loop: env.unwrapped.np_random.
         self._np_random = streams.policy
-        self._sim = Simulation(self._setup(streams))
+        self._sim = Simulation(self._setup(streams), batched=True)
+        self._scorer = Scorer(self.spec_, self.config, self._options)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), self._info()
+        return self._observation(), self._info({})
 
     def step(self, action: int) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         if self._sim is None:
-            raise RuntimeError("call reset() before step()")
+            raise BoidlabError("call reset() before step()")
         self._pilot.actions = check_actions([action])
-        self._sim.step(metrics=False)
+        _, metrics = self._sim.step(metrics=True)
         reward = float(self._pilot.rewards[0])
-        truncated = self._sim.t >= self.max_steps
+        self._scorer.add(metrics, reward)
+        truncated = self._sim.t >= self.episode_steps
         if self.render_mode == "human":
             self.render()
-        return self._observation(), reward, False, truncated, self._info()
+        info = self._info(metrics)
+        if truncated:
+            summary = self._scorer.summary(self._sim)
+            info["episode_metrics"] = summary
+            info.update(summary)  # where SB3's Monitor(info_keywords=...) reads them
+        return self._observation(), reward, False, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None or self._sim is None:
@@ -110,18 +160,39 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
         state = self._sim.state
         r = self._sim.setup.world.crash_radius
         heading = state.headings[LEARNER]
-        rel = local(state.positions[LEADER] - state.positions[LEARNER], heading) / r
+        rel = capped(local(state.positions[LEADER] - state.positions[LEARNER], heading) / r)
         vel = state.velocities
         dv = local(vel[LEADER] - vel[LEARNER], heading)
         obs = [*rel, *dv, state.speeds[LEARNER], *self._extra(self._sim)]
-        return np.asarray(obs, dtype=np.float32)
+        return in_box(np.asarray(obs), self.observation_space)
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, metrics: dict[str, float]) -> dict[str, Any]:
         assert self._sim is not None
         sim = self._sim
-        snapshot = Snapshot.of(sim.state, sim.setup.world, sim.setup.maze)
-        phi = self.feature_set(snapshot, np.array([LEARNER]))[0]
-        return {"features": phi, "step": sim.t}
+        state = sim.state
+        distance = float(np.hypot(*(state.positions[LEARNER] - state.positions[LEADER])))
+        band = self.config.metrics
+        info: dict[str, Any] = {
+            "step": sim.t,
+            "distance": distance,
+            "in_band": bool(band.in_band(np.array(distance))),
+            "crash": distance < band.crash_distance,
+            "metrics": metrics,
+        }
+        if self.info_features:
+            snapshot = Snapshot.of(state, sim.setup.world, sim.setup.maze)
+            info["features"] = self.feature_set(snapshot, np.array([LEARNER]))[0]
+        return info
+
+
+_COMMON_INFO = """``info`` after every step: ``step``; ``distance`` to the leader; ``in_band``
+    and ``crash`` by the follow metrics' distances; ``metrics``, the step's values of
+    every metric ``boidlab eval`` counts. When an episode is truncated ``info`` also
+    holds the episode's summary, as ``boidlab eval`` prints it, under
+    ``episode_metrics`` and as top-level keys (``Monitor(env,
+    info_keywords=("ideal_distance", "crashes"))`` logs them). ``info["features"]`` (the
+    learner's features of all 91 actions, what boidlab's linear Q-learner acts on) only
+    with ``info_features=True``: computing them costs more than the rest of the step."""
 
 
 class FollowLeaderEnv(_OneBirdEnv):
@@ -139,17 +210,21 @@ class FollowLeaderEnv(_OneBirdEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (5,), float32)``, local sensing in the bird's own frame
-    (ahead, to its right): the leader's position relative to the bird in units
-    of the crash radius (2), the leader's velocity relative to the bird's (2),
-    and the bird's speed (1). ``info["features"]`` holds the learner's feature
-    vectors (91, F) of every action (``follow-v2`` by default), which is what
-    boidlab's linear Q-learner acts on (:func:`boidlab.envs.q_learn_env`).
+    ``Box((5,), float32)``, bounded, in the bird's own frame (ahead, to its right): the
+    leader's position relative to the bird in crash radii (2; within 20 of them, a
+    leader farther away is reported at 20 in its direction), the leader's velocity
+    relative to the bird's (2; within twice the top speed) and the bird's speed (1).
 
     ## Rewards
 
-    The follow reward (docs/paper.md): -20 inside the crash radius of 30; otherwise
-    +5 for a step closer to the leader and -1 for one that is not.
+    ``reward.kind=paper`` (default, the paper's): -20 inside the crash radius of 30;
+    otherwise +5 for a step closer to the leader and -1 for one that is not. Standard RL
+    games it (docs/envs.md). ``reward.kind=band``: +1 for a step ending in the ideal band
+    [28, 40], -2 for one closer than 28, and potential-based shaping toward the band.
+
+    ## Info
+
+    INFO
 
     ## Starting State
 
@@ -158,15 +233,18 @@ class FollowLeaderEnv(_OneBirdEnv):
 
     ## Episode End
 
-    No terminal state; truncated after ``max_steps`` steps (default 400, the
-    training episode length).
+    No terminal state; truncated after ``max_steps`` steps (default: 400, the training
+    episode; 5000, ``boidlab eval``'s run, in evaluation). ``gymnasium.make`` adds a
+    ``TimeLimit`` at the registered 400: pass ``max_episode_steps`` for longer episodes.
 
     ## Arguments
 
-    ``gymnasium.make("boidlab/FollowLeader-v0", render_mode=None,
-    max_steps=None, settings=())``. ``settings``: ``NAME=VALUE`` strings for any
-    field of ``FollowConfig``, as ``--set`` on the command line (e.g.
-    ``"leader.path=circle"``).
+    ``gymnasium.make("boidlab/FollowLeader-v0", render_mode=None, max_steps=None,
+    settings=(), purpose="train", info_features=False)``. ``settings``: ``NAME=VALUE``
+    strings for any field of ``FollowConfig``, as ``--set`` on the command line (e.g.
+    ``"reward.kind=band"``). ``purpose="eval"`` (or ``reset(seed=s,
+    options={"purpose": "eval"})``): episode 0 of seed ``s`` is the run of ``boidlab
+    eval follow --seed s``.
 
     ## Version History
 
@@ -174,17 +252,20 @@ class FollowLeaderEnv(_OneBirdEnv):
     """
 
     title = "FollowLeader-v0"
+    task = "follow"
 
     def __init__(
         self,
         render_mode: str | None = None,
         max_steps: int | None = None,
         settings: Sequence[str] = (),
+        purpose: str = "train",
+        info_features: bool = False,
     ) -> None:
         from boidlab.tasks.follow import FollowConfig
 
         config = apply_overrides(FollowConfig(), settings, "settings")
-        super().__init__(config, render_mode, max_steps)
+        super().__init__(config, render_mode, max_steps, purpose, info_features, {})
 
     def _setup(self, streams: Streams) -> Setup:
         from boidlab.tasks.follow import follow_setup
@@ -205,10 +286,9 @@ class MazeFollowEnv(_OneBirdEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (8,), float32)``: the five values of FollowLeader-v0, then
-    the nearest wall point within 60 units in the bird's frame, in units of 60
-    (2; zeros when none is in reach), and 1 if a wall is in reach, else 0.
-    ``info["features"]``: the ``maze-v1+bias`` features (91, F).
+    ``Box((8,), float32)``, bounded: the five values of FollowLeader-v0, then the
+    nearest wall point within 60 units in the bird's frame, in units of 60 (2; zeros
+    when none is in reach), and 1 if a wall is in reach, else 0.
 
     ## Rewards
 
@@ -216,20 +296,26 @@ class MazeFollowEnv(_OneBirdEnv):
     inside the crash radius of the leader; -dist / 2 for a step away from it;
     +dist / 8 for a step closer or at the same distance.
 
+    ## Info
+
+    INFO ``wall_touch``: whether the bird's move was stopped by a wall.
+
     ## Starting State
 
     The leader at the maze's start cell ``S``; the bird 40 units behind it on
-    free ground.
+    free ground, in a direction the seed draws.
 
     ## Episode End
 
-    Truncated after ``max_steps`` steps (default 1200, the paper's trial).
+    Truncated after ``max_steps`` steps (default 1200, the paper's trial, in training
+    and in evaluation).
 
     ## Arguments
 
     ``gymnasium.make("boidlab/MazeFollow-v0", maze="train", render_mode=None,
-    max_steps=None, settings=())``. ``maze``: ``train``, ``test`` or a maze
-    file's path; ``settings``: ``NAME=VALUE`` strings for ``MazeConfig``.
+    max_steps=None, settings=(), purpose="train", info_features=False)``. ``maze``:
+    ``train``, ``test`` or a maze file's path; ``settings``: ``NAME=VALUE`` strings for
+    ``MazeConfig``; ``purpose``, as FollowLeader-v0 (``boidlab eval maze``).
 
     ## Version History
 
@@ -237,6 +323,7 @@ class MazeFollowEnv(_OneBirdEnv):
     """
 
     title = "MazeFollow-v0"
+    task = "maze"
 
     def __init__(
         self,
@@ -244,16 +331,20 @@ class MazeFollowEnv(_OneBirdEnv):
         render_mode: str | None = None,
         max_steps: int | None = None,
         settings: Sequence[str] = (),
+        purpose: str = "train",
+        info_features: bool = False,
     ) -> None:
         from boidlab.mazes import resolve_maze
         from boidlab.tasks.maze import MazeConfig
 
         self.maze = resolve_maze(maze)
         config = apply_overrides(MazeConfig(), settings, "settings")
-        super().__init__(config, render_mode, max_steps)
+        options = {"maze": self.maze}
+        super().__init__(config, render_mode, max_steps, purpose, info_features, options)
 
-    def _n_observations(self) -> int:
-        return 8
+    def _bounds(self) -> tuple[list[float], list[float]]:
+        low, high = super()._bounds()
+        return [*low, -1.0, -1.0, 0.0], [*high, 1.0, 1.0, 1.0]
 
     def _setup(self, streams: Streams) -> Setup:
         from boidlab.tasks.maze import maze_setup
@@ -268,3 +359,14 @@ class MazeFollowEnv(_OneBirdEnv):
             return [0.0, 0.0, 0.0]
         rel = local(near[0] - p, state.headings[LEARNER]) / WALL_REACH
         return [*rel, 1.0]
+
+    def _info(self, metrics: dict[str, float]) -> dict[str, Any]:
+        info = super()._info(metrics)
+        assert self._sim is not None
+        touched = self._sim.state.touched
+        info["wall_touch"] = bool(touched is not None and touched[LEARNER])
+        return info
+
+
+for _cls in (FollowLeaderEnv, MazeFollowEnv):
+    _cls.__doc__ = (_cls.__doc__ or "").replace("INFO", _COMMON_INFO)

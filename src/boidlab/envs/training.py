@@ -19,9 +19,11 @@ def q_learn_env(
     environment's own generator (``env.unwrapped.np_random``, the episode's
     policy stream), so that ``reset(seed=seed)`` followed by plain ``reset()``
     replays exactly the episodes of ``boidlab train``: same seed, same weights.
-    Returns the greedy policy and each episode's total reward.
+    Returns the greedy policy and each episode's total reward. It turns the
+    environment's ``info_features`` on: they are what the learner acts on.
     """
     base = env.unwrapped
+    base.info_features = True
     q = q or base.config.q
     policy = LinearQPolicy(base.feature_set, epsilon=q.epsilon, config=q, learning=True)
     totals = np.zeros(episodes)
@@ -51,8 +53,10 @@ def q_learn_parallel_env(
     The agents act on their ``infos[agent]["features"]`` and explore with the
     environment's generator, like :func:`q_learn_env`: the same seed gives the
     same weights as boidlab's own loop over a flock of the same size. Returns
-    the greedy policy and each episode's total reward over all agents.
+    the greedy policy and each episode's total reward over all agents (it turns the
+    environment's ``info_features`` on).
     """
+    env.info_features = True
     q = q or env.config.q
     policy = LinearQPolicy(env.feature_set, epsilon=q.epsilon, config=q, learning=True)
     totals = np.zeros(episodes)

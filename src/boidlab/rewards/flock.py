@@ -7,7 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import check_fields, doc, require_choice
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
+from boidlab.core.errors import ConfigError
+from boidlab.rewards.follow import band_gap
+
+FLOCK_REWARDS = ("paper", "cohesive")
 
 
 @dataclass(frozen=True)
@@ -18,6 +22,17 @@ class FlockReward:
     +5 for pressing toward the leader and -1 for backing away, which teaches
     the copies of a flock to crowd; ``combine='exclusive'`` (the default)
     lets a crash replace the other two terms, as the follow reward does.
+
+    Each step's +2 toward the centroid and +5 toward the leader are paid again after
+    any step back, so a learner gains by jittering, and the crash terms are avoided
+    best far from everyone: trained on it directly, a flock scatters.
+    ``kind='cohesive'`` pays the state instead: ``together`` for a step that ends with
+    no other bird too close and within ``together_radius`` of the others' centroid and
+    ``leader_radius`` of the leader, ``cohesive_crash`` for one too close to another
+    bird, and potential-based shaping ``shaping * (gap(before) - discount *
+    gap(after))`` on how far the bird lies outside those two radii. Loops earn nothing
+    (with ``discount`` 1) and a scattered bird earns nothing, so the best a learner can
+    do is to stay in the flock, near the leader, uncrowded (docs/envs.md).
     """
 
     crash_one: float = doc("Added when the bird ends the step within R of one other bird.", -20.0)
@@ -35,10 +50,42 @@ class FlockReward:
         "three add up, as Section 4.2.3 writes.",
         "exclusive",
     )
+    kind: str = doc(
+        "'paper': the terms above (Section 4.2.3); 'cohesive': pay being in the flock, "
+        "uncrowded, near the leader, with potential-based shaping (cannot be gamed by "
+        "scattering or jittering).",
+        "paper",
+    )
+    together: float = doc(
+        "'cohesive' reward: paid for a step ending uncrowded within both radii.", 1.0
+    )
+    cohesive_crash: float = doc(
+        "'cohesive' reward: added for a step ending too close to another bird.", -2.0
+    )
+    together_radius: float = doc(
+        "'cohesive' reward: the distance to the others' centroid that counts as in the flock.",
+        80.0,
+    )
+    leader_radius: float = doc(
+        "'cohesive' reward: the distance to the leader that counts as near it.", 150.0
+    )
+    shaping: float = doc(
+        "'cohesive' reward: reward per unit of distance gained toward the two radii.", 0.05
+    )
+    discount: float = doc(
+        "'cohesive' reward: the discount of the shaping potential (1: loops earn exactly 0).",
+        1.0,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "reward")
         require_choice("reward", "combine", self.combine, ("exclusive", "sum"))
+        require_choice("reward", "kind", self.kind, FLOCK_REWARDS)
+        require_positive(
+            "reward", together_radius=self.together_radius, leader_radius=self.leader_radius
+        )
+        if not 0.0 < self.discount <= 1.0:
+            raise ConfigError(f"reward.discount must be in (0, 1], got {self.discount!r}")
 
     def __call__(
         self,
@@ -50,9 +97,38 @@ class FlockReward:
     ) -> NDArray[np.float64]:
         """Rewards (M,) from each bird's number of crashes after the step (M,) and its
         distances to the centroid and to the leader before and after the step (M,)."""
+        if self.kind == "cohesive":
+            return self.cohesive_reward(
+                crashes, centroid_before, centroid_after, leader_before, leader_after
+            )
         crash = np.where(crashes >= 2, self.crash_many, np.where(crashes == 1, self.crash_one, 0.0))
         centre = np.where(centroid_after < centroid_before, self.centroid, 0.0)
         lead = np.where(leader_after < leader_before, self.closer, self.farther)
         if self.combine == "sum":
             return crash + centre + lead
         return np.where(crashes > 0, crash, centre + lead)
+
+    def cohesive_reward(
+        self,
+        crashes: NDArray[np.intp],
+        centroid_before: NDArray[np.float64],
+        centroid_after: NDArray[np.float64],
+        leader_before: NDArray[np.float64],
+        leader_after: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The ``cohesive`` reward (M,): together, crash and shaping terms, summed."""
+        c_after = np.asarray(centroid_after, dtype=np.float64)
+        l_after = np.asarray(leader_after, dtype=np.float64)
+        crowded = np.asarray(crashes) > 0
+
+        def gap(centroid: NDArray[np.float64], leader: NDArray[np.float64]) -> NDArray[np.float64]:
+            return band_gap(centroid, 0.0, self.together_radius) + band_gap(
+                leader, 0.0, self.leader_radius
+            )
+
+        shaped = self.shaping * (
+            gap(centroid_before, leader_before) - self.discount * gap(c_after, l_after)
+        )
+        inside = (c_after <= self.together_radius) & (l_after <= self.leader_radius)
+        paid = np.where(inside & ~crowded, self.together, 0.0)
+        return paid + np.where(crowded, self.cohesive_crash, 0.0) + shaped

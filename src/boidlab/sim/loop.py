@@ -255,11 +255,13 @@ class Simulation:
     policy acts on the world's snapshot, the task scores every team).
 
     ``state``: the world now; ``t``: the steps flown; ``setup``: what it started from.
+    ``batched``: fly it as a batch of one world (the policies' batched forms, the task's
+    batched scores: the same episode, bit for bit, with fewer calls a step).
     """
 
-    def __init__(self, setup: Setup) -> None:
+    def __init__(self, setup: Setup, *, batched: bool = False) -> None:
         self.setup = setup
-        self.flight = Flight([setup], batched=False)
+        self.flight = Flight([setup], batched=batched)
 
     @property
     def state(self) -> FlockState:

@@ -100,7 +100,9 @@ class FollowTask(TaskBase):
     ) -> NDArray[np.float64]:
         d_before = distances(before.positions[birds], before.positions[LEADER])
         d_after = distances(after.positions[birds], after.positions[LEADER])
-        return self.config.reward(d_before, d_after, self.config.world.crash_radius)
+        return self.config.reward(
+            d_before, d_after, self.config.world.crash_radius, self.config.metrics
+        )
 
     def step_metrics(self, before: FlockState, after: FlockState) -> dict[str, float]:
         followers = np.flatnonzero(after.roles != Role.LEADER)
@@ -126,7 +128,9 @@ class FollowTask(TaskBase):
         """:meth:`reward` (B, M) in every world, with its operations."""
         d_before = distances(before.positions[:, birds], before.positions[:, LEADER, None])
         d_after = distances(after.positions[:, birds], after.positions[:, LEADER, None])
-        return self.config.reward(d_before, d_after, self.config.world.crash_radius)
+        return self.config.reward(
+            d_before, d_after, self.config.world.crash_radius, self.config.metrics
+        )
 
     def metrics_batch(
         self,

@@ -165,9 +165,11 @@ def leader_path(config: MazeConfig, maze: Maze) -> WaypointPath:
 def start_state(
     config: MazeConfig, maze: Maze, path: WaypointPath, streams: Streams, role: Role
 ) -> FlockState:
-    """The leader at the start; the follower behind it, on free ground clear of the walls."""
+    """The leader at the start; the follower behind it, on free ground clear of the walls:
+    at the first of 64 directions drawn within 90 degrees of the leader's wake that is
+    clear (a continuous draw, so that every seed starts its own episode)."""
     leader_pos, leader_heading = path.start(streams.leader)
-    angles = leader_heading + 180.0 + streams.init.permutation(np.arange(-90, 91, 10))
+    angles = leader_heading + 180.0 + streams.init.uniform(-90.0, 90.0, size=64)
     spots = leader_pos + config.start_distance * heading_vectors(angles)
     clear = maze.wall_distance(spots, WALL_REACH) > WALL_RADIUS
     if not clear.any():
