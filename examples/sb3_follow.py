@@ -7,9 +7,9 @@ Trains PPO or DQN on the follow task with the paper's reward (``--reward paper``
 band reward (``--reward band``: pays the ideal band the metrics count), then flies the
 trained agent on the evaluation runs of ``boidlab eval follow`` (``purpose="eval"``: seed
 s is ``boidlab eval follow --seed s``), and boidlab flies the same runs with a random
-bird, its linear Q-learner (the shipped weights of ``boidlab train follow``, the paper's
-reward) and its rule-based follower; the follow metrics of each are printed side by
-side. Its figures are in docs/envs.md.
+bird, its linear Q-learner (the shipped weights of ``boidlab train follow``, paper
+reward; and one trained here on the band reward) and its rule-based follower; the follow
+metrics of each are printed side by side. Its figures are in docs/envs.md.
 """
 
 from __future__ import annotations
@@ -110,6 +110,9 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
     parser.add_argument("--eval-seeds", type=int, default=3, help="evaluation runs (3)")
     parser.add_argument("--eval-steps", type=int, default=EVAL_STEPS, help="steps a run (5000)")
     parser.add_argument("--rollout", type=int, default=2048, help="PPO n_steps per env (2048)")
+    parser.add_argument(
+        "--q-episodes", type=int, default=40, help="linear Q's training episodes, band reward"
+    )
     parser.add_argument("--no-baselines", action="store_true", help="skip random and linear Q")
     args = parser.parse_args(argv)
     seeds = list(range(args.eval_seeds))
@@ -129,6 +132,12 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, list[float]]]:
         common = {"seeds": seeds, "steps": args.eval_steps}
         rows["random"] = boidlab.evaluate("follow", "random", **common)
         rows["boidlab linear Q (paper reward)"] = boidlab.evaluate("follow", "q", **common)
+        banded = boidlab.train(
+            "follow", seed=args.seed, episodes=args.q_episodes, reward__kind="band"
+        )
+        rows["boidlab linear Q (band reward)"] = boidlab.evaluate(
+            "follow", "q", weights=banded.weights, **common
+        )
         rows["rule-based follower"] = boidlab.evaluate("follow", "rules", **common)
     print(f"boidlab eval follow, {len(seeds)} runs of {args.eval_steps} steps:")
     print(table(rows, args.eval_steps))

@@ -21,11 +21,11 @@ def _example(name):
 def test_sb3_follow_example(algo, capsys):
     pytest.importorskip("stable_baselines3")
     example = _example("sb3_follow")
-    args = ["--algo", algo, "--steps", "128", "--rollout", "32"]
+    args = ["--algo", algo, "--steps", "128", "--rollout", "32", "--q-episodes", "1"]
     rows = example.main([*args, "--eval-seeds", "1", "--eval-steps", "40"])
     out = capsys.readouterr().out
     assert f"SB3 {algo.upper()} (band reward)" in out and "boidlab linear Q" in out
-    assert len(rows) == 4
+    assert len(rows) == 5
     for scores in rows.values():
         assert 0 <= scores["ideal_distance"][0] <= 40
 

@@ -61,8 +61,8 @@ class FlockParallelEnv(ParallelEnv):
     ``Box((11,), float32)`` per agent, bounded, in the bird's own frame (ahead, to its
     right), distances in crash radii and within 20 of them (a bird farther away is
     reported at 20 in its direction): the leader's relative position (2) and velocity
-    (2), the centroid of the other birds (2), the two nearest other birds (4; zeros
-    where the flock has fewer), and the bird's speed (1).
+    (2), the centroid of the other birds (2), the two nearest other birds within 20
+    crash radii (4; zeros where there are fewer), and the bird's speed (1).
 
     ``state()``: the whole flock for a centralized critic, ``state_space`` ``Box((4 n,),
     float32)``: each bird's position relative to the leader in crash radii (within 20)
@@ -73,15 +73,17 @@ class FlockParallelEnv(ParallelEnv):
     ``reward.kind=paper`` (default): the flock reward of Section 4.2.3 with boidlab's
     defaults: -20 for one bird inside the too-close radius, -40 for two or more (which
     then replace the other terms); otherwise +2 for a step toward the others' centroid
-    and +5 for a step closer to the leader, else -1. A learner trained on it scatters
-    (docs/envs.md). ``reward.kind=cohesive``: +1 for a step ending uncrowded within 80 of
-    the others' centroid and 150 of the leader, -2 for one too close to another bird,
-    and potential-based shaping toward those radii.
+    and +5 for a step closer to the leader, else -1: a step back and forth earns +5 - 1
+    for no progress (docs/envs.md). ``reward.kind=cohesive``: +1 for a step ending
+    uncrowded within 80 of the others' centroid and 150 of the leader, -2 for one too
+    close to another bird, and potential-based shaping (0.05 a unit) on the distances to
+    the centroid and the leader.
 
     ## Info
 
     Each agent's ``info`` after every step: ``step``; its ``distance`` to the leader,
-    ``nearest`` other bird's distance and ``crash`` (one closer than the crash radius);
+    ``nearest`` other bird's distance (inf when none is within 20 crash radii) and
+    ``crash`` (one closer than the crash radius);
     ``metrics``, the flock's per-step metrics (cohesion, separation, alignment, ...),
     one dict shared by all agents. When the episode is truncated every agent's ``info``
     also holds the episode's summary as ``boidlab eval flock`` prints it, under
@@ -274,19 +276,25 @@ class FlockParallelEnv(ParallelEnv):
         state = self._sim.state
         birds = self._birds
         r = self._sim.setup.world.crash_radius
-        pos = state.positions[birds]
-        frame = Frame(state.headings[birds])
-        vel = state.velocities
-        leader = capped(frame.local(state.positions[0] - pos) / r)
-        dv = frame.local(vel[0] - vel[birds])
-        centre = capped(frame.local(centroids_of_others(state.positions, birds) - pos) / r)
-        dist, idx = nearest_others(pos, state.positions, birds, k=2)
+        everyone = state.positions
+        pos = everyone[birds]
+        dist, idx = nearest_others(pos, everyone, birds, k=2, radius=SENSE_RANGE * r)
         has = idx >= 0  # (M, 2)
-        rel = state.positions[np.where(has, idx, birds[:, None])] - pos[:, None, :]
-        near = np.where(has[..., None], capped(frame.local(rel, axis=1) / r), 0.0)
-        obs = np.concatenate(
-            [leader, dv, centre, near.reshape(-1, 4), state.speeds[birds, None]], axis=1
-        )
+        # The leader, the others' centroid and the two nearest, as seen from each bird.
+        seen = np.empty((birds.shape[0], 4, 2))
+        seen[:, 0] = everyone[0]
+        seen[:, 1] = centroids_of_others(everyone, birds)
+        seen[:, 2:] = everyone[np.where(has, idx, birds[:, None])]
+        seen -= pos[:, None, :]
+        frame = Frame(state.headings[birds])
+        rel = capped(frame.local(seen, axis=1) / r)
+        rel[:, 2:] *= has[..., None]  # zeros where the flock has fewer birds
+        vel = state.velocities
+        obs = np.empty((birds.shape[0], N_OBSERVATIONS))
+        obs[:, 0:2] = rel[:, 0]
+        obs[:, 2:4] = frame.local(vel[0] - vel[birds])
+        obs[:, 4:10] = rel[:, 1:].reshape(-1, 6)
+        obs[:, 10] = state.speeds[birds]
         obs = in_box(obs, self._observation_space)
         nearest = np.where(idx[:, 0] >= 0, dist[:, 0], np.inf)
         return {f"bird_{b}": obs[k] for k, b in enumerate(birds)}, nearest

@@ -187,6 +187,18 @@ def flock_metrics(
     return out
 
 
+@njit(cache=True)
+def _world_metrics(pos, head, is_leader, leader, crash_radius, group_radius, out, near):
+    """World ``w``'s part of :func:`_batch_metrics` (arrays of that world)."""
+    _heading_metrics(pos, head, is_leader, leader, out)
+    if pos.shape[0] <= ALL_PAIRS:
+        _pair_metrics(pos, crash_radius, group_radius, out)
+    else:
+        near[:] = np.inf
+        _grid_pair_metrics(pos, crash_radius, group_radius, near, out)
+        _nearest_of(pos, np.flatnonzero(np.isinf(near)), near)
+
+
 @njit(cache=True, parallel=True)
 def _batch_metrics(pos, head, leader, crash_radius, group_radius, out, nearest):
     """:func:`flock_metrics` of B worlds (B, N, ...) into ``out`` (B, 8), in parallel over
@@ -197,14 +209,20 @@ def _batch_metrics(pos, head, leader, crash_radius, group_radius, out, nearest):
     is_leader = np.zeros(n, np.bool_)
     is_leader[leader] = True
     for w in prange(n_worlds):
-        _heading_metrics(pos[w], head[w], is_leader, leader, out[w])
-        if n <= ALL_PAIRS:
-            _pair_metrics(pos[w], crash_radius, group_radius, out[w])
-        else:
-            near = nearest[w]
-            near[:] = np.inf
-            _grid_pair_metrics(pos[w], crash_radius, group_radius, near, out[w])
-            _nearest_of(pos[w], np.flatnonzero(np.isinf(near)), near)
+        _world_metrics(
+            pos[w], head[w], is_leader, leader, crash_radius, group_radius, out[w], nearest[w]
+        )
+
+
+@njit(cache=True)
+def _one_world_metrics(pos, head, leader, crash_radius, group_radius, out, nearest):
+    """:func:`_batch_metrics` of a batch of one world, without waking the thread pool (a
+    one-world step, as an environment's, would wait on it longer than it computes)."""
+    is_leader = np.zeros(head.shape[1], np.bool_)
+    is_leader[leader] = True
+    _world_metrics(
+        pos[0], head[0], is_leader, leader, crash_radius, group_radius, out[0], nearest[0]
+    )
 
 
 def batch_flock_metrics(
@@ -219,7 +237,8 @@ def batch_flock_metrics(
     b, n = headings.shape
     out = np.empty((b, 8))
     nearest = np.empty((b, n) if n > ALL_PAIRS else (b, 0))
-    _batch_metrics(
+    kernel = _one_world_metrics if b == 1 else _batch_metrics
+    kernel(
         np.ascontiguousarray(positions, dtype=np.float64),
         np.ascontiguousarray(headings, dtype=np.float64),
         int(leader),

@@ -9,7 +9,6 @@ from numpy.typing import NDArray
 
 from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
-from boidlab.rewards.follow import band_gap
 
 FLOCK_REWARDS = ("paper", "cohesive")
 
@@ -29,10 +28,13 @@ class FlockReward:
     ``kind='cohesive'`` pays the state instead: ``together`` for a step that ends with
     no other bird too close and within ``together_radius`` of the others' centroid and
     ``leader_radius`` of the leader, ``cohesive_crash`` for one too close to another
-    bird, and potential-based shaping ``shaping * (gap(before) - discount *
-    gap(after))`` on how far the bird lies outside those two radii. Loops earn nothing
-    (with ``discount`` 1) and a scattered bird earns nothing, so the best a learner can
-    do is to stay in the flock, near the leader, uncrowded (docs/envs.md).
+    bird, and potential-based shaping ``shaping * (d(before) - discount * d(after))``
+    on the sum ``d`` of its distances to the others' centroid and to the leader. Loops
+    earn nothing (with ``discount`` 1), moving away costs what moving closer paid, and a
+    scattered bird earns no ``together``, so the best a learner can do is to stay in the
+    flock, near the leader, uncrowded (docs/envs.md). The shaping pulls everywhere,
+    inside the radii too, so that a learner on distance-change features (flock-v1)
+    feels it.
     """
 
     crash_one: float = doc("Added when the bird ends the step within R of one other bird.", -20.0)
@@ -70,7 +72,9 @@ class FlockReward:
         "'cohesive' reward: the distance to the leader that counts as near it.", 150.0
     )
     shaping: float = doc(
-        "'cohesive' reward: reward per unit of distance gained toward the two radii.", 0.05
+        "'cohesive' reward: reward per unit of distance gained toward the others' centroid "
+        "and the leader (potential-based).",
+        0.05,
     )
     discount: float = doc(
         "'cohesive' reward: the discount of the shaping potential (1: loops earn exactly 0).",
@@ -121,14 +125,8 @@ class FlockReward:
         l_after = np.asarray(leader_after, dtype=np.float64)
         crowded = np.asarray(crashes) > 0
 
-        def gap(centroid: NDArray[np.float64], leader: NDArray[np.float64]) -> NDArray[np.float64]:
-            return band_gap(centroid, 0.0, self.together_radius) + band_gap(
-                leader, 0.0, self.leader_radius
-            )
-
-        shaped = self.shaping * (
-            gap(centroid_before, leader_before) - self.discount * gap(c_after, l_after)
-        )
+        before = np.asarray(centroid_before, dtype=np.float64) + leader_before
+        shaped = self.shaping * (before - self.discount * (c_after + l_after))
         inside = (c_after <= self.together_radius) & (l_after <= self.leader_radius)
         paid = np.where(inside & ~crowded, self.together, 0.0)
         return paid + np.where(crowded, self.cohesive_crash, 0.0) + shaped

@@ -87,6 +87,12 @@ class FollowConfig:
             )
 
 
+def _learned(metrics: FollowMetricsConfig, roles: NDArray[np.int8]) -> NDArray[np.bool_] | bool:
+    """Which followers are learned, where the metrics ask (``learner_heading_offset``
+    applies to them alone); else False for all (np.isin costs more than a step's metrics)."""
+    return np.isin(roles, LEARNED_ROLES) if metrics.learner_heading_offset else False
+
+
 class FollowTask(TaskBase):
     """Reward and metrics of following: every non-leader bird against the leader."""
 
@@ -112,7 +118,7 @@ class FollowTask(TaskBase):
             after.headings[followers],
             after.headings[LEADER],
             self.config.metrics,
-            learned=np.isin(after.roles[followers], LEARNED_ROLES),
+            learned=_learned(self.config.metrics, after.roles[followers]),
         )
         # With several followers, counts add up and angles average.
         return {k: float(v.sum() if k in COUNT_METRICS else v.mean()) for k, v in values.items()}
@@ -147,7 +153,7 @@ class FollowTask(TaskBase):
             after.headings[:, followers],
             after.headings[:, LEADER, None],
             self.config.metrics,
-            learned=np.isin(roles[followers], LEARNED_ROLES),
+            learned=_learned(self.config.metrics, roles[followers]),
         )
         return np.stack(
             [
@@ -174,7 +180,7 @@ def score_follow(episode: Episode, metrics: FollowMetricsConfig) -> dict[str, fl
         episode.headings[:, followers],
         episode.headings[:, LEADER, None],
         metrics,
-        learned=np.isin(roles[followers], LEARNED_ROLES),
+        learned=_learned(metrics, roles[followers]),
     )
     per_step = {
         k: v.sum(axis=1) if k in COUNT_METRICS else v.mean(axis=1) for k, v in values.items()
