@@ -54,15 +54,24 @@ def train(
             "MlpPolicy", vec, seed=seed, verbose=0, device="cpu", n_steps=rollout, batch_size=64
         )
     elif algo == "dqn":
+        # The RL Baselines3 Zoo's tuned settings for CartPole-v1 (a small discrete task).
         model = DQN(
             "MlpPolicy",
             vec,
             seed=seed,
             verbose=0,
             device="cpu",
-            learning_starts=min(5000, steps // 10),
-            exploration_fraction=0.2,
-            target_update_interval=2000,
+            learning_rate=2.3e-3,
+            batch_size=64,
+            buffer_size=100_000,
+            learning_starts=min(1000, steps // 10),
+            gamma=0.99,
+            target_update_interval=10,
+            train_freq=256,
+            gradient_steps=128,
+            exploration_fraction=0.16,
+            exploration_final_eps=0.04,
+            policy_kwargs={"net_arch": [256, 256]},
         )
     else:
         raise SystemExit(f"--algo must be ppo or dqn, got {algo!r}")

@@ -165,19 +165,20 @@ def leader_path(config: MazeConfig, maze: Maze) -> WaypointPath:
 def start_state(
     config: MazeConfig, maze: Maze, path: WaypointPath, streams: Streams, role: Role
 ) -> FlockState:
-    """The leader at the start; the follower behind it, on free ground clear of the walls:
-    at the first of 64 directions drawn within 90 degrees of the leader's wake that is
-    clear (a continuous draw, so that every seed starts its own episode)."""
+    """The leader at the start; the follower behind it, on free ground clear of the walls
+    (the first clear one of 19 directions, in an order the seed draws), heading within 5
+    degrees of the leader's (a continuous draw: no two seeds start the same episode)."""
     leader_pos, leader_heading = path.start(streams.leader)
-    angles = leader_heading + 180.0 + streams.init.uniform(-90.0, 90.0, size=64)
+    angles = leader_heading + 180.0 + streams.init.permutation(np.arange(-90, 91, 10))
     spots = leader_pos + config.start_distance * heading_vectors(angles)
     clear = maze.wall_distance(spots, WALL_REACH) > WALL_RADIUS
     if not clear.any():
         spots, clear = leader_pos[None, :] + np.zeros((1, 2)), np.array([True])
     spot = spots[np.argmax(clear)]
+    heading = leader_heading + streams.init.uniform(-5.0, 5.0)
     return make_state(
         [leader_pos, spot],
-        [leader_heading, leader_heading],
+        [leader_heading, heading],
         [config.leader.speed, 0.0],
         [Role.LEADER, role],
     )
