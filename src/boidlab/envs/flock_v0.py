@@ -183,7 +183,9 @@ class FlockParallelEnv(ParallelEnv):
         length or, in evaluation, ``boidlab eval``'s."""
         if self.max_cycles is not None:
             return self.max_cycles
-        return 400 if self._purpose == Purpose.TRAIN else int(self.spec_.eval_steps)
+        if self._purpose == Purpose.TRAIN:
+            return int(self.config.steps)
+        return int(self.spec_.eval_steps)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_space
