@@ -20,7 +20,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
-import boidlab  # registers the environments
+import boidlab.envs  # noqa: F401 - registers the environments
 from boidlab.bench import machine
 from boidlab.envs import flock_v0
 
@@ -37,7 +37,12 @@ def _flock_step(n: int, features: bool) -> Callable[[], object]:
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     agents = list(env.agents)
-    return lambda: env.step(dict(zip(agents, map(int, rng.integers(0, 91, len(agents))))))
+
+    def step() -> object:
+        draws = map(int, rng.integers(0, 91, len(agents)))
+        return env.step(dict(zip(agents, draws, strict=True)))
+
+    return step
 
 
 def _rate(step: Callable[[], object], seconds: float) -> float:
