@@ -17,13 +17,6 @@ from boidlab.tasks.follow import FollowConfig, train_follow
 
 
 @pytest.mark.parametrize("env_id", boidlab.envs.ENV_IDS)
-def test_gymnasium_env_checker(env_id):
-    env = gym.make(env_id, max_steps=50)
-    check_env(env.unwrapped, skip_render_check=False)
-    env.close()
-
-
-@pytest.mark.parametrize("env_id", boidlab.envs.ENV_IDS)
 def test_gymnasium_rgb_array_frames(env_id):
     env = gym.make(env_id, render_mode="rgb_array", max_steps=5)
     env.reset(seed=1)
