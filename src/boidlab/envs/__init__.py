@@ -18,18 +18,7 @@ ENV_IDS = ("boidlab/FollowLeader-v0", "boidlab/MazeFollow-v0")
 EPISODE_STEPS = {"boidlab/FollowLeader-v0": 400, "boidlab/MazeFollow-v0": 1200}
 """Each environment's registered ``max_episode_steps``: its training episode's length."""
 
-MONITOR_KEYS = {
-    "boidlab/FollowLeader-v0": (
-        "good_follows",
-        "ideal_distance",
-        "crashes",
-        "alignment",
-        "alignment_circular",
-    ),
-    "boidlab/MazeFollow-v0": ("wall_touches", "ideal_distance", "lost_leader"),
-}
-"""The episode summary's keys in each environment's last ``info`` of an episode, for
-``stable_baselines3.common.monitor.Monitor(env, info_keywords=MONITOR_KEYS[env_id])``."""
+_TASKS = {"boidlab/FollowLeader-v0": "follow", "boidlab/MazeFollow-v0": "maze"}
 
 _ENTRY_POINTS = {
     "boidlab/FollowLeader-v0": "boidlab.envs.follow:FollowLeaderEnv",
@@ -57,7 +46,14 @@ _LAZY = {"q_learn_env": "boidlab.envs.training", "q_learn_parallel_env": "boidla
 
 
 def __getattr__(name: str) -> Any:
-    """The learners, imported when first used (registering stays light)."""
+    """The learners and :data:`MONITOR_KEYS`, made when first used (registering stays
+    light). ``MONITOR_KEYS``: the episode summary's keys in each environment's last
+    ``info`` of an episode (its task's metrics, as ``boidlab eval`` prints them), for
+    ``stable_baselines3.common.monitor.Monitor(env, info_keywords=MONITOR_KEYS[env_id])``."""
+    if name == "MONITOR_KEYS":
+        from boidlab.tasks.registry import TASKS
+
+        return {env_id: tuple(TASKS[task].metrics) for env_id, task in _TASKS.items()}
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'boidlab.envs' has no attribute {name!r}")

@@ -98,21 +98,64 @@ def in_box(values: NDArray[np.floating], space: Any) -> NDArray[np.float32]:
     return np.clip(values.astype(np.float32), space.low, space.high)
 
 
-class Scorer:
-    """An episode's metrics as it goes: each step's (``task.step_metrics``) and, at its
-    end, the summary ``boidlab eval`` prints for the same episode (``spec.summarize``)."""
+class Episodes:
+    """What episode an environment flies, for how long, and its metrics as it goes.
 
-    def __init__(self, spec: TaskSpec, config: Any, options: Mapping[str, Any]) -> None:
+    ``purpose``: 'train' or 'eval' (boidlab's streams; ``reset(options=...)`` may switch
+    it); ``length``: the episode's steps if given, else the training episode's
+    (``config.steps``) or, in evaluation, ``boidlab eval``'s (``spec.eval_steps``);
+    ``ignored``: reset options let through. Each step's metrics (``task.step_metrics``)
+    are kept, and the last step of an episode returns its summary as ``boidlab eval``
+    prints it (``spec.summarize``).
+    """
+
+    def __init__(
+        self,
+        spec: TaskSpec,
+        config: Any,
+        options: Mapping[str, Any],
+        purpose: str,
+        length: int | None,
+        ignored: tuple[str, ...] = (),
+    ) -> None:
         self.spec, self.config, self.options = spec, config, dict(options)
+        self.seeds = EpisodeSeeds(check_purpose(purpose))
+        self.length = length
+        self.ignored = ignored
         self.values: dict[str, list[float]] = {}
         self.rewards: list[float] = []
 
-    def add(self, metrics: Mapping[str, float], reward: float) -> None:
+    @property
+    def purpose(self) -> str:
+        """'train' or 'eval'."""
+        return "eval" if self.seeds.purpose == Purpose.EVAL else "train"
+
+    @property
+    def steps(self) -> int:
+        """The length of an episode now."""
+        if self.length is not None:
+            return self.length
+        if self.seeds.purpose == Purpose.TRAIN:
+            return int(self.config.steps)
+        return int(self.spec.eval_steps)
+
+    def start(self, seed: int | None, options: Mapping[str, Any] | None) -> Streams:
+        """The streams of the episode ``reset(seed, options)`` starts."""
+        purpose = check_reset_options(options, self.ignored)
+        if purpose is not None:
+            self.seeds.purpose = purpose
+        self.values, self.rewards = {}, []
+        return self.seeds.next(seed)
+
+    def add(
+        self, sim: Simulation, metrics: Mapping[str, float], reward: float
+    ) -> dict[str, float] | None:
+        """Keep a step's metrics and reward; at the episode's last step, its summary."""
         for name, value in metrics.items():
             self.values.setdefault(name, []).append(value)
         self.rewards.append(reward)
-
-    def summary(self, sim: Simulation) -> dict[str, float]:
+        if sim.t < self.steps:
+            return None
         rewards = np.array(self.rewards)
         episode = Episode(
             float(np.sum(rewards)),
@@ -122,6 +165,11 @@ class Scorer:
             team_rewards=rewards[:, None],
         )
         return self.spec.summarize(self.config, episode, self.options)
+
+
+def top_speed(config: Any) -> float:
+    """The fastest any bird of ``config``'s world flies: the world's cap or the leader's."""
+    return max(float(config.world.max_speed), float(config.leader.speed))
 
 
 class ExternalPolicy(Policy):
@@ -149,7 +197,7 @@ class ExternalPolicy(Policy):
         maze: Maze | None,
     ) -> BatchTeam:
         """The callers' birds of every world: their actions decoded, no snapshot made."""
-        return ExternalTeam(birds, [p for p in policies if isinstance(p, ExternalPolicy)])
+        return ExternalTeam(birds, list(policies))  # type: ignore[arg-type]
 
 
 @dataclass

@@ -19,26 +19,23 @@ from boidlab.envs._common import (
     RENDER_FPS,
     RENDER_MODES,
     SENSE_RANGE,
-    EpisodeSeeds,
+    Episodes,
     ExternalPolicy,
     Frame,
     Renderer,
-    Scorer,
     box,
     capped,
     check_actions,
     check_length,
-    check_purpose,
     check_render_mode,
-    check_reset_options,
     in_box,
     relative_bounds,
+    top_speed,
 )
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.flock import centroids_of_others
 from boidlab.sim.loop import Simulation
-from boidlab.sim.seeding import Purpose
 
 N_OBSERVATIONS = 11
 
@@ -142,23 +139,26 @@ class FlockParallelEnv(ParallelEnv):
             )
         self.config = apply_overrides(FlockConfig(), settings, "settings")
         self.n_birds = int(n_birds)
-        self.max_cycles = max_cycles if max_cycles is not None else max_steps
         self.render_mode = check_render_mode(render_mode)
         self.info_features = bool(info_features)
-        self._purpose = check_purpose(purpose)
-        self.spec_ = SPEC
+        self._episodes = Episodes(
+            SPEC,
+            self.config,
+            {"size": self.n_birds},
+            purpose,
+            max_cycles if max_cycles is not None else max_steps,
+            ignored=("options",),  # PettingZoo's API tests probe reset with it
+        )
         self.possible_agents = [f"bird_{i}" for i in range(1, n_birds)]
         self.agents: list[str] = []
         self.feature_set = get_feature_set(self.config.features)
         self._birds = np.arange(1, n_birds)
-        self._seeds = EpisodeSeeds(self._purpose)
         self._pilot = ExternalPolicy()
         self._sim: Simulation | None = None
-        self._scorer = Scorer(SPEC, self.config, {"size": self.n_birds})
         self._renderer: Renderer | None = None
         self.np_random = np.random.default_rng()
         world = self.config.world
-        top = max(float(world.max_speed), float(self.config.leader.speed))
+        top = top_speed(self.config)
         low, high = relative_bounds(top)
         near = [-SENSE_RANGE] * 6
         self._observation_space = box(
@@ -168,6 +168,15 @@ class FlockParallelEnv(ParallelEnv):
         self.state_space = box(per_bird * self.n_birds, [-x for x in per_bird] * self.n_birds)
 
     @property
+    def max_cycles(self) -> int | None:
+        """The episode length asked for (None: the purpose's own)."""
+        return self._episodes.length
+
+    @max_cycles.setter
+    def max_cycles(self, value: int | None) -> None:  # PettingZoo's parallel_api_test sets it
+        self._episodes.length = check_length("max_cycles", value)
+
+    @property
     def max_steps(self) -> int:
         """Another name of :attr:`episode_steps`."""
         return self.episode_steps
@@ -175,17 +184,13 @@ class FlockParallelEnv(ParallelEnv):
     @property
     def purpose(self) -> str:
         """'train' or 'eval': which of boidlab's episode streams reset draws from."""
-        return "eval" if self._purpose == Purpose.EVAL else "train"
+        return self._episodes.purpose
 
     @property
     def episode_steps(self) -> int:
         """The length of an episode now: ``max_cycles``, else the training episode's
         length or, in evaluation, ``boidlab eval``'s."""
-        if self.max_cycles is not None:
-            return self.max_cycles
-        if self._purpose == Purpose.TRAIN:
-            return int(self.config.steps)
-        return int(self.spec_.eval_steps)
+        return self._episodes.steps
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_space
@@ -199,15 +204,11 @@ class FlockParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
         from boidlab.tasks.flock import flock_setup
 
-        purpose = check_reset_options(options, ignored=("options",))
-        if purpose is not None:
-            self._purpose = self._seeds.purpose = purpose
-        streams = self._seeds.next(seed)
+        streams = self._episodes.start(seed, options)
         self.np_random = streams.policy
         self._sim = Simulation(
             flock_setup(self.config, self._pilot, self.n_birds, streams), batched=True
         )
-        self._scorer = Scorer(self.spec_, self.config, {"size": self.n_birds})
         self.agents = list(self.possible_agents)
         if self.render_mode == "human":
             self.render()
@@ -231,12 +232,11 @@ class FlockParallelEnv(ParallelEnv):
         self._pilot.actions = check_actions([actions[a] for a in self.agents])
         _, metrics = self._sim.step(metrics=True)
         rewards = {a: float(r) for a, r in zip(self.agents, self._pilot.rewards, strict=True)}
-        self._scorer.add(metrics, float(self._pilot.rewards.sum()))
-        done = self._sim.t >= self.episode_steps
+        summary = self._episodes.add(self._sim, metrics, float(self._pilot.rewards.sum()))
+        done = summary is not None
         observations, near = self._observations()
         infos = self._infos(metrics, near)
-        if done:
-            summary = self._scorer.summary(self._sim)
+        if summary is not None:
             for info in infos.values():
                 info["episode_metrics"] = summary
                 info.update(summary)

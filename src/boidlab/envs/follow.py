@@ -17,27 +17,25 @@ from boidlab.core.overrides import apply_overrides
 from boidlab.envs._common import (
     RENDER_FPS,
     RENDER_MODES,
-    EpisodeSeeds,
+    Episodes,
     ExternalPolicy,
     Renderer,
-    Scorer,
     box,
     capped,
     check_actions,
     check_length,
-    check_purpose,
     check_render_mode,
-    check_reset_options,
     in_box,
     local,
     relative_bounds,
+    top_speed,
 )
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.maze import WALL_REACH
 from boidlab.sim.episode import Setup
 from boidlab.sim.loop import Simulation
-from boidlab.sim.seeding import Purpose, Streams
+from boidlab.sim.seeding import Streams
 
 LEADER, LEARNER = 0, 1
 
@@ -65,41 +63,38 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
 
         self.config = config
         self.render_mode = check_render_mode(render_mode)
-        self.max_steps = check_length("max_steps", max_steps)
         self.info_features = bool(info_features)
-        self.spec_ = TASKS[self.task]
-        self._purpose = check_purpose(purpose)
+        self._episodes = Episodes(
+            TASKS[self.task], config, options, purpose, check_length("max_steps", max_steps)
+        )
         self.feature_set = get_feature_set(config.features)
         self.action_space = spaces.Discrete(N_ACTIONS)
         low, high = self._bounds()
         self.observation_space = box(low, high)
-        self._seeds = EpisodeSeeds(self._purpose)
         self._pilot = ExternalPolicy()
         self._sim: Simulation | None = None
-        self._scorer = Scorer(self.spec_, config, options)
-        self._options = options
         self._renderer: Renderer | None = None
+
+    @property
+    def max_steps(self) -> int | None:
+        """The episode length asked for (None: the purpose's own)."""
+        return self._episodes.length
 
     @property
     def purpose(self) -> str:
         """'train' or 'eval': which of boidlab's episode streams reset draws from."""
-        return "eval" if self._purpose == Purpose.EVAL else "train"
+        return self._episodes.purpose
 
     @property
     def episode_steps(self) -> int:
         """The length of an episode now: ``max_steps``, else the training episode's length
         or, in evaluation, ``boidlab eval``'s."""
-        if self.max_steps is not None:
-            return self.max_steps
-        return int(self.config.steps if self._purpose == Purpose.TRAIN else self.spec_.eval_steps)
+        return self._episodes.steps
 
     # What subclasses provide.
     def _bounds(self) -> tuple[list[float], list[float]]:
-        low, high = relative_bounds(self._top_speed())
+        low, high = relative_bounds(top_speed(self.config))
         return [*low, 0.0], [*high, self.config.world.max_speed]
-
-    def _top_speed(self) -> float:
-        return max(float(self.config.world.max_speed), float(self.config.leader.speed))
 
     def _setup(self, streams: Streams) -> Setup:
         raise NotImplementedError
@@ -111,16 +106,12 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        purpose = check_reset_options(options)
+        streams = self._episodes.start(seed, options)
         super().reset(seed=seed)
-        if purpose is not None and purpose != self._purpose:
-            self._purpose = self._seeds.purpose = purpose
-        streams = self._seeds.next(seed)
         # The learner's own draws (exploration) share the episode's policy stream,
         # as in boidlab's training loop: env.unwrapped.np_random.
         self._np_random = streams.policy
         self._sim = Simulation(self._setup(streams), batched=True)
-        self._scorer = Scorer(self.spec_, self.config, self._options)
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._info({})
@@ -131,13 +122,12 @@ class _OneBirdEnv(gym.Env[NDArray[np.float32], int]):
         self._pilot.actions = check_actions([action])
         _, metrics = self._sim.step(metrics=True)
         reward = float(self._pilot.rewards[0])
-        self._scorer.add(metrics, reward)
-        truncated = self._sim.t >= self.episode_steps
+        summary = self._episodes.add(self._sim, metrics, reward)
+        truncated = summary is not None
         if self.render_mode == "human":
             self.render()
         info = self._info(metrics)
-        if truncated:
-            summary = self._scorer.summary(self._sim)
+        if summary is not None:
             info["episode_metrics"] = summary
             info.update(summary)  # where SB3's Monitor(info_keywords=...) reads them
         return self._observation(), reward, False, truncated, info
