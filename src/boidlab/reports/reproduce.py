@@ -18,6 +18,7 @@ from boidlab.core.errors import BoidlabError
 from boidlab.io.atomic import write_text
 from boidlab.io.folders import claim_folder
 from boidlab.io.memo import training_cache
+from boidlab.reports.biology import biology_report, reproduce_biology
 from boidlab.reports.deep import deep_report, reproduce_deep
 from boidlab.reports.flock import flock_report, reproduce_flock
 from boidlab.reports.follow import follow_report, reproduce_follow
@@ -35,6 +36,7 @@ EXPERIMENTS: dict[str, Reproduction] = {
     "split": reproduce_split,
     "noise": reproduce_noise,
     "deep": reproduce_deep,
+    "biology": reproduce_biology,
 }
 """Experiments in report order."""
 
@@ -45,6 +47,7 @@ REPORTS: dict[str, Callable[[dict[str, Any], str], str]] = {
     "split": split_report,
     "noise": noise_report,
     "deep": deep_report,
+    "biology": biology_report,
 }
 """Each experiment's report section from its results (and its folder's name)."""
 
