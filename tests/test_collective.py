@@ -389,3 +389,32 @@ def test_reproduce_biology_writes_its_report_figures_and_results(tmp_path) -> No
     assert set(table["Reynolds flock"]["16"]) == set(results["table"]["metrics"])
     assert all(results["table"]["starlings"][m]["source"] for m in results["table"]["metrics"])
     assert "### Couzin et al. (2002) in 2D" in section and "Starlings:" in section
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["model", "vicsek", "--set", "noise=7"], "vicsek.noise must be in [0, 2 pi]"),
+        (["model", "vicsek", "--set", "periodic=false"], "defined in a periodic box"),
+        (["model", "couzin", "--set", "orientation=0.5"], "repulsion < orientation < attraction"),
+        (["model", "couzin", "--topological", "0"], "1 <= k < N birds, got k=0"),
+        (["model", "couzin", "--birds", "10", "--topological", "10"], "got k=10 with N=10"),
+        (["model", "couzin", "--set", "zone=3"], "has no field 'zone'"),
+    ],
+)
+def test_model_command_refuses_bad_input_in_one_sentence(capsys, argv, message) -> None:
+    from boidlab.cli.main import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_model_command_prints_the_order(capsys) -> None:
+    from boidlab.cli.main import main
+
+    assert main(["model", "vicsek", "--birds", "50", "--steps", "50", "--set", "noise=0"]) == 0
+    out = capsys.readouterr().out
+    assert float(out.split("order parameter")[1].split()[0]) > 0.5
+    assert main(["model", "couzin", "--birds", "20", "--steps", "20", "--topological", "3"]) == 0
+    assert "milling" in capsys.readouterr().out

@@ -162,7 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument(
         "experiments",
         nargs="*",
-        help="follow, flock, maze, split, noise, deep (default: all whose extras are installed)",
+        help="follow, flock, maze, split, noise, deep, biology (default: all whose extras are "
+        "installed)",
     )
     rp.add_argument("--seeds", type=int, default=5, help="number of seeds (5)")
     rp.add_argument(
@@ -188,6 +189,38 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output folder (default runs/reproduce-<date-time>)")
     rp.add_argument("--workers", type=int, help="processes to use (default: all cores)")
     rp.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    md = sub.add_parser(
+        "model", help="fly a classic model of collective motion and print its order"
+    )
+    md_sub = md.add_subparsers(dest="model", required=True, parser_class=_Parser)
+    for name, about in (
+        (
+            "vicsek",
+            "Vicsek et al. 1995 in a periodic box (settings: boidlab config shows none; "
+            "fields: radius, speed, noise, periodic)",
+        ),
+        (
+            "couzin",
+            "Couzin et al. 2002 in 2D (fields: repulsion, orientation, attraction, "
+            "field_of_view, turning_rate, speed, noise, tau)",
+        ),
+    ):
+        mp = md_sub.add_parser(name, help=about)
+        mp.add_argument("--birds", type=int, default=100, help="flock size (100)")
+        mp.add_argument("--steps", type=int, default=1000, help="steps to fly (1000)")
+        mp.add_argument("--seed", type=int, default=0, help="seed (0)")
+        mp.add_argument(
+            "--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
+            help="change a field of the model, e.g. noise=2.5 (repeatable)",
+        )  # fmt: skip
+        if name == "vicsek":
+            mp.add_argument("--density", type=float, default=4.0, help="birds per unit area (4)")
+        else:
+            mp.add_argument(
+                "--topological", type=int, metavar="K",
+                help="heed the K nearest visible birds (1 <= K < birds), not the zones",
+            )  # fmt: skip
 
     sw = sub.add_parser("sweep", help="run a grid of settings over seeds (a sweep file)")
     sw.add_argument("spec", help="sweep file (TOML), e.g. examples/flock-size.toml")
@@ -682,6 +715,18 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model(args: argparse.Namespace) -> int:
+    from boidlab.reports.biology import fly_model
+
+    if args.birds < 2:
+        raise BoidlabError(f"--birds must be at least 2, got {args.birds}")
+    extra = {"density": args.density} if args.model == "vicsek" else {"k": args.topological}
+    summary = fly_model(args.model, args.birds, args.steps, args.seed, args.overrides, **extra)
+    for name, value in summary.items():
+        print(f"{name:20} {value:.4g}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from boidlab.reports.reproduce import protocols_of, reproduce
     from boidlab.training.parallel import default_workers
@@ -804,6 +849,8 @@ def _dispatch(args: argparse.Namespace) -> int:
             return _view(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "model":
+            return _model(args)
         raise AssertionError(f"no handler for {args.command}")  # argparse allows no other
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)

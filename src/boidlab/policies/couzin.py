@@ -8,9 +8,10 @@ its orientation neighbours' headings (its own included) and the directions to it
 attraction neighbours (half each, as unit vectors, when both zones hold birds). The
 wanted direction gets a Gaussian error (``noise`` radians, standard deviation), and the
 bird turns towards it by at most ``turning_rate * tau`` degrees a step, then moves
-``speed * tau``. Over the width of the orientation zone the group goes through Couzin's
-four states: swarm, torus (a mill), dynamic parallel and highly parallel; which one it
-reaches depends on where it came from (collective memory).
+``speed * tau``. Over the width of the orientation zone Couzin found (in 3D) four
+states: swarm, torus (a mill), dynamic parallel and highly parallel, and that which one
+a group reaches depends on where it came from (collective memory); docs/biology.md says
+which of them this 2D model shows.
 
 ``topological=k`` (Ballerini et al. 2008): the orientation and attraction zones hold the
 bird's k nearest visible birds outside its repulsion zone, whatever their distance

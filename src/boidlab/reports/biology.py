@@ -130,7 +130,7 @@ COUZIN = CouzinConfig(turning_rate=100.0)
 """The Couzin model flown here: the paper's Table 1 but a turning rate of 100 degrees a
 second, not 40. In 2D at 40 the group mills at every orientation width up to 12 (the
 report measures it again, ``couzin.paper_turning_rate``), so no parallel state appears;
-at 100 the four states do."""
+at 100 a mill, a parallel group and the hysteresis loop between them do."""
 COUZIN_START_SPACING = 2.0
 """Mean starting spacing of a Couzin group, repulsion radii (denser starts scatter)."""
 VICSEK_TABLE_NOISE = 1.0
@@ -466,6 +466,49 @@ def run_table(settings: BiologySettings, seeds: list[int], out: Path) -> dict[st
     }
 
 
+# ---------------------------------------------------------------- one model, by hand
+
+
+def fly_model(
+    name: str,
+    n: int,
+    steps: int,
+    seed: int,
+    settings: list[str],
+    density: float = 4.0,
+    k: int | None = None,
+) -> dict[str, float]:
+    """``boidlab model``: fly one world of Vicsek's or Couzin's model (``settings``:
+    FIELD=VALUE for its configuration) from its random start; the metrics at the end."""
+    from boidlab.core.errors import BoidlabError
+    from boidlab.core.overrides import apply_overrides
+    from boidlab.policies.couzin import check_topological
+
+    if name == "vicsek":
+        cfg = apply_overrides(VicsekConfig(), settings, "--set")
+        box = box_side(n, density)
+        order = simulate_vicsek(cfg, n, box, np.array([cfg.noise]), [seed], steps, 1)
+        return {"order parameter": float(order[0, 0]), "box side": box}
+    if name != "couzin":
+        raise BoidlabError(f"unknown model {name!r}; valid models are couzin, vicsek")
+    couzin = apply_overrides(COUZIN, settings, "--set")
+    if k is not None:
+        check_topological(k, n)
+        couzin = replace(couzin, topological=k)
+    flight = CouzinFlight([seed], n, _start_radius(n, COUZIN_START_SPACING))
+    for _ in range(steps):
+        flight.step(couzin)
+    pos, head = flight.positions[0], flight.headings[0]
+    members = collective.largest_group(pos, couzin.attraction)
+    return {
+        "polarization": polarization(head),
+        "milling": collective.milling(pos, head),
+        "largest group": members.size / n,
+        "groups": float(groups(pos, couzin.attraction)),
+        "nearest neighbour": float(collective.nearest_neighbour_distances(pos).mean()),
+    }
+
+
 # ---------------------------------------------------------------- the experiment
 
 
@@ -591,7 +634,7 @@ def biology_report(results: dict[str, Any], folder: str) -> str:
         + " and polarization "
         + ", ".join(f"{s['mean']:.2f}" for s in paper["polarization"])
         + ": in 2D at that rate the group mills at every width, so the experiment flies the "
-        "faster turn, with which all four states appear.",
+        "faster turn, with which a mill and a parallel group appear.",
         "",
         f"![Couzin's hysteresis]({folder}/couzin.png)",
         "",
