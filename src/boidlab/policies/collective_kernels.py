@@ -23,6 +23,19 @@ def _heading_of(x, y):
     return h if h < 360.0 else 0.0
 
 
+@njit(cache=True)
+def _unit_vectors(head):
+    """x and y of each heading's unit vector (N,), (N,)."""
+    n = head.shape[0]
+    ux = np.empty(n)
+    uy = np.empty(n)
+    for i in range(n):
+        rad = math.radians(head[i])
+        ux[i] = math.sin(rad)
+        uy[i] = -math.cos(rad)
+    return ux, uy
+
+
 @njit(cache=True, inline="always")
 def _wrapped(x, box):
     x = x % box
@@ -34,12 +47,7 @@ def _vicsek_world(pos, head, box, radius, speed, noise_deg, draws, out_pos, out_
     """One world of Vicsek's step: each bird takes the mean direction of the birds within
     ``radius`` (itself included, minimum image) plus uniform noise, then moves."""
     n = pos.shape[0]
-    ux = np.empty(n)
-    uy = np.empty(n)
-    for i in range(n):
-        rad = math.radians(head[i])
-        ux[i] = math.sin(rad)
-        uy[i] = -math.cos(rad)
+    ux, uy = _unit_vectors(head)
     sx = ux.copy()
     sy = uy.copy()
     r2 = radius * radius
@@ -121,12 +129,7 @@ def _couzin_world(
 ):
     """One world of Couzin's step (see :func:`boidlab.policies.couzin.couzin_step_reference`)."""
     n = pos.shape[0]
-    ux = np.empty(n)
-    uy = np.empty(n)
-    for i in range(n):
-        rad = math.radians(head[i])
-        ux[i] = math.sin(rad)
-        uy[i] = -math.cos(rad)
+    ux, uy = _unit_vectors(head)
     near_d = np.empty(max(k, 1))
     near_j = np.empty(max(k, 1), np.int64)
     for i in range(n):

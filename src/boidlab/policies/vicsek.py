@@ -26,6 +26,7 @@ from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.periodic import periodic_pairs, wrap
+from boidlab.metrics.flock import polarization
 
 MAX_NOISE = 2.0 * math.pi
 
@@ -143,8 +144,10 @@ def vicsek_step(
 
 
 def order_parameter(headings: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Vicsek's v_a = |mean unit heading| of each world: headings (..., N) -> (...)."""
-    return np.linalg.norm(heading_vectors(headings).mean(axis=-2), axis=-1)
+    """Vicsek's v_a, the flock's polarization (:func:`boidlab.metrics.flock.polarization`),
+    of each world: headings (..., N) -> (...)."""
+    flat = np.asarray(headings, dtype=np.float64).reshape(-1, headings.shape[-1])
+    return np.array([polarization(h) for h in flat]).reshape(headings.shape[:-1])
 
 
 def simulate_vicsek(
