@@ -197,8 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, about in (
         (
             "vicsek",
-            "Vicsek et al. 1995 in a periodic box (settings: boidlab config shows none; "
-            "fields: radius, speed, noise, periodic)",
+            "Vicsek et al. 1995 in a periodic box (fields: radius, speed, noise, periodic)",
         ),
         (
             "couzin",
