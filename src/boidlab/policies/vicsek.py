@@ -150,6 +150,48 @@ def order_parameter(headings: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([polarization(h) for h in flat]).reshape(headings.shape[:-1])
 
 
+class VicsekFlight:
+    """B worlds of Vicsek's model flying in lockstep, world w with its own random stream
+    (seeded by ``seeds[w]``, n and ``streams[w]``), so a world flies the same in any batch.
+
+    positions (B, N, 2) and headings (B, N) are the state now; noise (B,) each world's
+    eta, radians.
+    """
+
+    def __init__(
+        self,
+        cfg: VicsekConfig,
+        n: int,
+        box: float,
+        noise: list[float],
+        seeds: list[int],
+        streams: list[int],
+    ) -> None:
+        if cfg.radius > box / 2:
+            raise ConfigError(
+                f"the Vicsek box of side {box:.3g} is too small for radius {cfg.radius:g}: "
+                "it must be at least twice the radius"
+            )
+        for eta in noise:
+            check_noise(float(eta))
+        self.cfg, self.n, self.box = cfg, n, box
+        self.noise = np.array(noise, dtype=np.float64)
+        self.rngs = [
+            np.random.default_rng(np.random.SeedSequence(s, spawn_key=(1995, n, k)))
+            for s, k in zip(seeds, streams, strict=True)
+        ]
+        starts = [random_start(rng, n, box) for rng in self.rngs]
+        self.positions = np.stack([p for p, _ in starts])
+        self.headings = np.stack([h for _, h in starts])
+
+    def step(self) -> None:
+        """One step of every world."""
+        draws = np.stack([rng.random(self.n) for rng in self.rngs])
+        self.positions, self.headings = vicsek_step(
+            self.positions, self.headings, self.box, self.cfg, self.noise, draws
+        )
+
+
 def simulate_vicsek(
     cfg: VicsekConfig,
     n: int,
@@ -166,25 +208,18 @@ def simulate_vicsek(
     A world's random stream depends on its seed, its noise's index in ``noises`` and n
     only, so it flies the same in any batch.
     """
-    if cfg.radius > box / 2:
-        raise ConfigError(
-            f"the Vicsek box of side {box:.3g} is too small for radius {cfg.radius:g}: "
-            "it must be at least twice the radius"
-        )
-    for eta in noises:
-        check_noise(float(eta))
     worlds = [(k, s) for k in range(len(noises)) for s in seeds]
-    rngs = [
-        np.random.default_rng(np.random.SeedSequence(s, spawn_key=(1995, n, k))) for k, s in worlds
-    ]
-    starts = [random_start(rng, n, box) for rng in rngs]
-    pos = np.stack([p for p, _ in starts])
-    head = np.stack([h for _, h in starts])
-    eta = np.array([noises[k] for k, _ in worlds], dtype=np.float64)
+    flight = VicsekFlight(
+        cfg,
+        n,
+        box,
+        [float(noises[k]) for k, _ in worlds],
+        [s for _, s in worlds],
+        [k for k, _ in worlds],
+    )
     kept = np.zeros(len(worlds))
     for t in range(steps):
-        draws = np.stack([rng.random(n) for rng in rngs])
-        pos, head = vicsek_step(pos, head, box, cfg, eta, draws)
+        flight.step()
         if t >= steps - average_last:
-            kept += order_parameter(head)
+            kept += order_parameter(flight.headings)
     return (kept / max(average_last, 1)).reshape(len(noises), len(seeds))

@@ -35,10 +35,9 @@ from boidlab.policies.couzin import CouzinConfig, CouzinFlight
 from boidlab.policies.vicsek import (
     MAX_NOISE,
     VicsekConfig,
+    VicsekFlight,
     box_side,
-    random_start,
     simulate_vicsek,
-    vicsek_step,
 )
 from boidlab.viz.collective import (
     plot_correlations,
@@ -162,7 +161,7 @@ def run_vicsek(settings: BiologySettings, seeds: list[int]) -> dict[str, Any]:
     for n in settings.vicsek_sizes:
         box = box_side(n, settings.vicsek_density)
         order = simulate_vicsek(cfg, n, box, noise, seeds, steps, last)
-        by_size[n] = {"order": _summaries(order), "box": box}
+        by_size[str(n)] = {"order": _summaries(order), "box": box}
     by_density = []
     side = settings.vicsek_density_box
     for rho in settings.vicsek_densities:
@@ -380,21 +379,14 @@ def _vicsek_runs(
 
     cfg = VicsekConfig(noise=VICSEK_TABLE_NOISE)
     box = box_side(size, 4.0)
-    rngs = [
-        np.random.default_rng(np.random.SeedSequence(s, spawn_key=(1995, size, 99))) for s in seeds
-    ]
-    starts = [random_start(rng, size, box) for rng in rngs]
-    pos = np.stack([p for p, _ in starts])
-    head = np.stack([h for _, h in starts])
-    eta = np.full(len(seeds), cfg.noise)
+    flight = VicsekFlight(cfg, size, box, [cfg.noise] * len(seeds), seeds, [99] * len(seeds))
     runs: list[list[Any]] = [[] for _ in seeds]
     for t in range(steps):
-        draws = np.stack([rng.random(size) for rng in rngs])
-        pos, head = vicsek_step(pos, head, box, cfg, eta, draws)
+        flight.step()
         if t >= steps // 2 and (steps - 1 - t) % 10 == 0:
-            for k in range(len(seeds)):
-                local = pos[k][0] + minimum_image(pos[k] - pos[k][0], box)
-                runs[k].append((local, head[k].copy()))
+            for k, pos in enumerate(flight.positions):
+                local = pos[0] + minimum_image(pos - pos[0], box)
+                runs[k].append((local, flight.headings[k].copy()))
     return runs
 
 
@@ -555,10 +547,6 @@ def reproduce_biology(
             )
         else:
             results["table"] = run_table(settings, seeds, out)
-    results["vicsek"]["by_size"] = {str(n): v for n, v in results["vicsek"]["by_size"].items()}
-    results["vicsek"]["steepest_drop"] = {
-        str(n): v for n, v in results["vicsek"]["steepest_drop"].items()
-    }
     return results, biology_report(results, out.name)
 
 
