@@ -9,7 +9,7 @@ from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.world import WorldConfig, integrate
 from boidlab.features.base import Snapshot
 from boidlab.policies import linear_kernels
-from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 
 WORLD = WorldConfig()
 
@@ -35,10 +35,16 @@ def test_integrate_batch_is_integrate_world_by_world():
         assert np.array_equal(moved.speeds[w], alone.speeds)
 
 
+def rules(n: int, topological: int) -> FlockRulesPolicy:
+    """The Reynolds flock, metric (0) or with each bird's nearest (at most n - 1)."""
+    return FlockRulesPolicy(FlockRulesConfig(topological=min(topological, n - 1)))
+
+
+@pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("n, spread", [(16, 120.0), (16, 40.0), (3, 60.0), (40, 300.0)])
-def test_batched_rules_match_the_reference_in_every_world(n, spread, reference_path):
+def test_batched_rules_match_the_reference_in_every_world(n, spread, topological, reference_path):
     batch = random_batch(6, n, n, spread)
-    policy = FlockRulesPolicy()
+    policy = rules(n, topological)
     turns, dspeeds = policy.act_batch(batch, WORLD)
     assert np.all(turns[:, 0] == 0) and np.all(dspeeds[:, 0] == 0)  # the leader is not flocked
     birds = np.arange(1, n)
@@ -68,10 +74,13 @@ def test_a_batch_is_deterministic_with_one_or_two_threads():
     assert np.array_equal(out[0], out[1])
 
 
+@pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("n, spread", [(16, 120.0), (3, 60.0), (40, 300.0)])
-def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(n, spread, reference_path):
+def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(
+    n, spread, topological, reference_path
+):
     batch = random_batch(5, n, 7 + n, spread)
-    policy = FlockRulesPolicy()
+    policy = rules(n, topological)
     moved = batch
     for _ in range(3):
         moved = policy.step_batch(moved, WORLD)  # one compiled call per step
@@ -84,10 +93,11 @@ def test_a_batch_step_moves_every_world_as_the_reference_moves_it_alone(n, sprea
         np.testing.assert_allclose(moved.speeds[w], alone.speeds, rtol=0, atol=1e-9)
 
 
-def test_batch_steps_are_the_same_bit_for_bit_on_one_or_two_threads():
+@pytest.mark.parametrize("topological", [0, 7])
+def test_batch_steps_are_the_same_bit_for_bit_on_one_or_two_threads(topological):
     numba = pytest.importorskip("numba")
     batch = random_batch(64, 16, 5, 100.0)
-    policy = FlockRulesPolicy()
+    policy = rules(16, topological)
     out = []
     try:
         for threads in (1, 2):

@@ -4,6 +4,7 @@ their NumPy references."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 from dataclasses import replace
@@ -13,14 +14,10 @@ import pytest
 
 from boidlab.core import backend
 from boidlab.core.errors import ConfigError
+from boidlab.core.neighbours import check_topological
 from boidlab.core.periodic import minimum_image, periodic_pairs, wrap
 from boidlab.metrics import collective
-from boidlab.policies.couzin import (
-    CouzinConfig,
-    CouzinFlight,
-    check_topological,
-    couzin_step,
-)
+from boidlab.policies.couzin import CouzinConfig, CouzinFlight, couzin_step
 from boidlab.policies.vicsek import (
     MAX_NOISE,
     VicsekConfig,
@@ -255,6 +252,66 @@ def test_topological_k_must_be_between_one_and_the_flock(k: int, n: int) -> None
             couzin_step(
                 np.zeros((1, n, 2)), np.zeros((1, n)), CouzinConfig(topological=k), np.zeros((1, n))
             )
+
+
+def test_topological_pairs_are_each_birds_k_nearest_by_brute_force() -> None:
+    from boidlab.core.neighbours import topological_pairs
+
+    rng = np.random.default_rng(3)
+    for n in (5, 40, 400):  # all pairs, then the k-d tree
+        pos = rng.random((n, 2)) * 300.0
+        src, dst, dist = topological_pairs(pos, 4)
+        d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        expected = np.argsort(d, axis=1, kind="stable")[:, :4]
+        np.testing.assert_array_equal(src, np.repeat(np.arange(n), 4))
+        np.testing.assert_array_equal(dst.reshape(n, 4), expected)
+        np.testing.assert_allclose(dist, np.take_along_axis(d, expected, axis=1).ravel())
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_topological_reynolds_bird_heeds_its_nearest_however_far(fast: bool) -> None:
+    """Two clumps farther apart than the neighbourhood radius: metric birds flock within
+    their own clump; with k at least the clump's size, a bird's neighbours reach into
+    the other clump. With k = N - 1 the topological flock is the metric flock with a
+    radius that takes in everyone."""
+    from boidlab.core.world import WorldConfig, make_state
+    from boidlab.features.base import Snapshot
+    from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+
+    rng = np.random.default_rng(0)
+    pos = np.concatenate([rng.normal(0, 20, (8, 2)), rng.normal((600, 0), 20, (8, 2))])
+    state = make_state(pos, rng.uniform(0, 360, 16), rng.uniform(1, 3, 16), [0] + [1] * 15)
+    world = WorldConfig()
+    birds = np.arange(1, 16)
+
+    def act(k: int, w: WorldConfig = world) -> np.ndarray:
+        policy = FlockRulesPolicy(FlockRulesConfig(topological=k))
+        if fast:
+            return policy.act(Snapshot.of(state, w), birds, rng).turns
+        with backend.use_reference():
+            return policy.act(Snapshot.of(state, w), birds, rng).turns
+
+    metric, near, far = act(0), act(3), act(10)
+    assert np.abs(metric - far).max() > 1.0  # the far clump pulls
+    assert not np.allclose(metric, near)
+    everyone = WorldConfig(neighbour_radius=1e6)
+    np.testing.assert_allclose(act(15), act(0, everyone), atol=1e-9)
+
+
+def test_the_reynolds_topological_k_is_checked() -> None:
+    from boidlab.core.world import WorldConfig, make_state
+    from boidlab.features.base import Snapshot
+    from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+
+    with pytest.raises(ConfigError, match="topological"):
+        FlockRulesConfig(topological=-1)
+    state = make_state(np.arange(10.0).reshape(5, 2) * 40, np.zeros(5), np.ones(5), [0, 1, 1, 1, 1])
+    policy = FlockRulesPolicy(FlockRulesConfig(topological=5))
+    for path in (backend.use_reference, None):
+        with path() if path else contextlib.nullcontext():
+            with pytest.raises(ConfigError, match="1 <= k < N"):
+                policy.act(Snapshot.of(state, WorldConfig()), np.arange(1, 5), None)
 
 
 def test_couzin_forms_a_mill_and_a_parallel_group() -> None:

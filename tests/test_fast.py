@@ -65,16 +65,22 @@ def test_the_fast_path_is_deterministic():
     np.testing.assert_array_equal(a, b)
 
 
+def rules(n: int = 1000, topological: int = 0):
+    """The Reynolds flock, metric (0) or with each bird's nearest (at most n - 1)."""
+    from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+
+    return FlockRulesPolicy(FlockRulesConfig(topological=min(topological, n - 1)))
+
+
+@pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("n", [5, 64, 2000])
 @pytest.mark.parametrize("clustered", [False, True])
-def test_compiled_reynolds_step_matches_the_reference(n, clustered):
-    from boidlab.policies.flock_rules import FlockRulesPolicy
-
+def test_compiled_reynolds_step_matches_the_reference(n, clustered, topological):
     rng = np.random.default_rng(7 * n + clustered)
     state = flock(n, rng, clustered)
     snap = Snapshot.of(state, WorldConfig())
     birds = np.arange(1, n)
-    policy = FlockRulesPolicy()
+    policy = rules(n, topological)
     fast_controls = policy.act(snap, birds, rng)
     ref_controls = reference(lambda: policy.act(snap, birds, rng))
     turn_gap = (fast_controls.turns - ref_controls.turns + 180.0) % 360.0 - 180.0
@@ -156,14 +162,13 @@ def test_without_numba_everything_falls_back_to_the_reference_with_one_warning(m
     assert backend.fast_path()  # numba back: the fast path again
 
 
+@pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("n", [5, 64, 2000])
 @pytest.mark.parametrize("clustered", [False, True])
-def test_compiled_reynolds_world_step_matches_act_then_integrate(n, clustered):
-    from boidlab.policies.flock_rules import FlockRulesPolicy
-
+def test_compiled_reynolds_world_step_matches_act_then_integrate(n, clustered, topological):
     rng = np.random.default_rng(11 * n + clustered)
     state = flock(n, rng, clustered)
-    policy = FlockRulesPolicy()
+    policy = rules(n, topological)
     moved = policy.step(state, WorldConfig(), leader_turn=5.0, leader_speed_change=0.1)
     ref = reference(lambda: policy.step(state, WorldConfig(), 5.0, 0.1))
     np.testing.assert_allclose(moved.positions, ref.positions, rtol=0, atol=1e-9)
@@ -173,13 +178,12 @@ def test_compiled_reynolds_world_step_matches_act_then_integrate(n, clustered):
     assert moved.headings[0] == pytest.approx((state.headings[0] + 5.0) % 360.0)
 
 
-def test_a_compiled_reynolds_run_is_the_same_bit_for_bit_on_one_or_two_threads():
+@pytest.mark.parametrize("topological", [0, 7])
+def test_a_compiled_reynolds_run_is_the_same_bit_for_bit_on_one_or_two_threads(topological):
     import numba
 
-    from boidlab.policies.flock_rules import FlockRulesPolicy
-
     start = flock(3000, np.random.default_rng(4), clustered=True)
-    policy = FlockRulesPolicy()
+    policy = rules(3000, topological)
     finals = []
     threads = numba.get_num_threads()
     try:

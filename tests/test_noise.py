@@ -10,7 +10,7 @@ from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
-from boidlab.policies.flock_rules import FlockRulesPolicy
+from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.policies.noisy import (
     NOISE_KINDS,
     NoiseConfig,
@@ -34,13 +34,14 @@ def snapshot(seed: int = 3) -> Snapshot:
     return Snapshot.of(state, CONFIG.world)
 
 
+@pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
-def test_with_zero_strength_the_observations_are_unchanged(kind):
+def test_with_zero_strength_the_observations_are_unchanged(kind, topological):
     snap = snapshot()
     view = Sensor(NoiseConfig(kind, 0.0)).view(snap, BIRDS)
     exact = get_feature_set("flock-v1")(snap, BIRDS)
     np.testing.assert_allclose(perceived_flock_v1(snap, BIRDS, view), exact, atol=1e-9)
-    rules = FlockRulesPolicy()
+    rules = FlockRulesPolicy(FlockRulesConfig(topological=topological))
     ours = perceived_rules(rules, snap, BIRDS, view)
     ref = rules.act(snap, BIRDS, np.random.default_rng(0))
     np.testing.assert_allclose(ours.turns, ref.turns, atol=1e-9)

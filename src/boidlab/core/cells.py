@@ -203,6 +203,28 @@ def grid_components(points: NDArray[np.float64], radius: float) -> int:
     return int(_count_roots(parent))
 
 
+@njit(cache=True, inline="always")
+def _keep_nearest(d, j, near_d, near_j, found, k):
+    """Insert candidate ``j`` at distance ``d`` into the ascending list
+    ``near_d[:found]``, ``near_j[:found]`` that keeps the k nearest seen so far; a tie
+    goes to the one already there (the lower index, in a scan by index). Returns the
+    list's new length."""
+    m = found
+    if m == k:
+        if d >= near_d[k - 1]:
+            return found
+        m = k - 1
+    else:
+        found += 1
+    while m > 0 and d < near_d[m - 1]:
+        near_d[m] = near_d[m - 1]
+        near_j[m] = near_j[m - 1]
+        m -= 1
+    near_d[m] = d
+    near_j[m] = j
+    return found
+
+
 @njit(cache=True)
 def _nearest(queries, points, exclude, k, radius, out_d, out_i):
     """The k nearest points within radius of each query, skipping the excluded index."""

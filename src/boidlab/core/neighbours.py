@@ -16,6 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from boidlab.core.errors import ConfigError
+
 BRUTE_LIMIT = 8
 METHODS = ("auto", "brute", "tree", "grid")
 DEFAULT_METHOD = "auto"
@@ -160,3 +162,24 @@ def count_within(
         queries, np.nextafter(radius, 0.0), return_length=True
     )
     return (np.asarray(inside) - own).astype(np.intp)
+
+
+def check_topological(k: int, n: int) -> None:
+    """Refuse a topological neighbourhood of k birds in a flock of n in one sentence:
+    k must be at least 1 and fewer than n."""
+    if not 1 <= k < n:
+        raise ConfigError(
+            f"a topological neighbourhood needs 1 <= k < N birds, got k={k} with N={n}"
+        )
+
+
+def topological_pairs(
+    positions: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    """Each point's ``k`` nearest others, whatever their distance (Ballerini et al.
+    2008), as directed pairs: src (N*k,) the asking point, repeated k times; dst (N*k,)
+    its neighbours, nearest first (ties to the lower index); their distances."""
+    n = positions.shape[0]
+    check_topological(k, n)
+    dist, idx = nearest_others(positions, positions, np.arange(n), k)
+    return np.repeat(np.arange(n), k), idx.ravel(), dist.ravel()

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from boidlab.core.cells import _keep_nearest
+
 
 @njit(cache=True, inline="always")
 def _heading_of(x, y):
@@ -160,19 +162,7 @@ def _couzin_world(
                     ax += dx / d
                     ay += dy / d
             else:  # keep the k nearest, ties to the lower index
-                m = found
-                if m == k:
-                    if d >= near_d[k - 1]:
-                        continue
-                    m = k - 1
-                else:
-                    found += 1
-                while m > 0 and d < near_d[m - 1]:
-                    near_d[m] = near_d[m - 1]
-                    near_j[m] = near_j[m - 1]
-                    m -= 1
-                near_d[m] = d
-                near_j[m] = j
+                found = _keep_nearest(d, j, near_d, near_j, found, k)
         if k > 0:
             for m in range(found):
                 j = near_j[m]

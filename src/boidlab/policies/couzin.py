@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings, wrap_degrees
+from boidlab.core.neighbours import check_topological
 
 
 @dataclass(frozen=True)
@@ -97,15 +98,6 @@ class CouzinConfig:
             self,
             orientation=self.repulsion + width,
             attraction=self.attraction - self.orientation + self.repulsion + width,
-        )
-
-
-def check_topological(k: int, n: int) -> None:
-    """Refuse a topological neighbourhood of k birds in a flock of n in one sentence:
-    k must be at least 1 and fewer than n."""
-    if not 1 <= k < n:
-        raise ConfigError(
-            f"a topological neighbourhood needs 1 <= k < N birds, got k={k} with N={n}"
         )
 
 

@@ -19,8 +19,9 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from boidlab.core.batch import FlockBatch
-from boidlab.core.cells import _grid
+from boidlab.core.cells import _grid, _keep_nearest
 from boidlab.core.motion import _heading_vector, _integrate, _mod360, _motion, _move
+from boidlab.core.neighbours import check_topological, topological_pairs
 from boidlab.core.world import FlockState, WorldConfig
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 
@@ -57,6 +58,76 @@ def _scan(px, py, lo, hi, skip, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums):
         sepx += ex * push
         sepy += ey * push
     return count, svx, svy, spx, spy, sepx, sepy
+
+
+@njit(cache=True, inline="always")
+def _listed_scan(px, py, near_j, found, sx, sy, vx, vy, flock, sep_d, sep_w, bx, by, bu, bw, bf):
+    """A bird's neighbour sums over the birds ``near_j[:found]`` (its topological
+    neighbours, whatever their distance): copied into the block ``b*``, then
+    :func:`_scan` over it with no radius."""
+    for m in range(found):
+        j = near_j[m]
+        bx[m] = sx[j]
+        by[m] = sy[j]
+        bu[m] = vx[j]
+        bw[m] = vy[j]
+        bf[m] = flock[j]
+    sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return _scan(px, py, 0, found, -1, bx, by, bu, bw, bf, np.inf, sep_d, sep_w, sums)
+
+
+@njit(cache=True, parallel=True, fastmath=SCAN_MATH)
+def _listed_rules(
+    pos,
+    vel,
+    head,
+    speed,
+    slot,
+    leader,
+    near,
+    max_speed,
+    params,
+    max_turn,
+    max_dspeed,
+    out_turn,
+    out_dspeed,
+):
+    """The controls of every bird with ``slot[b] >= 0`` into ``out_*[slot[b]]``, each
+    flocking with the birds of its row of ``near`` (N, k): the topological flock.
+    In :data:`BLOCKS` shares of the birds, in parallel; every bird's sums are its own,
+    so nothing depends on the number of threads."""
+    n, k = near.shape
+    sx, sy = pos[:, 0].copy(), pos[:, 1].copy()
+    vx, vy = vel[:, 0].copy(), vel[:, 1].copy()
+    flock = np.ones(n)
+    flock[leader] = 0.0  # the leader is followed, not flocked with
+    sep_d, sep_w = params[6], params[7]
+    lx, ly = pos[leader, 0], pos[leader, 1]
+    lvx, lvy = vel[leader, 0], vel[leader, 1]
+    for share in prange(BLOCKS):
+        bx, by, bu, bw, bf = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+        for b in range(share * n // BLOCKS, (share + 1) * n // BLOCKS):
+            m = slot[b]
+            if m < 0:
+                continue
+            sums = _listed_scan(
+                sx[b], sy[b], near[b], k, sx, sy, vx, vy, flock, sep_d, sep_w, bx, by, bu, bw, bf
+            )
+            out_turn[m], out_dspeed[m] = _finish(
+                sums,
+                sx[b],
+                sy[b],
+                lx,
+                ly,
+                lvx,
+                lvy,
+                head[b],
+                speed[b],
+                params,
+                max_speed,
+                max_turn,
+                max_dspeed,
+            )
 
 
 @njit(cache=True, inline="always")
@@ -224,32 +295,68 @@ def _flock_rules(
                 )
 
 
+def _rules_controls(
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    head: NDArray[np.float64],
+    speed: NDArray[np.float64],
+    slot: NDArray[np.int64],
+    leader: int,
+    radius: float,
+    max_speed: float,
+    params: NDArray[np.float64],
+    topological: int,
+    max_turn: float,
+    max_dspeed: float,
+    out_turn: NDArray[np.float64],
+    out_dspeed: NDArray[np.float64],
+) -> None:
+    """One world's controls into ``out_*``: the grid kernel for a metric flock, the
+    listed one over each bird's k nearest (found by :func:`topological_pairs`, the
+    reference's search) for a topological one."""
+    if topological:
+        n = pos.shape[0]
+        near = np.ascontiguousarray(topological_pairs(pos, topological)[1].reshape(n, topological))
+        _listed_rules(
+            pos, vel, head, speed, slot, int(leader), near.astype(np.int64), float(max_speed),
+            params, float(max_turn), float(max_dspeed), out_turn, out_dspeed,
+        )  # fmt: skip
+        return
+    _flock_rules(
+        pos, vel, head, speed, slot, int(leader), float(radius), float(max_speed), params,
+        float(max_turn), float(max_dspeed), out_turn, out_dspeed,
+    )  # fmt: skip
+
+
 def flock_rules_controls(
     snapshot: Snapshot,
     birds: NDArray[np.intp],
     params: NDArray[np.float64],
+    topological: int,
     max_turn: float,
     max_dspeed: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Turns and speed changes (M,) of the Reynolds flock for ``birds``."""
+    """Turns and speed changes (M,) of the Reynolds flock for ``birds`` (metric, or
+    with each bird's ``topological`` nearest if that is not 0)."""
     state, world = snapshot.state, snapshot.world
     m = birds.shape[0]
     turns = np.empty(m)
     dspeeds = np.empty(m)
     slot = np.full(state.n, -1, np.int64)
     slot[birds] = np.arange(m)
-    _flock_rules(
+    _rules_controls(
         np.ascontiguousarray(snapshot.predicted),
         np.ascontiguousarray(state.velocities),
         state.headings,
         state.speeds,
         slot,
         snapshot.leader,
-        float(world.neighbour_radius),
-        float(world.max_speed),
+        world.neighbour_radius,
+        world.max_speed,
         params,
-        float(max_turn),
-        float(max_dspeed),
+        topological,
+        max_turn,
+        max_dspeed,
         turns,
         dspeeds,
     )
@@ -261,6 +368,7 @@ def rules_step(
     world: WorldConfig,
     leader: int,
     params: NDArray[np.float64],
+    topological: int,
     max_turn: float,
     max_dspeed: float,
     leader_turn: float = 0.0,
@@ -277,18 +385,19 @@ def rules_step(
     turn, dspeed = np.empty(n), np.empty(n)
     slot = np.arange(n)
     slot[leader] = -1
-    _flock_rules(
+    _rules_controls(
         pred,
         vel,
         head,
         speed,
         slot,
-        int(leader),
-        float(world.neighbour_radius),
-        float(world.max_speed),
+        leader,
+        world.neighbour_radius,
+        world.max_speed,
         params,
-        float(max_turn),
-        float(max_dspeed),
+        topological,
+        max_turn,
+        max_dspeed,
         turn,
         dspeed,
     )
@@ -338,20 +447,56 @@ def _world_controls(
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         sums = _scan(sx[b], sy[b], 0, n, b, sx, sy, vx, vy, flock, r2, sep_d, sep_w, sums)
         turn[b], dspeed[b] = _finish(
-            sums,
-            sx[b],
-            sy[b],
-            sx[leader],
-            sy[leader],
-            vx[leader],
-            vy[leader],
-            head[b],
-            speed[b],
-            params,
-            max_speed,
-            max_turn,
-            max_dspeed,
+            sums, sx[b], sy[b], sx[leader], sy[leader], vx[leader], vy[leader], head[b],
+            speed[b], params, max_speed, max_turn, max_dspeed,
+        )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _world_topological(
+    sx,
+    sy,
+    vx,
+    vy,
+    flock,
+    head,
+    speed,
+    leader,
+    k,
+    max_speed,
+    params,
+    max_turn,
+    max_dspeed,
+    turn,
+    dspeed,
+    scratch,
+    near_j,
+):
+    """:func:`_world_controls` for a topological flock: each bird's k nearest, found
+    over all pairs (``scratch`` (6, k) and ``near_j`` (k,) the room to find and copy
+    them)."""
+    n = head.shape[0]
+    sep_d, sep_w = params[6], params[7]
+    near_d, bx, by, bu = scratch[0], scratch[1], scratch[2], scratch[3]
+    bw, bf = scratch[4], scratch[5]
+    for b in range(n):
+        turn[b] = 0.0
+        dspeed[b] = 0.0
+        if b == leader:
+            continue
+        found = 0
+        for j in range(n):
+            if j != b:
+                ex = sx[j] - sx[b]
+                ey = sy[j] - sy[b]
+                found = _keep_nearest(np.sqrt(ex * ex + ey * ey), j, near_d, near_j, found, k)
+        sums = _listed_scan(
+            sx[b], sy[b], near_j, found, sx, sy, vx, vy, flock, sep_d, sep_w, bx, by, bu, bw, bf
         )
+        turn[b], dspeed[b] = _finish(
+            sums, sx[b], sy[b], sx[leader], sy[leader], vx[leader], vy[leader], head[b],
+            speed[b], params, max_speed, max_turn, max_dspeed,
+        )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -368,33 +513,29 @@ def _world_motion(pos, head, speed, leader, extrapolate, sx, sy, vx, vy, flock):
 
 @njit(cache=True, parallel=True, fastmath=SCAN_MATH)
 def _batch_rules(
-    pos, vel, head, speed, leader, radius, max_speed, params, max_turn, max_dspeed, turn, dspeed
+    pos, vel, head, speed, leader, radius, k, max_speed, params, max_turn, max_dspeed, turn, dspeed
 ):
     """The Reynolds controls of B independent worlds (B, N, ...), in parallel over worlds."""
     n_worlds, n = head.shape
     r2 = radius * radius
+    rooms = n_worlds if k else 1  # room for the k nearest: one allocation a call
+    scratch = np.empty((rooms, 6, max(k, 1)))
+    near_j = np.empty((rooms, max(k, 1)), np.int64)
     for w in prange(n_worlds):
         sx, sy = pos[w, :, 0].copy(), pos[w, :, 1].copy()
         vx, vy = vel[w, :, 0].copy(), vel[w, :, 1].copy()
         flock = np.ones(n)
         flock[leader] = 0.0
-        _world_controls(
-            sx,
-            sy,
-            vx,
-            vy,
-            flock,
-            head[w],
-            speed[w],
-            leader,
-            r2,
-            max_speed,
-            params,
-            max_turn,
-            max_dspeed,
-            turn[w],
-            dspeed[w],
-        )
+        if k == 0:
+            _world_controls(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, max_speed, params,
+                max_turn, max_dspeed, turn[w], dspeed[w],
+            )  # fmt: skip
+        else:
+            _world_topological(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, k, max_speed, params,
+                max_turn, max_dspeed, turn[w], dspeed[w], scratch[w], near_j[w],
+            )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, fastmath=SCAN_MATH)
@@ -405,6 +546,7 @@ def _batch_step(
     leader,
     extrapolate,
     radius,
+    k,
     max_speed,
     params,
     max_turn,
@@ -419,27 +561,23 @@ def _batch_step(
     speed as ``leader_turn`` and ``leader_dspeed`` (B,) say."""
     n_worlds, n = head.shape
     r2 = radius * radius
+    rooms = n_worlds if k else 1  # room for the k nearest: one allocation a call
+    scratch = np.empty((rooms, 6, max(k, 1)))
+    near_j = np.empty((rooms, max(k, 1)), np.int64)
     for w in prange(n_worlds):
         sx, sy, vx, vy, flock = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         turn, dspeed = np.empty(n), np.empty(n)
         _world_motion(pos[w], head[w], speed[w], leader, extrapolate, sx, sy, vx, vy, flock)
-        _world_controls(
-            sx,
-            sy,
-            vx,
-            vy,
-            flock,
-            head[w],
-            speed[w],
-            leader,
-            r2,
-            max_speed,
-            params,
-            max_turn,
-            max_dspeed,
-            turn,
-            dspeed,
-        )
+        if k == 0:
+            _world_controls(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, max_speed, params,
+                max_turn, max_dspeed, turn, dspeed,
+            )  # fmt: skip
+        else:
+            _world_topological(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, k, max_speed, params,
+                max_turn, max_dspeed, turn, dspeed, scratch[w], near_j[w],
+            )  # fmt: skip
         turn[leader] = leader_turn[w]
         dspeed[leader] = leader_dspeed[w]
         _move(
@@ -464,11 +602,15 @@ def batch_rules_controls(
     neighbour_radius: float,
     max_speed: float,
     params: NDArray[np.float64],
+    topological: int,
     max_turn: float,
     max_dspeed: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Turns and speed changes (B, N) of the Reynolds flock in B worlds (0 for the leader)."""
+    """Turns and speed changes (B, N) of the Reynolds flock in B worlds (0 for the
+    leader), metric or with each bird's ``topological`` nearest."""
     shape = headings.shape
+    if topological:
+        check_topological(topological, shape[1])
     turns = np.empty(shape)
     dspeeds = np.empty(shape)
     _batch_rules(
@@ -478,6 +620,7 @@ def batch_rules_controls(
         np.ascontiguousarray(speeds),
         int(leader),
         float(neighbour_radius),
+        int(topological),
         float(max_speed),
         params,
         float(max_turn),
@@ -492,6 +635,7 @@ def batch_rules_step(
     batch: FlockBatch,
     world: WorldConfig,
     params: NDArray[np.float64],
+    topological: int,
     max_turn: float,
     max_dspeed: float,
     leader_turns: NDArray[np.float64],
@@ -500,6 +644,8 @@ def batch_rules_step(
     """The next state of B Reynolds worlds in one compiled call; the leaders turn and
     change speed by ``leader_turns`` and ``leader_speed_changes`` (B,)."""
     b, n = batch.shape
+    if topological:
+        check_topological(topological, n)
     pos, head, speed = np.empty((b, n, 2)), np.empty((b, n)), np.empty((b, n))
     _batch_step(
         np.ascontiguousarray(batch.positions),
@@ -508,6 +654,7 @@ def batch_rules_step(
         int(batch.leader),
         world.predict_others != "current",
         float(world.neighbour_radius),
+        int(topological),
         float(world.max_speed),
         params,
         float(max_turn),

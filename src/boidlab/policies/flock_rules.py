@@ -26,9 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.config import check_fields, doc, require_positive
+from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
-from boidlab.core.neighbours import pairs_within
+from boidlab.core.neighbours import pairs_within, topological_pairs
 from boidlab.core.world import FlockState, WorldConfig, integrate
 from boidlab.features.base import MIN_DISTANCE, Snapshot
 from boidlab.policies.base import BatchTeam, Controls, Policy, WorldByWorld
@@ -63,9 +64,19 @@ class FlockRulesConfig:
         "times (D / d - 1), which is 0 at D and grows without bound as d shrinks.",
         3.0,
     )
+    topological: int = doc(
+        "0: a bird flocks with every bird within the neighbourhood radius (metric, "
+        "Reynolds); k > 0: with its k nearest birds, whatever their distance "
+        "(topological, as Ballerini et al. 2008 found starlings do, about 7).",
+        0,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "flock_rules")
+        if self.topological < 0:
+            raise ConfigError(
+                f"flock_rules.topological must be 0 (metric) or more, got {self.topological}"
+            )
         require_positive(
             "flock_rules",
             follow_distance=self.follow_distance,
@@ -122,6 +133,17 @@ def desired_velocity(
         + cohesion
         + separation
     )
+
+
+def neighbour_pairs(
+    positions: NDArray[np.float64], radius: float, topological: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    """Whom each bird flocks with, as directed pairs (src, dst, distance): every bird
+    within ``radius`` (``topological`` 0), else its ``topological`` nearest."""
+    if topological:
+        return topological_pairs(positions, topological)
+    i, j, d = pairs_within(positions, radius)
+    return np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([d, d])
 
 
 def rules_controls(
@@ -182,6 +204,7 @@ class FlockRulesPolicy(Policy):
                 world.neighbour_radius,
                 world.max_speed,
                 self.kernel_params(),
+                self.config.topological,
                 MAX_TURN,
                 MAX_SPEED_CHANGE,
             )
@@ -211,6 +234,7 @@ class FlockRulesPolicy(Policy):
                 world,
                 leader,
                 self.kernel_params(),
+                self.config.topological,
                 MAX_TURN,
                 MAX_SPEED_CHANGE,
                 leader_turn,
@@ -240,7 +264,14 @@ class FlockRulesPolicy(Policy):
             from boidlab.policies.fast import batch_rules_step
 
             return batch_rules_step(
-                batch, world, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE, lt, ls
+                batch,
+                world,
+                self.kernel_params(),
+                self.config.topological,
+                MAX_TURN,
+                MAX_SPEED_CHANGE,
+                lt,
+                ls,
             )
         turns, dspeeds = self.act_batch(batch, world)
         turns[:, batch.leader], dspeeds[:, batch.leader] = lt, ls
@@ -270,16 +301,19 @@ class FlockRulesPolicy(Policy):
             from boidlab.policies.fast import flock_rules_controls
 
             turns, dspeeds = flock_rules_controls(
-                snapshot, birds, self.kernel_params(), MAX_TURN, MAX_SPEED_CHANGE
+                snapshot,
+                birds,
+                self.kernel_params(),
+                cfg.topological,
+                MAX_TURN,
+                MAX_SPEED_CHANGE,
             )
             return Controls(turns, dspeeds)
         n = state.n
         pos = snapshot.predicted
         vel = state.velocities
-        i, j, d = pairs_within(pos, world.neighbour_radius)
-        src = np.concatenate([i, j])
-        dst = np.concatenate([j, i])
-        dist = np.maximum(np.concatenate([d, d]), MIN_DISTANCE)
+        src, dst, d = neighbour_pairs(pos, world.neighbour_radius, cfg.topological)
+        dist = np.maximum(d, MIN_DISTANCE)
         not_leader = dst != snapshot.leader  # the leader is followed, not flocked with
         count = np.bincount(src[not_leader], minlength=n).astype(np.float64)
 

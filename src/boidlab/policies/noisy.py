@@ -232,7 +232,14 @@ def perceived_rules(
     own = state.positions[birds] + (own_vel if world.predict_others != "current" else 0.0)
     rel = view.predicted - own[:, None, :]  # (M, N, 2)
     dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), MIN_DISTANCE)
-    near = view.seen & (dist <= world.neighbour_radius)
+    if cfg.topological:  # the k nearest of the birds it sees, whatever their distance
+        k = min(cfg.topological, view.seen.shape[1])
+        ranked = np.argsort(np.where(view.seen, dist, np.inf), axis=1, kind="stable")[:, :k]
+        near = np.zeros_like(view.seen)
+        near[rows[:, None], ranked] = True
+        near &= view.seen
+    else:
+        near = view.seen & (dist <= world.neighbour_radius)
     flock = near.copy()
     flock[:, leader] = False
     crowd = near & (dist < cfg.separation_distance)

@@ -8,8 +8,9 @@ Four parts, every one over seeds (mean, 95% interval, every seed's value):
 - **Couzin et al. (2002)** in 2D: polarization and milling of the largest group as the
   orientation zone widens from a swarm and narrows back from a parallel group (their
   collective memory), with snapshots of a mill and a parallel group;
-- **metric against topological** (Ballerini et al. 2008): Couzin flocks started ever
-  thinner, with metric zones and with the 7 nearest neighbours;
+- **metric against topological** (Ballerini et al. 2008): formed Couzin and Reynolds
+  flocks spread out at once, flown on with metric interactions and with the 7 nearest
+  neighbours;
 - **the table**: the learned flock, the Reynolds flock, Vicsek and Couzin (metric and
   topological) at 16, 64 and 256 birds on every metric of real flocks, beside the values
   published for starlings, and the velocity correlation length against flock size
@@ -110,6 +111,7 @@ class BiologySettings:
     density_steps: int = 2000
     table_steps: int = 1000
     topological_k: int = 7
+    reynolds_size: int = 64
 
     @classmethod
     def full(cls) -> BiologySettings:
@@ -268,27 +270,64 @@ def run_couzin(settings: BiologySettings, seeds: list[int], out: Path) -> dict[s
 # ---------------------------------------------------------------- metric / topological
 
 
-def run_density_test(settings: BiologySettings, seeds: list[int]) -> dict[str, Any]:
-    """Ballerini's argument as an experiment: a parallel Couzin flock, formed with metric
-    zones, is spread out about its centre by each factor of ``settings.spreads``
-    (a sudden density change, as a predator's attack makes), then flies on with metric
-    zones or with its k nearest neighbours; the share of birds in the largest group (and
-    its polarization) at the end."""
+class MigratingFlock:
+    """boidlab's leader-less migrating Reynolds flock (:mod:`boidlab.tasks.leaderless`)
+    in one world per seed, as the spread test flies it: every bird seeks the same far
+    goal (no bird knows where the others are but through its neighbours), so the
+    flock holds together through its neighbours alone. ``positions`` and ``headings``
+    are the birds' (the goal, bird 0, left out), as :class:`CouzinFlight`'s."""
+
+    def __init__(self, seeds: list[int], size: int) -> None:
+        from boidlab.core.batch import FlockBatch
+        from boidlab.policies.flock_rules import FlockRulesPolicy
+        from boidlab.sim.seeding import Purpose, episode_stream
+        from boidlab.tasks.leaderless import LeaderlessConfig, leaderless_setup
+
+        self.config = LeaderlessConfig()
+        rules = FlockRulesPolicy(self.config.rules)
+        states = [
+            leaderless_setup(self.config, rules, size + 1, episode_stream(s, Purpose.EVAL, 0)).state
+            for s in seeds
+        ]
+        self.batch = FlockBatch(
+            np.stack([s.positions for s in states]),
+            np.stack([s.headings for s in states]),
+            np.stack([s.speeds for s in states]),
+            leader=0,
+        )
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """(B, N, 2) the birds' places."""
+        return self.batch.positions[:, 1:]
+
+    @positions.setter
+    def positions(self, value: NDArray[np.float64]) -> None:
+        self.batch.positions[:, 1:] = value
+
+    @property
+    def headings(self) -> NDArray[np.float64]:
+        """(B, N) the birds' headings, degrees."""
+        return self.batch.headings[:, 1:]
+
+    def step(self, cfg: Any) -> None:
+        """One step of every world, the birds following the rules ``cfg``
+        (:class:`FlockRulesConfig`), the goal standing still."""
+        from boidlab.policies.flock_rules import FlockRulesPolicy
+
+        self.batch = FlockRulesPolicy(cfg).step_batch(self.batch, self.config.world)
+
+
+def _spread_test(
+    formed: Any, models: dict[str, Any], factors: list[float], steps: int, reach: float
+) -> dict[str, Any]:
+    """Spread the formed flock of every world about its centre by each factor, fly it
+    ``steps`` steps under each model, and measure the largest group (its share of the
+    birds and its polarization) and the number of groups, linked within ``reach``."""
     import copy
 
-    n = settings.couzin_size
-    metric = COUZIN.with_orientation_width(PARALLEL_WIDTH)
-    models = {
-        "metric zones": metric,
-        f"topological, k = {settings.topological_k}": replace(
-            metric, topological=settings.topological_k
-        ),
-    }
-    formed = CouzinFlight(seeds, n, _start_radius(n, COUZIN_START_SPACING), stream=100)
-    for _ in range(settings.density_steps):
-        formed.step(metric)
+    n = formed.positions.shape[1]
     before = np.mean([collective.nearest_neighbour_distances(p).mean() for p in formed.positions])
-    factors = list(settings.spreads)
     shares: dict[str, list[Summary]] = {}
     order: dict[str, list[Summary]] = {}
     parts: dict[str, list[Summary]] = {}
@@ -298,26 +337,65 @@ def run_density_test(settings: BiologySettings, seeds: list[int]) -> dict[str, A
             flight = copy.deepcopy(formed)
             centre = flight.positions.mean(axis=1, keepdims=True)
             flight.positions = centre + f * (flight.positions - centre)
-            for _ in range(settings.density_steps):
+            for _ in range(steps):
                 flight.step(cfg)
             share, pol = [], []
             for p, h in zip(flight.positions, flight.headings, strict=True):
-                members = collective.largest_group(p, metric.attraction)
+                members = collective.largest_group(p, reach)
                 share.append(members.size / n)
                 pol.append(polarization(h[members]))
             shares[label].append(summarize(share))
             order[label].append(summarize(pol))
-            parts[label].append(summarize([groups(p, metric.attraction) for p in flight.positions]))
+            parts[label].append(summarize([groups(p, reach) for p in flight.positions]))
     return {
         "expansion": factors,
         "spacing": [float(before * f) for f in factors],
-        "steps": settings.density_steps,
+        "steps": steps,
         "size": n,
-        "reach": metric.attraction,
+        "reach": reach,
         "largest_group_share": shares,
         "largest_group_polarization": order,
         "groups": parts,
     }
+
+
+def run_density_test(settings: BiologySettings, seeds: list[int]) -> dict[str, Any]:
+    """Ballerini's argument as an experiment: a flock, formed with metric interactions,
+    is spread out about its centre by each factor of ``settings.spreads`` (a sudden
+    density change, as a predator's attack makes), then flies on with metric
+    interactions or with its k nearest neighbours; the share of birds in the largest
+    group (and its polarization) at the end. Twice: a parallel Couzin group (its
+    zones), and boidlab's leader-less migrating Reynolds flock (its neighbour radius;
+    ``reynolds``)."""
+    k = settings.topological_k
+    metric = COUZIN.with_orientation_width(PARALLEL_WIDTH)
+    formed = CouzinFlight(
+        seeds,
+        settings.couzin_size,
+        _start_radius(settings.couzin_size, COUZIN_START_SPACING),
+        stream=100,
+    )
+    for _ in range(settings.density_steps):
+        formed.step(metric)
+    couzin = _spread_test(
+        formed,
+        {"metric zones": metric, f"topological, k = {k}": replace(metric, topological=k)},
+        list(settings.spreads),
+        settings.density_steps,
+        metric.attraction,
+    )
+    flock = MigratingFlock(seeds, settings.reynolds_size)
+    rules = flock.config.rules
+    for _ in range(settings.density_steps):
+        flock.step(rules)
+    couzin["reynolds"] = _spread_test(
+        flock,
+        {"metric radius": rules, f"topological, k = {k}": replace(rules, topological=k)},
+        list(settings.spreads),
+        settings.density_steps,
+        flock.config.world.neighbour_radius,
+    )
+    return couzin
 
 
 # ---------------------------------------------------------------- the table
@@ -349,10 +427,11 @@ def _metrics_of(
 
 
 def _flock_task_runs(
-    size: int, seeds: list[int], steps: int, learned: bool
+    size: int, seeds: list[int], steps: int, learned: bool, topological: int = 0
 ) -> list[list[tuple[NDArray[np.float64], NDArray[np.float64]]]]:
     """boidlab's flock task (leader and all) flown by the shipped learned weights or the
-    Reynolds rules; each seed's snapshots over the second half of its run."""
+    Reynolds rules (metric, or with each bird's ``topological`` nearest); each seed's
+    snapshots over the second half of its run."""
     from boidlab.policies import LinearQPolicy
     from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.reference import reference_weights
@@ -363,7 +442,7 @@ def _flock_task_runs(
         w = reference_weights("flock")
         policies = [LinearQPolicy(w.feature_set, w.weights) for _ in seeds]
     else:
-        rules = FlockRulesPolicy(config.rules)
+        rules = FlockRulesPolicy(replace(config.rules, topological=topological))
         policies = [rules for _ in seeds]
     at = list(range(steps // 2, steps, 10))
     _, recorded = evaluate_seeds(config, policies, size, seeds, steps, record_at=at)
@@ -418,6 +497,10 @@ def run_table(settings: BiologySettings, seeds: list[int], out: Path) -> dict[st
             reach_flock,
         ),
         "Reynolds flock": (lambda n: _flock_task_runs(n, seeds, steps, learned=False), reach_flock),
+        f"Reynolds flock, topological k = {k}": (
+            lambda n: _flock_task_runs(n, seeds, steps, learned=False, topological=k),
+            reach_flock,
+        ),
         "Vicsek": (lambda n: _vicsek_runs(n, seeds, steps), VicsekConfig().radius),
         "Couzin": (
             lambda n: _couzin_runs(n, seeds, steps),
@@ -473,8 +556,8 @@ def fly_model(
     """``boidlab model``: fly one world of Vicsek's or Couzin's model (``settings``:
     FIELD=VALUE for its configuration) from its random start; the metrics at the end."""
     from boidlab.core.errors import BoidlabError
+    from boidlab.core.neighbours import check_topological
     from boidlab.core.overrides import apply_overrides
-    from boidlab.policies.couzin import check_topological
 
     if name == "vicsek":
         cfg = apply_overrides(VicsekConfig(), settings, "--set")
@@ -543,11 +626,29 @@ def reproduce_biology(
             results["topological"] = run_density_test(settings, seeds)
             t = results["topological"]
             plot_density_test(
-                out / "topological.png", t["spacing"], t["largest_group_share"], t["reach"]
+                out / "topological.png",
+                {"Couzin (repulsion radii)": t, "Reynolds (world units)": t["reynolds"]},
             )
         else:
             results["table"] = run_table(settings, seeds, out)
     return results, biology_report(results, out.name)
+
+
+def _spread_table(test: dict[str, Any]) -> list[str]:
+    """One spread test as a table: a row per factor."""
+    rows = [
+        "| spread | nearest-neighbour spacing | "
+        + " | ".join(f"largest group: {m}" for m in test["largest_group_share"])
+        + " | "
+        + " | ".join(f"groups: {m}" for m in test["groups"])
+        + " |",
+        "|---|---|" + "---|" * (2 * len(test["groups"])),
+    ]
+    for i, sp in enumerate(test["spacing"]):
+        cells = [_fmt(curve[i]) for curve in test["largest_group_share"].values()]
+        cells += [_fmt(curve[i]) for curve in test["groups"].values()]
+        rows.append(f"| x{test['expansion'][i]:g} | {sp:.3g} | " + " | ".join(cells) + " |")
+    return rows
 
 
 def _fmt(s: Summary) -> str:
@@ -630,25 +731,20 @@ def biology_report(results: dict[str, Any], folder: str) -> str:
         "",
         "### Metric against topological interaction (Ballerini et al. 2008)",
         "",
-        f"A parallel group of {t['size']} Couzin birds (delta r_o = {PARALLEL_WIDTH:g}), "
-        f"formed with metric zones over {t['steps']} steps, is spread out about its "
-        "centre at once by each factor (a sudden density change), then flies "
-        f"{t['steps']} steps more with metric zones or with its "
-        "k nearest neighbours; the share of birds in the largest group at the end "
-        f"(linked within the metric reach {t['reach']:g}).",
+        f"A flock formed with metric interactions over {t['steps']} steps is spread out "
+        "about its centre at once by each factor (a sudden density change, as an attack "
+        f"makes), then flies {t['steps']} steps more with metric interactions or with "
+        "each bird's k nearest neighbours; the share of birds in the largest group at "
+        "the end, and the number of groups (birds linked within the metric reach). "
+        f"First a parallel group of {t['size']} Couzin birds (delta r_o = "
+        f"{PARALLEL_WIDTH:g}, reach: the attraction radius {t['reach']:g}); then "
+        f"boidlab's leader-less migrating Reynolds flock of {t['reynolds']['size']} "
+        "(every bird seeks the same far goal; reach: the neighbour radius "
+        f"{t['reynolds']['reach']:g} world units).",
         "",
-        "| spread | nearest-neighbour spacing | "
-        + " | ".join(f"largest group: {m}" for m in t["largest_group_share"])
-        + " | "
-        + " | ".join(f"groups: {m}" for m in t["groups"])
-        + " |",
-        "|---|---|" + "---|" * (2 * len(t["groups"])),
-    ]
-    for i, sp in enumerate(t["spacing"]):
-        cells = [_fmt(curve[i]) for curve in t["largest_group_share"].values()]
-        cells += [_fmt(curve[i]) for curve in t["groups"].values()]
-        lines.append(f"| x{t['expansion'][i]:g} | {sp:.3g} | " + " | ".join(cells) + " |")
-    lines += [
+        *_spread_table(t),
+        "",
+        *_spread_table(t["reynolds"]),
         "",
         f"![metric against topological]({folder}/topological.png)",
         "",

@@ -81,26 +81,29 @@ def plot_couzin(
 
 
 def plot_density_test(
-    path: str | os.PathLike[str],
-    spacings: Sequence[float],
-    curves: Mapping[str, Sequence[Mapping[str, Any]]],
-    reach: float,
+    path: str | os.PathLike[str], panels: Mapping[str, Mapping[str, Any]]
 ) -> None:
-    """The metric-against-topological test: the share of birds in the largest group
-    after the flight, against the birds' starting spacing."""
+    """The metric-against-topological test, one panel per model: the share of birds in
+    the largest group after the flight, against the birds' spacing after the spread.
+
+    panels: title (with the length unit in brackets) -> the test's results (``spacing``,
+    ``largest_group_share`` per interaction, ``reach``)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for i, (label, curve) in enumerate(curves.items()):
-        _band(ax, spacings, curve, label=label, color=f"C{i}")
-    ax.axvline(reach, color="grey", lw=0.8, ls=":")
-    ax.text(reach, 0.03, " metric reach", color="grey", fontsize="small")
-    ax.set_xscale("log")
-    ax.set_xlabel("mean nearest-neighbour spacing after the spread (repulsion radii)")
-    ax.set_ylabel("share of birds in the largest group")
-    ax.set_ylim(0, 1.05)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower left", fontsize="small")
-    ax.set_title("a flock spread out at once: metric against topological")
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), squeeze=False)
+    for ax, (title, test) in zip(axes[0], panels.items(), strict=True):
+        unit = title[title.find("(") + 1 : title.rfind(")")] if "(" in title else "length"
+        for i, (label, curve) in enumerate(test["largest_group_share"].items()):
+            _band(ax, test["spacing"], curve, label=label, color=f"C{i}")
+        ax.axvline(test["reach"], color="grey", lw=0.8, ls=":")
+        ax.text(test["reach"], 0.03, " metric reach", color="grey", fontsize="small")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"mean nearest-neighbour spacing after the spread ({unit})")
+        ax.set_ylabel("share of birds in the largest group")
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+        ax.set_title(f"{title.split(' (')[0]}, {test['size']} birds")
+    fig.suptitle("a flock spread out at once: metric against topological interaction")
     _save(fig, path)
 
 
