@@ -16,7 +16,7 @@ from boidlab.policies import LinearQPolicy, linear_kernels
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.rewards import kernels as reward_kernels
-from boidlab.tasks.flock import FlockConfig, FlockTask, train_flock
+from boidlab.tasks.flock import FlockConfig, FlockTask, flock_v3_config, train_flock
 from boidlab.tasks.follow import (
     FollowConfig,
     evaluate_follow,
@@ -54,8 +54,18 @@ def assert_same_training(batched, alone):
         replace(SMALL, crowd_size=4, crowd_epsilon=0.3),
         replace(SMALL, features="flock-v2"),
         replace(SMALL, features="flock-v2", episodes=1, crowd_size=12),
+        flock_v3_config(episodes=3, steps=60, crowd_episodes=2, follow=SMALL.follow),
+        replace(SMALL, crowd_size=7, crowd_learners="all"),
     ],
-    ids=["trio and crowd", "trio alone", "small crowd", "flock-v2", "flock-v2 crowd of 12"],
+    ids=[
+        "trio and crowd",
+        "trio alone",
+        "small crowd",
+        "flock-v2",
+        "flock-v2 crowd of 12",
+        "flock-v3",
+        "every bird learns",
+    ],
 )
 def test_seeds_trained_as_one_batch_learn_what_each_learns_alone(config):
     seeds = [0, 3, 8]

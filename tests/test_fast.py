@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from boidlab.core import backend
+from boidlab.core.actions import ACTION_TURNS
 from boidlab.core.world import WorldConfig, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
@@ -385,6 +386,44 @@ def test_compiled_flock_v2_features_match_the_reference(n):
             np.testing.assert_array_equal(phi[..., 4], ref[..., 4])
         inside += int((phi[..., 0] > 0).sum())
     assert inside > 0  # some candidates come too close
+
+
+@pytest.mark.parametrize("n", [2, 6, 20, 90])
+def test_compiled_and_batched_flock_v3_features_match_the_reference(n):
+    """flock-v3 is flock-v2 and the leader-heading change, on every path."""
+    from boidlab.core.batch import FlockBatch
+
+    rng = np.random.default_rng(n)
+    fs = get_feature_set("flock-v3")
+    assert fs.fast is not None and fs.batch is not None
+    world = WorldConfig()
+    pos = rng.uniform(0, 150.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = fs.batch(batch, pos + batch.velocities, birds, world, None)
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        ref = reference(lambda snap=snap: fs(snap, birds))
+        np.testing.assert_allclose(fs(snap, birds), ref, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(got[w], ref, rtol=1e-9, atol=1e-9)
+        v2 = reference(lambda snap=snap: get_feature_set("flock-v2")(snap, birds))
+        np.testing.assert_array_equal(ref[..., :5], v2)
+    turned = ref[..., 5]
+    straight = np.flatnonzero(np.isclose(ACTION_TURNS, 0.0))[0]
+    np.testing.assert_allclose(turned[:, straight], 0.0, atol=1e-12)  # no turn, no change
+    assert np.all(np.abs(turned) <= np.deg2rad(np.abs(ACTION_TURNS)).max() + 1e-12)
+
+
+def test_the_leader_heading_change_is_the_angle_closed_towards_the_leader():
+    from boidlab.features.flock import leader_heading_change
+
+    # 40 degrees off the leader's heading; turning 10 towards it closes 10, away opens 10
+    got = leader_heading_change(np.array([50.0]), np.array([[40.0, 60.0, 50.0]]), 10.0)
+    np.testing.assert_allclose(got, np.deg2rad([[-10.0, 10.0, 0.0]]))
+    # across north: 350 and 10 are 20 apart
+    got = leader_heading_change(np.array([350.0]), np.array([[0.0]]), 10.0)
+    np.testing.assert_allclose(got, np.deg2rad([[-10.0]]))
 
 
 # Places on a lattice of a quarter of the neighbour radius: birds exactly on cell

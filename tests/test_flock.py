@@ -173,7 +173,9 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     assert results["experiment"] == "flock" and results["seeds"] == [0, 1]
     assert set(results["sizes"]) == {"3", "16"}
     for size in ("3", "16"):
-        assert {"q", "q_eps0.2", "q_flock-v2", "rules", "random"} <= set(results["sizes"][size])
+        assert {"q", "q_eps0.2", "q_flock-v2", "q_flock-v3", "rules", "random"} <= set(
+            results["sizes"][size]
+        )
         for metrics in results["sizes"][size].values():
             assert set(metrics) == {
                 "cohesion",
@@ -224,3 +226,24 @@ def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
     assert _trained_too_close(CONFIG, old, []).world.too_close_factor == 1.0
     kept = _trained_too_close(CONFIG, paper, ["world.too_close_factor=1.5"])
     assert kept.world.too_close_factor == CONFIG.world.too_close_factor
+
+
+def test_train_flock_for_a_size_with_the_flock_v3_recipe(tmp_path, capsys):
+    """``train flock --features flock-v3`` trains flock-v3's recipe (its reward's
+    alignment term, all of it recorded), ``--size`` the flock it will fly in; a size too
+    small is one sentence and exit 2."""
+    from boidlab.cli.main import main
+
+    out = tmp_path / "v3"
+    args = ["train", "flock", "--features", "flock-v3", "--episodes", "1", "--steps", "30"]
+    small = ["--set", "crowd_episodes=1", "--set", "follow.episodes=1", "--quiet"]
+    assert main([*args, "--size", "5", *small, "--out", str(out)]) == 0
+    data = json.loads((out / "weights.json").read_text())
+    assert data["features"] == "flock-v3" and "leader_heading_delta" in data["weights"]
+    assert data["config"]["crowd_size"] == 5
+    assert data["config"]["reward"]["alignment"] == 5.0
+    assert main([*args, "--size", "2", *small, "--out", str(tmp_path / "bad")]) == 2
+    assert "--size of training must be 3 or more" in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "weights.json").exists()
+    assert main(["eval", "flock", "--weights", str(out / "weights.json"), "--steps", "20",
+                 "--size", "8", "--quiet"]) == 0  # fmt: skip

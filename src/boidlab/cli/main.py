@@ -90,7 +90,10 @@ def _task_commands(sub: Any) -> None:
         for option in spec.options:
             if option.train_default is not None:
                 tp.add_argument(
-                    option.flag, type=option.kind, default=option.train_default, help=option.help
+                    option.flag,
+                    type=option.kind,
+                    default=option.train_default,
+                    help=option.train_help or option.help,
                 )
         tp.add_argument(
             "--out", help=f"output folder (default runs/train-{spec.name}-<features>-seed<S>)"
@@ -273,7 +276,7 @@ def _task_config(args: argparse.Namespace, spec: TaskSpec, **train: object) -> A
     """The task's configuration: its defaults, ``train``'s values where given (features,
     episodes, steps of its learner), the common options and --set."""
     given = {k: v for k, v in train.items() if v is not None}
-    config = spec.config()
+    config = spec.base_config(given.get("features"))  # type: ignore[arg-type]
     if given:
         config = _with_section(config, spec, replace(_section(config, spec), **given))
     return _configure(config, args, spec)
@@ -298,7 +301,7 @@ _LIMITS: dict[str, tuple[int, int]] = {
     "steps": (1, MAX_STEPS),
     "episodes": (1, 10**6),
     "frames": (1, 10**6),
-    "size": (1, 10**6),
+    "size": (0, 10**6),  # 0: training's "the configuration's own"; a run checks its own
     "speed": (1, 10**4),
     "workers": (1, 1024),
 }

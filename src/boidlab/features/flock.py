@@ -1,4 +1,5 @@
-"""Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2`` beyond the paper.
+"""Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2`` and ``flock-v3``
+beyond the paper.
 
 Crash-bird1 and Crash-bird2 are the inverse distances (in units of the
 learner's too-close radius, ``WorldConfig.too_close_radius``, as ``follow-v2``
@@ -14,9 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.actions import ACTION_TURNS
 from boidlab.core.angles import circular_heading_difference
 from boidlab.core.batch import FlockBatch
-from boidlab.core.geometry import distances, heading_vectors, vector_headings
+from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
 from boidlab.core.world import Candidates, WorldConfig
@@ -96,6 +98,36 @@ def _flock_v2(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     )
 
 
+def leader_heading_change(
+    headings: NDArray[np.float64],
+    headings_after: NDArray[np.float64],
+    leader_headings: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Change of the angle (radians) between each bird's heading and its leader's: from
+    ``headings`` (..., M) to ``headings_after`` (..., M, A), the leader's heading
+    ``leader_headings`` (...) the one each bird saw. Negative: the bird turned towards
+    the leader's heading. flock-v3's last feature, and the alignment term of
+    :class:`boidlab.rewards.flock.FlockReward` at the action taken."""
+    lead = np.asarray(leader_headings, dtype=np.float64)[..., None]
+    now = circular_heading_difference(headings, lead)
+    after = circular_heading_difference(headings_after, lead[..., None])
+    return np.deg2rad(after - now[..., None])
+
+
+def _flock_v3(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    state = snapshot.state
+    turned = leader_heading_change(
+        state.headings[birds], cand.headings, state.headings[snapshot.leader]
+    )
+    return np.concatenate([_flock_v2(snapshot, birds, cand), turned[..., None]], axis=-1)
+
+
+def _headings_after(headings: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., M, 91) the heading each action leaves each bird with (headings (..., M)),
+    as :func:`boidlab.core.world.candidate_moves` turns them."""
+    return wrap_degrees(headings[..., None] + ACTION_TURNS)
+
+
 def _flock_v1_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
     from boidlab.features import fast
 
@@ -136,6 +168,26 @@ def _flock_v2_batched(
     )
 
 
+def _flock_v3_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    state = snapshot.state
+    own = state.headings[birds]
+    turned = leader_heading_change(own, _headings_after(own), state.headings[snapshot.leader])
+    return np.concatenate([_flock_v2_compiled(snapshot, birds), turned[..., None]], axis=-1)
+
+
+def _flock_v3_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    own = batch.headings[:, birds]
+    turned = leader_heading_change(own, _headings_after(own), batch.headings[:, batch.leader])
+    phi = _flock_v2_batched(batch, predicted, birds, world, maze)
+    return np.concatenate([phi, turned[..., None]], axis=-1)
+
+
 FLOCK_V1 = FeatureSet(
     name="flock-v1",
     task="flock",
@@ -159,5 +211,18 @@ FLOCK_V2 = FeatureSet(
     description=(
         "flock-v1 plus the change, under the action, of the angle between the bird's "
         "heading and its neighbours' mean heading (radians); beyond the paper"
+    ),
+)
+
+FLOCK_V3 = FeatureSet(
+    name="flock-v3",
+    task="flock",
+    feature_names=(*FLOCK_V2.feature_names, "leader_heading_delta"),
+    compute=_flock_v3,
+    compiled=_flock_v3_compiled,
+    batched=_flock_v3_batched,
+    description=(
+        "flock-v2 plus the change, under the action, of the angle between the bird's "
+        "heading and its leader's (radians); beyond the paper (docs/flock-v3.md)"
     ),
 )

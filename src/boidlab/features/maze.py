@@ -18,7 +18,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig, candidate_moves
 from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot, inverse_distance
-from boidlab.features.flock import FLOCK_V1
+from boidlab.features.flock import FLOCK_V1, FLOCK_V3
 from boidlab.features.follow import FOLLOW_V2
 
 WALL_RADIUS = 15.0
@@ -104,5 +104,23 @@ FLOCK_WALLS_V1 = FeatureSet(
     description=(
         "flock-v1 plus maze-v1's inverse distance to the nearest wall or obstacle inside the "
         "wall radius: birds sense obstacles as they sense walls (0 where there are none)"
+    ),
+)
+
+
+def _flock_walls_v3(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    flock = FLOCK_V3(snapshot, birds)  # compiled where it can be
+    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
+
+
+FLOCK_WALLS_V3 = FeatureSet(
+    name="flock-walls-v3",
+    task="flock",
+    feature_names=(*FLOCK_V3.feature_names, "wall_close_inverse"),
+    compute=_flock_walls_v3,
+    batched=_WithWalls(FLOCK_V3.batched),
+    description=(
+        "flock-v3 plus the inverse distance to the nearest wall or obstacle inside the wall "
+        "radius, as flock-walls-v1 adds it to flock-v1"
     ),
 )

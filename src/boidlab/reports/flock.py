@@ -28,6 +28,7 @@ from boidlab.tasks.flock import (
     evaluate_seeds,
     flock_roles,
     flock_setup,
+    flock_v3_config,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -67,6 +68,7 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q": ("q", LEARNED, 0.0),
     "q_eps0.2": ("q", LEARNED, EVAL_EPSILON),
     "q_flock-v2": ("q", "flock-v2", 0.0),
+    "q_flock-v3": ("q", "flock-v3", 0.0),
     "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
@@ -77,6 +79,7 @@ LABELS = {
     "q": "learned",
     "q_eps0.2": "learned eps 0.2",
     "q_flock-v2": "learned flock-v2",
+    "q_flock-v3": "learned flock-v3",
     "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
@@ -96,11 +99,14 @@ def paper_literal(config: FlockConfig) -> FlockConfig:
 
 
 def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
-    """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults, and
-    flock-v1 exactly as the paper writes it."""
+    """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
+    flock-v3 with its own recipe (at the base's lengths), and flock-v1 exactly as the
+    paper writes it."""
+    lengths = ("episodes", "steps", "crowd_episodes", "follow")
     return {
         LEARNED: replace(base, features=LEARNED),
         "flock-v2": replace(base, features="flock-v2"),
+        "flock-v3": flock_v3_config(**{k: getattr(base, k) for k in lengths}),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 
@@ -374,7 +380,10 @@ def _figures(
         plot_metric_panels(
             out / f"metrics_{size}.png",
             {
-                m: {v: series[(size, v)][m] for v in ("q", "q_flock-v2", "q_paper", "rules")}
+                m: {
+                    v: series[(size, v)][m]
+                    for v in ("q", "q_flock-v2", "q_flock-v3", "q_paper", "rules")
+                }
                 for m in ("cohesion", "separation", "alignment", "groups")
             },
             title=f"Flock of {size}: metrics per step (seed {seed})",
@@ -481,7 +490,10 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "leader and copies of the learned bird, each acting on its own. Metrics are "
         "averaged over the steps of a run (all birds, the leader included), then "
         f"over {len(seeds)} seeds: mean [95% interval]. Learned = greedy (epsilon 0) "
-        "unless marked; `flock-v2` adds one heading feature (beyond the paper). The "
+        "unless marked; `flock-v2` adds one heading feature (beyond the paper); "
+        "`flock-v3` is boidlab's own learner (beyond the paper: flock-v2's features and "
+        "its angle to the leader's heading, an alignment term in its reward, a crowd "
+        "stage of 32; docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
         "interval); where the paper's two figures are equal there is no direction to "
         "compare.",
@@ -510,7 +522,8 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         head = "| metric | "
         if paper:
             head += "paper Q | paper rules | "
-        head += " | ".join(LABELS[v] for v in VARIANTS) + " | winner (ours) |"
+        shown = [v for v in VARIANTS if v in by_variant]  # older runs lack flock-v3
+        head += " | ".join(LABELS[v] for v in shown) + " | winner (ours) |"
         if paper:
             head += " winner (paper) | same winner |"
         lines += [head, "|" + "---|" * (head.count("|") - 1)]
@@ -522,7 +535,7 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
             if paper:
                 pq, pr = paper["q"].get(metric), paper["rules"].get(metric)
                 row += f"{'-' if pq is None else f'{pq:g}'} | {'-' if pr is None else f'{pr:g}'} | "
-            row += " | ".join(format_summary(by_variant[v][metric], ".3g") for v in VARIANTS)
+            row += " | ".join(format_summary(by_variant[v][metric], ".3g") for v in shown)
             row += f" | {ours_name} |"
             if paper:
                 if pq is None or pr is None or pq == pr or ours == "few":

@@ -12,7 +12,7 @@ import numpy as np
 from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
 from boidlab.metrics.stats import format_summary, summarize, verdict
-from boidlab.tasks.flock import FlockTrainResult
+from boidlab.tasks.flock import FlockTrainResult, flock_v3_config
 from boidlab.tasks.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
@@ -27,9 +27,20 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "rules")
-LABELS = {"q": "learned", "rules": "rules"}
+POLICIES = ("q", "q_flock-v3", "rules")
+LABELS = {"q": "learned", "q_flock-v3": "learned flock-v3", "rules": "rules"}
+LEARNED = ("q", "q_flock-v3")
+"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v3)."""
 GIF_EVERY = 5
+
+
+def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
+    """Each learned flock's configuration: ``config`` (flock-walls-v1), and flock-v3's
+    recipe with the wall feature (flock-walls-v3) at ``config``'s lengths."""
+    f = config.flock
+    lengths = {k: getattr(f, k) for k in ("episodes", "steps", "crowd_episodes", "follow")}
+    v3 = flock_v3_config(features="flock-walls-v3", **lengths)
+    return {"q": config, "q_flock-v3": replace(config, flock=v3)}
 
 
 def _train_share(config: SplitConfig, seeds: list[int]) -> list[FlockTrainResult]:
@@ -77,25 +88,35 @@ def reproduce_split(
     config = SplitConfig()
     if full:
         config = replace(config, flock=replace(config.flock, episodes=100))
+    configs = split_configs(config)
     out.mkdir(parents=True, exist_ok=True)
+    jobs = [(v, share) for v in LEARNED for share in seed_shares(seeds, workers)]
     shares = run_jobs(
         _train_share,
-        [(config, share) for share in seed_shares(seeds, workers)],
+        [(configs[v], share) for v, share in jobs],
         workers=workers,
         desc="split: training, seeds as batches",
         progress=progress,
     )
-    trained = [result for share in shares for result in share]
-    weights = {}
+    weights: dict[tuple[str, int], WeightsFile] = {}
     (out / "weights").mkdir(exist_ok=True)
-    for s, result in zip(seeds, trained, strict=True):
-        weights[s] = result.weights_file(config.flock, s)
-        save_weights(out / "weights" / f"split_seed{s}.json", weights[s])
+    for (v, share), results in zip(jobs, shares, strict=True):
+        for s, result in zip(share, results, strict=True):
+            weights[(v, s)] = result.weights_file(configs[v].flock, s)
+            name = "split" if v == "q" else "split_flock-v3"
+            save_weights(out / "weights" / f"{name}_seed{s}.json", weights[(v, s)])
     keys = [(size, p, s) for size in SIZES for p in POLICIES for s in seeds]
     evaluated = run_jobs(
         _eval_job,
         [
-            (config, p, weights[s] if p == "q" else None, size, s, size == 16 and s == seeds[0])
+            (
+                configs.get(p, config),
+                "q" if p in LEARNED else p,
+                weights.get((p, s)),
+                size,
+                s,
+                size == 16 and s == seeds[0],
+            )
             for size, p, s in keys
         ],
         workers=workers,
@@ -130,7 +151,11 @@ def reproduce_split(
         "seeds": list(seeds),
         "steps": config.steps,
         "sizes": sizes,
-        "settings": {"full": full, "config": to_dict(config)},
+        "settings": {
+            "full": full,
+            "config": to_dict(config),
+            "flock-v3": to_dict(configs["q_flock-v3"].flock),
+        },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
             for size in SIZES
@@ -186,18 +211,21 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "meets the obstacle head on and must part to pass it. Birds sense the obstacle as "
         "they sense walls: the learner through `flock-walls-v1` (flock-v1 plus the maze's "
         "wall feature), trained with the flocking curriculum (trio, then crowd) in this "
-        "course with a wall penalty; the Reynolds flock through the `rules-walls` urge. "
+        "course with a wall penalty; boidlab's flock-v3 learner through `flock-walls-v3` "
+        "(its recipe, the same wall feature and penalty); the Reynolds flock through the "
+        "`rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "
         "until the flock is one group for 10 steps, over the runs that merged.",
         "",
     ]
     for size, by in results["sizes"].items():
+        shown = [p for p in POLICIES if p in by]  # older results have no flock-v3
         lines += [
             f"### Flock of {size}",
             "",
-            "| metric | learned | rules | winner |",
-            "|---|---|---|---|",
+            "| metric | " + " | ".join(LABELS[p] for p in shown) + " | winner (learned, rules) |",
+            "|---|" + "---|" * (len(shown) + 1),
         ]
         for m in [*SPLIT_METRICS, "merged"]:
             a, b = by["q"][m], by["rules"][m]
@@ -206,22 +234,27 @@ def split_report(results: dict[str, Any], folder: str) -> str:
                 win = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[
                     verdict(a, b, HIGHER_IS_BETTER[m])
                 ]
-            lines.append(f"| {m} | {_cell(a)} | {_cell(b)} | {win} |")
-        q, rl = by["q"], by["rules"]
+            cells = " | ".join(_cell(by[p][m]) for p in shown)
+            lines.append(f"| {m} | {cells} | {win} |")
+        said = [
+            f"{LABELS[p]}, split in {_frac(by[p]['split'])} runs and merged again within "
+            f"the run in {_frac(by[p]['merged'])}"
+            for p in shown
+        ]
         lines += [
             "",
-            f"The learned flock of {size} split in {_frac(q['split'])} runs and "
-            f"merged again within the run in {_frac(q['merged'])}; the Reynolds flock split "
-            f"in {_frac(rl['split'])} and merged in {_frac(rl['merged'])}. No bird of "
-            "either flew through the obstacle (`inside_obstacle` counts bird-steps inside "
-            "it).",
+            f"Flock of {size}: " + "; ".join(said) + ". `inside_obstacle` counts bird-steps "
+            "inside the obstacle.",
             "",
         ]
     lines += [
         f"![groups over time]({folder}/groups.png)",
         "",
-        f"![learned flock of 16]({folder}/split16_q.gif) "
-        f"![Reynolds flock of 16]({folder}/split16_rules.gif)",
+        " ".join(
+            f"![{LABELS[p]} flock of 16]({folder}/split16_{p}.gif)"
+            for p in POLICIES
+            if p in results["sizes"]["16"]
+        ),
         "",
     ]
     return "\n".join(lines)

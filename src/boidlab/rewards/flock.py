@@ -80,6 +80,12 @@ class FlockReward:
         "'cohesive' reward: the discount of the shaping potential (1: loops earn exactly 0).",
         1.0,
     )
+    alignment: float = doc(
+        "Reward per radian by which the step turned the bird towards the heading its "
+        "leader had (turning away costs as much: potential-based), added to either kind; "
+        "0: none, as the paper (flock-v3 learns with 5).",
+        0.0,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "reward")
@@ -98,19 +104,31 @@ class FlockReward:
         centroid_after: NDArray[np.float64],
         leader_before: NDArray[np.float64],
         leader_after: NDArray[np.float64],
+        leader_turned: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Rewards (M,) from each bird's number of crashes after the step (M,) and its
-        distances to the centroid and to the leader before and after the step (M,)."""
+        distances to the centroid and to the leader before and after the step (M,);
+        with ``alignment``, also the change of its angle to the leader's heading (M,),
+        radians (:func:`boidlab.features.flock.leader_heading_change`)."""
         if self.kind == "cohesive":
-            return self.cohesive_reward(
+            reward = self.cohesive_reward(
                 crashes, centroid_before, centroid_after, leader_before, leader_after
             )
-        crash = np.where(crashes >= 2, self.crash_many, np.where(crashes == 1, self.crash_one, 0.0))
-        centre = np.where(centroid_after < centroid_before, self.centroid, 0.0)
-        lead = np.where(leader_after < leader_before, self.closer, self.farther)
-        if self.combine == "sum":
-            return crash + centre + lead
-        return np.where(crashes > 0, crash, centre + lead)
+        else:
+            crash = np.where(
+                crashes >= 2, self.crash_many, np.where(crashes == 1, self.crash_one, 0.0)
+            )
+            centre = np.where(centroid_after < centroid_before, self.centroid, 0.0)
+            lead = np.where(leader_after < leader_before, self.closer, self.farther)
+            if self.combine == "sum":
+                reward = crash + centre + lead
+            else:
+                reward = np.where(crashes > 0, crash, centre + lead)
+        if self.alignment:
+            if leader_turned is None:
+                raise ValueError("an alignment reward needs each bird's leader_turned")
+            reward = reward - self.alignment * np.asarray(leader_turned)
+        return reward
 
     def cohesive_reward(
         self,

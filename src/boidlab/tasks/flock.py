@@ -33,7 +33,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.neighbours import count_within
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state, policy_role
 from boidlab.features import feature_set_names, get_feature_set
-from boidlab.features.flock import centroids_of_others
+from boidlab.features.flock import centroids_of_others, leader_heading_change
 from boidlab.features.maze import WALL_RADIUS, WALL_REACH
 from boidlab.io.memo import remembered
 from boidlab.io.weights import WeightsFile
@@ -56,13 +56,19 @@ from boidlab.tasks.follow import FollowConfig, train_follow
 from boidlab.tasks.spec import Option, TaskSpec
 
 LEADER = 0
+CROWD_LEARNERS = ("one", "all")
 
 
 @dataclass(frozen=True)
 class FlockConfig:
     """Everything that defines a flocking run."""
 
-    features: str = doc("Feature set of the flocking learner: flock-v1 or flock-v2.", "flock-v1")
+    features: str = doc(
+        "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2 or flock-v3 "
+        "(`boidlab train flock --features flock-v3` trains flock-v3's whole recipe, "
+        "flock_v3_config); flock-walls-v1 or -v3 among obstacles.",
+        "flock-v1",
+    )
     episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)
     steps: int = doc("Steps per training episode.", 400)
     crowd_episodes: int = doc(
@@ -72,6 +78,13 @@ class FlockConfig:
         80,
     )
     crowd_size: int = doc("Birds in the crowd stage's flock, the leader included.", 6)
+    crowd_learners: str = doc(
+        "Who learns in the crowd stage: 'one' bird among greedy copies of itself, refreshed "
+        "every episode; or 'all' the birds but the leader, into the one set of shared "
+        "weights (one stream of experience from every bird, crowd_size - 1 transitions a "
+        "step).",
+        "one",
+    )
     crowd_epsilon: float = doc("Exploration rate of the learner in the crowd stage.", 0.1)
     spacing: float = doc(
         "Typical gap between birds at the start, world units; the flock starts in a "
@@ -95,6 +108,7 @@ class FlockConfig:
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
         require_probability("flock", crowd_epsilon=self.crowd_epsilon)
+        require_choice("flock", "crowd_learners", self.crowd_learners, CROWD_LEARNERS)
         if self.crowd_episodes < 0:
             raise ConfigError(f"flock.crowd_episodes must be 0 or more, got {self.crowd_episodes}")
         if self.crowd_size < 3:
@@ -157,7 +171,12 @@ class FlockTask(TaskBase):
         else:
             c_before, l_before = _centroid_and_leader_distances(before.positions, birds)
             c_after, l_after = _centroid_and_leader_distances(after.positions, birds)
-        reward = self.config.reward(crashes, c_before, c_after, l_before, l_after)
+        turned = None
+        if self.config.reward.alignment:
+            turned = leader_heading_change(
+                before.headings[birds], after.headings[birds][:, None], before.headings[LEADER]
+            )[:, 0]
+        reward = self.config.reward(crashes, c_before, c_after, l_before, l_after, turned)
         if self.maze is not None:
             close = self.maze.wall_distance(after.positions[birds], WALL_REACH) < WALL_RADIUS
             if after.touched is not None:
@@ -193,7 +212,14 @@ class FlockTask(TaskBase):
         crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
             before.positions, after.positions, birds, LEADER, self.config.world.too_close_radius
         )
-        reward = self.config.reward(crashes, cb, ca, lb, la)
+        turned = None
+        if self.config.reward.alignment:
+            turned = leader_heading_change(
+                before.headings[:, birds],
+                after.headings[:, birds][..., None],
+                before.headings[:, LEADER],
+            )[..., 0]
+        reward = self.config.reward(crashes, cb, ca, lb, la, turned)
         if self.maze is not None:  # among walls, as reward()
             close = self.maze.wall_distance(after.positions[:, birds], WALL_REACH) < WALL_RADIUS
             if touched is not None:
@@ -507,6 +533,18 @@ def _train_flock(
     return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
 
 
+def crowd_teams(config: FlockConfig, policy: Any) -> list[Team]:
+    """The crowd stage's teams for one episode, the learning one last: the learner
+    (bird 1) and greedy copies of it as it is now (``config.crowd_learners`` 'one'), or
+    every bird but the leader learning into ``policy`` ('all')."""
+    if config.crowd_learners == "all":
+        return [Team(np.arange(1, config.crowd_size), policy)]
+    return [
+        Team(np.arange(2, config.crowd_size), policy.frozen_copy()),
+        Team(np.array([1]), policy),
+    ]
+
+
 def crowd_stage(
     config: FlockConfig,
     policy: Any,
@@ -520,29 +558,29 @@ def crowd_stage(
     Beyond the paper. In each of ``config.crowd_episodes`` episodes one bird
     learns in a flock of ``config.crowd_size`` (the leader, the learner and
     greedy copies of the learner as it was at the episode's start,
-    ``policy.frozen_copy()``). In the trio a third bird seldom meets two
-    others at once, so the Crash-bird weights it learns vary from seed to
+    ``policy.frozen_copy()``), or every bird learns into the shared weights
+    (``config.crowd_learners`` 'all'; :func:`crowd_teams`). In the trio a third
+    bird seldom meets two others at once, so the Crash-bird weights it learns vary from seed to
     seed; in the crowd it meets them often. Episode e continues the training
     stream at index ``config.episodes + e``; the learner keeps what it has
     learned (and, for the linear one, its step size keeps counting down).
-    Returns the policy, greedy again, and per episode the learner's reward and
-    mean |TD error|.
+    Returns the policy, greedy again, and per episode the reward of a learning
+    bird (the learners' sum over the episode, divided by their number) and the mean
+    |TD error|.
     """
     policy.learning, policy.epsilon = True, config.crowd_epsilon
     rewards = np.empty(config.crowd_episodes)
     td = np.empty(config.crowd_episodes)
-    learner_bird = np.array([1])
-    copies_birds = np.arange(2, config.crowd_size)
     for e in range(config.crowd_episodes):
         index = config.episodes + e
         streams = episode_stream(seed, Purpose.TRAIN, index)
         roles = [Role.LEARNER] * (config.crowd_size - 1)
         state, path = start_flock(config, streams, roles, course)
-        teams = [Team(copies_birds, policy.frozen_copy()), Team(learner_bird, policy)]
+        teams = crowd_teams(config, policy)
         setup = _setup(config, state, path, teams, streams, course)
         policy.reset_td_stats()
         episode = run_episode(setup, config.steps, metrics=False)
-        rewards[e] = episode.team_rewards[:, -1].sum()
+        rewards[e] = episode.team_rewards[:, -1].sum() / teams[-1].birds.size
         td[e] = policy.mean_abs_td
         check_converging(policy, rewards[e], index)
         if progress is not None:
@@ -683,13 +721,58 @@ def trio_follower(config: FlockConfig, options: Any) -> Policy | None:
     return follower or default_follower(config)
 
 
+def _weights_run(
+    result: FlockTrainResult, config: FlockConfig, seed: int, options: Any
+) -> WeightsFile:
+    """A trained result's weights file, recording the configuration it trained with."""
+    return result.weights_file(for_size(config, options.get("size", 0)), seed)
+
+
+def _check_size_option(size: Any) -> None:
+    """A flock size, or 0 (training: the configuration's own)."""
+    if size != 0:
+        check_size(size)
+
+
 def _setup_run(config: FlockConfig, policy: Policy, streams: Streams, options: Any) -> Setup:
     return flock_setup(config, policy, options["size"], streams, trio_follower(config, options))
+
+
+FLOCK_V3_REWARD = FlockReward(alignment=5.0, closer=3.0)
+"""flock-v3's reward: the paper's terms (the crash replacing the others), +3 rather than
++5 for a step closer to the leader, and 5 per radian turned towards its heading."""
+FLOCK_V3_CROWD = 32
+"""flock-v3's crowd-stage flock, the leader included."""
+
+
+def flock_v3_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v3 trains with (docs/flock-v3.md): its features (flock-v2's
+    and the change of the angle to the leader's heading), :data:`FLOCK_V3_REWARD`, and a
+    crowd stage in a flock of :data:`FLOCK_V3_CROWD`; ``fields`` override it."""
+    base: dict[str, Any] = {
+        "features": "flock-v3",
+        "crowd_size": FLOCK_V3_CROWD,
+        "reward": FLOCK_V3_REWARD,
+    }
+    return FlockConfig(**{**base, **fields})
+
+
+def for_size(config: FlockConfig, size: int) -> FlockConfig:
+    """``config`` trained for a flock of ``size`` (its crowd stage flies that many, the
+    leader included); 0 leaves it as it is."""
+    if size == 0:
+        return config
+    if not isinstance(size, int) or size < 3:
+        raise ConfigError(
+            f"--size of training must be 3 or more birds (the leader included), got {size!r}"
+        )
+    return replace(config, crowd_size=size)
 
 
 def _train_run(
     config: FlockConfig, seed: int, options: Any, progress: Any, learner: Any
 ) -> FlockTrainResult:
+    config = for_size(config, options.get("size", 0))
     follower = _follower_file(options.get("follower_weights", ""))
     if progress is None and learner is None and follower is None:
         return train_flock(config, seed)  # shared inside a reproduction
@@ -722,7 +805,17 @@ SPEC = TaskSpec(
     eval_steps=5000,
     title=_title,
     options=(
-        Option("size", int, "birds in the flock, leader included (16)", 16, check=check_size),
+        Option(
+            "size",
+            int,
+            "birds in the flock, leader included (16)",
+            16,
+            train_default=0,
+            check=_check_size_option,
+            train_help="train for a flock of this many birds, leader included: the crowd "
+            "stage flies that many (default 0: the configuration's crowd_size, 6; "
+            "flock-v3's 32)",
+        ),
         Option(
             "follower_weights",
             str,
@@ -735,5 +828,7 @@ SPEC = TaskSpec(
         ),
     ),
     adapt=trained_too_close,
+    recipes={"flock-v3": flock_v3_config},
+    weights=_weights_run,
 )
 """The flock experiment, as the CLI, the sweeps, the viewer and the API see it."""

@@ -9,7 +9,7 @@ the registry :data:`boidlab.tasks.registry.TASKS`; a new experiment is its task 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from boidlab.core.config import require_choice
@@ -31,7 +31,8 @@ class Option:
     """A choice of a run beyond its configuration: the flock's size, the maze's name.
 
     ``default``: its value in an evaluation (and a sweep trial); ``train_default``: in
-    training, or None where training does not take it. ``check(value)`` raises a
+    training, or None where training does not take it (``train_help``: what it means
+    there, if not ``help``). ``check(value)`` raises a
     :class:`ConfigError` naming what is wrong. ``flag``: its command-line form.
     """
 
@@ -42,6 +43,7 @@ class Option:
     train_default: Any = None
     check: Callable[[Any], Any] | None = None
     sweep: bool = True
+    train_help: str = ""
 
     @property
     def flag(self) -> str:
@@ -62,6 +64,8 @@ class TaskSpec:
     """One experiment as the rest of boidlab sees it.
 
     - ``config``: its configuration class (every field has a default and help text);
+      ``recipes``: feature set name -> the configuration its learner trains with, where
+      that is not the defaults (:meth:`base_config`);
       ``section``: the field of it that holds the learner, its world and leader (empty:
       the whole configuration).
     - ``rules``: its policies besides ``q`` (learned, from weights) and ``random``:
@@ -104,6 +108,14 @@ class TaskSpec:
     weights_task: str | None = None
     section: str = ""
     track: Callable[[Any, Options], dict[str, Any]] | None = None
+    recipes: Mapping[str, Callable[[], Any]] = field(default_factory=dict)
+
+    def base_config(self, features: str | None = None) -> Any:
+        """The configuration a run starts from: the defaults, or where the learner of
+        ``features`` is more than its feature set (its reward, its curriculum) the
+        configuration it trains with (``recipes``)."""
+        recipe = self.recipes.get(features or "")
+        return recipe() if recipe is not None else self.config()
 
     @property
     def weights_kind(self) -> str:

@@ -21,8 +21,8 @@ through :func:`fly_evaluation`): batched linear learners, rule-based followers i
 one array call, random birds, any other policy world by world.
 
 Training batches the linear learners on the compiled path (follow-v1, follow-v2,
-flock-v1, flock-v2, maze-v1, flock-walls-v1); anything else (the DQN, numba
-missing) is trained seed by seed.
+flock-v1, flock-v2, flock-v3, maze-v1, flock-walls-v1, flock-walls-v3); anything
+else (the DQN, numba missing) is trained seed by seed.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from boidlab.mazes import resolve_maze
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.rewards import kernels as reward_kernels
-from boidlab.sim.episode import Setup, Team
+from boidlab.sim.episode import Setup
 from boidlab.sim.learning import check_converging
 from boidlab.sim.loop import fly_batch
 from boidlab.sim.seeding import Purpose, episode_stream
@@ -49,6 +49,7 @@ from boidlab.tasks.flock import (
     FlockConfig,
     FlockTrainResult,
     _setup,
+    crowd_teams,
     flock_setup,
     start_flock,
     train_flock,
@@ -254,8 +255,6 @@ def _train_batch(
     if config.crowd_episodes:
         for learner in learners:  # crowd_stage's loop
             learner.learning, learner.epsilon = True, config.crowd_epsilon
-        learner_bird = np.array([1])
-        copies_birds = np.arange(2, config.crowd_size)
         roles = [Role.LEARNER] * (config.crowd_size - 1)
         for e in range(config.crowd_episodes):
             index = config.episodes + e
@@ -263,10 +262,7 @@ def _train_batch(
             for w, s in enumerate(seeds):
                 streams = episode_stream(s, Purpose.TRAIN, index)
                 state, path = start_flock(config, streams, roles, course)
-                teams = [
-                    Team(copies_birds, learners[w].frozen_copy()),
-                    Team(learner_bird, learners[w]),
-                ]
+                teams = crowd_teams(config, learners[w])
                 setups.append(_setup(config, state, path, teams, streams, course))
             rewards[:, index], td[:, index] = _episode(setups, config.steps, index, seeds)
         for learner in learners:
@@ -283,13 +279,14 @@ def _episode(
     setups: list[Setup], steps: int, episode: int, seeds: Sequence[int]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Every world's training episode ``episode``, in lockstep (see the module's text);
-    returns per world the last team's summed reward and its mean |TD error|, as q_learn
-    records them, each world checked as q_learn checks it (``seeds``: the worlds')."""
+    returns per world the last team's summed reward (per bird of it) and its mean |TD
+    error|, as q_learn and crowd_stage record them, each world checked as q_learn checks
+    it (``seeds``: the worlds')."""
     learners = [_base(su.teams[-1].policy) for su in setups]
     for p in learners:
         p.reset_td_stats()
     flown = fly_batch(setups, steps)
-    rewards = flown.rewards.sum(axis=1)
+    rewards = flown.rewards.sum(axis=1) / np.array([su.teams[-1].birds.size for su in setups])
     for p, reward, seed in zip(learners, rewards, seeds, strict=True):
         check_converging(p, reward, episode, f" of seed {seed}")
     return rewards, np.array([p.mean_abs_td for p in learners])
