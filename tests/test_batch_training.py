@@ -243,15 +243,16 @@ def test_batch_kernels_answer_each_world_as_alone():
     ],
     ids=lambda n: f"{n.kind}-{n.strength}",
 )
-def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise):
+@pytest.mark.parametrize("features", ["flock-v1", "flock-v3"])
+def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):
     """Every world's sensor draws from its own generator, the copies' from theirs."""
-    config = replace(SMALL, crowd_size=4)
+    config = replace(SMALL, crowd_size=4, features=features)
     seeds = [0, 5]
     batched = train_noisy_seeds(config, noise, seeds)
     for seed, result in zip(seeds, batched, strict=True):
         learner = NoisyPolicy(
             LinearQPolicy(
-                get_feature_set("flock-v1"),
+                get_feature_set(features),
                 epsilon=config.q.epsilon,
                 config=config.q,
                 learning=True,

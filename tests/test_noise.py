@@ -48,6 +48,27 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological):
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
+@pytest.mark.parametrize("kind", NOISE_KINDS)
+def test_with_zero_strength_flock_v3_senses_what_it_computes(kind):
+    from boidlab.core import backend
+    from boidlab.policies.noisy import perceived_flock_v3
+
+    snap = snapshot()
+    view = Sensor(NoiseConfig(kind, 0.0)).view(snap, BIRDS)
+    with backend.use_reference():
+        exact = get_feature_set("flock-v3")(snap, BIRDS)
+    np.testing.assert_allclose(perceived_flock_v3(snap, BIRDS, view), exact, atol=1e-9)
+
+
+def test_a_delayed_view_sees_old_headings():
+    snap = snapshot()
+    sensor = Sensor(NoiseConfig("delay", 2.0))
+    first = sensor.view(snap, BIRDS)
+    turned = replace(snap.state, headings=(snap.state.headings + 90.0) % 360.0)
+    later = sensor.view(Snapshot.of(turned, snap.world), BIRDS)
+    np.testing.assert_array_equal(later.headings, first.headings)  # still the old ones
+
+
 def test_with_dropout_one_every_neighbour_is_missed_but_the_leader():
     snap = snapshot()
     view = Sensor(NoiseConfig("dropout", 1.0)).view(snap, BIRDS)
@@ -140,6 +161,8 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     )
     results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [0, 1], progress=False)
     assert set(results["models"]) == set(NOISE_KINDS)
+    assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
+    assert (tmp_path / "noise" / "weights" / "flock-v3_dropout_seed1.json").exists()
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section

@@ -122,7 +122,7 @@ def _flock_v3(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     return np.concatenate([_flock_v2(snapshot, birds, cand), turned[..., None]], axis=-1)
 
 
-def _headings_after(headings: NDArray[np.float64]) -> NDArray[np.float64]:
+def headings_after(headings: NDArray[np.float64]) -> NDArray[np.float64]:
     """(..., M, 91) the heading each action leaves each bird with (headings (..., M)),
     as :func:`boidlab.core.world.candidate_moves` turns them."""
     return wrap_degrees(headings[..., None] + ACTION_TURNS)
@@ -171,7 +171,7 @@ def _flock_v2_batched(
 def _flock_v3_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
     state = snapshot.state
     own = state.headings[birds]
-    turned = leader_heading_change(own, _headings_after(own), state.headings[snapshot.leader])
+    turned = leader_heading_change(own, headings_after(own), state.headings[snapshot.leader])
     return np.concatenate([_flock_v2_compiled(snapshot, birds), turned[..., None]], axis=-1)
 
 
@@ -183,7 +183,7 @@ def _flock_v3_batched(
     maze: Maze | None,
 ) -> NDArray[np.float64]:
     own = batch.headings[:, birds]
-    turned = leader_heading_change(own, _headings_after(own), batch.headings[:, batch.leader])
+    turned = leader_heading_change(own, headings_after(own), batch.headings[:, batch.leader])
     phi = _flock_v2_batched(batch, predicted, birds, world, maze)
     return np.concatenate([phi, turned[..., None]], axis=-1)
 

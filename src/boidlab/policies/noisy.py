@@ -20,9 +20,9 @@ every model leaves the view exact, and the features and rules computed from it
 equal the noiseless ones.
 
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
-linear Q-learner (its ``flock-v1`` features are computed from the noisy view,
-so it can also learn under noise) or the Reynolds flock (its urges use the
-noisy view).
+linear Q-learner (its ``flock-v1`` or ``flock-v3`` features are computed from the
+noisy view, so it can also learn under noise) or the Reynolds flock (its urges use
+the noisy view).
 """
 
 from __future__ import annotations
@@ -35,14 +35,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.angles import circular_heading_difference
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import heading_vectors
+from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
+from boidlab.features.flock import headings_after, leader_heading_change
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
@@ -72,13 +74,15 @@ class NoiseConfig:
 @dataclass
 class View:
     """What M observers sense of N birds: positions now and one step on (M, N, 2),
-    velocities (M, N, 2), and which birds each sees (M, N; never itself); with a
-    leading axis B, in each of B worlds."""
+    velocities (M, N, 2), headings (M, N, degrees), and which birds each sees (M, N;
+    never itself); with a leading axis B, in each of B worlds. A heading is sensed as
+    late as a position (``delay``) and otherwise exactly."""
 
     positions: NDArray[np.float64]
     predicted: NDArray[np.float64]
     velocities: NDArray[np.float64]
     seen: NDArray[np.bool_]
+    headings: NDArray[np.float64]
 
 
 class Sensor:
@@ -88,9 +92,7 @@ class Sensor:
     def __init__(self, noise: NoiseConfig, seed: int = 0) -> None:
         self.noise = noise
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(11,)))
-        self.past: deque[tuple[NDArray[np.float64], NDArray[np.float64]]] = deque(
-            maxlen=int(noise.strength) + 1
-        )
+        self.past: deque[tuple[NDArray[np.float64], ...]] = deque(maxlen=int(noise.strength) + 1)
 
     def reset(self) -> None:
         """Forget the past (a new episode)."""
@@ -109,7 +111,9 @@ class Sensor:
             snapshot.leader,
             snapshot.world,
         )
-        return View(view.positions[0], view.predicted[0], view.velocities[0], view.seen[0])
+        return View(
+            view.positions[0], view.predicted[0], view.velocities[0], view.seen[0], view.headings[0]
+        )
 
 
 def sense(
@@ -129,12 +133,13 @@ def sense(
     kind, s = noise.kind, float(noise.strength)
     velocities = speeds[..., None] * heading_vectors(headings)
     for w, sensor in enumerate(sensors):
-        sensor.past.append((positions[w], velocities[w]))
+        sensor.past.append((positions[w], velocities[w], headings[w]))
     if kind == "delay":
         seen_positions = np.stack([sensor.past[0][0] for sensor in sensors])
         seen_velocities = np.stack([sensor.past[0][1] for sensor in sensors])
+        seen_headings = np.stack([sensor.past[0][2] for sensor in sensors])
     else:
-        seen_positions, seen_velocities = positions, velocities
+        seen_positions, seen_velocities, seen_headings = positions, velocities, headings
     (b, n), m = headings.shape, birds.shape[0]
     rows = np.arange(m)
     own = positions[:, birds]
@@ -168,7 +173,52 @@ def sense(
     seen[:, rows, birds] = False
     sensed = own[:, :, None, :] + rel
     predicted = sensed + vel if world.predict_others != "current" else sensed
-    return View(sensed, predicted, vel, seen)
+    heads = np.broadcast_to(seen_headings[:, None], (b, m, n))
+    return View(sensed, predicted, vel, seen, heads)
+
+
+def perceived_headings(
+    own_positions: NDArray[np.float64],
+    own_headings: NDArray[np.float64],
+    view: View,
+    leader: int,
+    neighbour_radius: float,
+) -> NDArray[np.float64]:
+    """flock-v3's two heading features (..., M, 91, 2) from what each bird senses: the
+    change, under each action, of its angle to the mean heading of the birds it sees
+    within ``neighbour_radius`` (0 with none; flock-v2's heading delta), and of its
+    angle to the leader's sensed heading. own_positions (..., M, 2), own_headings
+    (..., M); ``view`` with the same leading axes. With no noise, what
+    :data:`boidlab.features.flock.FLOCK_V3` computes from the world."""
+    rel = view.positions - own_positions[..., None, :]
+    near = view.seen & (np.hypot(rel[..., 0], rel[..., 1]) < neighbour_radius)
+    units = heading_vectors(view.headings) * near[..., None]
+    mean_heading = vector_headings(units.sum(axis=-2))  # (..., M)
+    after = headings_after(own_headings)  # (..., M, 91)
+    now = circular_heading_difference(own_headings, mean_heading)
+    moved = circular_heading_difference(after, mean_heading[..., None])
+    has = near.any(axis=-1)[..., None]
+    heading = np.where(has, np.deg2rad(moved - now[..., None]), 0.0)
+    lead = view.headings[..., np.arange(own_headings.shape[-1]), leader]  # (..., M)
+    # each bird its own leader's heading: a world of one bird apiece
+    turned = leader_heading_change(own_headings[..., None], after[..., None, :], lead)[..., 0, :]
+    return np.stack([heading, turned], axis=-1)
+
+
+def perceived_flock_v3(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v3`` (M, 91, 6) from each bird's own view: :func:`perceived_flock_v1`
+    and :func:`perceived_headings`."""
+    state = snapshot.state
+    extra = perceived_headings(
+        state.positions[birds],
+        state.headings[birds],
+        view,
+        snapshot.leader,
+        snapshot.world.neighbour_radius,
+    )
+    return np.concatenate([perceived_flock_v1(snapshot, birds, view), extra], axis=-1)
 
 
 def perceived_flock_v1(
@@ -257,19 +307,24 @@ def perceived_rules(
     return rules_controls(state, birds, desired, world)
 
 
+PERCEIVED = {"flock-v1": perceived_flock_v1, "flock-v3": perceived_flock_v3}
+"""The feature sets a learner can sense through noise, and how each is computed."""
+
+
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` (it may be learning:
-    it learns from what it senses) or a :class:`FlockRulesPolicy`. The learner's
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` (it may be
+    learning: it learns from what it senses) or a :class:`FlockRulesPolicy`. The learner's
     attributes (learning, epsilon, weights_, the TD statistics) are the base's.
     """
 
     def __init__(self, base: Policy, noise: NoiseConfig, seed: int = 0) -> None:
         if isinstance(base, LinearQPolicy):
-            if base.feature_set.name != "flock-v1":
+            if base.feature_set.name not in PERCEIVED:
                 raise ConfigError(
-                    f"noisy sensing computes flock-v1 features, not {base.feature_set.name}"
+                    f"noisy sensing computes {' or '.join(PERCEIVED)} features, not "
+                    f"{base.feature_set.name}"
                 )
         elif not isinstance(base, FlockRulesPolicy):
             raise ConfigError(f"noisy sensing works with q and rules, not {base.name}")
@@ -296,7 +351,8 @@ class NoisyPolicy(Policy):
         view = self.sensor.view(snapshot, birds)
         if isinstance(self.base, FlockRulesPolicy):
             return perceived_rules(self.base, snapshot, birds, view)
-        return self.base.act_on_features(perceived_flock_v1(snapshot, birds, view), rng)
+        perceived = PERCEIVED[self.base.feature_set.name]
+        return self.base.act_on_features(perceived(snapshot, birds, view), rng)
 
     def observe(self, rewards: NDArray[np.float64]) -> None:
         self.base.observe(rewards)
@@ -304,7 +360,8 @@ class NoisyPolicy(Policy):
     def end_episode(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> None:
         if isinstance(self.base, LinearQPolicy):
             view = self.sensor.view(snapshot, birds)
-            self.base.end_episode_on_features(perceived_flock_v1(snapshot, birds, view))
+            perceived = PERCEIVED[self.base.feature_set.name]
+            self.base.end_episode_on_features(perceived(snapshot, birds, view))
         self.sensor.reset()
 
     def frozen_copy(self) -> NoisyPolicy:
@@ -321,17 +378,21 @@ class NoisyPolicy(Policy):
         maze: Maze | None,
     ) -> BatchTeam:
         """Linear Q-learners sensing through noise models (any mix, each world its own
-        sensor) as one :class:`LinearQTeam` on flock-v1's compiled sensed features
-        (:func:`boidlab.features.fast.batch_perceived_flock_v1`); else world by world."""
+        sensor) as one :class:`LinearQTeam` on the compiled sensed features
+        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's heading
+        features for all worlds at once); else world by world."""
         if get_feature_set("flock-v1").batch is not None and all(
-            isinstance(p, NoisyPolicy) and isinstance(p.base, LinearQPolicy) for p in policies
+            isinstance(p, NoisyPolicy)
+            and isinstance(p.base, LinearQPolicy)
+            and p.base.feature_set == policies[0].base.feature_set  # type: ignore[attr-defined]
+            for p in policies
         ):
             noisy: list[NoisyPolicy] = list(policies)  # type: ignore[arg-type]
             team = LinearQTeam.of(
                 [p.base for p in noisy],
                 birds,
                 maze,
-                features=SensedFlockV1.of(noisy),
+                features=SensedFeatures.of(noisy),
                 sensors=[p.sensor for p in noisy],
             )
             if team is not None:
@@ -340,24 +401,26 @@ class NoisyPolicy(Policy):
 
 
 @dataclass(frozen=True)
-class SensedFlockV1:
-    """flock-v1 (B, M, 91, 4) of every world of a batch as its birds sense it, world
-    ``w`` through its own sensor: the worlds grouped by noise model (``groups``: each
-    model's worlds, in batch order, and their sensors), each group sensed at once by
-    :func:`sense`; the batched form :class:`LinearQTeam` decides on."""
+class SensedFeatures:
+    """flock-v1 (B, M, 91, 4), or flock-v3 (B, M, 91, 6), of every world of a batch as
+    its birds sense it, world ``w`` through its own sensor: the worlds grouped by noise
+    model (``groups``: each model's worlds, in batch order, and their sensors), each
+    group sensed at once by :func:`sense`; the batched form :class:`LinearQTeam`
+    decides on."""
 
     groups: tuple[tuple[NDArray[np.intp], tuple[Sensor, ...]], ...]
+    feature_set: str = "flock-v1"
 
     @classmethod
-    def of(cls, policies: Sequence[NoisyPolicy]) -> SensedFlockV1:
-        """The sensed features of ``policies`` (one a world), grouped by noise model in
-        the order the models first appear."""
+    def of(cls, policies: Sequence[NoisyPolicy]) -> SensedFeatures:
+        """The sensed features of ``policies`` (one a world, one feature set), grouped by
+        noise model in the order the models first appear."""
         groups = []
         for noise in dict.fromkeys(p.noise for p in policies):
             worlds = [w for w, p in enumerate(policies) if p.noise == noise]
             sensors = tuple(policies[w].sensor for w in worlds)
             groups.append((np.array(worlds, dtype=np.intp), sensors))
-        return cls(tuple(groups))
+        return cls(tuple(groups), policies[0].base.feature_set.name)
 
     def __call__(
         self,
@@ -372,15 +435,30 @@ class SensedFlockV1:
         (b, n), m = batch.shape, birds.shape[0]
         now = batch.positions, batch.headings, batch.speeds
         if len(self.groups) == 1:
-            v = sense(self.groups[0][1], *now, birds, batch.leader, world)
-            seen_pos, seen_pred, seen = v.positions, v.predicted, v.seen
+            view = sense(self.groups[0][1], *now, birds, batch.leader, world)
         else:
-            seen_pos, seen_pred = np.empty((b, m, n, 2)), np.empty((b, m, n, 2))
-            seen = np.empty((b, m, n), dtype=bool)
+            view = View(
+                np.empty((b, m, n, 2)),
+                np.empty((b, m, n, 2)),
+                np.empty((b, m, n, 2)),
+                np.empty((b, m, n), dtype=bool),
+                np.empty((b, m, n)),
+            )
             for worlds, sensors in self.groups:
                 group = tuple(a[worlds] for a in now)
                 v = sense(sensors, *group, birds, batch.leader, world)
-                seen_pos[worlds], seen_pred[worlds], seen[worlds] = v.positions, v.predicted, v.seen
-        return fast.batch_perceived_flock_v1(
-            *now, birds, seen_pos, seen_pred, seen, batch.leader, world
+                for name in ("positions", "predicted", "velocities", "seen", "headings"):
+                    getattr(view, name)[worlds] = getattr(v, name)
+        phi = fast.batch_perceived_flock_v1(
+            *now, birds, view.positions, view.predicted, view.seen, batch.leader, world
         )
+        if self.feature_set == "flock-v1":
+            return phi
+        extra = perceived_headings(
+            batch.positions[:, birds],
+            batch.headings[:, birds],
+            view,
+            batch.leader,
+            world.neighbour_radius,
+        )
+        return np.concatenate([phi, extra], axis=-1)

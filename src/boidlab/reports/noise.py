@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.tasks.flock import FlockConfig, evaluate_seeds
+from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v3_config
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
@@ -36,8 +37,27 @@ STRENGTHS: dict[str, tuple[float, ...]] = {
 in radians; dropout: probability; delay: steps; fov: blind angle in degrees)."""
 TRAIN_STRENGTH = {"gaussian": 0.25, "dropout": 0.5, "delay": 5.0, "fov": 180.0}
 METRICS = ("cohesion", "separation", "alignment", "polarization", "groups")
-FLOCKS = ("q", "q_noisy", "rules")
-LABELS = {"q": "learned", "q_noisy": "learned under noise", "rules": "rules"}
+FLOCKS = ("q", "q_noisy", "q_flock-v3", "q_flock-v3_noisy", "rules")
+LABELS = {
+    "q": "learned",
+    "q_noisy": "learned under noise",
+    "q_flock-v3": "flock-v3",
+    "q_flock-v3_noisy": "flock-v3 under noise",
+    "rules": "rules",
+}
+LEARNERS = {"q": "flock-v1", "q_flock-v3": "flock-v3"}
+"""Each learned flock trained clean, by feature set; ``_noisy`` is the same trained under
+the noise."""
+
+
+def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
+    """The learners' configurations: ``config`` (the paper's learner, flock-v1) and
+    flock-v3's recipe at ``config``'s lengths."""
+    lengths = ("episodes", "steps", "crowd_episodes", "follow")
+    return {
+        "flock-v1": config,
+        "flock-v3": flock_v3_config(**{k: getattr(config, k) for k in lengths}),
+    }
 
 
 def _train_share(
@@ -104,17 +124,19 @@ def reproduce_noise(
 ) -> tuple[dict[str, Any], str]:
     """Train the clean and the noisy learners over ``seeds``; fly each at every strength."""
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
+    configs = noise_configs(config)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = _training_jobs(config, list(seeds), workers)
+    jobs = [job for c in configs.values() for job in _training_jobs(c, list(seeds), workers)]
     trained = run_jobs(
         _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
-    train_keys = [(k, s) for _, kinds, share in jobs for k in kinds for s in share]
+    train_keys = [(c.features, k, s) for c, kinds, share in jobs for k in kinds for s in share]
     trained = [wf for share in trained for wf in share]
     weights = dict(zip(train_keys, trained, strict=True))
     (out / "weights").mkdir(exist_ok=True)
-    for (k, s), wf in weights.items():
-        save_weights(out / "weights" / f"{k or 'clean'}_seed{s}.json", wf)
+    for (f, k, s), wf in weights.items():
+        prefix = "" if f == "flock-v1" else f"{f}_"
+        save_weights(out / "weights" / f"{prefix}{k or 'clean'}_seed{s}.json", wf)
     keys = [
         (kind, strength, flock)
         for kind in NOISE_KINDS
@@ -123,7 +145,11 @@ def reproduce_noise(
     ]
 
     def trained_for(kind: str, flock: str, s: int) -> WeightsFile | None:
-        return {"q": weights[(None, s)], "q_noisy": weights[(kind, s)]}.get(flock)
+        """The weights flock ``flock`` flies in seed ``s`` under ``kind`` (None: rules)."""
+        learner = LEARNERS.get(flock.removesuffix("_noisy"))
+        if learner is None:
+            return None
+        return weights[(learner, kind if flock.endswith("_noisy") else None, s)]
 
     evaluated = run_jobs(
         _eval_share,
@@ -157,7 +183,7 @@ def reproduce_noise(
         "size": SIZE,
         "steps": EVAL_STEPS,
         "models": models,
-        "settings": {"full": full},
+        "settings": {"full": full, "trained": {f: to_dict(c) for f, c in configs.items()}},
     }
     plot_against_strength(
         out / "noise.png",
@@ -177,6 +203,28 @@ def reproduce_noise(
     return results, noise_report(results, out.name)
 
 
+def _trained_under_noise(model: dict[str, Any]) -> str:
+    """Whether each learner trained under the noise beats the one trained clean at the
+    training strength, on separation and on cohesion (intervals apart); nothing where
+    that strength was not flown."""
+    if model["trained_at"] not in model["strengths"]:
+        return ""
+    at = model["strengths"].index(model["trained_at"])
+    words = {"a": "beats", "b": "loses to", "tie": "ties with", "few": "(too few seeds)"}
+    said = []
+    for flock, label in (("q", "the paper's learner"), ("q_flock-v3", "flock-v3")):
+        clean, noisy = model["flocks"][flock], model["flocks"][f"{flock}_noisy"]
+        parts = [
+            f"{words[verdict(noisy[m][at], clean[m][at], False)]} it on {m}"
+            for m in ("separation", "cohesion")
+        ]
+        said.append(f"{label} trained under it " + " and ".join(parts))
+    return (
+        f"At the training strength ({model['trained_at']:g}), against the same learner "
+        "trained clean: " + "; ".join(said) + "."
+    )
+
+
 def noise_report(results: dict[str, Any], folder: str) -> str:
     """The sensor-noise section of report.md."""
     seeds = results["seeds"]
@@ -187,26 +235,33 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         f"{results['steps']} steps a run, {len(seeds)} seeds, mean [95% interval]. "
         "`learned` is the flock-v1 learner trained without noise; `learned under noise` "
         "was trained (trio and crowd stage) under the same model at the strength marked "
-        "*; `rules` is the Reynolds flock sensing through the same model. Models: "
+        "*; `flock-v3` and `flock-v3 under noise` are boidlab's own learner "
+        "(docs/flock-v3.md), the same two ways, its heading features also taken from what "
+        "it senses; `rules` is the Reynolds flock sensing through the same model. Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
         "deviations), `dropout` (probability of missing each other bird each step), "
         "`delay` (steps), `fov` (blind angle behind, degrees). The leader is never missed.",
         "",
     ]
     for kind, model in results["models"].items():
+        shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: no flock-v3
+        head = " | ".join(
+            f"{m}: {LABELS[f]}" if i == 0 else LABELS[f]
+            for m in ("cohesion", "separation")
+            for i, f in enumerate(shown)
+        )
         lines += [
             f"### {kind}",
             "",
-            "| strength | cohesion: learned | under noise | rules "
-            "| separation: learned | under noise | rules |",
-            "|---|---|---|---|---|---|---|",
+            f"| strength | {head} |",
+            "|---|" + "---|" * (2 * len(shown)),
         ]
         for i, st in enumerate(model["strengths"]):
             mark = " *" if st == model["trained_at"] else ""
             cells = [
                 format_summary(model["flocks"][f][m][i], ".3g")
                 for m in ("cohesion", "separation")
-                for f in FLOCKS
+                for f in shown
             ]
             lines.append(f"| {st:g}{mark} | " + " | ".join(cells) + " |")
         last = -1
@@ -232,5 +287,8 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
             + " than the one trained without it there.",
             "",
         ]
+        said = _trained_under_noise(model) if "q_flock-v3" in model["flocks"] else ""
+        if said:
+            lines += [said, ""]
     lines += [f"![flock metrics against noise strength]({folder}/noise.png)", ""]
     return "\n".join(lines)
