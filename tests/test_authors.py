@@ -461,4 +461,6 @@ def test_reproduce_with_the_authors_protocol_alone(tmp_path):
     assert set(verdicts) == {"good_follows", "ideal_distance", "crashes", "alignment"}
     assert verdicts["ideal_distance"]["paper"] == 3956  # the logged value, not the typo
     report = (tmp_path / "report.md").read_text()
-    assert "| ideal_distance | rules | 2956¹ |" in report and "### boidlab's protocol" not in report
+    assert (
+        "| ideal_distance ↑ | rules | 2956¹ |" in report and "### boidlab's protocol" not in report
+    )

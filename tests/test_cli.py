@@ -99,8 +99,8 @@ def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
             assert len(s["per_seed"]) == 2 and s["ci95"][0] <= s["mean"] <= s["ci95"][1]
     assert results["paper"]["q"]["ideal_distance"] == 4773
     report = (tmp_path / "report.md").read_text()
-    assert "| ideal_distance | 4773 | 2956 (logged 3956) |" in report
-    assert "| ideal_distance | rules | 2956¹ |" in report  # the three-way table
+    assert "| ideal_distance ↑ | 4773 | 2956 (logged 3956) |" in report
+    assert "| ideal_distance ↑ | rules | 2956¹ |" in report  # the three-way table
     assert set(results["authors"]["policies"]) == {"q", "q_published", "rules"}
     assert set(results["authors_definitions"]["policies"]) == set(results["policies"])
     for fig in ("learning_curves.png", "distance.png"):
@@ -241,3 +241,34 @@ def test_the_installed_program_exits_2_without_a_traceback():
     assert proc.returncode == 2
     assert proc.stderr.startswith("boidlab: error: world.crash_radius")
     assert "Traceback" not in proc.stderr
+
+
+def test_a_trajectory_carries_its_provenance_and_replays_as_a_gif_that_keeps_the_flock(
+    tmp_path, capsys
+):
+    from PIL import Image
+
+    from boidlab.io.trajectory import load_provenance
+    from boidlab.viz.plots import flock_zoom
+
+    traj, gif = tmp_path / "run.npz", tmp_path / "run.gif"
+    argv = ["eval", "flock", "--policy", "rules", "--size", "12", "--steps", "90"]
+    assert main([*argv, "--seed", "3", "--trajectory", str(traj)]) == 0
+    with np.load(traj) as data:
+        made = load_provenance(data)
+        positions = data["positions"]
+    assert made["policy"] == "rules" and made["seed"] == 3 and made["experiment"] == "flock"
+    assert made["boidlab_version"] and made["config"]["world"]["crash_radius"] == 30.0
+    assert main(["replay", str(traj), "--record", str(gif), "--every", "3"]) == 0
+    assert "30 frames" in capsys.readouterr().out
+    with Image.open(gif) as image:
+        assert image.size[0] >= 640 and image.n_frames == 30
+    # the view follows the flock's centre at one zoom: nearly every bird stays in it
+    half = flock_zoom(positions[::3])
+    centre = np.median(positions[::3], axis=1, keepdims=True)
+    inside = (np.abs(positions[::3] - centre) <= half).all(axis=-1)
+    assert inside.mean() > 0.95
+    assert main(["replay", str(tmp_path / "none.npz"), "--record", str(gif)]) == 2
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    assert main(["replay", str(tmp_path / "bad.npz"), "--record", str(gif)]) == 2
+    assert "is not a boidlab trajectory" in capsys.readouterr().err

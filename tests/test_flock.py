@@ -191,8 +191,8 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     rules = results["sizes"]["16"]["rules"]["cohesion"]["per_seed"]  # flown as one batch
     assert len(rules) == 2 and rules[0] != rules[1]
     report = (tmp_path / "report.md").read_text()
-    assert "| separation | 0.164 | 0.258 |" in report
-    assert "| separation | learned | 0.164 |" in report  # the three-way table
+    assert "| separation ↓ | 0.164 | 0.258 |" in report
+    assert "| separation ↓ | learned | 0.164 |" in report  # the three-way table
     authors = results["authors"]
     assert set(authors["sizes"]) == {"3", "16"} and authors["birds"]["16"]["flock"] == 15
     for size in ("3", "16"):

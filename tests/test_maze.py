@@ -203,7 +203,7 @@ def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
             assert len(metrics["total_reward"]["per_seed"]) == 2
     assert results["paper"]["test"]["rules"] == -655115.11
     report = (tmp_path / "report.md").read_text()
-    assert "| total_reward | -3792.56 | -592591 |" in report and "rules-walls" in report
+    assert "| total_reward ↑ | -3792.56 | -592591 |" in report and "rules-walls" in report
     assert "| total_reward, train maze | rules | -592591 |" in report  # the three-way table
     authors = results["authors"]["mazes"]
     assert set(authors) == {"train", "test"}

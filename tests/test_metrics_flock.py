@@ -105,3 +105,26 @@ def test_metrics_fall_back_to_numpy_without_the_kernels(monkeypatch):
         assert m == fm.flock_step_metrics_reference(p, np.zeros(3), is_leader)
     finally:
         compiled.forget("metrics")
+
+
+def test_docs_metrics_is_the_catalog_and_every_table_reads_it():
+    """docs/metrics.md is generated from the catalog; each task's metric table and its
+    directions are the catalog's."""
+    from pathlib import Path
+
+    from boidlab.metrics import catalog
+    from boidlab.metrics.flock import FLOCK_METRICS, HIGHER_IS_BETTER
+    from boidlab.tasks.split import SPLIT_METRICS
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "metrics.md"
+    assert page.read_text(encoding="utf-8") == catalog.markdown()
+    assert list(FLOCK_METRICS) == list(catalog.FLOCK)
+    assert HIGHER_IS_BETTER["polarization"] and not HIGHER_IS_BETTER["separation"]
+    assert (
+        "lower is better" in FLOCK_METRICS["cohesion"]
+        and "world units" in FLOCK_METRICS["cohesion"]
+    )
+    assert list(SPLIT_METRICS) == list(catalog.SPLIT)
+    assert catalog.label("separation", catalog.FLOCK) == "separation ↓"
+    assert catalog.label("polarization", catalog.FLOCK) == "polarization ↑"
+    assert catalog.label("nearest_neighbour", catalog.FLOCK) == "nearest_neighbour"

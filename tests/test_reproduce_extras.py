@@ -70,3 +70,14 @@ def test_the_report_page_shows_figures_side_by_side_and_the_cache_goes(tmp_path,
         "results.json",
         "split",
     ]
+
+
+def test_the_command_names_what_it_skipped_and_ends_with_the_page_to_open(
+    tmp_path, monkeypatch, capsys
+):
+    without_torch(monkeypatch)
+    out = tmp_path / "run"
+    assert main(["reproduce", "--seeds", "1", "--out", str(out), "--quiet"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "skipped deep: PyTorch is not installed: pip it" in lines
+    assert lines[-1] == f"open {out / 'report.html'}"

@@ -135,7 +135,7 @@ def test_a_flock_animation_has_a_frame_a_step_that_follows_the_flock(tmp_path):
     path = tmp_path / "flock.gif"
     animate_flock(path, positions, headings, leader, "test", fps=10, obstacles=((5, 5, 3),))
     with Image.open(path) as gif:
-        assert gif.n_frames == steps and gif.size == (350, 280)
+        assert gif.n_frames == steps and gif.size[0] >= 640
         assert gif.info["duration"] == 100
         first = np.asarray(gif.convert("RGB"))
         gif.seek(steps - 1)

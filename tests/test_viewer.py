@@ -115,10 +115,11 @@ def test_click_selects_the_nearest_bird_and_reset_keeps_the_same_seed_on_both_si
     v.close()
 
 
-def test_screenshot_and_recording(tmp_path):
+def test_screenshot_and_recording(tmp_path, capsys):
     v = flock_viewer(screenshot_dir=str(tmp_path))
     path = v.screenshot()
     assert os.path.getsize(path) > 1000
+    assert f"screenshot: {os.path.abspath(path)}" in capsys.readouterr().out  # says where
     v.close()
     gif = tmp_path / "f.gif"
     argv = ["view", "flock", "--policy", "rules", "--size", "5", "--headless", "--frames", "7"]

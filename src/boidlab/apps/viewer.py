@@ -200,6 +200,7 @@ class Viewer:
         with atomic_path(path) as tmp:  # named .NAME.XXXXXXXX.tmp.png: pygame sees a PNG
             self.pygame.image.save(self.surface, str(tmp))
         self.screenshots.append(path)
+        print(f"screenshot: {os.path.abspath(path)}")
         return path
 
     # drawing -----------------------------------------------------------

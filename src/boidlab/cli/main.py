@@ -224,6 +224,12 @@ def build_parser() -> argparse.ArgumentParser:
                 help="heed the K nearest visible birds (1 <= K < birds), not the zones",
             )  # fmt: skip
 
+    rpl = sub.add_parser("replay", help="render a saved trajectory (.npz) as a GIF or MP4")
+    rpl.add_argument("trajectory", help="a .npz written by boidlab eval ... --trajectory")
+    rpl.add_argument("--record", required=True, help="write the frames to FILE.gif or FILE.mp4")
+    rpl.add_argument("--every", type=int, help="draw every Kth step (default: at most 300 frames)")
+    rpl.add_argument("--fps", type=int, default=12, help="frames a second (12)")
+
     sw = sub.add_parser("sweep", help="run a grid of settings over seeds (a sweep file)")
     sw.add_argument("spec", help="sweep file (TOML), e.g. examples/flock-size.toml")
     sw.add_argument("--backend", default="local", help="local (processes here) or ray")
@@ -485,17 +491,21 @@ def _finish_eval(
     formats: dict[str, str],
     *,
     arrays: dict[str, Any] | None = None,
+    provenance: dict[str, Any] | None = None,
     **info: Any,
 ) -> None:
     """Write the trajectory if asked, then print the metrics: JSON with --json, else a table.
 
     formats: metric -> format spec of its value; arrays: extra trajectory arrays;
-    info: extra fields of the JSON line.
+    provenance: what made the run, stored in the trajectory; info: extra fields of the
+    JSON line.
     """
     from boidlab.io.trajectory import save_trajectory
 
     if args.trajectory:
-        save_trajectory(args.trajectory, episode, episode.final.roles == 0, **(arrays or {}))
+        save_trajectory(
+            args.trajectory, episode, episode.final.roles == 0, provenance, **(arrays or {})
+        )
     if args.json:
         finite = {k: (v if math.isfinite(v) else None) for k, v in totals.items()}
         line = {"policy": args.policy, **info, "steps": args.steps, "metrics": finite}
@@ -529,6 +539,21 @@ def _eval(args: argparse.Namespace) -> int:
     totals = spec.summarize(config, episode, options)
     arrays = spec.track(config, options) if spec.track is not None else None
     info = {o.name: options[o.name] for o in spec.options if o.sweep}
+    made = None
+    if args.trajectory:
+        from boidlab.core.config import to_dict
+        from boidlab.io.provenance import provenance
+
+        made = provenance(
+            config=to_dict(config),
+            seed=args.seed,
+            policy=args.policy,
+            weights=args.weights,
+            experiment=spec.name,
+            epsilon=args.epsilon,
+            steps=args.steps,
+            options=info,
+        )
     _finish_eval(
         args,
         episode,
@@ -538,6 +563,7 @@ def _eval(args: argparse.Namespace) -> int:
         dict(spec.metrics),
         dict(spec.formats),
         arrays=arrays,
+        provenance=made,
         **info,
     )
     return 0
@@ -717,6 +743,59 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_REPLAY_FRAMES = 300
+"""Frames ``boidlab replay`` draws by default (every Kth step, K as small as that allows)."""
+
+
+def _replay(args: argparse.Namespace) -> int:
+    """``boidlab replay TRAJECTORY --record OUT``: a saved run as a GIF or MP4, the view
+    following the flock at one zoom."""
+    import numpy as np
+
+    from boidlab.io.trajectory import load_provenance
+    from boidlab.viz.plots import animate_flock
+
+    if not args.record.lower().endswith((".gif", ".mp4")):
+        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
+    if Path(args.record).is_dir():
+        raise BoidlabError(f"--record {args.record!r} is a folder; name a .gif or .mp4 file")
+    if args.fps < 1:
+        raise BoidlabError(f"--fps must be at least 1, got {args.fps}")
+    try:
+        with np.load(args.trajectory) as data:
+            positions, headings = data["positions"], data["headings"]
+            is_leader = data["is_leader"]
+            made = load_provenance(data)
+    except FileNotFoundError:
+        raise BoidlabError(f"no trajectory file {args.trajectory!r}") from None
+    except (OSError, ValueError, KeyError):
+        raise BoidlabError(
+            f"{args.trajectory!r} is not a boidlab trajectory (a .npz with positions, "
+            "headings and is_leader, as boidlab eval --trajectory writes)"
+        ) from None
+    steps = positions.shape[0]
+    if steps == 0:
+        raise BoidlabError(f"{args.trajectory!r} holds no steps")
+    every = args.every or max(1, -(-steps // MAX_REPLAY_FRAMES))
+    if every < 1:
+        raise BoidlabError(f"--every must be at least 1, got {every}")
+    picked = np.arange(0, steps, every)
+    title = Path(args.trajectory).stem
+    if made is not None:
+        title = f"{made.get('experiment', 'run')}, {made['policy']}, seed {made['seed']}"
+    animate_flock(
+        args.record,
+        positions[picked],
+        headings[picked],
+        np.asarray(is_leader, dtype=bool),
+        title,
+        args.fps,
+        steps=picked + 1,
+    )
+    print(f"wrote {args.record} ({picked.size} frames, every {every} of {steps} steps)")
+    return 0
+
+
 def _model(args: argparse.Namespace) -> int:
     from boidlab.reports.biology import fly_model
 
@@ -744,7 +823,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     parts += [f"--set {o}" for o in args.overrides]
     parts += [f"--out {args.out}"] if args.out else []
     try:
-        reproduce(
+        top = reproduce(
             args.experiments,
             out,
             seeds=args.seeds,
@@ -757,7 +836,10 @@ def _reproduce(args: argparse.Namespace) -> int:
         )
     except KeyboardInterrupt as exc:
         return _interrupted(exc, f"what was trained is kept in {out}", out, "go on from there")
-    print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
+    for name, why in top.get("skipped", {}).items():
+        print(f"skipped {name}: {why}")
+    print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures beside them")
+    print(f"open {out / 'report.html'}")
     return 0
 
 
@@ -853,6 +935,8 @@ def _dispatch(args: argparse.Namespace) -> int:
             return _sweep(args)
         if args.command == "model":
             return _model(args)
+        if args.command == "replay":
+            return _replay(args)
         raise AssertionError(f"no handler for {args.command}")  # argparse allows no other
     except BoidlabError as exc:
         print(f"boidlab: error: {exc}", file=sys.stderr)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -14,13 +15,19 @@ if TYPE_CHECKING:  # a type only: io sits below the episode loop
 
 
 def save_trajectory(
-    path: str | os.PathLike[str], episode: Episode, is_leader: np.ndarray, **extra: np.ndarray
+    path: str | os.PathLike[str],
+    episode: Episode,
+    is_leader: np.ndarray,
+    provenance: dict[str, Any] | None = None,
+    **extra: np.ndarray,
 ) -> None:
     """Write a recorded episode to ``path`` (atomically).
 
     Arrays: positions (T, N, 2), headings (T, N) degrees (north 0, east 90),
     speeds (T, N), is_leader (N,) bool, rewards (T,), and one (T,) array per
     metric under the metric's name; entry t describes the world after step t.
+    ``provenance`` (:func:`boidlab.io.provenance.provenance`) is stored as JSON text
+    under ``provenance`` (:func:`load_provenance` reads it back).
     """
     if episode.positions is None:
         raise ValueError("the episode was not recorded (run it with record=True)")
@@ -33,5 +40,16 @@ def save_trajectory(
         **episode.metrics,
         **extra,
     }
+    if provenance is not None:
+        arrays["provenance"] = np.array(json.dumps(provenance, sort_keys=True))
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)
+
+
+def load_provenance(data: Any) -> dict[str, Any] | None:
+    """The provenance a loaded trajectory (``np.load``'s mapping) carries, or None for a
+    file written before trajectories carried one."""
+    if "provenance" not in data:
+        return None
+    loaded: dict[str, Any] = json.loads(str(data["provenance"]))
+    return loaded

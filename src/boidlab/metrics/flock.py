@@ -24,29 +24,12 @@ from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.neighbours import nearest_others, pairs_within
 from boidlab.core.world import LEARNED_ROLES, Role
+from boidlab.metrics import catalog
 
-FLOCK_METRICS: dict[str, str] = {
-    "cohesion": "mean distance to the flock's centroid, equation (1) (lower is tighter)",
-    "separation": "pairs of birds closer than the crash radius (lower is better)",
-    "alignment": "equation (2): mean |fold(mean heading) - fold(heading)|, degrees",
-    "alignment_circular": "mean smallest angle to the flock's circular mean heading, degrees",
-    "polarization": "|mean unit heading vector|: 1 when all fly the same way",
-    "nearest_neighbour": "mean distance to the nearest other bird",
-    "leader_distance": "mean distance of the other birds to the leader",
-    "groups": "connected groups of birds within the group radius of each other",
-}
-"""Metric names and meanings, in report order."""
+FLOCK_METRICS: dict[str, str] = catalog.descriptions(catalog.FLOCK)
+"""Metric names and meanings, in report order (:data:`boidlab.metrics.catalog.FLOCK`)."""
 
-HIGHER_IS_BETTER: dict[str, bool] = {
-    "cohesion": False,
-    "separation": False,
-    "alignment": False,
-    "alignment_circular": False,
-    "polarization": True,
-    "nearest_neighbour": True,
-    "leader_distance": False,
-    "groups": False,
-}
+HIGHER_IS_BETTER: dict[str, bool] = catalog.directions(catalog.FLOCK)
 
 
 def _compiled() -> Any:

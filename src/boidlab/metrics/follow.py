@@ -11,23 +11,12 @@ from numpy.typing import NDArray
 from boidlab.core.angles import circular_heading_difference, paper_heading_difference
 from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
+from boidlab.metrics import catalog
 
-FOLLOW_METRICS: dict[str, str] = {
-    "good_follows": "steps on which the follower got closer to the leader (more is better)",
-    "ideal_distance": "steps ending at a distance in the ideal band (more is better)",
-    "crashes": "steps ending closer than the crash distance (fewer is better)",
-    "alignment": "mean heading difference, equation (8) with the fold of eq. (3), degrees",
-    "alignment_circular": "mean smallest angle between the headings, degrees",
-}
-"""Metric names and what they count, in report order."""
+FOLLOW_METRICS: dict[str, str] = catalog.descriptions(catalog.FOLLOW)
+"""Metric names and what they count, in report order (:data:`boidlab.metrics.catalog.FOLLOW`)."""
 
-HIGHER_IS_BETTER: dict[str, bool] = {
-    "good_follows": True,
-    "ideal_distance": True,
-    "crashes": False,
-    "alignment": False,
-    "alignment_circular": False,
-}
+HIGHER_IS_BETTER: dict[str, bool] = catalog.directions(catalog.FOLLOW)
 COUNT_METRICS = ("good_follows", "ideal_distance", "crashes")
 
 

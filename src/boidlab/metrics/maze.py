@@ -5,18 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-MAZE_METRICS: dict[str, str] = {
-    "total_reward": "the paper's measure: the reward summed over the run (higher is better)",
-    "wall_touches": "moves stopped by a wall (fewer is better)",
-    "ideal_distance": "steps ending 28 to 40 units from the leader (more is better)",
-    "lost_leader": "times the follower was over 150 units away for 50 steps in a row",
-}
-HIGHER_IS_BETTER = {
-    "total_reward": True,
-    "wall_touches": False,
-    "ideal_distance": True,
-    "lost_leader": False,
-}
+from boidlab.metrics import catalog
+
+MAZE_METRICS: dict[str, str] = catalog.descriptions(catalog.MAZE)
+HIGHER_IS_BETTER: dict[str, bool] = catalog.directions(catalog.MAZE)
 
 
 def lost_leader_events(distance: NDArray[np.float64], threshold: float, min_steps: int) -> int:

@@ -1,6 +1,16 @@
-"""Mean and 95% interval over seeds (Student's t), the form every reported number takes,
-and the two judgements made from them: which of two policies wins, and whether a
-published single run is reproduced."""
+"""Mean and 95% interval over seeds, the form every reported number takes, and the two
+judgements made from them: which of two policies wins, and whether a published single
+run is reproduced.
+
+The interval of a mean is an *expanded percentile bootstrap* (Hesterberg 2015, "What
+teachers should know about the bootstrap", The American Statistician 69:371): the
+percentiles of the means of resampled seeds, taken at the tails a Student's t with n - 1
+degrees of freedom would give, widened by sqrt(n / (n - 1)). Resampled means never
+leave the range of the seeds' values, so a count or a distance never gets an interval
+below zero and a skewed or bimodal spread is not forced into a symmetric one; the
+expansion keeps the coverage of a t-interval at 3 to 10 seeds, where the plain
+percentile interval is too narrow. The resampling is seeded: the same values give the
+same interval."""
 
 from __future__ import annotations
 
@@ -12,6 +22,12 @@ from scipy import stats
 
 MIN_SEEDS = 3
 """Fewer seeds than this give no interval in a table, no winner and no verdict."""
+INTERVAL_METHOD = "expanded percentile bootstrap over seeds"
+"""How :func:`summarize` takes its interval, as the reports name it."""
+RESAMPLES = 20_000
+"""Bootstrap resamples of the seeds per interval."""
+RESAMPLING_SEED = 2015
+"""The resampling's seed (fixed: an interval depends on the values alone)."""
 
 
 class Summary(TypedDict):
@@ -22,18 +38,30 @@ class Summary(TypedDict):
     per_seed: list[float]
 
 
+def bootstrap_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """The expanded percentile bootstrap interval of the mean of ``values`` (see the
+    module's text): inside [min, max] of the values, a point when they are all equal."""
+    x = np.asarray(values, dtype=np.float64)
+    n = x.size
+    if n < 2 or np.all(x == x[0]):
+        m = float(x.mean())
+        return m, m
+    rng = np.random.default_rng(RESAMPLING_SEED)
+    means = x[rng.integers(0, n, size=(RESAMPLES, n))].mean(axis=1)
+    t = stats.t.ppf(0.5 + level / 2, n - 1) * np.sqrt(n / (n - 1))
+    tail = float(stats.norm.cdf(-t))
+    lo, hi = np.quantile(means, [tail, 1.0 - tail])
+    return float(lo), float(hi)
+
+
 def summarize(values: Sequence[float]) -> Summary:
-    """Mean and two-sided 95% t-interval of ``values`` (one per seed).
+    """Mean and 95% interval (:func:`bootstrap_interval`) of ``values`` (one per seed).
 
     With one seed (or identical values) the interval collapses onto the mean.
     """
     x = np.asarray(values, dtype=np.float64)
-    mean = float(x.mean())
-    if x.size < 2 or np.all(x == x[0]):
-        half = 0.0
-    else:
-        half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return {"mean": mean, "ci95": [mean - half, mean + half], "per_seed": x.tolist()}
+    lo, hi = bootstrap_interval(x)
+    return {"mean": float(x.mean()), "ci95": [lo, hi], "per_seed": x.tolist()}
 
 
 def verdict(a: Summary, b: Summary, higher_is_better: bool) -> str:

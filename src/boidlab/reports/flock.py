@@ -12,6 +12,7 @@ from boidlab.authors.protocol import AuthorsProtocol
 from boidlab.authors.reference import measured_by_their_code
 from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile
+from boidlab.metrics import catalog
 from boidlab.metrics.flock import (
     AUTHORS_FLOCK_METRICS,
     FLOCK_METRICS,
@@ -435,7 +436,7 @@ def _three_way(results: dict[str, Any]) -> list[str]:
             for policy, label in (("q", "learned"), ("rules", "rules")):
                 rows.append(
                     comparison.Row(
-                        metric,
+                        catalog.label(metric, catalog.FLOCK),
                         label,
                         PAPER[key][policy][metric],
                         authors=comparison.pick(authors, "sizes", key, policy, metric),
@@ -530,8 +531,10 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         for metric in FLOCK_METRICS:
             hib = HIGHER_IS_BETTER[metric]
             ours = verdict(by_variant["q"][metric], by_variant["rules"][metric], hib)
+            if catalog.FLOCK[metric].better == "none":
+                ours = "few"  # a description: no winner
             ours_name = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[ours]
-            row = f"| {metric} | "
+            row = f"| {catalog.label(metric, catalog.FLOCK)} | "
             if paper:
                 pq, pr = paper["q"].get(metric), paper["rules"].get(metric)
                 row += f"{'-' if pq is None else f'{pq:g}'} | {'-' if pr is None else f'{pr:g}'} | "

@@ -13,6 +13,7 @@ from boidlab.authors.reference import measured_by_their_code
 from boidlab.core.config import to_dict
 from boidlab.core.geometry import distances
 from boidlab.io.weights import WeightsFile
+from boidlab.metrics import catalog
 from boidlab.metrics.follow import (
     AUTHORS_FOLLOW_METRICS,
     COUNT_METRICS,
@@ -248,7 +249,7 @@ def _three_way(results: dict[str, Any]) -> list[str]:
             typo = policy == "rules" and metric == "ideal_distance"
             rows.append(
                 comparison.Row(
-                    metric,
+                    catalog.label(metric, catalog.FOLLOW),
                     label,
                     PAPER[policy][metric],
                     mark="¹" if typo else "",
@@ -315,6 +316,7 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for metric in FOLLOW_METRICS:
+        name = catalog.label(metric, catalog.FOLLOW)
         count = metric in COUNT_METRICS
         hib = HIGHER_IS_BETTER[metric]
         ours = verdict(pol["q"][metric], pol["rules"][metric], hib)
@@ -340,7 +342,7 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
             for k in ("q", "q_eps0.2", "q_follow-v1", "rules", "random")
         ]
         lines.append(
-            f"| {metric} | {pq} | {pr} | " + " | ".join(cells) + f" | {ours_name} | "
+            f"| {name} | {pq} | {pr} | " + " | ".join(cells) + f" | {ours_name} | "
             f"{paper_name} | {match} |"
         )
     lines += [

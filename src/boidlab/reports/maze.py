@@ -15,6 +15,7 @@ from boidlab.authors.rewards import total_maze_reward
 from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile
 from boidlab.mazes import builtin_maze
+from boidlab.metrics import catalog
 from boidlab.metrics.maze import HIGHER_IS_BETTER, MAZE_METRICS
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.reports import comparison
@@ -326,10 +327,10 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
             if k == "total_reward":
                 pq, pr = results["paper"][m]["q"], results["paper"][m]["rules"]
                 paper_w = "learned" if pq > pr else "rules"
-                head = f"| {k} | {pq:g} | {pr:g} | "
+                head = f"| {catalog.label(k, catalog.MAZE)} | {pq:g} | {pr:g} | "
                 tail = f" | {ours} | {paper_w} | {'yes' if ours == paper_w else 'no'} |"
             else:
-                head = f"| {k} | - | - | "
+                head = f"| {catalog.label(k, catalog.MAZE)} | - | - | "
                 tail = f" | {ours} | - | - |"
             lines.append(
                 head + " | ".join(format_summary(by[p][k], ".4g") for p in POLICIES) + tail

@@ -18,6 +18,8 @@ from boidlab.core.errors import BoidlabError
 from boidlab.io.atomic import write_text
 from boidlab.io.folders import claim_folder
 from boidlab.io.memo import training_cache
+from boidlab.io.provenance import git_commit
+from boidlab.metrics import catalog
 from boidlab.reports.biology import biology_report, reproduce_biology
 from boidlab.reports.deep import deep_report, reproduce_deep
 from boidlab.reports.flock import flock_report, reproduce_flock
@@ -172,23 +174,6 @@ def run_info(
     }
 
 
-def git_commit() -> str | None:
-    """The commit of the source tree boidlab runs from, when it is a git checkout."""
-    import subprocess
-    from pathlib import Path
-
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
-        return None
-    return out.stdout.strip() or None
-
-
 def report_header(
     run: dict[str, Any], results: dict[str, Any], skipped: dict[str, str] | None = None
 ) -> str:
@@ -203,13 +188,16 @@ def report_header(
         f"NumPy {run['numpy']}, on {run['cores']} cores with {run['workers']} worker(s); "
         f"wall time {run['wall_time_s']:.0f} s ({timings}).",
         "",
-        "Every number is a mean over seeds with its 95% interval (Student's t) in "
-        "brackets; the paper reports single runs. A winner is named only where the two "
-        "intervals do not overlap, and with fewer than 3 seeds no interval, winner or "
-        "verdict is given. Each experiment the authors' protocol covers starts with the "
-        "paper's figures beside it (their choices, ported: docs/paper.md) and beside "
-        "boidlab's own protocol. `results.json` beside this file holds every value and "
-        "each seed's.",
+        "Every number is a mean over seeds with its 95% interval in brackets (an "
+        "expanded percentile bootstrap over the seeds, which never leaves the range of "
+        "the seeds' values: docs/report.md); the paper reports single runs. A winner "
+        "is named only where the two intervals do not overlap, and with fewer than 3 "
+        "seeds no interval, winner or verdict is given. Each experiment the authors' "
+        "protocol covers starts with the paper's figures beside it (their choices, "
+        "ported: docs/paper.md) and beside boidlab's own protocol. Each metric's row "
+        "says which way is better: " + catalog.LEGEND + " (docs/metrics.md: every "
+        "metric, its unit and meaning). `results.json` beside this file holds every "
+        "value and each seed's.",
         "",
     ]
     for name, why in (skipped or {}).items():

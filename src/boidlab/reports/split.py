@@ -11,6 +11,7 @@ import numpy as np
 
 from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
+from boidlab.metrics import catalog
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.tasks.flock import FlockTrainResult, flock_v3_config
 from boidlab.tasks.split import (
@@ -180,6 +181,8 @@ def reproduce_split(
                 f"{LABELS[p]} flock of 16 (seed {seeds[0]})",
                 12,
                 course.obstacles,
+                None,  # the view follows the flock at one zoom
+                1 + GIF_EVERY * np.arange(frames.shape[0]),
             )
             for p, frames in tracks.items()
         ],
@@ -230,12 +233,13 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         for m in [*SPLIT_METRICS, "merged"]:
             a, b = by["q"][m], by["rules"][m]
             win = "-"
-            if a["mean"] is not None and b["mean"] is not None and m not in ("split", "merged"):
+            judged = m in catalog.SPLIT and catalog.SPLIT[m].better != "none"
+            if a["mean"] is not None and b["mean"] is not None and judged:
                 win = {"a": "learned", "b": "rules", "tie": "tie", "few": "-"}[
                     verdict(a, b, HIGHER_IS_BETTER[m])
                 ]
             cells = " | ".join(_cell(by[p][m]) for p in shown)
-            lines.append(f"| {m} | {cells} | {win} |")
+            lines.append(f"| {catalog.label(m, catalog.SPLIT)} | {cells} | {win} |")
         said = [
             f"{LABELS[p]}, split in {_frac(by[p]['split'])} runs and merged again within "
             f"the run in {_frac(by[p]['merged'])}"

@@ -25,6 +25,7 @@ from boidlab.core.errors import ConfigError
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role
 from boidlab.io.weights import WeightsFile
+from boidlab.metrics import catalog
 from boidlab.policies import Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.wall_rules import WallAwareFollowerPolicy, WallRulesConfig
@@ -208,44 +209,9 @@ def summarize_split(
     }
 
 
-SPLIT_METRICS: dict[str, str] = {
-    "cohesion": "mean distance to the flock's centroid (lower is tighter)",
-    "separation": "pairs closer than the crash radius per step (lower is better)",
-    "alignment": "equation (2), degrees (lower is better)",
-    "groups": "groups of birds within 60 of each other, mean over the run",
-    "wall_touches": "moves stopped by an obstacle or the border, over the run",
-    "inside_obstacle": "bird-steps inside an obstacle or wall (0: no bird passes through)",
-    "max_groups_passing": "most groups while the flock passes the obstacle",
-    "split": "1 if the flock was in more than one group while passing",
-    "merge_time": "steps after the last bird passed until one group again (nan: never)",
-    "passage_steps": "steps from the first bird near the obstacle to the last past it",
-}
-HIGHER_IS_BETTER: dict[str, bool] = {
-    "cohesion": False,
-    "separation": False,
-    "alignment": False,
-    "groups": False,
-    "wall_touches": False,
-    "inside_obstacle": False,
-    "max_groups_passing": False,
-    "split": False,
-    "merge_time": False,
-    "passage_steps": False,
-}
-
-
-SPLIT_METRICS: dict[str, str] = {
-    "cohesion": "mean distance to the flock's centroid (lower is tighter)",
-    "separation": "pairs of birds closer than the crash radius (lower is better)",
-    "alignment": "mean heading difference, degrees (lower is better)",
-    "groups": "groups the flock is in, on average (1: one flock)",
-    "wall_touches": "moves stopped by an obstacle or wall (fewer is better)",
-    "inside_obstacle": "bird-steps inside an obstacle (0 unless a bird overflies one)",
-    "max_groups_passing": "the most groups while passing the first obstacle",
-    "split": "1 if the flock split round the first obstacle, else 0",
-    "merge_time": "steps after the obstacle until one group again (nan: never)",
-    "passage_steps": "steps from meeting the first obstacle to all birds past it",
-}
+SPLIT_METRICS: dict[str, str] = catalog.descriptions(catalog.SPLIT)
+"""The course's metrics (:data:`boidlab.metrics.catalog.SPLIT`)."""
+HIGHER_IS_BETTER: dict[str, bool] = catalog.directions(catalog.SPLIT)
 
 
 def _setup_run(config: SplitConfig, policy: Policy, streams: Streams, options: Any) -> Setup:

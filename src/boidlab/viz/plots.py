@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.errors import BoidlabError
 from boidlab.core.geometry import heading_vectors
 from boidlab.io.atomic import atomic_path
 from boidlab.metrics.stats import MIN_SEEDS
@@ -178,6 +179,20 @@ def plot_mazes(
     _save(fig, path)
 
 
+GIF_SIZE = (8.0, 6.0)
+GIF_DPI = 80
+"""A GIF's figure size (inches) and resolution: 640 x 480 pixels."""
+
+
+def flock_zoom(positions: NDArray[np.float64]) -> float:
+    """Half the side of the view that follows a flock through frames (T, N, 2): the
+    spread most frames have (the 75th percentile of each frame's), so that the zoom
+    stays fixed while a straggler or a split does not shrink the flock to a dot."""
+    centre = np.median(positions, axis=1, keepdims=True)
+    spread = 1.3 * np.quantile(np.abs(positions - centre), 0.9, axis=(1, 2)) + 40.0
+    return max(100.0, float(np.quantile(spread, 0.75)))
+
+
 def animate_flock(
     path: str | os.PathLike[str],
     positions: NDArray[np.float64],
@@ -186,27 +201,66 @@ def animate_flock(
     title: str,
     fps: int = 12,
     obstacles: tuple[tuple[float, float, float], ...] = (),
+    field: tuple[float, float, float, float] | None = None,
+    steps: NDArray[np.int64] | None = None,
 ) -> None:
-    """A GIF of a flock (T frames): arrows along the headings, the leader in red.
+    """A GIF of a flock (T frames), 640 x 480: arrows along the headings, the leader in
+    red. The view follows the flock's centre at one fixed zoom (:func:`flock_zoom`), or
+    shows the whole ``field`` (x0, x1, y0, y1) in every frame.
 
-    positions: (T, N, 2); headings: (T, N) degrees; obstacles: discs (x, y,
-    radius) drawn in grey. Drawn with matplotlib and written by Pillow, so it
-    needs nothing beyond the core install.
+    positions: (T, N, 2); headings: (T, N) degrees; obstacles: discs (x, y, radius)
+    drawn in grey; steps: the step number of each frame (default 1, 2, ...). Drawn with
+    matplotlib and written by Pillow, so it needs nothing beyond the core install.
     """
     from PIL import Image
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(5, 4), dpi=70)
+    fig, ax = plt.subplots(figsize=GIF_SIZE, dpi=GIF_DPI)
     for x, y, r in obstacles:
         ax.add_patch(plt.Circle((x, y), r, color="0.6", zorder=0))
-    arrows = _draw_flock(ax, positions[0], headings[0], is_leader, f"{title}, step 1")
+    numbers = np.arange(1, positions.shape[0] + 1) if steps is None else np.asarray(steps)
+    half = flock_zoom(positions)
+    ax.set_xlabel("x (world units)")
+    ax.set_ylabel("y (world units, down)")
+    arrows = _draw_flock(ax, positions[0], headings[0], is_leader, f"{title}, step 1", half=half)
     frames = []
     for t in range(positions.shape[0]):
         # The arrows move, the view follows the flock; one draw a frame, read off the canvas.
-        _draw_flock(ax, positions[t], headings[t], is_leader, f"{title}, step {t + 1}", arrows)
+        _draw_flock(
+            ax,
+            positions[t],
+            headings[t],
+            is_leader,
+            f"{title}, step {numbers[t]}",
+            arrows,
+            half=half,
+        )
+        if field is not None:
+            ax.set_xlim(field[0], field[1])
+            ax.set_ylim(field[3], field[2])
         fig.canvas.draw()
         frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB"))
     plt.close(fig)
+    write_frames(path, frames, fps)
+
+
+def write_frames(path: str | os.PathLike[str], frames: list[Any], fps: int) -> None:
+    """Write PIL images as a GIF (Pillow) or, for a ``.mp4`` path, a video (imageio with
+    imageio-ffmpeg: ``boidlab[video]``), atomically."""
+    if str(path).lower().endswith(".mp4"):
+        try:
+            import imageio.v3 as iio
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise BoidlabError(
+                "mp4 recordings need imageio-ffmpeg: pip install 'boidlab[video]'"
+            ) from None
+        stack = np.stack([np.asarray(f) for f in frames])
+        pad_h, pad_w = (-stack.shape[1]) % 16, (-stack.shape[2]) % 16  # codecs want x16
+        stack = np.pad(stack, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
+        with atomic_path(path) as tmp:
+            iio.imwrite(tmp, stack, extension=".mp4", fps=fps, codec="libx264")
+        return
     with atomic_path(path) as tmp:
         frames[0].save(
             tmp,
@@ -225,9 +279,11 @@ def _draw_flock(
     leader: NDArray[np.bool_],
     title: str,
     arrows: list[Any] | None = None,
+    half: float | None = None,
 ) -> list[Any]:
     """Arrows along the headings (the leader red), framed on the flock, y axis down;
-    ``arrows``: the ones an earlier call drew, moved instead of drawn anew. Returns them."""
+    ``arrows``: the ones an earlier call drew, moved instead of drawn anew; ``half``:
+    half the view's side (default: this flock's own spread). Returns the arrows."""
     v = heading_vectors(head)
     masks = (~leader, leader)
     if arrows is None:
@@ -253,7 +309,8 @@ def _draw_flock(
             quiver.set_offsets(pos[mask])
             quiver.set_UVC(v[mask, 0], v[mask, 1])
     centre = np.median(pos, axis=0)
-    half = max(100.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
+    if half is None:
+        half = max(100.0, 1.3 * float(np.quantile(np.abs(pos - centre), 0.9)) + 40)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] + half, centre[1] - half)
     ax.set_title(title, fontsize="small")
