@@ -20,6 +20,57 @@ def assert_same_learning(batched, alone):
 
 
 @pytest.fixture
+def figures(monkeypatch):
+    """Every matplotlib figure boidlab saves during the test, kept open (title -> the
+    figure's file name) for :func:`assert_readable` to look at."""
+    import matplotlib.pyplot as plt
+
+    import boidlab.viz.collective as collective
+    import boidlab.viz.plots as plots
+
+    kept: dict[str, object] = {}
+
+    def keep(fig, path):
+        fig.canvas.draw()
+        kept[os.path.basename(str(path))] = fig
+        with plots.atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=60, bbox_inches="tight")
+
+    monkeypatch.setattr(plots, "_save", keep)
+    monkeypatch.setattr(collective, "_save", keep)
+    yield kept
+    for fig in kept.values():
+        plt.close(fig)
+
+
+def assert_readable(name, fig):
+    """A figure a reader can use: every panel with data has both axis labels (its
+    column's, its row's, as a grid of panels labels its outer edges), and no legend
+    sits over a panel's data (each lies outside every axes, or in an empty one)."""
+    renderer = fig.canvas.get_renderer()
+    panels = [ax for ax in fig.axes if ax.get_visible() and ax.axison]
+    boxes = [ax.get_window_extent(renderer) for ax in panels]
+
+    def near(a, b):
+        return abs(a - b) < 1e-3
+
+    for ax in panels:
+        if ax.lines or ax.collections or ax.patches or ax.images:
+            here = ax.get_position()
+            column = [o for o in panels if near(o.get_position().x0, here.x0)]
+            row = [o for o in panels if near(o.get_position().y0, here.y0)]
+            assert any(o.get_xlabel() for o in column), f"{name}: a panel lacks its x label"
+            assert any(o.get_ylabel() for o in row), f"{name}: a panel lacks its y label"
+        legend = ax.get_legend()
+        if legend is not None:
+            box = legend.get_window_extent(renderer)
+            for other in boxes:
+                overlap = box.intersection(box, other)
+                area = 0.0 if overlap is None else overlap.width * overlap.height
+                assert area < 0.05 * box.width * box.height, f"{name}: a legend covers a panel"
+
+
+@pytest.fixture
 def reference_path():
     """A function that switches the compiled fast path off (the NumPy reference runs,
     :func:`boidlab.core.backend.use_reference`) until the test ends."""

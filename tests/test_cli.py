@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from boidlab.cli.main import main
+from conftest import assert_readable
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +72,7 @@ def test_eval_baselines(policy, capsys):
     assert "ideal_distance" in capsys.readouterr().out
 
 
-def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
+def test_reproduce_follow_writes_report_figures_and_results(tmp_path, figures):
     from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.reports import follow as follow_reproduce
     from boidlab.reports.reproduce import reproduce
@@ -111,6 +112,9 @@ def test_reproduce_follow_writes_report_figures_and_results(tmp_path):
         "authors_follow_seed0.json",
         "authors_follow_seed1.json",
     ]
+    assert "distance.png" in figures
+    for name, fig in figures.items():
+        assert_readable(name, fig)
 
 
 def bad(capsys, *argv):
@@ -268,6 +272,11 @@ def test_a_trajectory_carries_its_provenance_and_replays_as_a_gif_that_keeps_the
     centre = np.median(positions[::3], axis=1, keepdims=True)
     inside = (np.abs(positions[::3] - centre) <= half).all(axis=-1)
     assert inside.mean() > 0.95
+    direct = tmp_path / "direct.gif"  # eval renders its own run as well
+    assert main([*argv, "--steps", "20", "--record", str(direct)]) == 0
+    with Image.open(direct) as image:
+        assert image.size[0] >= 640 and image.n_frames == 20
+    assert main([*argv, "--record", str(tmp_path / "x.png")]) == 2
     assert main(["replay", str(tmp_path / "none.npz"), "--record", str(gif)]) == 2
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     assert main(["replay", str(tmp_path / "bad.npz"), "--record", str(gif)]) == 2

@@ -27,6 +27,7 @@ from boidlab.policies.vicsek import (
     vicsek_step,
     vicsek_step_reference,
 )
+from conftest import assert_readable
 
 
 def _angle_diff(a: np.ndarray, b: np.ndarray) -> float:
@@ -410,7 +411,7 @@ def test_largest_group_and_nearest_distances() -> None:
 # ------------------------------------------------------------------ reproduce biology
 
 
-def test_reproduce_biology_writes_its_report_figures_and_results(tmp_path) -> None:
+def test_reproduce_biology_writes_its_report_figures_and_results(tmp_path, figures) -> None:
     import json
 
     from boidlab.reports.biology import BiologySettings, reproduce_biology
@@ -437,6 +438,7 @@ def test_reproduce_biology_writes_its_report_figures_and_results(tmp_path) -> No
     json.dumps(results)  # all of it serialisable
     for name in ("vicsek", "couzin", "couzin_snapshots", "topological", "correlation"):
         assert (tmp_path / "biology" / f"{name}.png").stat().st_size > 10_000
+        assert_readable(name, figures[f"{name}.png"])
     assert set(results["vicsek"]["by_size"]) == {"20", "40"}
     assert len(results["vicsek"]["by_size"]["20"]["order"]) == 4
     assert set(results["couzin"]) >= {"orientation_zone", "increasing", "decreasing"}

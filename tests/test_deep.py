@@ -8,6 +8,7 @@ import pytest
 
 from boidlab.core.errors import BoidlabError, ConfigError
 from boidlab.features import get_feature_set
+from conftest import assert_readable
 
 torch = pytest.importorskip("torch")
 
@@ -121,7 +122,7 @@ def test_the_same_seed_trains_the_same_network():
         assert torch.equal(pa, pb)
 
 
-def test_reproduce_deep_writes_tables_curves_and_models(tmp_path, monkeypatch):
+def test_reproduce_deep_writes_tables_curves_and_models(tmp_path, monkeypatch, figures):
     small = deep_reproduce.DeepScale(follow=(2, 60), flock=(1, 60), maze=(1, 150))
     monkeypatch.setattr(deep_reproduce, "DEFAULT_SCALE", small)
     monkeypatch.setattr(deep_reproduce, "EVAL_STEPS", 100)
@@ -152,6 +153,9 @@ def test_reproduce_deep_writes_tables_curves_and_models(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "deep" / "weights" / "follow_linear_seed0.json").read_text())[
         "features"
     ] == ("follow-v2")
+    assert figures
+    for name, fig in figures.items():
+        assert_readable(name, fig)
 
 
 def test_train_and_eval_a_dqn_from_the_command_line(tmp_path, capsys):

@@ -14,6 +14,7 @@ from boidlab.tasks.flock import (
     make_flock_policy,
     train_flock,
 )
+from conftest import assert_readable
 
 CONFIG = FlockConfig()
 
@@ -150,7 +151,7 @@ def test_flock_bad_input(trained, capsys):
     )
 
 
-def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch):
+def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch, figures):
     from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.reports import flock as fr
     from boidlab.reports.reproduce import reproduce
@@ -211,6 +212,15 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 4 and "data:image/gif;base64," in page
     assert "<table>" in page and "missing figure" not in page
+    assert {"learning_curves.png", "snapshots.png", "metrics_16.png"} <= set(figures)
+    for name, fig in figures.items():
+        assert_readable(name, fig)
+    panels = figures["metrics_16.png"].axes
+    assert any(line.get_linestyle() == "--" for line in panels[0].lines)  # the paper's value
+    curves = figures["learning_curves.png"].axes[0]
+    assert any("crowd stage" in t.get_text() for t in curves.texts)  # the stage is marked
+    labels = [t.get_text() for t in curves.get_legend().get_texts()]
+    assert not any("flock-v1-paper" in t for t in labels)  # human names, not keys
 
 
 def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):

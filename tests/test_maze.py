@@ -16,6 +16,7 @@ from boidlab.features.base import Snapshot
 from boidlab.mazes import builtin_maze
 from boidlab.planning.ucs import STEPS, plan, uniform_cost_search
 from boidlab.rewards import MazeReward
+from conftest import assert_readable
 
 
 def oracle_cost(blocked, start, goal):
@@ -187,7 +188,7 @@ def test_maze_weights_are_refused_elsewhere(trained_maze, tmp_path, capsys):
     assert main(["eval", "maze", "--weights", str(w), "--steps", "20"]) == 0
 
 
-def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
+def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch, figures):
     from boidlab.authors.protocol import AuthorsProtocol
     from boidlab.reports import maze as mr
     from boidlab.reports.reproduce import reproduce
@@ -213,3 +214,6 @@ def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch):
     assert set(measured) == {"q", "rules", "rules-walls", "random"}
     assert len(measured["q"]["total_reward"]["per_seed"]) == 2
     assert (tmp_path / "maze" / "mazes.png").stat().st_size > 5000
+    assert "mazes.png" in figures
+    for name, fig in figures.items():
+        assert_readable(name, fig)

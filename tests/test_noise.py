@@ -23,6 +23,7 @@ from boidlab.policies.noisy import (
 from boidlab.reports import noise as noise_reproduce
 from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.flock import FlockConfig, start_flock, train_flock
+from conftest import assert_readable
 
 CONFIG = FlockConfig()
 BIRDS = np.arange(1, 16)
@@ -150,7 +151,7 @@ def test_a_learner_trains_under_noise_and_the_same_seed_gives_the_same_weights()
     assert not np.array_equal(a.policy.weights_, clean.policy.weights_)
 
 
-def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatch):
+def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatch, figures):
     tiny = replace(
         CONFIG, episodes=1, steps=40, crowd_episodes=1, follow=replace(CONFIG.follow, episodes=1)
     )
@@ -166,6 +167,9 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section
+    assert "noise.png" in figures
+    for name, fig in figures.items():
+        assert_readable(name, fig)
 
 
 @pytest.mark.parametrize(

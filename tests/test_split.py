@@ -21,6 +21,7 @@ from boidlab.tasks.split import (
     split_course,
     summarize_split,
 )
+from conftest import assert_readable
 
 CONFIG = SplitConfig()
 OX, OY, R = CONFIG.course.obstacles[0]
@@ -98,7 +99,7 @@ def test_rules_flock_run_summary_names_every_metric():
     assert values["inside_obstacle"] == 0
 
 
-def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeypatch):
+def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeypatch, figures):
     tiny = replace(
         CONFIG,
         steps=60,
@@ -120,6 +121,9 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     written = ("groups.png", "split16_q.gif", "split16_q_flock-v3.gif", "split16_rules.gif")
     for name in (*written, "weights/split_seed1.json", "weights/split_flock-v3_seed1.json"):
         assert (tmp_path / "split" / name).exists()
+    assert "groups.png" in figures
+    for name, fig in figures.items():
+        assert_readable(name, fig)
 
 
 def test_a_flock_animation_has_a_frame_a_step_that_follows_the_flock(tmp_path):

@@ -39,6 +39,9 @@ def test_local_sweep_writes_one_row_per_trial(small, tmp_path):
     rows = table(tmp_path / "out")
     assert len(rows) == 4 and {r["policy"] for r in rows} == {"q", "random"}
     assert all(r["status"] == "ok" for r in rows)
+    # the fixed settings and what ran them are columns of every row
+    assert all(r["episodes"] == "2" and r["steps"] == "60" for r in rows)
+    assert all(r["boidlab_version"] for r in rows)
     assert len({r["seed"] for r in rows}) == 2  # the same seeds for every setting
     for name in ("results.parquet", "summary.md", "summary.json", "sweep.png"):
         assert (tmp_path / "out" / name).exists()
@@ -152,3 +155,36 @@ def test_a_killed_worker_stops_the_sweep_with_a_message_and_keeps_what_finished(
     monkeypatch.undo()
     run_sweep(spec, tmp_path / "out", workers=2, progress=False)
     assert len(table(tmp_path / "out")) == 4
+
+
+@pytest.mark.parametrize("name", ["flock-size", "too-close-factor", "eval-exploration"])
+def test_every_example_sweep_parses(name):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
+    spec = load_spec(path)
+    assert spec.trials() and spec.metric
+
+
+@pytest.mark.parametrize(
+    ("values", "joined"), [(["q", "random", "rules"], False), ([3, 16, 64], True)]
+)
+def test_a_categorical_setting_is_drawn_as_points_a_numeric_one_as_a_line(
+    tmp_path, monkeypatch, values, joined
+):
+    import boidlab.viz.plots as plots
+    from boidlab.metrics.stats import summarize
+
+    drawn = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.append(fig))
+    name = "policy" if isinstance(values[0], str) else "size"
+    summary = [
+        {"setting": {name: v}, "metrics": {"separation": summarize([1.0 + i, 2.0 + i, 3.0])}}
+        for i, v in enumerate(values)
+    ]
+    result = {"experiment": "flock", "metric": "separation", "swept": [name]}
+    plots.plot_sweep(tmp_path / "s.png", {**result, "summary": summary})
+    (ax,) = drawn[0].axes
+    (bars,) = ax.containers  # one errorbar: the means and their intervals
+    assert (bars.lines[0].get_linestyle() != "None") == joined
+    assert sum(len(c.get_offsets()) for c in ax.collections if hasattr(c, "get_offsets")) >= 9

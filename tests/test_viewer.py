@@ -136,7 +136,19 @@ def test_view_bad_input(capsys):
     assert main(["view", "flock", "--headless"]) == 2
     assert "--headless needs --record" in capsys.readouterr().err
     assert main(["view", "flock", "--headless", "--record", "x.avi"]) == 2
-    assert "--record must name a .gif or .mp4 file" in capsys.readouterr().err
+    assert "--record must name a .gif, .mp4 or .png file" in capsys.readouterr().err
+
+
+def test_the_readme_image_is_made_by_a_command(tmp_path):
+    """docs/compare.png: ``boidlab view flock --compare --headless --frames 400 --record
+    docs/compare.png`` (here fewer frames): a still of the last frame."""
+    from PIL import Image
+
+    png = tmp_path / "compare.png"
+    argv = ["view", "flock", "--compare", "--headless", "--frames", "5", "--window", "400x250"]
+    assert main([*argv, "--record", str(png)]) == 0
+    with Image.open(png) as image:
+        assert image.format == "PNG" and image.size == (400, 250)
 
 
 def test_without_pygame_view_says_what_to_install(monkeypatch, capsys):

@@ -279,7 +279,8 @@ def record(
     fps: int = 20,
     progress: Callable[[int], None] | None = None,
 ) -> int:
-    """Write ``frames`` frames (one per ``viewer.steps_per_frame`` steps) to a GIF or MP4.
+    """Write ``frames`` frames (one per ``viewer.steps_per_frame`` steps) to a GIF or MP4,
+    or the last of them to a PNG (a still: docs/compare.png is made so).
 
     The file is written whole or not at all. Returns the number of frames.
     """
@@ -290,8 +291,8 @@ def record(
     except ImportError:
         raise BoidlabError("recording needs imageio: pip install 'boidlab[viewer]'") from None
     suffix = os.path.splitext(path)[1].lower()
-    if suffix not in (".gif", ".mp4"):
-        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {path!r}")
+    if suffix not in (".gif", ".mp4", ".png"):
+        raise BoidlabError(f"--record must name a .gif, .mp4 or .png file, got {path!r}")
     if suffix == ".mp4":
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -307,7 +308,9 @@ def record(
         if progress is not None:
             progress(i)
     with atomic_path(path) as tmp:
-        if suffix == ".gif":
+        if suffix == ".png":
+            iio.imwrite(tmp, images[-1], extension=".png")
+        elif suffix == ".gif":
             iio.imwrite(tmp, np.stack(images), extension=".gif", duration=1000 / fps, loop=0)
         else:
             # Video codecs want sides divisible by 16: pad with the background.

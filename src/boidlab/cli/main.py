@@ -119,6 +119,9 @@ def _eval_command(ev_sub: Any, spec: TaskSpec) -> None:
     for option in spec.options:
         ep.add_argument(option.flag, type=option.kind, default=option.default, help=option.help)
     ep.add_argument("--trajectory", help="write the run to this .npz file")
+    ep.add_argument(
+        "--record", help="render the run to FILE.gif or FILE.mp4 (as boidlab replay does)"
+    )
     ep.add_argument("--json", action="store_true", help="print the metrics as JSON")
     _common(ep)
 
@@ -145,7 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--compare", action="store_true", help="learned and rules side by side")
     vw.add_argument("--headless", action="store_true", help="no window (with --record)")
     vw.add_argument("--frames", type=int, default=120, help="frames to record headless (120)")
-    vw.add_argument("--record", help="write the frames to FILE.gif or FILE.mp4")
+    vw.add_argument(
+        "--record", help="write the frames to FILE.gif or FILE.mp4, or the last one to FILE.png"
+    )
     vw.add_argument("--speed", type=int, default=1, help="simulation steps per frame (1)")
     vw.add_argument("--window", default="1100x700", help="window size WxH (1100x700)")
     _common(vw)
@@ -451,6 +456,8 @@ def _eval_inputs(args: argparse.Namespace, spec: TaskSpec) -> Any:
         raise BoidlabError(f"--trajectory must name a .npz file, got {args.trajectory!r}")
     if args.trajectory is not None and Path(args.trajectory).is_dir():
         raise BoidlabError(f"--trajectory {args.trajectory!r} is a folder; name a .npz file")
+    if args.record is not None:
+        _check_recording(args.record)
     if args.features is not None:
         get_feature_set(args.features)
     task = spec.weights_kind
@@ -534,7 +541,7 @@ def _eval(args: argparse.Namespace) -> int:
         args.seed,
         args.steps,
         {**options, "weights": weights},
-        record=bool(args.trajectory),
+        record=bool(args.trajectory or args.record),
     )
     totals = spec.summarize(config, episode, options)
     arrays = spec.track(config, options) if spec.track is not None else None
@@ -566,6 +573,11 @@ def _eval(args: argparse.Namespace) -> int:
         provenance=made,
         **info,
     )
+    if args.record:
+        assert episode.positions is not None and episode.headings is not None
+        title = f"{spec.name}, {args.policy}, seed {args.seed}"
+        _render(args.record, episode.positions, episode.headings, episode.final.roles == 0,
+                title, None, 12, quiet=args.json)  # fmt: skip
     return 0
 
 
@@ -669,8 +681,8 @@ def _view(args: argparse.Namespace) -> int:
     policies = ["q", "rules"] if args.compare else [args.policy]
     for policy in policies:
         require_choice("view", "policy", policy, task.policies)
-    if args.record and not args.record.lower().endswith((".gif", ".mp4")):
-        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
+    if args.record and not args.record.lower().endswith((".gif", ".mp4", ".png")):
+        raise BoidlabError(f"--record must name a .gif, .mp4 or .png file, got {args.record!r}")
     if args.record and Path(args.record).is_dir():
         raise BoidlabError(f"--record {args.record!r} is a folder; name a .gif or .mp4 file")
     if not args.headless and not _has_display():
@@ -753,12 +765,8 @@ def _replay(args: argparse.Namespace) -> int:
     import numpy as np
 
     from boidlab.io.trajectory import load_provenance
-    from boidlab.viz.plots import animate_flock
 
-    if not args.record.lower().endswith((".gif", ".mp4")):
-        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {args.record!r}")
-    if Path(args.record).is_dir():
-        raise BoidlabError(f"--record {args.record!r} is a folder; name a .gif or .mp4 file")
+    _check_recording(args.record)
     if args.fps < 1:
         raise BoidlabError(f"--fps must be at least 1, got {args.fps}")
     try:
@@ -773,27 +781,50 @@ def _replay(args: argparse.Namespace) -> int:
             f"{args.trajectory!r} is not a boidlab trajectory (a .npz with positions, "
             "headings and is_leader, as boidlab eval --trajectory writes)"
         ) from None
-    steps = positions.shape[0]
-    if steps == 0:
+    if positions.shape[0] == 0:
         raise BoidlabError(f"{args.trajectory!r} holds no steps")
-    every = args.every or max(1, -(-steps // MAX_REPLAY_FRAMES))
-    if every < 1:
-        raise BoidlabError(f"--every must be at least 1, got {every}")
-    picked = np.arange(0, steps, every)
+    if args.every is not None and args.every < 1:
+        raise BoidlabError(f"--every must be at least 1, got {args.every}")
     title = Path(args.trajectory).stem
     if made is not None:
         title = f"{made.get('experiment', 'run')}, {made['policy']}, seed {made['seed']}"
-    animate_flock(
-        args.record,
-        positions[picked],
-        headings[picked],
-        np.asarray(is_leader, dtype=bool),
-        title,
-        args.fps,
-        steps=picked + 1,
-    )
-    print(f"wrote {args.record} ({picked.size} frames, every {every} of {steps} steps)")
+    _render(args.record, positions, headings, np.asarray(is_leader, dtype=bool), title,
+            args.every, args.fps)  # fmt: skip
     return 0
+
+
+def _check_recording(path: str) -> None:
+    """A path a run can be rendered to: a .gif or .mp4 file, not a folder."""
+    if not path.lower().endswith((".gif", ".mp4")):
+        raise BoidlabError(f"--record must name a .gif or .mp4 file, got {path!r}")
+    if Path(path).is_dir():
+        raise BoidlabError(f"--record {path!r} is a folder; name a .gif or .mp4 file")
+
+
+def _render(
+    path: str,
+    positions: Any,
+    headings: Any,
+    is_leader: Any,
+    title: str,
+    every: int | None,
+    fps: int,
+    *,
+    quiet: bool = False,
+) -> None:
+    """A run (T, N, ...) as a GIF or MP4, every ``every``-th step (default: at most
+    :data:`MAX_REPLAY_FRAMES` frames), the view following the flock at one zoom."""
+    import numpy as np
+
+    from boidlab.viz.plots import animate_flock
+
+    steps = positions.shape[0]
+    every = every or max(1, -(-steps // MAX_REPLAY_FRAMES))
+    picked = np.arange(0, steps, every)
+    animate_flock(path, positions[picked], headings[picked], is_leader, title, fps,
+                  steps=picked + 1)  # fmt: skip
+    if not quiet:
+        print(f"wrote {path} ({picked.size} frames, every {every} of {steps} steps)")
 
 
 def _model(args: argparse.Namespace) -> int:

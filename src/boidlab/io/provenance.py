@@ -4,6 +4,7 @@ weights files and reports carry it."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import subprocess
@@ -13,8 +14,10 @@ from typing import Any
 from boidlab import __version__
 
 
+@functools.cache
 def git_commit() -> str | None:
-    """The commit of the source tree boidlab runs from, when it is a git checkout."""
+    """The commit of the source tree boidlab runs from, when it is a git checkout
+    (asked once a process)."""
     here = Path(__file__).resolve().parent
     try:
         out = subprocess.run(

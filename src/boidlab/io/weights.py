@@ -15,6 +15,7 @@ from boidlab.core.errors import BoidlabError
 from boidlab.features import get_feature_set
 from boidlab.features.base import FeatureSet
 from boidlab.io.atomic import write_text
+from boidlab.io.provenance import git_commit
 
 FORMAT = "boidlab-weights"
 FORMAT_VERSION = 1
@@ -49,6 +50,9 @@ def save_weights(path: str | os.PathLike[str], weights_file: WeightsFile) -> Non
         "seed": weights_file.seed,
         "config": weights_file.config,
     }
+    commit = git_commit()
+    if commit is not None:  # the source that trained it, when it is a git checkout
+        data["git_commit"] = commit
     write_text(path, json.dumps(data, indent=2) + "\n")
 
 

@@ -340,7 +340,7 @@ def _boidlab_flock(
             for size, by_variant in by_size.items()
         }
 
-    _figures(out, curves, series, snapshots, seeds[0])
+    _figures(out, curves, series, snapshots, seeds[0], base.episodes)
     if track is not None:
         animate_flock(
             out / "flock16.gif",
@@ -364,30 +364,46 @@ def _boidlab_flock(
     }
 
 
+CURVE_LABELS = {
+    LEARNED: "learned",
+    "flock-v2": "learned flock-v2",
+    "flock-v3": "learned flock-v3",
+    PAPER_LITERAL: "learned, the text read literally",
+}
+"""The learning curves' names: the trained configurations as the tables call them."""
+
+
 def _figures(
     out: Path,
     curves: dict[str, np.ndarray],
     series: dict[tuple[int, str], dict[str, np.ndarray]],
     snapshots: dict[tuple[int, str], list[np.ndarray]],
     seed: int,
+    trio_episodes: int = FlockConfig.episodes,
 ) -> None:
     plot_learning_curves(
         out / "learning_curves.png",
-        curves,
-        title="Flocking: the third bird's learning curves",
-        ylabel="learner's total reward per episode",
+        {CURVE_LABELS.get(k, k): v for k, v in curves.items()},
+        title="Flocking: the learner's curves, the trio then the crowd stage",
+        ylabel="reward per episode of a learning bird",
+        stages={"crowd stage (the text read literally has none)": trio_episodes},
     )
     for size in PAPER_SIZES:
         plot_metric_panels(
             out / f"metrics_{size}.png",
             {
                 m: {
-                    v: series[(size, v)][m]
+                    LABELS[v]: series[(size, v)][m]
                     for v in ("q", "q_flock-v2", "q_flock-v3", "q_paper", "rules")
                 }
                 for m in ("cohesion", "separation", "alignment", "groups")
             },
-            title=f"Flock of {size}: metrics per step (seed {seed})",
+            title=f"Flock of {size}: metrics per step (seed {seed}); dashed: the paper's run",
+            units={m: catalog.FLOCK[m].unit for m in catalog.FLOCK},
+            references={
+                m: {LABELS[p]: PAPER[str(size)][p][m] for p in ("q", "rules")}
+                for m in ("cohesion", "separation", "alignment")
+            },
         )
     is_leader = {}
     panels = []

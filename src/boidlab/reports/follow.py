@@ -199,14 +199,15 @@ def _boidlab_follow(
         theirs[key] = {m: summarize([run[1][m] for run in per_seed]) for m in FOLLOW_METRICS}
     plot_learning_curves(
         out / "learning_curves.png",
-        curves,
+        {f"learned {name}" if name != LEARNED else "learned": v for name, v in curves.items()},
         title="Follow the leader: learning curves by feature set (paper Figure 4)",
     )
     shown = min(1000, scale.eval_steps)
+    names = {"q": "learned", "q_eps0.2": "learned eps 0.2", "rules": "rules", "random": "random"}
     plot_time_series(
         out / "distance.png",
-        {k: gaps[k][:shown] for k in ("q", "q_eps0.2", "rules", "random")},
-        ylabel="distance to the leader",
+        {names[k]: gaps[k][:shown] for k in ("q", "q_eps0.2", "rules", "random")},
+        ylabel="distance to the leader (world units)",
         title=f"Distance to the leader, first {shown} evaluation steps (seed {seeds[0]})",
         band=(base.metrics.ideal_min, base.metrics.ideal_max),
         ylim=(0.0, 4 * base.metrics.ideal_max),

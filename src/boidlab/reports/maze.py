@@ -205,7 +205,8 @@ def _boidlab_maze(
         maze = builtin_maze(m)
         panels.append(
             (
-                f"{m} maze: plan and runs (seed {seeds[0]})",
+                f"{m} maze: plan and runs (seed {seeds[0]}, {scale.steps} steps: "
+                "runs may end before the leader reaches G)",
                 maze,
                 leader_path(base, maze).waypoints,
                 tracks[m],

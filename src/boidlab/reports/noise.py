@@ -36,6 +36,13 @@ STRENGTHS: dict[str, tuple[float, ...]] = {
 """Strengths evaluated, per model (gaussian: relative distance error and bearing error
 in radians; dropout: probability; delay: steps; fov: blind angle in degrees)."""
 TRAIN_STRENGTH = {"gaussian": 0.25, "dropout": 0.5, "delay": 5.0, "fov": 180.0}
+UNITS = {
+    "gaussian": "relative distance and bearing error, radians",
+    "dropout": "probability of missing a bird",
+    "delay": "steps",
+    "fov": "blind angle, degrees",
+}
+"""What a strength of each model is measured in."""
 METRICS = ("cohesion", "separation", "alignment", "polarization", "groups")
 FLOCKS = ("q", "q_noisy", "q_flock-v3", "q_flock-v3_noisy", "rules")
 LABELS = {
@@ -187,7 +194,9 @@ def reproduce_noise(
     }
     plot_against_strength(
         out / "noise.png",
-        {
+        units=UNITS,
+        trained_at=TRAIN_STRENGTH,
+        panels={
             (m, kind): {
                 LABELS[f]: (
                     np.array(STRENGTHS[kind]),

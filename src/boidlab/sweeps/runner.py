@@ -245,14 +245,22 @@ def _claim(out: Path, spec: SweepSpec) -> None:
 
 
 def rows(spec: SweepSpec, records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per trial: its key, seed, swept settings, status, error, wall time, metrics."""
+    """One row per trial: its key, seed, swept settings, then the fixed ones (each a
+    column, so that a row says all it was run with), status, error, wall time, metrics,
+    and the boidlab version and git commit that ran it."""
+    from boidlab import __version__
+    from boidlab.io.provenance import git_commit
+
     names = metric_names(spec.experiment)
+    fixed = [k for k in spec.settings if k not in spec.swept]
+    commit = git_commit()
     table = []
     for r in records:
         row = {"trial": r["trial"], "seed": r["seed"]}
-        row.update({k: r["settings"].get(k) for k in spec.swept})
+        row.update({k: r["settings"].get(k) for k in [*spec.swept, *fixed]})
         row.update({"status": r["status"], "error": r["error"], "wall_s": r.get("wall_s")})
         row.update({m: r["metrics"].get(m) for m in names})
+        row.update({"boidlab_version": __version__, "git_commit": commit})
         table.append(row)
     return table
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from boidlab.viz.plots import _pyplot, _save
+from boidlab.viz.plots import _pyplot, _save, legend_below
 
 
 def _band(ax: Any, x: Sequence[float], summaries: Sequence[Mapping[str, Any]], **kw: Any) -> None:
@@ -45,7 +45,7 @@ def plot_vicsek(
     a.set_ylabel("order parameter v_a (1 = aligned)")
     a.set_title(f"order against noise, density {box_density:g} per unit area")
     a.set_ylim(0, 1.02)
-    a.legend(loc="upper right", fontsize="small")
+    legend_below(fig, a)
     a.grid(alpha=0.3)
     _band(b, density, by_density, color="C3")
     b.set_xscale("log")
@@ -75,7 +75,7 @@ def plot_couzin(
         ax.set_ylabel(label)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper left", fontsize="small")
+    legend_below(fig, axes[0])
     fig.suptitle("Couzin's model in 2D: the state depends on where the width came from")
     _save(fig, path)
 
@@ -101,7 +101,7 @@ def plot_density_test(
         ax.set_ylabel("share of birds in the largest group")
         ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2, fontsize="small")
         ax.set_title(f"{title.split(' (')[0]}, {test['size']} birds")
     fig.suptitle("a flock spread out at once: metric against topological interaction")
     _save(fig, path)
@@ -122,7 +122,7 @@ def plot_correlations(
     a.set_xlabel("distance / flock size L")
     a.set_ylabel("connected correlation C(r)")
     a.grid(alpha=0.3)
-    a.legend(loc="upper right", fontsize="small")
+    legend_below(fig, a)
     for i, (label, (size, xi)) in enumerate(lengths.items()):
         b.plot(size, xi, "o-", label=label, color=f"C{i}", ms=4)
     b.set_xlabel("flock size L (the model's length unit)")

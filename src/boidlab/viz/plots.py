@@ -30,29 +30,81 @@ def _save(fig, path: str | os.PathLike[str]) -> None:
     _pyplot().close(fig)
 
 
+POLICY_COLOURS = {
+    "learned": "tab:blue",
+    "learned eps 0.2": "tab:cyan",
+    "learned flock-v2": "tab:purple",
+    "learned follow-v1": "tab:purple",
+    "learned flock-v3": "tab:green",
+    "flock-v3": "tab:green",
+    "learned under noise": "tab:cyan",
+    "flock-v3 under noise": "tab:olive",
+    "learned, the text read literally": "tab:brown",
+    "rules": "tab:orange",
+    "rules-walls": "tab:red",
+    "random": "tab:gray",
+}
+"""One colour per policy, by the name a figure's legend gives it, the same in every
+figure; a name not here takes the next of matplotlib's cycle."""
+
+
+def policy_colour(label: str, k: int) -> str:
+    """The colour of the policy called ``label`` (the ``k``-th of its figure)."""
+    for name, colour in POLICY_COLOURS.items():
+        if label == name or label.startswith(name + " ("):
+            return colour
+    return f"C{k % 10}"
+
+
+def legend_outside(ax: Any, **kwargs: Any) -> Any:
+    """The axes' legend to the right of them, clear of the data."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", **kwargs)
+
+
+def legend_below(fig: Any, ax: Any) -> Any:
+    """``ax``'s legend as the figure's, in a row under the panels, clear of the data."""
+    handles, labels = ax.get_legend_handles_labels()
+    return fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=min(len(labels), 4) or 1,
+        fontsize="small",
+    )
+
+
 def plot_learning_curves(
     path: str | os.PathLike[str],
     curves: Mapping[str, NDArray[np.float64]],
     title: str = "Learning curves",
     ylabel: str = "total reward per episode",
+    stages: Mapping[str, float] | None = None,
 ) -> None:
     """One line per label: the mean over seeds, with a band from the lowest to the highest.
 
-    curves: label -> (K seeds, E episodes).
+    curves: label -> (K seeds, E episodes); stages: name -> the episode a stage of the
+    curriculum begins at, drawn as a dotted line (a curve shorter than the others has
+    no later stage).
     """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for label, values in curves.items():
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k, (label, values) in enumerate(curves.items()):
         v = np.atleast_2d(values)
         x = np.arange(1, v.shape[1] + 1)
         mean = v.mean(axis=0)
-        (line,) = ax.plot(x, mean, label=f"{label} (mean of {v.shape[0]} seeds)")
-        ax.fill_between(x, v.min(axis=0), v.max(axis=0), color=line.get_color(), alpha=0.2)
-    ax.set_xlabel("episode")
+        colour = policy_colour(label, k)
+        ax.plot(x, mean, label=f"{label} (mean of {v.shape[0]} seeds)", color=colour)
+        ax.fill_between(x, v.min(axis=0), v.max(axis=0), color=colour, alpha=0.15)
+    for name, episode in (stages or {}).items():
+        ax.axvline(episode + 0.5, color="0.35", ls=":", lw=1.2)
+        ax.text(episode + 0.5, 1.0, f" {name}", va="bottom", fontsize="small",
+                transform=ax.get_xaxis_transform())  # fmt: skip
+    ax.set_xlabel("training episode")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, pad=14)
     ax.grid(alpha=0.3)
-    ax.legend()
+    legend_outside(ax)
     _save(fig, path)
 
 
@@ -84,18 +136,28 @@ def plot_time_series(
 ) -> None:
     """Per-step values of one quantity for several policies; ``band`` shades a range."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = plt.subplots(figsize=(9, 3.5))
     if band is not None:
-        ax.axhspan(*band, color="tab:green", alpha=0.15, label="ideal band")
-    for label, values in series.items():
-        ax.plot(np.arange(1, len(values) + 1), values, label=label, lw=1)
+        ax.axhspan(*band, color="tab:green", alpha=0.12, label="ideal band")
+    n = len(series)
+    for k, (label, values) in enumerate(series.items()):
+        # the first series drawn on top, thicker: no later line hides it
+        ax.plot(
+            np.arange(1, len(values) + 1),
+            values,
+            label=label,
+            color=policy_colour(label, k),
+            lw=1.6 if k == 0 else 0.9,
+            alpha=1.0 if k == 0 else 0.8,
+            zorder=n - k + 2,
+        )
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.set_xlabel("step")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right")
+    legend_outside(ax)
     _save(fig, path)
 
 
@@ -103,17 +165,34 @@ def plot_metric_panels(
     path: str | os.PathLike[str],
     panels: Mapping[str, Mapping[str, NDArray[np.float64]]],
     title: str,
+    units: Mapping[str, str] | None = None,
+    references: Mapping[str, Mapping[str, float]] | None = None,
 ) -> None:
-    """One panel per metric, one line per policy: panels[metric][label] = (T,)."""
+    """One panel per metric, one line per policy: panels[metric][label] = (T,); units:
+    metric -> its unit, on its axis; references: metric -> label -> a published value,
+    drawn as a dashed line in that policy's colour. A quantity that takes few values (a count of
+    crashes in a flock of 3) is drawn as its running mean over 50 steps, so that it
+    reads as a rate rather than a barcode."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels)), sharex=True)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.4 * len(panels)), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, (metric, series) in zip(axes, panels.items(), strict=True):
-        for label, values in series.items():
-            ax.plot(np.arange(1, len(values) + 1), values, label=label, lw=0.8)
-        ax.set_ylabel(metric)
+        smoothed = False
+        for k, (label, values) in enumerate(series.items()):
+            v = np.asarray(values, dtype=np.float64)
+            if np.unique(v[np.isfinite(v)]).size <= 4 and v.size > 100:
+                v = np.convolve(v, np.ones(50) / 50, mode="same")
+                smoothed = True
+            ax.plot(np.arange(1, v.size + 1), v, label=label, lw=0.9,
+                    color=policy_colour(label, k))  # fmt: skip
+        for k, (label, value) in enumerate((references or {}).get(metric, {}).items()):
+            ax.axhline(value, color=policy_colour(label, k), ls="--", lw=1.0,
+                       label=f"paper: {label}")  # fmt: skip
+        unit = (units or {}).get(metric, "")
+        name = f"{metric}{' (mean of 50 steps)' if smoothed else ''}"
+        ax.set_ylabel(f"{name}\n({unit})" if unit else name, fontsize="small")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small")
+    legend_outside(axes[0])
     axes[0].set_title(title)
     axes[-1].set_xlabel("step")
     _save(fig, path)
@@ -126,14 +205,18 @@ def plot_snapshots(
 ) -> None:
     """Flocks drawn as arrows along their headings, the leader in red.
 
-    panels: (title, positions (N, 2), headings (N,) degrees, is_leader (N,)).
-    The y axis points down, as on the authors' screen.
+    panels: (title, positions (N, 2), headings (N,) degrees, is_leader (N,)); a title
+    that starts with a policy's name ("learned, ...", "rules, ...") draws its birds in
+    that policy's colour. The y axis points down, as on the authors' screen.
     """
     plt = _pyplot()
     rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5 * columns, 4 * rows), squeeze=False)
-    for ax, (title, pos, head, leader) in zip(axes.flat, panels, strict=False):
-        _draw_flock(ax, pos, head, leader, title)
+    for k, (ax, (title, pos, head, leader)) in enumerate(zip(axes.flat, panels, strict=False)):
+        # the birds in their policy's colour (the title's first words name it)
+        _draw_flock(ax, pos, head, leader, title, colour=policy_colour(title.split(",")[0], k))
+        ax.set_xlabel("x (world units)")
+        ax.set_ylabel("y (world units, down)")
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     _save(fig, path)
@@ -163,8 +246,9 @@ def plot_mazes(
         ax.plot(
             waypoints[:, 0], waypoints[:, 1], "--", color="tab:green", lw=1.5, label="planned path"
         )
-        for label, xy in tracks.items():
+        for k, (label, xy) in enumerate(tracks.items()):
             style = {"color": "tab:red", "lw": 2.0} if label == "leader" else {"lw": 1.0}
+            style.setdefault("color", policy_colour(label, k))
             ax.plot(xy[:, 0], xy[:, 1], label=label, alpha=0.9, **style)
         for cell, mark in ((maze.start, "S"), (maze.goal, "G")):
             x, y = maze.centre(cell)
@@ -174,8 +258,10 @@ def plot_mazes(
         ax.set_xlim(0, width)
         ax.set_ylim(height, 0)
         ax.set_aspect("equal")
-        ax.set_title(title)
-    axes[0][0].legend(loc="lower right", fontsize="small")
+        ax.set_title(title, fontsize="small")
+        ax.set_xlabel("x (world units)")
+        ax.set_ylabel("y (world units, down)")
+    legend_outside(axes[0][-1])
     _save(fig, path)
 
 
@@ -280,6 +366,7 @@ def _draw_flock(
     title: str,
     arrows: list[Any] | None = None,
     half: float | None = None,
+    colour: str = "tab:blue",
 ) -> list[Any]:
     """Arrows along the headings (the leader red), framed on the flock, y axis down;
     ``arrows``: the ones an earlier call drew, moved instead of drawn anew; ``half``:
@@ -299,7 +386,7 @@ def _draw_flock(
                 width=width,
             )
             for mask, colour, scale, width in zip(
-                masks, ("tab:blue", "tab:red"), (25, 18), (0.006, 0.01), strict=True
+                masks, (colour, "tab:red"), (25, 18), (0.006, 0.01), strict=True
             )
         ]
         ax.set_aspect("equal")
@@ -319,12 +406,16 @@ def _draw_flock(
 
 def plot_sweep(path: str | os.PathLike[str], result: Mapping[str, Any]) -> None:
     """The sweep's main metric against each swept setting: one panel per setting, each
-    setting's mean over seeds with its 95% interval (the other settings as colours)."""
+    setting's mean over seeds with its 95% interval and every seed's value as a dot (the
+    other settings as colours). A numeric setting's points are joined by lines; a
+    categorical one's (a policy's name) stand side by side, one group per value, with
+    no line between categories."""
     plt = _pyplot()
     swept, metric = list(result["swept"]), result["metric"]
-    fig, axes = plt.subplots(1, len(swept), figsize=(4.5 * len(swept), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(swept), figsize=(5.0 * len(swept), 3.8), squeeze=False)
     for ax, name in zip(axes[0], swept, strict=True):
         values = sorted({json_key(e["setting"][name]) for e in result["summary"]})
+        numeric = all(v[0] == 0 for v in values)
         others = [n for n in swept if n != name]
         lines: dict[str, list[tuple[int, Any]]] = {}
         for entry in result["summary"]:
@@ -332,26 +423,48 @@ def plot_sweep(path: str | os.PathLike[str], result: Mapping[str, Any]) -> None:
             lines.setdefault(label, []).append(
                 (values.index(json_key(entry["setting"][name])), entry)
             )
-        for label, points in lines.items():
+        width = 0.6 / max(len(lines), 1)  # categorical groups: each line its own offset
+        for k, (label, points) in enumerate(lines.items()):
             points.sort(key=lambda p: p[0])
+            shift = 0.0 if numeric else (k - (len(lines) - 1) / 2) * width
             xs, means, lo, hi = [], [], [], []
             for x, entry in points:
                 s = (entry["metrics"] or {}).get(metric)
                 if s is None:
                     continue
-                xs.append(x)
+                xs.append(x + shift)
                 means.append(s["mean"])
                 few = len(s["per_seed"]) < MIN_SEEDS  # no interval to draw
                 lo.append(0.0 if few else s["mean"] - s["ci95"][0])
                 hi.append(0.0 if few else s["ci95"][1] - s["mean"])
-            ax.errorbar(xs, means, yerr=[lo, hi], marker="o", capsize=3, label=label)
+            bar = ax.errorbar(
+                xs,
+                means,
+                yerr=[lo, hi],
+                marker="o",
+                capsize=3,
+                label=label,
+                linestyle="-" if numeric else "none",
+            )
+            for x, entry in points:  # every seed, so that a spread of two clusters shows
+                s = (entry["metrics"] or {}).get(metric)
+                if s is not None:
+                    ax.scatter(
+                        np.full(len(s["per_seed"]), x + shift),
+                        s["per_seed"],
+                        s=8,
+                        color=bar[0].get_color(),
+                        alpha=0.4,
+                        zorder=3,
+                    )
         ax.set_xticks(range(len(values)), [str(v[1] if v[0] == 0 else v[2]) for v in values])
         ax.set_xlabel(name)
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
         if len(lines) > 1:
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.suptitle(f"{result['experiment']} sweep: {metric}, mean and 95% interval over seeds")
+    fig.tight_layout()
     _save(fig, path)
 
 
@@ -389,7 +502,7 @@ def plot_cost_curves(
     left.set_ylabel("total reward per episode")
     for ax in (left, right):
         ax.grid(alpha=0.3)
-    left.legend()
+    legend_below(fig, left)
     fig.suptitle(title)
     _save(fig, path)
 
@@ -407,11 +520,12 @@ def plot_groups_over_time(
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 3.8), squeeze=False)
     for ax, (title, curves) in zip(axes[0], panels.items(), strict=True):
-        for label, values in curves.items():
+        for k, (label, values) in enumerate(curves.items()):
             v = np.atleast_2d(values)
             t = np.arange(1, v.shape[1] + 1)
-            (line,) = ax.plot(t, v.mean(axis=0), label=f"{label} (mean of {v.shape[0]} seeds)")
-            ax.fill_between(t, v.min(axis=0), v.max(axis=0), color=line.get_color(), alpha=0.15)
+            colour = policy_colour(label, k)
+            ax.plot(t, v.mean(axis=0), label=f"{label} (mean of {v.shape[0]} seeds)", color=colour)
+            ax.fill_between(t, v.min(axis=0), v.max(axis=0), color=colour, alpha=0.12)
         for label, step in (marks or {}).items():
             ax.axvline(step, color="0.4", ls=":", lw=1.2)
             ax.text(step, ax.get_ylim()[1], f" {label}", va="top", fontsize="small")
@@ -419,18 +533,22 @@ def plot_groups_over_time(
         ax.set_ylabel("groups (birds within 60 of each other)")
         ax.set_title(title)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
+    legend_outside(axes[0][-1])
     _save(fig, path)
 
 
 def plot_against_strength(
     path: str | os.PathLike[str],
     panels: Mapping[tuple[str, str], Mapping[str, tuple[NDArray[Any], NDArray[Any], NDArray[Any]]]],
+    units: Mapping[str, str] | None = None,
+    trained_at: Mapping[str, float] | None = None,
 ) -> None:
     """A grid of panels (metric rows, noise columns): each flock's metric against the
-    noise strength, mean with its 95% interval as a band.
+    noise strength, mean with its 95% interval as a faint band.
 
-    panels: (metric, noise) -> label -> (strengths (S,), mean (S,), [lo, hi] (S, 2)).
+    panels: (metric, noise) -> label -> (strengths (S,), mean (S,), [lo, hi] (S, 2));
+    units: noise -> the unit of its strength (on the x axis); trained_at: noise -> the
+    strength the noisy learners trained at (a dotted line).
     """
     plt = _pyplot()
     metrics = list(dict.fromkeys(m for m, _ in panels))
@@ -441,16 +559,21 @@ def plot_against_strength(
     for r, metric in enumerate(metrics):
         for c, noise in enumerate(noises):
             ax = axes[r][c]
-            for label, (x, mean, ci) in panels[(metric, noise)].items():
-                (line,) = ax.plot(x, mean, marker="o", label=label)
-                ax.fill_between(x, ci[:, 0], ci[:, 1], color=line.get_color(), alpha=0.15)
+            for k, (label, (x, mean, ci)) in enumerate(panels[(metric, noise)].items()):
+                colour = policy_colour(label, k)
+                ax.plot(x, mean, marker="o", ms=3, lw=1.2, label=label, color=colour)
+                ax.fill_between(x, ci[:, 0], ci[:, 1], color=colour, alpha=0.07)
+            if trained_at and noise in trained_at:
+                ax.axvline(trained_at[noise], color="0.35", ls=":", lw=1.0,
+                           label="trained at" if (r, c) == (0, 0) else None)  # fmt: skip
             if r == 0:
                 ax.set_title(noise)
             if r == len(metrics) - 1:
-                ax.set_xlabel("strength")
+                unit = (units or {}).get(noise, "")
+                ax.set_xlabel(f"strength ({unit})" if unit else "strength")
             if c == 0:
                 ax.set_ylabel(metric)
             ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize="small")
     fig.tight_layout()
+    legend_outside(axes[0][-1])
     _save(fig, path)
