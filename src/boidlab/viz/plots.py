@@ -171,8 +171,8 @@ def plot_metric_panels(
     """One panel per metric, one line per policy: panels[metric][label] = (T,); units:
     metric -> its unit, on its axis; references: metric -> label -> a published value,
     drawn as a dashed line in that policy's colour. A quantity that takes few values (a count of
-    crashes in a flock of 3) is drawn as its running mean over 50 steps, so that it
-    reads as a rate rather than a barcode."""
+    crashes in a flock of 3) and switches often is drawn as its running mean over 50
+    steps, so that it reads as a rate rather than a barcode."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.4 * len(panels)), sharex=True)
     axes = np.atleast_1d(axes)
@@ -180,8 +180,10 @@ def plot_metric_panels(
         smoothed = False
         for k, (label, values) in enumerate(series.items()):
             v = np.asarray(values, dtype=np.float64)
-            if np.unique(v[np.isfinite(v)]).size <= 4 and v.size > 100:
-                v = np.convolve(v, np.ones(50) / 50, mode="same")
+            few = np.unique(v[np.isfinite(v)]).size <= 4
+            if few and v.size > 100 and np.count_nonzero(np.diff(v)) > 0.05 * v.size:
+                window = np.ones(50)  # a running mean, as wide at the ends as it can be
+                v = np.convolve(v, window, "same") / np.convolve(np.ones_like(v), window, "same")
                 smoothed = True
             ax.plot(np.arange(1, v.size + 1), v, label=label, lw=0.9,
                     color=policy_colour(label, k))  # fmt: skip
@@ -219,6 +221,7 @@ def plot_snapshots(
         ax.set_ylabel("y (world units, down)")
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
+    fig.tight_layout()
     _save(fig, path)
 
 
@@ -564,8 +567,9 @@ def plot_against_strength(
                 ax.plot(x, mean, marker="o", ms=3, lw=1.2, label=label, color=colour)
                 ax.fill_between(x, ci[:, 0], ci[:, 1], color=colour, alpha=0.07)
             if trained_at and noise in trained_at:
+                last = (r, c) == (0, len(noises) - 1)  # the panel that holds the legend
                 ax.axvline(trained_at[noise], color="0.35", ls=":", lw=1.0,
-                           label="trained at" if (r, c) == (0, 0) else None)  # fmt: skip
+                           label="trained at" if last else None)  # fmt: skip
             if r == 0:
                 ax.set_title(noise)
             if r == len(metrics) - 1:
