@@ -25,6 +25,7 @@ from boidlab.core.config import to_dict
 from boidlab.features import get_feature_set
 from boidlab.io.weights import save_weights
 from boidlab.mazes import builtin_maze
+from boidlab.metrics import catalog
 from boidlab.metrics import flock as flock_metrics
 from boidlab.metrics import follow as follow_metrics
 from boidlab.metrics import maze as maze_metrics
@@ -316,8 +317,10 @@ def deep_report(results: dict[str, Any], folder: str) -> str:
         for m in METRICS[t]:
             v = verdict(by["dqn"][m], by["linear"][m], HIGHER_IS_BETTER[t][m])
             word = {"a": "DQN", "b": "linear", "tie": "tie", "few": "-"}[v]
+            if catalog.TASKS[t][m].better == "none":
+                word = "-"  # a description: no winner
             cells = " | ".join(format_summary(by[p][m], ".4g") for p in POLICIES)
-            lines.append(f"| {m} | {cells} | {word} |")
+            lines.append(f"| {catalog.label(m, catalog.TASKS[t])} | {cells} | {word} |")
         tr = results["training"][t]
         lin, deep = tr["linear"], tr["dqn"]
         ratio = deep["wall_s"]["mean"] / max(lin["wall_s"]["mean"], 1e-9)

@@ -16,6 +16,7 @@ import numpy as np
 
 from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
+from boidlab.metrics import catalog
 from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
@@ -255,7 +256,7 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
     for kind, model in results["models"].items():
         shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: no flock-v3
         head = " | ".join(
-            f"{m}: {LABELS[f]}" if i == 0 else LABELS[f]
+            f"{catalog.label(m, catalog.FLOCK)}: {LABELS[f]}" if i == 0 else LABELS[f]
             for m in ("cohesion", "separation")
             for i, f in enumerate(shown)
         )
