@@ -85,10 +85,22 @@ def heading_change(
         [np.bincount(src, weights=units[dst, k], minlength=n) for k in range(2)], axis=1
     )[birds]
     has = np.bincount(src, minlength=n)[birds] > 0
-    mean_heading = vector_headings(summed)
-    now = circular_heading_difference(state.headings[birds], mean_heading)
-    after = circular_heading_difference(headings_after, mean_heading[:, None])
-    return np.where(has[:, None], np.deg2rad(after - now[:, None]), 0.0)
+    return turn_towards(state.headings[birds], headings_after, vector_headings(summed), has)
+
+
+def turn_towards(
+    headings: NDArray[np.float64],
+    headings_after: NDArray[np.float64],
+    target: NDArray[np.float64],
+    has: NDArray[np.bool_],
+) -> NDArray[np.float64]:
+    """Change of the angle (radians) between each bird's heading and a target heading:
+    from ``headings`` (..., M) to ``headings_after`` (..., M, A), ``target`` (..., M);
+    0 where ``has`` (..., M) is False (no target). flock-v2's heading feature, however
+    the neighbours' mean heading was found."""
+    now = circular_heading_difference(headings, target)
+    after = circular_heading_difference(headings_after, target[..., None])
+    return np.where(has[..., None], np.deg2rad(after - now[..., None]), 0.0)
 
 
 def _flock_v2(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
@@ -108,10 +120,8 @@ def leader_heading_change(
     ``leader_headings`` (...) the one each bird saw. Negative: the bird turned towards
     the leader's heading. flock-v3's last feature, and the alignment term of
     :class:`boidlab.rewards.flock.FlockReward` at the action taken."""
-    lead = np.asarray(leader_headings, dtype=np.float64)[..., None]
-    now = circular_heading_difference(headings, lead)
-    after = circular_heading_difference(headings_after, lead[..., None])
-    return np.deg2rad(after - now[..., None])
+    lead = np.broadcast_to(np.asarray(leader_headings, dtype=np.float64)[..., None], headings.shape)
+    return turn_towards(headings, headings_after, lead, np.ones(headings.shape, dtype=bool))
 
 
 def _flock_v3(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:

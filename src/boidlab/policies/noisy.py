@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.angles import circular_heading_difference
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
@@ -44,7 +43,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
-from boidlab.features.flock import headings_after, leader_heading_change
+from boidlab.features.flock import headings_after, leader_heading_change, turn_towards
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
@@ -195,10 +194,7 @@ def perceived_headings(
     units = heading_vectors(view.headings) * near[..., None]
     mean_heading = vector_headings(units.sum(axis=-2))  # (..., M)
     after = headings_after(own_headings)  # (..., M, 91)
-    now = circular_heading_difference(own_headings, mean_heading)
-    moved = circular_heading_difference(after, mean_heading[..., None])
-    has = near.any(axis=-1)[..., None]
-    heading = np.where(has, np.deg2rad(moved - now[..., None]), 0.0)
+    heading = turn_towards(own_headings, after, mean_heading, near.any(axis=-1))
     lead = view.headings[..., np.arange(own_headings.shape[-1]), leader]  # (..., M)
     # each bird its own leader's heading: a world of one bird apiece
     turned = leader_heading_change(own_headings[..., None], after[..., None, :], lead)[..., 0, :]
