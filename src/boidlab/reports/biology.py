@@ -762,7 +762,8 @@ def biology_report(results: dict[str, Any], folder: str) -> str:
     for metric, meaning in tab["metrics"].items():
         value, source = tab["starlings"][metric]["value"], tab["starlings"][metric]["source"]
         lines += [
-            f"**{metric}**: {meaning}. Starlings: {value} ({source}).",
+            f"**{metric}** (target: near the starlings' value): {meaning}. Starlings: "
+            f"{value} ({source}).",
             "",
             "| model | " + " | ".join(f"{n} birds" for n in tab["sizes"]) + " |",
             "|---|" + "---|" * len(tab["sizes"]),

@@ -203,6 +203,7 @@ def reproduce_noise(
                     np.array(STRENGTHS[kind]),
                     np.array([s["mean"] for s in models[kind]["flocks"][f][m]]),
                     np.array([s["ci95"] for s in models[kind]["flocks"][f][m]]),
+                    np.array([s["per_seed"] for s in models[kind]["flocks"][f][m]]),
                 )
                 for f in FLOCKS
             }

@@ -549,7 +549,8 @@ def plot_against_strength(
     """A grid of panels (metric rows, noise columns): each flock's metric against the
     noise strength, mean with its 95% interval as a faint band.
 
-    panels: (metric, noise) -> label -> (strengths (S,), mean (S,), [lo, hi] (S, 2));
+    panels: (metric, noise) -> label -> (strengths (S,), mean (S,), [lo, hi] (S, 2)[,
+    every seed's value (S, K), drawn as dots]);
     units: noise -> the unit of its strength (on the x axis); trained_at: noise -> the
     strength the noisy learners trained at (a dotted line).
     """
@@ -562,10 +563,16 @@ def plot_against_strength(
     for r, metric in enumerate(metrics):
         for c, noise in enumerate(noises):
             ax = axes[r][c]
-            for k, (label, (x, mean, ci)) in enumerate(panels[(metric, noise)].items()):
+            for k, (label, curve) in enumerate(panels[(metric, noise)].items()):
+                x, mean, ci = curve[:3]
                 colour = policy_colour(label, k)
                 ax.plot(x, mean, marker="o", ms=3, lw=1.2, label=label, color=colour)
                 ax.fill_between(x, ci[:, 0], ci[:, 1], color=colour, alpha=0.07)
+                if len(curve) > 3:  # every seed's value, a little to the side of its mean
+                    seeds = np.asarray(curve[3], dtype=np.float64)  # (S, K)
+                    dx = 0.012 * (k - 2) * (np.max(x) - np.min(x) or 1.0)
+                    xs = np.repeat(np.asarray(x, dtype=np.float64) + dx, seeds.shape[1])
+                    ax.scatter(xs, seeds.ravel(), s=4, color=colour, alpha=0.5, lw=0)
             if trained_at and noise in trained_at:
                 last = (r, c) == (0, len(noises) - 1)  # the panel that holds the legend
                 ax.axvline(trained_at[noise], color="0.35", ls=":", lw=1.0,
