@@ -531,7 +531,7 @@ def plot_groups_over_time(
             ax.fill_between(t, v.min(axis=0), v.max(axis=0), color=colour, alpha=0.12)
         for label, step in (marks or {}).items():
             ax.axvline(step, color="0.4", ls=":", lw=1.2)
-            ax.text(step, ax.get_ylim()[1], f" {label}", va="top", fontsize="small")
+            ax.text(step, ax.get_ylim()[1], f"{label} ", ha="right", va="top", fontsize="small")
         ax.set_xlabel("step")
         ax.set_ylabel("groups (birds within 60 of each other)")
         ax.set_title(title)
