@@ -139,6 +139,38 @@ SPLIT = _table(
 )
 """The obstacle course's metrics (``reproduce split``)."""
 
+PAPER: dict[str, dict[str, dict[str, dict[str, float]]]] = {
+    "follow": {
+        "5000 steps": {
+            "q": {"good_follows": 2539, "ideal_distance": 4773, "crashes": 134, "alignment": 24.1},
+            "rules": {
+                "good_follows": 2695,
+                "ideal_distance": 2956,
+                "crashes": 68,
+                "alignment": 25.9,
+            },
+        }
+    },
+    "flock": {
+        "3": {
+            "q": {"cohesion": 22.01, "separation": 0.0, "alignment": 24.58},
+            "rules": {"cohesion": 24.98, "separation": 0.0, "alignment": 20.37},
+        },
+        "16": {
+            "q": {"cohesion": 54.768, "separation": 0.164, "alignment": 55.46},
+            "rules": {"cohesion": 51.347, "separation": 0.258, "alignment": 42.680},
+        },
+    },
+    "maze": {
+        "train": {"q": {"total_reward": -3792.56}, "rules": {"total_reward": -592591.31}},
+        "test": {"q": {"total_reward": -3870.33}, "rules": {"total_reward": -655115.11}},
+    },
+}
+"""The paper's published figures, by experiment, then setting (a flock's size, a maze,
+the follow run's length), policy (q: learned, rules) and metric: Figure 5 (follow,
+5000 steps), Figures 6 and 7 (flocks of 3 and 16), Figure 8 (total reward averaged
+over 20 runs of each maze). The reports set our numbers beside these."""
+
 TASKS: dict[str, dict[str, Metric]] = {
     "follow": FOLLOW,
     "flock": FLOCK,
@@ -180,6 +212,14 @@ def markdown() -> str:
             way = {"lower": "lower ↓", "higher": "higher ↑", "none": "-"}[m.better]
             lines.append(f"| `{m.name}` | {m.unit or '-'} | {way} | {m.description} |")
         lines.append("")
+        if task in PAPER:
+            lines += [f"The paper's figures ({task}):", "", "| setting | policy | metric | paper |"]
+            lines.append("|---|---|---|---|")
+            for setting, by_policy in PAPER[task].items():
+                for policy, values in by_policy.items():
+                    for name, value in values.items():
+                        lines.append(f"| {setting} | {policy} | `{name}` | {value:g} |")
+            lines.append("")
     return "\n".join(lines)
 
 

@@ -53,16 +53,7 @@ GIF_SIZE = 16
 GIF_STEPS = 600
 GIF_EVERY = 5
 
-PAPER: dict[str, dict[str, dict[str, float]]] = {
-    "3": {
-        "q": {"cohesion": 22.01, "separation": 0.0, "alignment": 24.58},
-        "rules": {"cohesion": 24.98, "separation": 0.0, "alignment": 20.37},
-    },
-    "16": {
-        "q": {"cohesion": 54.768, "separation": 0.164, "alignment": 55.46},
-        "rules": {"cohesion": 51.347, "separation": 0.258, "alignment": 42.680},
-    },
-}
+PAPER: dict[str, dict[str, dict[str, float]]] = catalog.PAPER["flock"]
 """Figures 6 (flock of 3) and 7 (flock of 16) of the paper."""
 
 VARIANTS: dict[str, tuple[str, str | None, float]] = {

@@ -42,20 +42,7 @@ LEARNED = "follow-v2"
 EVAL_STEPS = 5000
 EVAL_EPSILON = 0.2
 
-PAPER: dict[str, dict[str, float]] = {
-    "q": {
-        "good_follows": 2539,
-        "ideal_distance": 4773,
-        "crashes": 134,
-        "alignment": 24.1,
-    },
-    "rules": {
-        "good_follows": 2695,
-        "ideal_distance": 2956,
-        "crashes": 68,
-        "alignment": 25.9,
-    },
-}
+PAPER: dict[str, dict[str, float]] = catalog.PAPER["follow"]["5000 steps"]
 """Figure 5 of the paper (5000 steps, one run), as printed."""
 
 LOGGED = {"q": PAPER["q"], "rules": {**PAPER["rules"], "ideal_distance": 3956}}

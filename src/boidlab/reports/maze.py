@@ -39,8 +39,8 @@ MAZES = ("train", "test")
 POLICIES = ("q", "rules", "rules-walls", "random")
 
 PAPER: dict[str, dict[str, float]] = {
-    "train": {"q": -3792.56, "rules": -592591.31},
-    "test": {"q": -3870.33, "rules": -655115.11},
+    maze: {p: v["total_reward"] for p, v in by.items()}
+    for maze, by in catalog.PAPER["maze"].items()
 }
 """Figure 8: total reward averaged over 20 runs."""
 
