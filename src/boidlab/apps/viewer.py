@@ -284,22 +284,16 @@ def record(
 
     The file is written whole or not at all. Returns the number of frames.
     """
-    from boidlab.io.atomic import atomic_path
+    from PIL import Image
 
-    try:
-        import imageio.v3 as iio
-    except ImportError:
-        raise BoidlabError("recording needs imageio: pip install 'boidlab[viewer]'") from None
+    from boidlab.io.atomic import atomic_path
+    from boidlab.viz.plots import require_video, write_frames
+
     suffix = os.path.splitext(path)[1].lower()
     if suffix not in (".gif", ".mp4", ".png"):
         raise BoidlabError(f"--record must name a .gif, .mp4 or .png file, got {path!r}")
     if suffix == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise BoidlabError(
-                "mp4 recordings need imageio-ffmpeg: pip install 'boidlab[video]'"
-            ) from None
+        require_video()
     images = []
     for i in range(frames):
         if i:
@@ -307,15 +301,9 @@ def record(
         images.append(viewer.frame())
         if progress is not None:
             progress(i)
-    with atomic_path(path) as tmp:
-        if suffix == ".png":
-            iio.imwrite(tmp, images[-1], extension=".png")
-        elif suffix == ".gif":
-            iio.imwrite(tmp, np.stack(images), extension=".gif", duration=1000 / fps, loop=0)
-        else:
-            # Video codecs want sides divisible by 16: pad with the background.
-            stack = np.stack(images)
-            pad_h, pad_w = (-stack.shape[1]) % 16, (-stack.shape[2]) % 16
-            stack = np.pad(stack, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
-            iio.imwrite(tmp, stack, extension=".mp4", fps=fps, codec="libx264")
+    if suffix == ".png":
+        with atomic_path(path) as tmp:
+            Image.fromarray(images[-1]).save(tmp, format="PNG")
+    else:
+        write_frames(path, images, fps)
     return len(images)

@@ -43,7 +43,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
-from boidlab.features.flock import headings_after, leader_heading_change, turn_towards
+from boidlab.features.flock import headings_after, turn_towards
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
@@ -195,9 +195,8 @@ def perceived_headings(
     mean_heading = vector_headings(units.sum(axis=-2))  # (..., M)
     after = headings_after(own_headings)  # (..., M, 91)
     heading = turn_towards(own_headings, after, mean_heading, near.any(axis=-1))
-    lead = view.headings[..., np.arange(own_headings.shape[-1]), leader]  # (..., M)
-    # each bird its own leader's heading: a world of one bird apiece
-    turned = leader_heading_change(own_headings[..., None], after[..., None, :], lead)[..., 0, :]
+    lead = view.headings[..., np.arange(own_headings.shape[-1]), leader]  # (..., M): each its own
+    turned = turn_towards(own_headings, after, lead, np.ones(lead.shape, dtype=bool))
     return np.stack([heading, turned], axis=-1)
 
 

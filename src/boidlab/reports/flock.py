@@ -29,7 +29,7 @@ from boidlab.tasks.flock import (
     evaluate_seeds,
     flock_roles,
     flock_setup,
-    flock_v3_config,
+    flock_v3_like,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -94,11 +94,10 @@ def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
     """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
     flock-v3 with its own recipe (at the base's lengths), and flock-v1 exactly as the
     paper writes it."""
-    lengths = ("episodes", "steps", "crowd_episodes", "follow")
     return {
         LEARNED: replace(base, features=LEARNED),
         "flock-v2": replace(base, features="flock-v2"),
-        "flock-v3": flock_v3_config(**{k: getattr(base, k) for k in lengths}),
+        "flock-v3": flock_v3_like(base),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 

@@ -21,7 +21,7 @@ from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v3_config
+from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v3_like
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
@@ -61,11 +61,7 @@ the noise."""
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     """The learners' configurations: ``config`` (the paper's learner, flock-v1) and
     flock-v3's recipe at ``config``'s lengths."""
-    lengths = ("episodes", "steps", "crowd_episodes", "follow")
-    return {
-        "flock-v1": config,
-        "flock-v3": flock_v3_config(**{k: getattr(config, k) for k in lengths}),
-    }
+    return {"flock-v1": config, "flock-v3": flock_v3_like(config)}
 
 
 def _train_share(

@@ -13,7 +13,7 @@ from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
 from boidlab.metrics import catalog
 from boidlab.metrics.stats import format_summary, summarize, verdict
-from boidlab.tasks.flock import FlockTrainResult, flock_v3_config
+from boidlab.tasks.flock import FlockTrainResult, flock_v3_like
 from boidlab.tasks.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
@@ -38,9 +38,7 @@ GIF_EVERY = 5
 def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
     """Each learned flock's configuration: ``config`` (flock-walls-v1), and flock-v3's
     recipe with the wall feature (flock-walls-v3) at ``config``'s lengths."""
-    f = config.flock
-    lengths = {k: getattr(f, k) for k in ("episodes", "steps", "crowd_episodes", "follow")}
-    v3 = flock_v3_config(features="flock-walls-v3", **lengths)
+    v3 = flock_v3_like(config.flock, features="flock-walls-v3")
     return {"q": config, "q_flock-v3": replace(config, flock=v3)}
 
 

@@ -757,6 +757,16 @@ def flock_v3_config(**fields: Any) -> FlockConfig:
     return FlockConfig(**{**base, **fields})
 
 
+LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")
+"""The fields that say how long a curriculum trains (a reproduction's scale)."""
+
+
+def flock_v3_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v3's recipe trained as long as ``base`` is (its :data:`LENGTHS`), as a
+    reproduction trains it beside the paper's learner; ``fields`` override it."""
+    return flock_v3_config(**{k: getattr(base, k) for k in LENGTHS}, **fields)
+
+
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
     """``config`` trained for a flock of ``size`` (its crowd stage flies that many, the
     leader included); 0 leaves it as it is."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -333,29 +333,40 @@ def animate_flock(
     write_frames(path, frames, fps)
 
 
-def write_frames(path: str | os.PathLike[str], frames: list[Any], fps: int) -> None:
-    """Write PIL images as a GIF (Pillow) or, for a ``.mp4`` path, a video (imageio with
-    imageio-ffmpeg: ``boidlab[video]``), atomically."""
+def require_video() -> None:
+    """Refuse, in one sentence, an MP4 where imageio-ffmpeg is missing (before any frame
+    is drawn)."""
+    try:
+        import imageio.v3  # noqa: F401
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise BoidlabError(
+            "mp4 recordings need imageio-ffmpeg: pip install 'boidlab[video]'"
+        ) from None
+
+
+def write_frames(path: str | os.PathLike[str], frames: Sequence[Any], fps: int) -> None:
+    """Write frames (PIL images or (H, W, 3) arrays) as a GIF (Pillow) or, for a ``.mp4``
+    path, a video (imageio with imageio-ffmpeg: ``boidlab[video]``), atomically."""
+    from PIL import Image
+
     if str(path).lower().endswith(".mp4"):
-        try:
-            import imageio.v3 as iio
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise BoidlabError(
-                "mp4 recordings need imageio-ffmpeg: pip install 'boidlab[video]'"
-            ) from None
+        require_video()
+        import imageio.v3 as iio
+
         stack = np.stack([np.asarray(f) for f in frames])
         pad_h, pad_w = (-stack.shape[1]) % 16, (-stack.shape[2]) % 16  # codecs want x16
         stack = np.pad(stack, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
         with atomic_path(path) as tmp:
             iio.imwrite(tmp, stack, extension=".mp4", fps=fps, codec="libx264")
         return
+    images = [f if isinstance(f, Image.Image) else Image.fromarray(np.asarray(f)) for f in frames]
     with atomic_path(path) as tmp:
-        frames[0].save(
+        images[0].save(
             tmp,
             format="GIF",
             save_all=True,
-            append_images=frames[1:],
+            append_images=images[1:],
             duration=int(1000 / fps),
             loop=0,
         )
