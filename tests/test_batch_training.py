@@ -16,7 +16,13 @@ from boidlab.policies import LinearQPolicy, linear_kernels
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
 from boidlab.policies.qlearning import exploration_draws
 from boidlab.rewards import kernels as reward_kernels
-from boidlab.tasks.flock import FlockConfig, FlockTask, flock_v3_config, train_flock
+from boidlab.tasks.flock import (
+    FlockConfig,
+    FlockTask,
+    flock_v3_config,
+    flock_v4_config,
+    train_flock,
+)
 from boidlab.tasks.follow import (
     FollowConfig,
     evaluate_follow,
@@ -55,6 +61,7 @@ def assert_same_training(batched, alone):
         replace(SMALL, features="flock-v2"),
         replace(SMALL, features="flock-v2", episodes=1, crowd_size=12),
         flock_v3_config(episodes=3, steps=60, crowd_episodes=2, follow=SMALL.follow),
+        flock_v4_config(episodes=2, steps=60, crowd_episodes=2, crowd_size=8, follow=SMALL.follow),
         replace(SMALL, crowd_size=7, crowd_learners="all"),
     ],
     ids=[
@@ -64,6 +71,7 @@ def assert_same_training(batched, alone):
         "flock-v2",
         "flock-v2 crowd of 12",
         "flock-v3",
+        "flock-v4",
         "every bird learns",
     ],
 )
@@ -232,18 +240,21 @@ def test_batch_kernels_answer_each_world_as_alone():
             np.testing.assert_allclose(heading[w], reference, rtol=0, atol=1e-9)
 
 
+NOISES = [
+    NoiseConfig("gaussian", 0.25),
+    NoiseConfig("dropout", 0.5),
+    NoiseConfig("delay", 3.0),
+    NoiseConfig("fov", 180.0),
+    NoiseConfig("gaussian", 0.0),
+]
+
+
 @pytest.mark.parametrize(
-    "noise",
-    [
-        NoiseConfig("gaussian", 0.25),
-        NoiseConfig("dropout", 0.5),
-        NoiseConfig("delay", 3.0),
-        NoiseConfig("fov", 180.0),
-        NoiseConfig("gaussian", 0.0),
-    ],
-    ids=lambda n: f"{n.kind}-{n.strength}",
+    ("noise", "features"),
+    [(n, f) for f in ("flock-v1", "flock-v3") for n in NOISES]
+    + [(n, "flock-v4") for n in NOISES[1:4]],  # its sensed neighbourhood: who is seen, when
+    ids=lambda x: x if isinstance(x, str) else f"{x.kind}-{x.strength}",
 )
-@pytest.mark.parametrize("features", ["flock-v1", "flock-v3"])
 def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):
     """Every world's sensor draws from its own generator, the copies' from theirs."""
     config = replace(SMALL, crowd_size=4, features=features)

@@ -8,7 +8,7 @@ from hypothesis.extra.numpy import arrays
 
 from boidlab.core import backend
 from boidlab.core.actions import ACTION_TURNS
-from boidlab.core.world import WorldConfig, make_state
+from boidlab.core.world import WorldConfig, candidate_moves, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
@@ -413,6 +413,42 @@ def test_compiled_and_batched_flock_v3_features_match_the_reference(n):
     straight = np.flatnonzero(np.isclose(ACTION_TURNS, 0.0))[0]
     np.testing.assert_allclose(turned[:, straight], 0.0, atol=1e-12)  # no turn, no change
     assert np.all(np.abs(turned) <= np.deg2rad(np.abs(ACTION_TURNS)).max() + 1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 9, 40])
+def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
+    """flock-v4 keeps flock-v3's crash, leader and leader-heading features and takes its
+    neighbourhood topologically: batched gives what one world gives, bit for bit."""
+    from boidlab.core.batch import FlockBatch
+    from boidlab.features.flock import NEAREST
+
+    rng = np.random.default_rng(n)
+    fs = get_feature_set("flock-v4")
+    assert fs.fast is not None and fs.batch is not None
+    world = WorldConfig()
+    pos = rng.uniform(0, 300.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = fs.batch(batch, pos + batch.velocities, birds, world, None)
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        ref = reference(lambda snap=snap: fs(snap, birds))
+        np.testing.assert_array_equal(got[w], fs(snap, birds))
+        np.testing.assert_allclose(got[w], ref, rtol=1e-9, atol=1e-9)
+        v3 = reference(lambda snap=snap: get_feature_set("flock-v3")(snap, birds))
+        np.testing.assert_array_equal(ref[..., [0, 1, 2, 5]], v3[..., [0, 1, 2, 5]])
+        # the neighbourhood: the NEAREST nearest birds, whoever they are
+        k = min(NEAREST, n - 1)
+        state = snap.state
+        moves = candidate_moves(state, birds, world.max_speed).positions
+        for i, b in enumerate(birds):
+            d = np.linalg.norm(state.positions - state.positions[b], axis=1)
+            d[b] = np.inf
+            near = np.argsort(d, kind="stable")[:k]
+            now = np.linalg.norm(state.positions[b] - state.positions[near].mean(axis=0))
+            after = np.linalg.norm(moves[i] - snap.predicted[near].mean(axis=0), axis=-1)
+            np.testing.assert_allclose(ref[i, :, 3], after - now, atol=1e-9)
 
 
 def test_the_leader_heading_change_is_the_angle_closed_towards_the_leader():

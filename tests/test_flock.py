@@ -238,18 +238,22 @@ def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
     assert kept.world.too_close_factor == CONFIG.world.too_close_factor
 
 
-def test_train_flock_for_a_size_with_the_flock_v3_recipe(tmp_path, capsys):
-    """``train flock --features flock-v3`` trains flock-v3's recipe (its reward's
-    alignment term, all of it recorded), ``--size`` the flock it will fly in; a size too
-    small is one sentence and exit 2."""
+@pytest.mark.parametrize(
+    ("features", "feature"),
+    [("flock-v3", "leader_heading_delta"), ("flock-v4", "local_heading_delta")],
+)
+def test_train_flock_for_a_size_with_a_learners_recipe(tmp_path, capsys, features, feature):
+    """``train flock --features flock-v3`` (or flock-v4) trains that learner's recipe (its
+    reward's alignment term, all of it recorded), ``--size`` the flock it will fly in; a
+    size too small is one sentence and exit 2."""
     from boidlab.cli.main import main
 
     out = tmp_path / "v3"
-    args = ["train", "flock", "--features", "flock-v3", "--episodes", "1", "--steps", "30"]
+    args = ["train", "flock", "--features", features, "--episodes", "1", "--steps", "30"]
     small = ["--set", "crowd_episodes=1", "--set", "follow.episodes=1", "--quiet"]
     assert main([*args, "--size", "5", *small, "--out", str(out)]) == 0
     data = json.loads((out / "weights.json").read_text())
-    assert data["features"] == "flock-v3" and "leader_heading_delta" in data["weights"]
+    assert data["features"] == features and feature in data["weights"]
     assert data["config"]["crowd_size"] == 5
     assert data["config"]["reward"]["alignment"] == 5.0
     assert main([*args, "--size", "2", *small, "--out", str(tmp_path / "bad")]) == 2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from boidlab.core.errors import ConfigError
-from boidlab.core.world import Role, WorldConfig, make_state
+from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.policies import LinearQPolicy
@@ -49,16 +49,43 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological):
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
+@pytest.mark.parametrize("features", ["flock-v3", "flock-v4"])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
-def test_with_zero_strength_flock_v3_senses_what_it_computes(kind):
+def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, features):
     from boidlab.core import backend
-    from boidlab.policies.noisy import perceived_flock_v3
+    from boidlab.policies.noisy import PERCEIVED
 
     snap = snapshot()
     view = Sensor(NoiseConfig(kind, 0.0)).view(snap, BIRDS)
     with backend.use_reference():
-        exact = get_feature_set("flock-v3")(snap, BIRDS)
-    np.testing.assert_allclose(perceived_flock_v3(snap, BIRDS, view), exact, atol=1e-9)
+        exact = get_feature_set(features)(snap, BIRDS)
+    np.testing.assert_allclose(PERCEIVED[features](snap, BIRDS, view), exact, atol=1e-9)
+
+
+def test_flock_v4_senses_its_nearest_among_the_birds_it_sees():
+    """Under dropout the neighbourhood is the nearest of those seen: with every other
+    bird missed but the leader, the local centroid is the leader's position."""
+    from boidlab.features.flock import local_terms
+    from boidlab.policies.noisy import perceived_flock_v4
+
+    snap = snapshot()
+    view = Sensor(NoiseConfig("dropout", 1.0)).view(snap, BIRDS)
+    got = perceived_flock_v4(snap, BIRDS, view)
+    state = snap.state
+    cand = candidate_moves(state, BIRDS, snap.world.max_speed)
+    rows = np.arange(BIRDS.size)
+    lead = view.positions[rows, snap.leader][:, None, :]
+    alone = local_terms(
+        state.positions[BIRDS],
+        state.headings[BIRDS],
+        cand.positions,
+        cand.headings,
+        lead,
+        view.predicted[rows, snap.leader][:, None, :],
+        view.headings[rows, snap.leader][:, None],
+        np.ones((BIRDS.size, 1), dtype=bool),
+    )
+    np.testing.assert_allclose(got[..., 3:5], alone, atol=1e-12)
 
 
 def test_a_delayed_view_sees_old_headings():
@@ -163,7 +190,7 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [0, 1], progress=False)
     assert set(results["models"]) == set(NOISE_KINDS)
     assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
-    assert (tmp_path / "noise" / "weights" / "flock-v3_dropout_seed1.json").exists()
+    assert (tmp_path / "noise" / "weights" / "flock-v4_dropout_seed1.json").exists()
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section

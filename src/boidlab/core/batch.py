@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.geometry import heading_vectors
 from boidlab.core.maze import Maze, collide
-from boidlab.core.world import FlockState, Role, integrate, make_state
+from boidlab.core.world import Candidates, FlockState, Role, candidate_moves, integrate, make_state
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,20 @@ class FlockBatch:
             self.headings.reshape(b * n),
             self.speeds.reshape(b * n),
             np.zeros(b * n, dtype=np.int8),
+        )
+
+    def candidates(self, birds: NDArray[np.intp], max_speed: float) -> Candidates:
+        """The outcome of every action for ``birds`` (M,) of every world: positions
+        (B, M, 91, 2), headings and speeds (B, M, 91), as ``candidate_moves`` gives them
+        world by world."""
+        (b, n), m = self.shape, birds.shape[0]
+        every = (np.arange(b)[:, None] * n + birds[None, :]).ravel()
+        moves = candidate_moves(self.flat(), every, max_speed)
+        a = moves.headings.shape[-1]
+        return Candidates(
+            moves.positions.reshape(b, m, a, 2),
+            moves.headings.reshape(b, m, a),
+            moves.speeds.reshape(b, m, a),
         )
 
     @classmethod

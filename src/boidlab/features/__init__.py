@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from boidlab.core.errors import ConfigError
 from boidlab.features.base import FeatureSet, Snapshot, with_bias
-from boidlab.features.flock import FLOCK_V1, FLOCK_V2, FLOCK_V3
+from boidlab.features.flock import FLOCK_V1, FLOCK_V2, FLOCK_V3, FLOCK_V4
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
-from boidlab.features.maze import FLOCK_WALLS_V1, FLOCK_WALLS_V3, MAZE_V1
+from boidlab.features.maze import FLOCK_WALLS_V1, FLOCK_WALLS_V3, FLOCK_WALLS_V4, MAZE_V1
 
 FEATURE_SETS: dict[str, FeatureSet] = {
     fs.name: fs
@@ -16,8 +16,10 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_V1,
         FLOCK_V2,
         FLOCK_V3,
+        FLOCK_V4,
         FLOCK_WALLS_V1,
         FLOCK_WALLS_V3,
+        FLOCK_WALLS_V4,
         MAZE_V1,
     )
 }

@@ -1,5 +1,5 @@
-"""Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2`` and ``flock-v3``
-beyond the paper.
+"""Features for flocking (Section 4.2.2): ``flock-v1``, and ``flock-v2``, ``flock-v3`` and
+``flock-v4`` beyond the paper.
 
 Crash-bird1 and Crash-bird2 are the inverse distances (in units of the
 learner's too-close radius, ``WorldConfig.too_close_radius``, as ``follow-v2``
@@ -21,7 +21,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates, WorldConfig
+from boidlab.core.world import Candidates, WorldConfig, candidate_moves
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -234,5 +234,155 @@ FLOCK_V3 = FeatureSet(
     description=(
         "flock-v2 plus the change, under the action, of the angle between the bird's "
         "heading and its leader's (radians); beyond the paper (docs/flock-v3.md)"
+    ),
+)
+
+
+NEAREST = 7
+"""How many nearest birds flock-v4 looks at, whatever their distance: starlings
+interact with their six or seven nearest neighbours (Ballerini et al. 2008)."""
+
+
+def nearest_indices(
+    positions: NDArray[np.float64], birds: NDArray[np.intp], k: int = NEAREST
+) -> NDArray[np.intp]:
+    """(M, k') the ``k' = min(k, N - 1)`` nearest other birds of each of ``birds`` at
+    ``positions`` (N, 2), nearest first, ties to the lower index (the neighbours of
+    ``FlockRulesConfig.topological``, :func:`boidlab.core.neighbours.topological_pairs`)."""
+    k = min(k, positions.shape[0] - 1)
+    if k < 1:
+        return np.zeros((birds.shape[0], 0), dtype=np.intp)
+    _, idx = nearest_others(positions[birds], positions, birds, k)
+    return idx
+
+
+def local_terms(
+    own_positions: NDArray[np.float64],
+    own_headings: NDArray[np.float64],
+    candidate_positions: NDArray[np.float64],
+    candidate_headings: NDArray[np.float64],
+    now: NDArray[np.float64],
+    after: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+) -> NDArray[np.float64]:
+    """flock-v4's two neighbourhood features (..., M, 91, 2): the change, under each
+    action, of the distance to the centroid of a bird's nearest neighbours and of its
+    angle (radians) to their mean heading; 0 where it has none.
+
+    own_positions (..., M, 2) and own_headings (..., M): the birds now;
+    candidate_positions (..., M, 91, 2) and candidate_headings (..., M, 91): where each
+    action leaves them. The neighbours: where they are now (..., M, k, 2), where the
+    bird places them after the step (..., M, k, 2), their headings (..., M, k), and
+    which of the k slots hold one (valid, (..., M, k)). From the world
+    (:func:`nearest_indices`) or from what a bird senses
+    (:func:`boidlab.policies.noisy.perceived_flock_v4`)."""
+    count = valid.sum(axis=-1)
+    has = count > 0
+    weight = valid[..., None]
+    safe = np.maximum(count, 1)[..., None]
+    centre_now = np.where(weight, now, 0.0).sum(axis=-2) / safe
+    centre_after = np.where(weight, after, 0.0).sum(axis=-2) / safe
+    to_now = distances(own_positions, centre_now)
+    to_after = distances(candidate_positions, centre_after[..., None, :])
+    centroid = np.where(has[..., None], to_after - to_now[..., None], 0.0)
+    units = np.where(weight, heading_vectors(headings), 0.0).sum(axis=-2)
+    heading = turn_towards(own_headings, candidate_headings, vector_headings(units), has)
+    return np.stack([centroid, heading], axis=-1)
+
+
+def _world_local_terms(
+    snapshot: Snapshot, birds: NDArray[np.intp], candidates: Candidates
+) -> NDArray[np.float64]:
+    """:func:`local_terms` (M, 91, 2) from the world: each bird's :data:`NEAREST`
+    nearest birds now, placed after the step as ``WorldConfig.predict_others`` says."""
+    state = snapshot.state
+    idx = nearest_indices(state.positions, birds)
+    return local_terms(
+        state.positions[birds],
+        state.headings[birds],
+        candidates.positions,
+        candidates.headings,
+        state.positions[idx],
+        snapshot.predicted[idx],
+        state.headings[idx],
+        np.ones(idx.shape, dtype=bool),
+    )
+
+
+def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    state = snapshot.state
+    crash = crash_features(snapshot, birds, cand)
+    now, after = leader_distances(snapshot, birds, cand)
+    turned = leader_heading_change(
+        state.headings[birds], cand.headings, state.headings[snapshot.leader]
+    )
+    return np.concatenate(
+        [
+            crash,
+            (after - now[:, None])[..., None],
+            _world_local_terms(snapshot, birds, cand),
+            turned[..., None],
+        ],
+        axis=-1,
+    )
+
+
+def _flock_v4_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    state = snapshot.state
+    cand = candidate_moves(state, birds, snapshot.world.max_speed)
+    turned = leader_heading_change(
+        state.headings[birds], cand.headings, state.headings[snapshot.leader]
+    )
+    local = _world_local_terms(snapshot, birds, cand)
+    v1 = _flock_v1_compiled(snapshot, birds)
+    return np.concatenate([v1[..., :3], local, turned[..., None]], axis=-1)
+
+
+def _flock_v4_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    b = batch.shape[0]
+    cand = batch.candidates(birds, world.max_speed)
+    idx = np.stack([nearest_indices(batch.positions[w], birds) for w in range(b)])
+    worlds = np.arange(b)[:, None, None]
+    local = local_terms(
+        batch.positions[:, birds],
+        batch.headings[:, birds],
+        cand.positions,
+        cand.headings,
+        batch.positions[worlds, idx],
+        predicted[worlds, idx],
+        batch.headings[worlds, idx],
+        np.ones(idx.shape, dtype=bool),
+    )
+    own = batch.headings[:, birds]
+    turned = leader_heading_change(own, cand.headings, batch.headings[:, batch.leader])
+    v1 = _flock_v1_batched(batch, predicted, birds, world, maze)
+    return np.concatenate([v1[..., :3], local, turned[..., None]], axis=-1)
+
+
+FLOCK_V4 = FeatureSet(
+    name="flock-v4",
+    task="flock",
+    feature_names=(
+        "crash_bird1",
+        "crash_bird2",
+        "leader_delta",
+        "local_centroid_delta",
+        "local_heading_delta",
+        "leader_heading_delta",
+    ),
+    compute=_flock_v4,
+    compiled=_flock_v4_compiled,
+    batched=_flock_v4_batched,
+    description=(
+        "flock-v3 with its neighbourhood topological: the change in distance to the centroid "
+        "of the 7 nearest birds (for the others' centroid) and of the angle to their mean "
+        "heading (for the neighbours within 60); beyond the paper (docs/flock-v3.md)"
     ),
 )

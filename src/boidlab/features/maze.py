@@ -16,9 +16,9 @@ from numpy.typing import NDArray
 from boidlab.core.actions import N_ACTIONS
 from boidlab.core.batch import FlockBatch
 from boidlab.core.maze import Maze
-from boidlab.core.world import Candidates, WorldConfig, candidate_moves
+from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot, inverse_distance
-from boidlab.features.flock import FLOCK_V1, FLOCK_V3
+from boidlab.features.flock import FLOCK_V1, FLOCK_V3, FLOCK_V4
 from boidlab.features.follow import FOLLOW_V2
 
 WALL_RADIUS = 15.0
@@ -47,13 +47,9 @@ def batch_wall_closeness(
 ) -> NDArray[np.float64]:
     """:func:`wall_feature` (B, M, 91) in every world: where each action takes each bird,
     as ``candidate_moves`` places it (every bird of every world as one flock)."""
-    b, n = batch.shape
-    m = birds.shape[0]
     if maze is None:
-        return np.zeros((b, m, N_ACTIONS))
-    every = (np.arange(b)[:, None] * n + birds[None, :]).ravel()
-    moves = candidate_moves(batch.flat(), every, world.max_speed)
-    return wall_closeness(maze, moves.positions).reshape(b, m, N_ACTIONS)
+        return np.zeros((batch.shape[0], birds.shape[0], N_ACTIONS))
+    return wall_closeness(maze, batch.candidates(birds, world.max_speed).positions)
 
 
 @dataclass(frozen=True)
@@ -121,6 +117,24 @@ FLOCK_WALLS_V3 = FeatureSet(
     batched=_WithWalls(FLOCK_V3.batched),
     description=(
         "flock-v3 plus the inverse distance to the nearest wall or obstacle inside the wall "
+        "radius, as flock-walls-v1 adds it to flock-v1"
+    ),
+)
+
+
+def _flock_walls_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    flock = FLOCK_V4(snapshot, birds)  # compiled where it can be
+    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
+
+
+FLOCK_WALLS_V4 = FeatureSet(
+    name="flock-walls-v4",
+    task="flock",
+    feature_names=(*FLOCK_V4.feature_names, "wall_close_inverse"),
+    compute=_flock_walls_v4,
+    batched=_WithWalls(FLOCK_V4.batched),
+    description=(
+        "flock-v4 plus the inverse distance to the nearest wall or obstacle inside the wall "
         "radius, as flock-walls-v1 adds it to flock-v1"
     ),
 )

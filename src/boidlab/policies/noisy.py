@@ -20,7 +20,7 @@ every model leaves the view exact, and the features and rules computed from it
 equal the noiseless ones.
 
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
-linear Q-learner (its ``flock-v1`` or ``flock-v3`` features are computed from the
+linear Q-learner (its ``flock-v1``, ``flock-v3`` or ``flock-v4`` features are computed from the
 noisy view, so it can also learn under noise) or the Reynolds flock (its urges use
 the noisy view).
 """
@@ -43,7 +43,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
-from boidlab.features.flock import headings_after, turn_towards
+from boidlab.features.flock import NEAREST, headings_after, local_terms, turn_towards
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
@@ -216,6 +216,50 @@ def perceived_flock_v3(
     return np.concatenate([perceived_flock_v1(snapshot, birds, view), extra], axis=-1)
 
 
+def perceived_neighbourhood(
+    own_positions: NDArray[np.float64],
+    own_headings: NDArray[np.float64],
+    candidate_positions: NDArray[np.float64],
+    candidate_headings: NDArray[np.float64],
+    view: View,
+) -> NDArray[np.float64]:
+    """flock-v4's neighbourhood features (..., M, 91, 2) from what each bird senses:
+    :func:`boidlab.features.flock.local_terms` over the :data:`NEAREST` birds it sees
+    nearest (by sensed distance, ties to the lower index; fewer where it sees fewer).
+    own_positions (..., M, 2), own_headings (..., M), the candidates (..., M, 91, ...);
+    ``view`` with the same leading axes."""
+    rel = view.positions - own_positions[..., None, :]
+    d = np.where(view.seen, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
+    k = min(NEAREST, d.shape[-1] - 1)
+    ranked = np.argsort(d, axis=-1, kind="stable")[..., :k]  # (..., M, k)
+    valid = np.take_along_axis(view.seen, ranked, axis=-1)
+    return local_terms(
+        own_positions,
+        own_headings,
+        candidate_positions,
+        candidate_headings,
+        np.take_along_axis(view.positions, ranked[..., None], axis=-2),
+        np.take_along_axis(view.predicted, ranked[..., None], axis=-2),
+        np.take_along_axis(view.headings, ranked, axis=-1),
+        valid,
+    )
+
+
+def perceived_flock_v4(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v4`` (M, 91, 6) from each bird's own view: flock-v1's crash and leader
+    features (:func:`perceived_flock_v1`), :func:`perceived_neighbourhood` and the
+    change of the angle to the leader's sensed heading (:func:`perceived_headings`)."""
+    state, world = snapshot.state, snapshot.world
+    cand = candidate_moves(state, birds, world.max_speed)
+    own, heads = state.positions[birds], state.headings[birds]
+    local = perceived_neighbourhood(own, heads, cand.positions, cand.headings, view)
+    lead = perceived_headings(own, heads, view, snapshot.leader, world.neighbour_radius)
+    v1 = perceived_flock_v1(snapshot, birds, view)
+    return np.concatenate([v1[..., :3], local, lead[..., 1:]], axis=-1)
+
+
 def perceived_flock_v1(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
@@ -302,14 +346,18 @@ def perceived_rules(
     return rules_controls(state, birds, desired, world)
 
 
-PERCEIVED = {"flock-v1": perceived_flock_v1, "flock-v3": perceived_flock_v3}
+PERCEIVED = {
+    "flock-v1": perceived_flock_v1,
+    "flock-v3": perceived_flock_v3,
+    "flock-v4": perceived_flock_v4,
+}
 """The feature sets a learner can sense through noise, and how each is computed."""
 
 
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` (it may be
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3`` or ``flock-v4`` (it may be
     learning: it learns from what it senses) or a :class:`FlockRulesPolicy`. The learner's
     attributes (learning, epsilon, weights_, the TD statistics) are the base's.
     """
@@ -374,7 +422,7 @@ class NoisyPolicy(Policy):
     ) -> BatchTeam:
         """Linear Q-learners sensing through noise models (any mix, each world its own
         sensor) as one :class:`LinearQTeam` on the compiled sensed features
-        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's heading
+        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's or flock-v4's
         features for all worlds at once); else world by world."""
         if get_feature_set("flock-v1").batch is not None and all(
             isinstance(p, NoisyPolicy)
@@ -397,7 +445,7 @@ class NoisyPolicy(Policy):
 
 @dataclass(frozen=True)
 class SensedFeatures:
-    """flock-v1 (B, M, 91, 4), or flock-v3 (B, M, 91, 6), of every world of a batch as
+    """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6), of every world of a batch as
     its birds sense it, world ``w`` through its own sensor: the worlds grouped by noise
     model (``groups``: each model's worlds, in batch order, and their sensors), each
     group sensed at once by :func:`sense`; the batched form :class:`LinearQTeam`
@@ -449,11 +497,11 @@ class SensedFeatures:
         )
         if self.feature_set == "flock-v1":
             return phi
-        extra = perceived_headings(
-            batch.positions[:, birds],
-            batch.headings[:, birds],
-            view,
-            batch.leader,
-            world.neighbour_radius,
-        )
+        own, heads = batch.positions[:, birds], batch.headings[:, birds]
+        if self.feature_set == "flock-v4":
+            cand = batch.candidates(birds, world.max_speed)
+            local = perceived_neighbourhood(own, heads, cand.positions, cand.headings, view)
+            lead = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
+            return np.concatenate([phi[..., :3], local, lead[..., 1:]], axis=-1)
+        extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
         return np.concatenate([phi, extra], axis=-1)

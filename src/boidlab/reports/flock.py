@@ -30,6 +30,7 @@ from boidlab.tasks.flock import (
     flock_roles,
     flock_setup,
     flock_v3_like,
+    flock_v4_like,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -61,6 +62,7 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q_eps0.2": ("q", LEARNED, EVAL_EPSILON),
     "q_flock-v2": ("q", "flock-v2", 0.0),
     "q_flock-v3": ("q", "flock-v3", 0.0),
+    "q_flock-v4": ("q", "flock-v4", 0.0),
     "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
@@ -72,6 +74,7 @@ LABELS = {
     "q_eps0.2": "learned eps 0.2",
     "q_flock-v2": "learned flock-v2",
     "q_flock-v3": "learned flock-v3",
+    "q_flock-v4": "learned flock-v4",
     "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
@@ -92,12 +95,13 @@ def paper_literal(config: FlockConfig) -> FlockConfig:
 
 def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
     """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
-    flock-v3 with its own recipe (at the base's lengths), and flock-v1 exactly as the
+    flock-v3 and flock-v4 with their own recipe (at the base's lengths), and flock-v1 exactly as the
     paper writes it."""
     return {
         LEARNED: replace(base, features=LEARNED),
         "flock-v2": replace(base, features="flock-v2"),
         "flock-v3": flock_v3_like(base),
+        "flock-v4": flock_v4_like(base),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 
@@ -358,6 +362,7 @@ CURVE_LABELS = {
     LEARNED: "learned",
     "flock-v2": "learned flock-v2",
     "flock-v3": "learned flock-v3",
+    "flock-v4": "learned flock-v4",
     PAPER_LITERAL: "learned, the text read literally",
 }
 """The learning curves' names: the trained configurations as the tables call them."""
@@ -384,7 +389,7 @@ def _figures(
             {
                 m: {
                     LABELS[v]: series[(size, v)][m]
-                    for v in ("q", "q_flock-v2", "q_flock-v3", "q_paper", "rules")
+                    for v in ("q", "q_flock-v2", "q_flock-v3", "q_flock-v4", "q_paper", "rules")
                 }
                 for m in ("cohesion", "separation", "alignment", "groups")
             },
@@ -500,7 +505,8 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "unless marked; `flock-v2` adds one heading feature (beyond the paper); "
         "`flock-v3` is boidlab's own learner (beyond the paper: flock-v2's features and "
         "its angle to the leader's heading, an alignment term in its reward, a crowd "
-        "stage of 32; docs/flock-v3.md). The "
+        "stage of 32), and `flock-v4` the same with its neighbourhood the 7 nearest "
+        "birds (docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
         "interval); where the paper's two figures are equal there is no direction to "
         "compare.",

@@ -21,7 +21,7 @@ from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v3_like
+from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v4_like
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
@@ -45,23 +45,23 @@ UNITS = {
 }
 """What a strength of each model is measured in."""
 METRICS = ("cohesion", "separation", "alignment", "polarization", "groups")
-FLOCKS = ("q", "q_noisy", "q_flock-v3", "q_flock-v3_noisy", "rules")
+FLOCKS = ("q", "q_noisy", "q_flock-v4", "q_flock-v4_noisy", "rules")
 LABELS = {
     "q": "learned",
     "q_noisy": "learned under noise",
-    "q_flock-v3": "flock-v3",
-    "q_flock-v3_noisy": "flock-v3 under noise",
+    "q_flock-v4": "flock-v4",
+    "q_flock-v4_noisy": "flock-v4 under noise",
     "rules": "rules",
 }
-LEARNERS = {"q": "flock-v1", "q_flock-v3": "flock-v3"}
+LEARNERS = {"q": "flock-v1", "q_flock-v4": "flock-v4"}
 """Each learned flock trained clean, by feature set; ``_noisy`` is the same trained under
 the noise."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     """The learners' configurations: ``config`` (the paper's learner, flock-v1) and
-    flock-v3's recipe at ``config``'s lengths."""
-    return {"flock-v1": config, "flock-v3": flock_v3_like(config)}
+    flock-v4's recipe at ``config``'s lengths."""
+    return {"flock-v1": config, "flock-v4": flock_v4_like(config)}
 
 
 def _train_share(
@@ -219,7 +219,7 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
     at = model["strengths"].index(model["trained_at"])
     words = {"a": "beats", "b": "loses to", "tie": "ties with", "few": "(too few seeds)"}
     said = []
-    for flock, label in (("q", "the paper's learner"), ("q_flock-v3", "flock-v3")):
+    for flock, label in (("q", "the paper's learner"), ("q_flock-v4", "flock-v4")):
         clean, noisy = model["flocks"][flock], model["flocks"][f"{flock}_noisy"]
         parts = [
             f"{words[verdict(noisy[m][at], clean[m][at], False)]} it on {m}"
@@ -242,16 +242,17 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         f"{results['steps']} steps a run, {len(seeds)} seeds, mean [95% interval]. "
         "`learned` is the flock-v1 learner trained without noise; `learned under noise` "
         "was trained (trio and crowd stage) under the same model at the strength marked "
-        "*; `flock-v3` and `flock-v3 under noise` are boidlab's own learner "
-        "(docs/flock-v3.md), the same two ways, its heading features also taken from what "
-        "it senses; `rules` is the Reynolds flock sensing through the same model. Models: "
+        "*; `flock-v4` and `flock-v4 under noise` are boidlab's own learner "
+        "(docs/flock-v3.md), the same two ways, its neighbourhood and heading features "
+        "also taken from what it senses; `rules` is the Reynolds flock sensing through the "
+        "same model. Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
         "deviations), `dropout` (probability of missing each other bird each step), "
         "`delay` (steps), `fov` (blind angle behind, degrees). The leader is never missed.",
         "",
     ]
     for kind, model in results["models"].items():
-        shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: no flock-v3
+        shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: no flock-v4
         head = " | ".join(
             f"{catalog.label(m, catalog.FLOCK)}: {LABELS[f]}" if i == 0 else LABELS[f]
             for m in ("cohesion", "separation")
@@ -294,7 +295,7 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
             + " than the one trained without it there.",
             "",
         ]
-        said = _trained_under_noise(model) if "q_flock-v3" in model["flocks"] else ""
+        said = _trained_under_noise(model) if "q_flock-v4" in model["flocks"] else ""
         if said:
             lines += [said, ""]
     lines += [f"![flock metrics against noise strength]({folder}/noise.png)", ""]

@@ -13,7 +13,7 @@ from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
 from boidlab.metrics import catalog
 from boidlab.metrics.stats import format_summary, summarize, verdict
-from boidlab.tasks.flock import FlockTrainResult, flock_v3_like
+from boidlab.tasks.flock import FlockTrainResult, flock_v4_like
 from boidlab.tasks.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
@@ -28,18 +28,18 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "q_flock-v3", "rules")
-LABELS = {"q": "learned", "q_flock-v3": "learned flock-v3", "rules": "rules"}
-LEARNED = ("q", "q_flock-v3")
-"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v3)."""
+POLICIES = ("q", "q_flock-v4", "rules")
+LABELS = {"q": "learned", "q_flock-v4": "learned flock-v4", "rules": "rules"}
+LEARNED = ("q", "q_flock-v4")
+"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4)."""
 GIF_EVERY = 5
 
 
 def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
-    """Each learned flock's configuration: ``config`` (flock-walls-v1), and flock-v3's
-    recipe with the wall feature (flock-walls-v3) at ``config``'s lengths."""
-    v3 = flock_v3_like(config.flock, features="flock-walls-v3")
-    return {"q": config, "q_flock-v3": replace(config, flock=v3)}
+    """Each learned flock's configuration: ``config`` (flock-walls-v1), and flock-v4's
+    recipe with the wall feature (flock-walls-v4) at ``config``'s lengths."""
+    v4 = flock_v4_like(config.flock, features="flock-walls-v4")
+    return {"q": config, "q_flock-v4": replace(config, flock=v4)}
 
 
 def _train_share(config: SplitConfig, seeds: list[int]) -> list[FlockTrainResult]:
@@ -102,7 +102,7 @@ def reproduce_split(
     for (v, share), results in zip(jobs, shares, strict=True):
         for s, result in zip(share, results, strict=True):
             weights[(v, s)] = result.weights_file(configs[v].flock, s)
-            name = "split" if v == "q" else "split_flock-v3"
+            name = "split" if v == "q" else "split_flock-v4"
             save_weights(out / "weights" / f"{name}_seed{s}.json", weights[(v, s)])
     keys = [(size, p, s) for size in SIZES for p in POLICIES for s in seeds]
     evaluated = run_jobs(
@@ -153,7 +153,7 @@ def reproduce_split(
         "settings": {
             "full": full,
             "config": to_dict(config),
-            "flock-v3": to_dict(configs["q_flock-v3"].flock),
+            "flock-v4": to_dict(configs["q_flock-v4"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -212,7 +212,7 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "meets the obstacle head on and must part to pass it. Birds sense the obstacle as "
         "they sense walls: the learner through `flock-walls-v1` (flock-v1 plus the maze's "
         "wall feature), trained with the flocking curriculum (trio, then crowd) in this "
-        "course with a wall penalty; boidlab's flock-v3 learner through `flock-walls-v3` "
+        "course with a wall penalty; boidlab's flock-v4 learner through `flock-walls-v4` "
         "(its recipe, the same wall feature and penalty); the Reynolds flock through the "
         "`rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
@@ -221,7 +221,7 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "",
     ]
     for size, by in results["sizes"].items():
-        shown = [p for p in POLICIES if p in by]  # older results have no flock-v3
+        shown = [p for p in POLICIES if p in by]  # older results have no flock-v4
         lines += [
             f"### Flock of {size}",
             "",

@@ -83,7 +83,7 @@ class FlockReward:
     alignment: float = doc(
         "Reward per radian by which the step turned the bird towards the heading its "
         "leader had (turning away costs as much: potential-based), added to either kind; "
-        "0: none, as the paper (flock-v3 learns with 5).",
+        "0: none, as the paper (flock-v3 and flock-v4 learn with 5).",
         0.0,
     )
 

@@ -757,6 +757,12 @@ def flock_v3_config(**fields: Any) -> FlockConfig:
     return FlockConfig(**{**base, **fields})
 
 
+def flock_v4_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v4 trains with (docs/flock-v3.md): flock-v3's recipe over
+    the flock-v4 features (its neighbourhood the 7 nearest birds); ``fields`` override it."""
+    return flock_v3_config(**{"features": "flock-v4", **fields})
+
+
 LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")
 """The fields that say how long a curriculum trains (a reproduction's scale)."""
 
@@ -765,6 +771,11 @@ def flock_v3_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v3's recipe trained as long as ``base`` is (its :data:`LENGTHS`), as a
     reproduction trains it beside the paper's learner; ``fields`` override it."""
     return flock_v3_config(**{k: getattr(base, k) for k in LENGTHS}, **fields)
+
+
+def flock_v4_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v4's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
+    return flock_v3_like(base, **{"features": "flock-v4", **fields})
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
@@ -838,7 +849,7 @@ SPEC = TaskSpec(
         ),
     ),
     adapt=trained_too_close,
-    recipes={"flock-v3": flock_v3_config},
+    recipes={"flock-v3": flock_v3_config, "flock-v4": flock_v4_config},
     weights=_weights_run,
 )
 """The flock experiment, as the CLI, the sweeps, the viewer and the API see it."""

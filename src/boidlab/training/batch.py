@@ -21,7 +21,7 @@ through :func:`fly_evaluation`): batched linear learners, rule-based followers i
 one array call, random birds, any other policy world by world.
 
 Training batches the linear learners on the compiled path (follow-v1, follow-v2,
-flock-v1, flock-v2, flock-v3, maze-v1, flock-walls-v1, flock-walls-v3); anything
+flock-v1 to flock-v4, maze-v1, flock-walls-v1, -v3 and -v4); anything
 else (the DQN, numba missing) is trained seed by seed.
 """
 
