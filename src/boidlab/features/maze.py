@@ -71,70 +71,58 @@ class _WithWalls:
         return np.concatenate([phi, walls[..., None]], axis=-1)
 
 
-def _maze_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    follow = FOLLOW_V2(snapshot, birds)  # compiled where it can be (the same arithmetic)
-    return np.concatenate([follow, wall_feature(snapshot, cand)[..., None]], axis=-1)
+@dataclass(frozen=True)
+class _ThenWalls:
+    """A set's features (its fastest form) followed by the wall feature: the ``compute``
+    of a set with walls (a class, so it pickles)."""
+
+    base: FeatureSet
+
+    def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+        phi = self.base(snapshot, birds)  # compiled where it can be (the same arithmetic)
+        return np.concatenate([phi, wall_feature(snapshot, cand)[..., None]], axis=-1)
 
 
-MAZE_V1 = FeatureSet(
-    name="maze-v1",
-    task="maze",
-    feature_names=(*FOLLOW_V2.feature_names, "wall_close_inverse"),
-    compute=_maze_v1,
-    description="follow-v2 plus inverse distance to the nearest wall inside the wall radius",
-    batched=_WithWalls(FOLLOW_V2.batched),
+def with_walls(base: FeatureSet, name: str, task: str, description: str) -> FeatureSet:
+    """``base`` followed by the wall feature ``wall_close_inverse``, on every path it has."""
+    assert base.batched is not None
+    return FeatureSet(
+        name=name,
+        task=task,
+        feature_names=(*base.feature_names, "wall_close_inverse"),
+        compute=_ThenWalls(base),
+        description=description,
+        batched=_WithWalls(base.batched),
+    )
+
+
+MAZE_V1 = with_walls(
+    FOLLOW_V2,
+    "maze-v1",
+    "maze",
+    "follow-v2 plus inverse distance to the nearest wall inside the wall radius",
 )
 
-
-def _flock_walls_v1(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    flock = FLOCK_V1(snapshot, birds)  # compiled where it can be
-    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
-
-
-FLOCK_WALLS_V1 = FeatureSet(
-    name="flock-walls-v1",
-    task="flock",
-    feature_names=(*FLOCK_V1.feature_names, "wall_close_inverse"),
-    compute=_flock_walls_v1,
-    batched=_WithWalls(FLOCK_V1.batched),
-    description=(
-        "flock-v1 plus maze-v1's inverse distance to the nearest wall or obstacle inside the "
-        "wall radius: birds sense obstacles as they sense walls (0 where there are none)"
-    ),
+FLOCK_WALLS_V1 = with_walls(
+    FLOCK_V1,
+    "flock-walls-v1",
+    "flock",
+    "flock-v1 plus maze-v1's inverse distance to the nearest wall or obstacle inside the "
+    "wall radius: birds sense obstacles as they sense walls (0 where there are none)",
 )
 
-
-def _flock_walls_v3(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    flock = FLOCK_V3(snapshot, birds)  # compiled where it can be
-    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
-
-
-FLOCK_WALLS_V3 = FeatureSet(
-    name="flock-walls-v3",
-    task="flock",
-    feature_names=(*FLOCK_V3.feature_names, "wall_close_inverse"),
-    compute=_flock_walls_v3,
-    batched=_WithWalls(FLOCK_V3.batched),
-    description=(
-        "flock-v3 plus the inverse distance to the nearest wall or obstacle inside the wall "
-        "radius, as flock-walls-v1 adds it to flock-v1"
-    ),
+FLOCK_WALLS_V3 = with_walls(
+    FLOCK_V3,
+    "flock-walls-v3",
+    "flock",
+    "flock-v3 plus the inverse distance to the nearest wall or obstacle inside the wall "
+    "radius, as flock-walls-v1 adds it to flock-v1",
 )
 
-
-def _flock_walls_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    flock = FLOCK_V4(snapshot, birds)  # compiled where it can be
-    return np.concatenate([flock, wall_feature(snapshot, cand)[..., None]], axis=-1)
-
-
-FLOCK_WALLS_V4 = FeatureSet(
-    name="flock-walls-v4",
-    task="flock",
-    feature_names=(*FLOCK_V4.feature_names, "wall_close_inverse"),
-    compute=_flock_walls_v4,
-    batched=_WithWalls(FLOCK_V4.batched),
-    description=(
-        "flock-v4 plus the inverse distance to the nearest wall or obstacle inside the wall "
-        "radius, as flock-walls-v1 adds it to flock-v1"
-    ),
+FLOCK_WALLS_V4 = with_walls(
+    FLOCK_V4,
+    "flock-walls-v4",
+    "flock",
+    "flock-v4 plus the inverse distance to the nearest wall or obstacle inside the wall "
+    "radius, as flock-walls-v1 adds it to flock-v1",
 )
