@@ -8,6 +8,12 @@ that radius after the action, 0 when there is none; leader-delta
 and centroid-delta are the changes, under the action, in the distance to the
 leader and to the centroid of the other birds. Others are placed as
 ``WorldConfig.predict_others`` says. Nothing absolute: only distances.
+
+flock-v2 adds the change of the angle to the neighbours' mean heading, flock-v3 the
+change of the angle to the leader's heading. flock-v4 takes flock-v3's neighbourhood
+from the :data:`NEAREST` nearest birds, whatever their distance: the change in
+distance to their centroid (in place of the others' centroid) and of the angle to
+their mean heading (in place of the neighbours within the neighbour radius).
 """
 
 from __future__ import annotations
@@ -382,7 +388,8 @@ FLOCK_V4 = FeatureSet(
     batched=_flock_v4_batched,
     description=(
         "flock-v3 with its neighbourhood topological: the change in distance to the centroid "
-        "of the 7 nearest birds (for the others' centroid) and of the angle to their mean "
-        "heading (for the neighbours within 60); beyond the paper (docs/flock-v3.md)"
+        "of the 7 nearest birds (in place of the others' centroid) and of the angle to their "
+        "mean heading (in place of the neighbours within 60); beyond the paper "
+        "(docs/flock-v3.md)"
     ),
 )
