@@ -40,7 +40,7 @@ from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
-from boidlab.core.world import WorldConfig, candidate_moves
+from boidlab.core.world import Candidates, WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import NEAREST, headings_after, local_terms, turn_towards
@@ -195,9 +195,17 @@ def perceived_headings(
     mean_heading = vector_headings(units.sum(axis=-2))  # (..., M)
     after = headings_after(own_headings)  # (..., M, 91)
     heading = turn_towards(own_headings, after, mean_heading, near.any(axis=-1))
+    return np.stack([heading, perceived_leader_turn(own_headings, view, leader)], axis=-1)
+
+
+def perceived_leader_turn(
+    own_headings: NDArray[np.float64], view: View, leader: int
+) -> NDArray[np.float64]:
+    """The change, under each action (..., M, 91), of each bird's angle to the heading
+    it senses of the leader: flock-v3's and flock-v4's last feature from a view."""
+    after = headings_after(own_headings)  # (..., M, 91)
     lead = view.headings[..., np.arange(own_headings.shape[-1]), leader]  # (..., M): each its own
-    turned = turn_towards(own_headings, after, lead, np.ones(lead.shape, dtype=bool))
-    return np.stack([heading, turned], axis=-1)
+    return turn_towards(own_headings, after, lead, np.ones(lead.shape, dtype=bool))
 
 
 def perceived_flock_v3(
@@ -248,16 +256,32 @@ def perceived_neighbourhood(
 def perceived_flock_v4(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
-    """``flock-v4`` (M, 91, 6) from each bird's own view: flock-v1's crash and leader
-    features (:func:`perceived_flock_v1`), :func:`perceived_neighbourhood` and the
-    change of the angle to the leader's sensed heading (:func:`perceived_headings`)."""
-    state, world = snapshot.state, snapshot.world
-    cand = candidate_moves(state, birds, world.max_speed)
-    own, heads = state.positions[birds], state.headings[birds]
-    local = perceived_neighbourhood(own, heads, cand.positions, cand.headings, view)
-    lead = perceived_headings(own, heads, view, snapshot.leader, world.neighbour_radius)
+    """``flock-v4`` (M, 91, 6) from each bird's own view: :func:`sensed_flock_v4` after
+    :func:`perceived_flock_v1`."""
+    state = snapshot.state
+    cand = candidate_moves(state, birds, snapshot.world.max_speed)
     v1 = perceived_flock_v1(snapshot, birds, view)
-    return np.concatenate([v1[..., :3], local, lead[..., 1:]], axis=-1)
+    return sensed_flock_v4(
+        v1, state.positions[birds], state.headings[birds], cand, view, snapshot.leader
+    )
+
+
+def sensed_flock_v4(
+    v1: NDArray[np.float64],
+    own_positions: NDArray[np.float64],
+    own_headings: NDArray[np.float64],
+    candidates: Candidates,
+    view: View,
+    leader: int,
+) -> NDArray[np.float64]:
+    """flock-v4 (..., M, 91, 6) from the sensed flock-v1 features ``v1`` (..., M, 91, 4) of
+    the same birds: its crash and leader features, :func:`perceived_neighbourhood` and
+    :func:`perceived_leader_turn` (one world or a batch, the same arithmetic)."""
+    local = perceived_neighbourhood(
+        own_positions, own_headings, candidates.positions, candidates.headings, view
+    )
+    lead = perceived_leader_turn(own_headings, view, leader)
+    return np.concatenate([v1[..., :3], local, lead[..., None]], axis=-1)
 
 
 def perceived_flock_v1(
@@ -500,8 +524,6 @@ class SensedFeatures:
         own, heads = batch.positions[:, birds], batch.headings[:, birds]
         if self.feature_set == "flock-v4":
             cand = batch.candidates(birds, world.max_speed)
-            local = perceived_neighbourhood(own, heads, cand.positions, cand.headings, view)
-            lead = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
-            return np.concatenate([phi[..., :3], local, lead[..., 1:]], axis=-1)
+            return sensed_flock_v4(phi, own, heads, cand, view, batch.leader)
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
         return np.concatenate([phi, extra], axis=-1)
