@@ -418,7 +418,8 @@ def test_compiled_and_batched_flock_v3_features_match_the_reference(n):
 @pytest.mark.parametrize("n", [2, 3, 9, 40])
 def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
     """flock-v4 keeps flock-v3's crash, leader and leader-heading features and takes its
-    neighbourhood topologically: batched gives what one world gives, bit for bit."""
+    neighbourhood topologically: batched gives what one world gives, bit for bit, and
+    the features of its own kernels are the reference's to the bit."""
     from boidlab.core.batch import FlockBatch
     from boidlab.features.flock import NEAREST
 
@@ -436,6 +437,7 @@ def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
         ref = reference(lambda snap=snap: fs(snap, birds))
         np.testing.assert_array_equal(got[w], fs(snap, birds))
         np.testing.assert_allclose(got[w], ref, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(got[w][..., 3:], ref[..., 3:])  # its own kernels: exact
         v3 = reference(lambda snap=snap: get_feature_set("flock-v3")(snap, birds))
         np.testing.assert_array_equal(ref[..., [0, 1, 2, 5]], v3[..., [0, 1, 2, 5]])
         # the neighbourhood: the NEAREST nearest birds, whoever they are
@@ -449,6 +451,39 @@ def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
             now = np.linalg.norm(state.positions[b] - state.positions[near].mean(axis=0))
             after = np.linalg.norm(moves[i] - snap.predicted[near].mean(axis=0), axis=-1)
             np.testing.assert_allclose(ref[i, :, 3], after - now, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300])
+@pytest.mark.parametrize("lattice", [False, True])
+def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):
+    """flock-v4's nearest neighbours, compiled: the same birds (ties to the lower index,
+    as on a lattice, where many are equally far), the same sums, one world or a batch."""
+    from boidlab.features import fast
+    from boidlab.features.flock import NEAREST, nearest_indices, neighbourhood
+
+    rng = np.random.default_rng(n)
+    pos = rng.uniform(0.0, 300.0, (3, n, 2))
+    if lattice:
+        pos = np.round(pos / 60.0) * 60.0
+    pred = pos + rng.normal(size=pos.shape)
+    head = rng.uniform(0.0, 360.0, (3, n))
+    birds = np.arange(n)[::-1][: max(n - 1, 0)]  # any order, not only 0..M-1
+    batched = fast.nearest_neighbourhood(pos, pred, head, birds, NEAREST)
+    for w in range(3):
+        idx = nearest_indices(pos[w], birds)
+        ref = neighbourhood(pos[w][idx], pred[w][idx], head[w][idx], np.ones(idx.shape, bool))
+        alone = fast.nearest_neighbourhood(pos[w], pred[w], head[w], birds, NEAREST)
+        for r, a, b in zip(ref, alone, batched, strict=True):
+            np.testing.assert_array_equal(a, r)
+            np.testing.assert_array_equal(b[w], r)
+
+
+def test_nearest_indices_rank_ties_to_the_lower_index():
+    from boidlab.features.flock import nearest_indices
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0], [5.0, 5.0]])
+    np.testing.assert_array_equal(nearest_indices(square, np.array([0]), k=3), [[1, 2, 3]])
+    np.testing.assert_array_equal(nearest_indices(square, np.array([5]), k=1), [[1]])
 
 
 def test_the_leader_heading_change_is_the_angle_closed_towards_the_leader():

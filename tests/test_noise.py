@@ -65,7 +65,7 @@ def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, f
 def test_flock_v4_senses_its_nearest_among_the_birds_it_sees():
     """Under dropout the neighbourhood is the nearest of those seen: with every other
     bird missed but the leader, the local centroid is the leader's position."""
-    from boidlab.features.flock import local_terms
+    from boidlab.features.flock import local_terms, neighbourhood
     from boidlab.policies.noisy import perceived_flock_v4
 
     snap = snapshot()
@@ -80,10 +80,12 @@ def test_flock_v4_senses_its_nearest_among_the_birds_it_sees():
         state.headings[BIRDS],
         cand.positions,
         cand.headings,
-        lead,
-        view.predicted[rows, snap.leader][:, None, :],
-        view.headings[rows, snap.leader][:, None],
-        np.ones((BIRDS.size, 1), dtype=bool),
+        neighbourhood(
+            lead,
+            view.predicted[rows, snap.leader][:, None, :],
+            view.headings[rows, snap.leader][:, None],
+            np.ones((BIRDS.size, 1), dtype=bool),
+        ),
     )
     np.testing.assert_allclose(got[..., 3:5], alone, atol=1e-12)
 

@@ -178,7 +178,8 @@ def topological_pairs(
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
     """Each point's ``k`` nearest others, whatever their distance (Ballerini et al.
     2008), as directed pairs: src (N*k,) the asking point, repeated k times; dst (N*k,)
-    its neighbours, nearest first (ties to the lower index); their distances."""
+    its neighbours, nearest first (equally far ones in the search's order, which the
+    k-d tree does not promise to be by index); their distances."""
     n = positions.shape[0]
     check_topological(k, n)
     dist, idx = nearest_others(positions, positions, np.arange(n), k)

@@ -17,7 +17,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
-from boidlab.core.cells import _grid, _query_cell, _sorted_copy
+from boidlab.core.cells import _grid, _keep_nearest, _query_cell, _sorted_copy
 from boidlab.core.geometry import vector_headings
 from boidlab.core.motion import _mod360
 from boidlab.core.world import WorldConfig
@@ -228,6 +228,170 @@ def _batch_flock_v1_features_all(
                 sin_t, cos_t, dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
             )  # fmt: skip
             out_phi[w, m] = phi
+
+
+@njit(cache=True, inline="always")
+def _nearest_neighbourhood_of(pos, pred, head, b, k, near_d, near_j, out):
+    """The ``k`` nearest other birds of bird ``b`` by distance (nearest first, ties to
+    the lower index: :func:`boidlab.core.cells._keep_nearest`) into ``near_j``, and
+    their centroid now and after the step and the sum of their unit heading vectors
+    into ``out`` (6,), summed nearest first from the nearest."""
+    found = 0
+    bx = pos[b, 0]
+    by = pos[b, 1]
+    for j in range(pos.shape[0] if k > 0 else 0):
+        if j != b:
+            ex = bx - pos[j, 0]
+            ey = by - pos[j, 1]
+            found = _keep_nearest(np.sqrt(ex * ex + ey * ey), j, near_d, near_j, found, k)
+    for f in range(6):
+        out[f] = 0.0
+    for s in range(found):
+        j = near_j[s]
+        rad = np.deg2rad(head[j])
+        values = (pos[j, 0], pos[j, 1], pred[j, 0], pred[j, 1], np.sin(rad), -np.cos(rad))
+        for f in range(6):
+            out[f] = values[f] if s == 0 else out[f] + values[f]
+    for f in range(4):
+        out[f] = out[f] / max(found, 1)
+
+
+@njit(cache=True, parallel=True)
+def _batch_nearest_neighbourhood(pos, pred, head, birds, k, out):
+    """:func:`_nearest_neighbourhood_of` for every bird of ``birds`` in each of B worlds
+    (arrays (B, N, ...)), into ``out`` (B, M, 6), in parallel over chunks of birds."""
+    m = birds.shape[0]
+    tasks = pos.shape[0] * m
+    for c in prange((tasks + CHUNK - 1) // CHUNK):
+        near_d = np.empty(max(k, 1))
+        near_j = np.empty(max(k, 1), np.int64)
+        for t in range(c * CHUNK, min((c + 1) * CHUNK, tasks)):
+            w = t // m
+            i = t - w * m
+            _nearest_neighbourhood_of(
+                pos[w], pred[w], head[w], birds[i], k, near_d, near_j, out[w, i]
+            )
+
+
+@njit(cache=True, parallel=True)
+def _batch_flock_v4_local(
+    pos, head, speed, birds, leader, max_speed, hood, target, has, turns, dspeeds, out
+):
+    """flock-v4's last three features (B, M, 91, 3) in each of B worlds: the change,
+    under each action, of the distance to the nearest birds' centroid and of the angles
+    to their mean heading (``target``, (B, M)) and to the leader's heading, from each
+    bird's :func:`_batch_nearest_neighbourhood` row ``hood`` (B, M, 6); the first two are
+    0 unless ``has`` (the birds have neighbours). The operations of
+    :func:`boidlab.features.flock.local_terms` and ``leader_heading_change`` in
+    their order (candidate moves as ``candidate_moves``), so they agree to the bit."""
+    to_rad = np.pi / 180.0
+    m = birds.shape[0]
+    tasks = pos.shape[0] * m
+    for t in prange(tasks):
+        w = t // m
+        i = t - w * m
+        b = birds[i]
+        bx = pos[w, b, 0]
+        by = pos[w, b, 1]
+        own = head[w, b]
+        lead = head[w, leader]
+        ex = bx - hood[w, i, 0]
+        ey = by - hood[w, i, 1]
+        to_now = np.sqrt(ex * ex + ey * ey)
+        d = _mod360(own - target[w, i])
+        now_mean = min(d, 360.0 - d)
+        d = _mod360(own - lead)
+        now_lead = min(d, 360.0 - d)
+        last = np.nan
+        h = ux = uy = 0.0
+        for a in range(turns.shape[0]):
+            if turns[a] != last:
+                last = turns[a]
+                h, ux, uy = _turned(own, last)
+            x, y = _moved(bx, by, speed[w, b], dspeeds[a], max_speed, ux, uy)
+            ex = x - hood[w, i, 2]
+            ey = y - hood[w, i, 3]
+            out[w, i, a, 0] = np.sqrt(ex * ex + ey * ey) - to_now if has else 0.0
+            d = _mod360(h - target[w, i])
+            out[w, i, a, 1] = (min(d, 360.0 - d) - now_mean) * to_rad if has else 0.0
+            d = _mod360(h - lead)
+            out[w, i, a, 2] = (min(d, 360.0 - d) - now_lead) * to_rad
+
+
+def _neighbourhood_rows(
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    k: int,
+) -> tuple[NDArray[np.float64], int]:
+    """:func:`_batch_nearest_neighbourhood`'s rows (B, M, 6) of B worlds (arrays
+    (B, N, ...)) and how many neighbours each bird has."""
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    pred = np.ascontiguousarray(predicted, dtype=np.float64)
+    head = np.ascontiguousarray(headings, dtype=np.float64)
+    index = np.asarray(birds).astype(np.int64)
+    take = max(min(int(k), pos.shape[1] - 1), 0)
+    out = np.empty((pos.shape[0], index.shape[0], 6))
+    _batch_nearest_neighbourhood(pos, pred, head, index, take, out)
+    return out, take
+
+
+def nearest_neighbourhood(
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    k: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`boidlab.features.flock.world_neighbourhood`, compiled, of one world
+    (positions and predicted places (N, 2), headings (N,)) or each of B worlds (B, N, ...):
+    the centroid of each bird's ``k`` nearest others now and after the step (..., M, 2),
+    the sum of their unit heading vectors (..., M, 2) and whether it has any (..., M),
+    the same numbers as the reference, bit for bit."""
+    one = np.ndim(headings) == 1
+    if one:
+        positions, predicted, headings = positions[None], predicted[None], headings[None]
+    rows, take = _neighbourhood_rows(positions, predicted, headings, birds, k)
+    if one:
+        rows = rows[0]
+    has = np.full(rows.shape[:-1], take > 0)
+    return rows[..., 0:2], rows[..., 2:4], rows[..., 4:6], has
+
+
+def flock_v4_local_features(
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    k: int,
+) -> NDArray[np.float64]:
+    """flock-v4's local-centroid, local-heading and leader-heading features
+    (B, M, 91, 3) of ``birds`` in each of B worlds (arrays (B, N, ...)), compiled: the
+    reference's numbers (:func:`boidlab.features.flock.local_terms` over the ``k``
+    nearest, ``leader_heading_change``) to the bit. The mean heading is NumPy's
+    ``arctan2`` between the two kernels, as in the reference."""
+    rows, take = _neighbourhood_rows(positions, predicted, headings, birds, k)
+    target = vector_headings(rows[..., 4:6])
+    out = np.empty((*rows.shape[:2], N_ACTIONS, 3))
+    _batch_flock_v4_local(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.asarray(birds).astype(np.int64),
+        int(leader),
+        float(world.max_speed),
+        rows,
+        target,
+        take > 0,
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out
 
 
 def flock_v1_inputs(

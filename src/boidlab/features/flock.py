@@ -18,6 +18,8 @@ their mean heading (in place of the neighbours within the neighbour radius).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,7 +29,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates, WorldConfig, candidate_moves
+from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -253,13 +255,58 @@ def nearest_indices(
     positions: NDArray[np.float64], birds: NDArray[np.intp], k: int = NEAREST
 ) -> NDArray[np.intp]:
     """(M, k') the ``k' = min(k, N - 1)`` nearest other birds of each of ``birds`` at
-    ``positions`` (N, 2), nearest first, ties to the lower index (the neighbours of
-    ``FlockRulesConfig.topological``, :func:`boidlab.core.neighbours.topological_pairs`)."""
-    k = min(k, positions.shape[0] - 1)
+    ``positions`` (N, 2), nearest first by :func:`boidlab.core.geometry.distances`, ties
+    to the lower index (as a bird's sensed neighbourhood ranks them,
+    :func:`boidlab.policies.noisy.perceived_neighbourhood`). All pairs, :data:`ROWS`
+    birds at a time: the reference; the compiled form is
+    :func:`boidlab.features.fast.nearest_neighbourhood`."""
+    n, m = positions.shape[0], birds.shape[0]
+    k = min(k, n - 1)
+    out = np.zeros((m, max(k, 0)), dtype=np.intp)
     if k < 1:
-        return np.zeros((birds.shape[0], 0), dtype=np.intp)
-    _, idx = nearest_others(positions[birds], positions, birds, k)
-    return idx
+        return out
+    for start in range(0, m, ROWS):  # blocks of rows bound the (rows, N) distances
+        rows = birds[start : start + ROWS]
+        d = distances(positions[rows, None, :], positions[None, :, :])
+        d[np.arange(rows.size), rows] = np.inf
+        out[start : start + ROWS] = np.argsort(d, axis=1, kind="stable")[:, :k]
+    return out
+
+
+ROWS = 256
+"""Birds a block of :func:`nearest_indices` ranks at once."""
+
+
+class Neighbourhood(NamedTuple):
+    """What flock-v4 takes of each bird's nearest neighbours (leading axes (..., M)):
+    their centroid now and after the step (..., M, 2), the sum of their unit heading
+    vectors (..., M, 2) and whether the bird has any (..., M)."""
+
+    centre_now: NDArray[np.float64]
+    centre_after: NDArray[np.float64]
+    heading_sum: NDArray[np.float64]
+    has: NDArray[np.bool_]
+
+
+def neighbourhood(
+    now: NDArray[np.float64],
+    after: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+) -> Neighbourhood:
+    """The :class:`Neighbourhood` of neighbours where they are now (..., M, k, 2), where
+    the bird places them after the step (..., M, k, 2) and their headings (..., M, k),
+    ``valid`` (..., M, k) saying which of the k slots hold one. Sums run over the slots
+    in order, nearest first."""
+    count = valid.sum(axis=-1)
+    weight = valid[..., None]
+    safe = np.maximum(count, 1)[..., None]
+    return Neighbourhood(
+        np.where(weight, now, 0.0).sum(axis=-2) / safe,
+        np.where(weight, after, 0.0).sum(axis=-2) / safe,
+        np.where(weight, heading_vectors(headings), 0.0).sum(axis=-2),
+        count > 0,
+    )
 
 
 def local_terms(
@@ -267,10 +314,7 @@ def local_terms(
     own_headings: NDArray[np.float64],
     candidate_positions: NDArray[np.float64],
     candidate_headings: NDArray[np.float64],
-    now: NDArray[np.float64],
-    after: NDArray[np.float64],
-    headings: NDArray[np.float64],
-    valid: NDArray[np.bool_],
+    hood: Neighbourhood,
 ) -> NDArray[np.float64]:
     """flock-v4's two neighbourhood features (..., M, 91, 2): the change, under each
     action, of the distance to the centroid of a bird's nearest neighbours and of its
@@ -278,42 +322,25 @@ def local_terms(
 
     own_positions (..., M, 2) and own_headings (..., M): the birds now;
     candidate_positions (..., M, 91, 2) and candidate_headings (..., M, 91): where each
-    action leaves them. The neighbours: where they are now (..., M, k, 2), where the
-    bird places them after the step (..., M, k, 2), their headings (..., M, k), and
-    which of the k slots hold one (valid, (..., M, k)). From the world
-    (:func:`nearest_indices`) or from what a bird senses
-    (:func:`boidlab.policies.noisy.perceived_flock_v4`)."""
-    count = valid.sum(axis=-1)
-    has = count > 0
-    weight = valid[..., None]
-    safe = np.maximum(count, 1)[..., None]
-    centre_now = np.where(weight, now, 0.0).sum(axis=-2) / safe
-    centre_after = np.where(weight, after, 0.0).sum(axis=-2) / safe
-    to_now = distances(own_positions, centre_now)
-    to_after = distances(candidate_positions, centre_after[..., None, :])
-    centroid = np.where(has[..., None], to_after - to_now[..., None], 0.0)
-    units = np.where(weight, heading_vectors(headings), 0.0).sum(axis=-2)
-    heading = turn_towards(own_headings, candidate_headings, vector_headings(units), has)
+    action leaves them; ``hood``: their neighbours, from the world
+    (:func:`world_neighbourhood`, or compiled
+    :func:`boidlab.features.fast.nearest_neighbourhood`) or from what a bird senses
+    (:func:`boidlab.policies.noisy.perceived_neighbourhood`)."""
+    to_now = distances(own_positions, hood.centre_now)
+    to_after = distances(candidate_positions, hood.centre_after[..., None, :])
+    centroid = np.where(hood.has[..., None], to_after - to_now[..., None], 0.0)
+    target = vector_headings(hood.heading_sum)
+    heading = turn_towards(own_headings, candidate_headings, target, hood.has)
     return np.stack([centroid, heading], axis=-1)
 
 
-def _world_local_terms(
-    snapshot: Snapshot, birds: NDArray[np.intp], candidates: Candidates
-) -> NDArray[np.float64]:
-    """:func:`local_terms` (M, 91, 2) from the world: each bird's :data:`NEAREST`
-    nearest birds now, placed after the step as ``WorldConfig.predict_others`` says."""
+def world_neighbourhood(snapshot: Snapshot, birds: NDArray[np.intp]) -> Neighbourhood:
+    """The :class:`Neighbourhood` (M, ...) of each bird's :data:`NEAREST` nearest birds
+    now, placed after the step as ``WorldConfig.predict_others`` says: the reference."""
     state = snapshot.state
     idx = nearest_indices(state.positions, birds)
-    return local_terms(
-        state.positions[birds],
-        state.headings[birds],
-        candidates.positions,
-        candidates.headings,
-        state.positions[idx],
-        snapshot.predicted[idx],
-        state.headings[idx],
-        np.ones(idx.shape, dtype=bool),
-    )
+    valid = np.ones(idx.shape, dtype=bool)
+    return neighbourhood(state.positions[idx], snapshot.predicted[idx], state.headings[idx], valid)
 
 
 def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
@@ -327,7 +354,13 @@ def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
         [
             crash,
             (after - now[:, None])[..., None],
-            _world_local_terms(snapshot, birds, cand),
+            local_terms(
+                state.positions[birds],
+                state.headings[birds],
+                cand.positions,
+                cand.headings,
+                world_neighbourhood(snapshot, birds),
+            ),
             turned[..., None],
         ],
         axis=-1,
@@ -335,14 +368,15 @@ def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
 
 
 def _flock_v4_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    state = snapshot.state
-    cand = candidate_moves(state, birds, snapshot.world.max_speed)
-    turned = leader_heading_change(
-        state.headings[birds], cand.headings, state.headings[snapshot.leader]
-    )
-    local = _world_local_terms(snapshot, birds, cand)
+    from boidlab.features import fast
+
+    s = snapshot.state
+    args = (s.positions, snapshot.predicted, s.headings, s.speeds)
+    local = fast.flock_v4_local_features(
+        *(a[None] for a in args), birds, snapshot.leader, snapshot.world, NEAREST
+    )[0]
     v1 = _flock_v1_compiled(snapshot, birds)
-    return np.concatenate([v1[..., :3], local, turned[..., None]], axis=-1)
+    return np.concatenate([v1[..., :3], local], axis=-1)
 
 
 def _flock_v4_batched(
@@ -352,24 +386,12 @@ def _flock_v4_batched(
     world: WorldConfig,
     maze: Maze | None,
 ) -> NDArray[np.float64]:
-    b = batch.shape[0]
-    cand = batch.candidates(birds, world.max_speed)
-    idx = np.stack([nearest_indices(batch.positions[w], birds) for w in range(b)])
-    worlds = np.arange(b)[:, None, None]
-    local = local_terms(
-        batch.positions[:, birds],
-        batch.headings[:, birds],
-        cand.positions,
-        cand.headings,
-        batch.positions[worlds, idx],
-        predicted[worlds, idx],
-        batch.headings[worlds, idx],
-        np.ones(idx.shape, dtype=bool),
-    )
-    own = batch.headings[:, birds]
-    turned = leader_heading_change(own, cand.headings, batch.headings[:, batch.leader])
+    from boidlab.features import fast
+
+    args = (batch.positions, predicted, batch.headings, batch.speeds)
+    local = fast.flock_v4_local_features(*args, birds, batch.leader, world, NEAREST)
     v1 = _flock_v1_batched(batch, predicted, birds, world, maze)
-    return np.concatenate([v1[..., :3], local, turned[..., None]], axis=-1)
+    return np.concatenate([v1[..., :3], local], axis=-1)
 
 
 FLOCK_V4 = FeatureSet(

@@ -43,7 +43,13 @@ from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig, candidate_moves
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
-from boidlab.features.flock import NEAREST, headings_after, local_terms, turn_towards
+from boidlab.features.flock import (
+    NEAREST,
+    headings_after,
+    local_terms,
+    neighbourhood,
+    turn_towards,
+)
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
@@ -241,16 +247,13 @@ def perceived_neighbourhood(
     k = min(NEAREST, d.shape[-1] - 1)
     ranked = np.argsort(d, axis=-1, kind="stable")[..., :k]  # (..., M, k)
     valid = np.take_along_axis(view.seen, ranked, axis=-1)
-    return local_terms(
-        own_positions,
-        own_headings,
-        candidate_positions,
-        candidate_headings,
+    hood = neighbourhood(
         np.take_along_axis(view.positions, ranked[..., None], axis=-2),
         np.take_along_axis(view.predicted, ranked[..., None], axis=-2),
         np.take_along_axis(view.headings, ranked, axis=-1),
         valid,
     )
+    return local_terms(own_positions, own_headings, candidate_positions, candidate_headings, hood)
 
 
 def perceived_flock_v4(
