@@ -315,3 +315,31 @@ def test_every_sets_batched_form_is_each_worlds_features_alone(name, n):
         assert isinstance(state, FlockState)
         alone = fs(Snapshot.of(state, WORLD, maze), birds)
         np.testing.assert_array_equal(phi[w], alone, err_msg=f"{name}, world {w}")
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_rules_on_the_paper_actions_fly_the_nearest_of_the_91(fast, reference_path):
+    """``paper_actions``: the rules' own turn and speed change, each rounded to the
+    nearest of the learner's, in every path (one world, a batch, a step)."""
+    from boidlab.core.actions import decode, nearest_actions
+
+    if not fast:
+        reference_path()
+    batch = random_batch(4, 16, 3)
+    free = FlockRulesPolicy()
+    paper = FlockRulesPolicy(FlockRulesConfig(paper_actions=True))
+    turns, dspeeds = free.act_batch(batch, WORLD)
+    got_turns, got_dspeeds = paper.act_batch(batch, WORLD)
+    birds = np.arange(1, 16)
+    for w in range(4):
+        want = nearest_actions(turns[w, birds], dspeeds[w, birds])
+        alone = paper.act(Snapshot.of(batch.world(w), WORLD), birds, np.random.default_rng(0))
+        np.testing.assert_array_equal(alone.actions, want)
+        np.testing.assert_array_equal(alone.turns, decode(want)[0])
+        np.testing.assert_array_equal(got_turns[w, birds], alone.turns)
+        np.testing.assert_array_equal(got_dspeeds[w, birds], alone.speed_changes)
+    assert not np.array_equal(got_turns, turns)  # the rounding did something
+    moved = paper.step_batch(batch, WORLD)
+    expected = integrate_batch(batch, got_turns, got_dspeeds, WORLD.max_speed)
+    np.testing.assert_array_equal(moved.positions, expected.positions)
+    np.testing.assert_array_equal(paper.step(batch.world(1), WORLD).positions, moved.positions[1])

@@ -37,3 +37,14 @@ def test_integrate_clamps_speed_and_moves_everyone_at_once():
     np.testing.assert_allclose(after.positions, [[3, 0], [10, 10]], atol=1e-12)
     np.testing.assert_allclose(after.headings, [90, 10])
     np.testing.assert_allclose(s.positions, [[0, 0], [10, 10]])  # input untouched
+
+
+def test_nearest_actions_round_each_control_to_the_nearest_turn_and_speed_change():
+    turns = np.array([-50.0, -1.0, 1.0, 3.4, 3.6, 44.0, 0.0])
+    speeds = np.array([-1.0, 0.02, 0.14, 0.16, 0.26, 9.0, 0.0])
+    got = actions.nearest_actions(turns, speeds)
+    t, s = actions.decode(got)
+    np.testing.assert_array_equal(t, [-45.0, -2.0, 0.0, 2.0, 5.0, 45.0, 0.0])  # ties: the lower
+    np.testing.assert_allclose(s, [-0.3, 0.0, 0.1, 0.2, 0.3, 0.3, 0.0])
+    assert got[-1] == actions.action_index(0.0, 0.0)
+    assert actions.nearest_actions(turns.reshape(7, 1), speeds.reshape(7, 1)).shape == (7, 1)

@@ -42,3 +42,14 @@ def decode(actions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]
     """Turns (degrees) and speed changes for action indices of any shape."""
     idx = np.asarray(actions, dtype=np.intp)
     return ACTION_TURNS[idx], ACTION_SPEED_CHANGES[idx]
+
+
+def nearest_actions(turns: ArrayLike, speed_changes: ArrayLike) -> NDArray[np.intp]:
+    """The action (same shape) nearest each turn (degrees) and speed change: each
+    rounded to the nearest of the 13 turns and the 7 speed changes, the lower where two
+    are equally near. A continuous controller flown through the paper's 91 actions."""
+    t = np.asarray(turns, dtype=np.float64)
+    s = np.asarray(speed_changes, dtype=np.float64)
+    turn = np.abs(t[..., None] - TURNS).argmin(axis=-1)
+    speed = np.abs(s[..., None] - SPEED_CHANGES).argmin(axis=-1)
+    return (turn * SPEED_CHANGES.size + speed).astype(np.intp)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN
+from boidlab.core.actions import MAX_SPEED_CHANGE, MAX_TURN, decode, nearest_actions
 from boidlab.core.batch import FlockBatch, integrate_batch
 from boidlab.core.config import check_fields, doc, require_positive
 from boidlab.core.errors import ConfigError
@@ -69,6 +69,12 @@ class FlockRulesConfig:
         "Reynolds); k > 0: with its k nearest birds, whatever their distance "
         "(topological, as Ballerini et al. 2008 found starlings do, about 7).",
         0,
+    )
+    paper_actions: bool = doc(
+        "False: any turn within 45 degrees and any speed change within 0.3 a step; "
+        "True: each rounded to the nearest of the learner's 13 turns and 7 speed "
+        "changes, so that the rules fly the paper's 91 actions as the learner does.",
+        False,
     )
 
     def __post_init__(self) -> None:
@@ -165,6 +171,14 @@ class FlockRulesPolicy(Policy):
     def __init__(self, config: FlockRulesConfig | None = None) -> None:
         self.config = config or FlockRulesConfig()
 
+    def on_actions(self, controls: Controls) -> Controls:
+        """``controls`` as the configuration flies them: unchanged, or with
+        ``paper_actions`` the nearest of the 91 actions (their indices too)."""
+        if not self.config.paper_actions:
+            return controls
+        actions = nearest_actions(controls.turns, controls.speed_changes)
+        return Controls(*decode(actions), actions)
+
     def kernel_params(self) -> NDArray[np.float64]:
         """The configuration as the compiled kernels take it."""
         cfg = self.config
@@ -195,7 +209,7 @@ class FlockRulesPolicy(Policy):
             predicted = batch.positions
             if world.predict_others != "current":
                 predicted = predicted + velocities  # as predicted_positions places them
-            return batch_rules_controls(
+            turns, dspeeds = batch_rules_controls(
                 predicted,
                 velocities,
                 batch.headings,
@@ -208,6 +222,8 @@ class FlockRulesPolicy(Policy):
                 MAX_TURN,
                 MAX_SPEED_CHANGE,
             )
+            limited = self.on_actions(Controls(turns, dspeeds))  # the leaders' 0 stays 0
+            return limited.turns, limited.speed_changes
         turns, dspeeds = np.zeros((b, n)), np.zeros((b, n))
         rng = np.random.default_rng(0)  # unused: the rules draw nothing
         for w in range(b):
@@ -224,9 +240,10 @@ class FlockRulesPolicy(Policy):
     ) -> FlockState:
         """The next state of a flock where every bird but the leader follows these rules
         and the leader turns and changes speed as given: one compiled call (decide and
-        move) on the fast path, :meth:`act` then ``integrate`` on the reference."""
+        move) on the fast path, :meth:`act` then ``integrate`` on the reference and
+        with ``paper_actions``."""
         leader = Snapshot.leader_of(state)
-        if _fast_enabled():
+        if _fast_enabled() and not self.config.paper_actions:
             from boidlab.policies.fast import rules_step
 
             return rules_step(
@@ -256,11 +273,12 @@ class FlockRulesPolicy(Policy):
     ) -> FlockBatch:
         """The next state of every world of ``batch``, each leader turning and changing
         speed as given (B,) (default: straight on at its speed): one compiled call on the
-        fast path, :meth:`act_batch` then ``integrate_batch`` else."""
+        fast path, :meth:`act_batch` then ``integrate_batch`` else (and with
+        ``paper_actions``)."""
         b = batch.shape[0]
         lt = np.zeros(b) if leader_turns is None else np.asarray(leader_turns, np.float64)
         ls = np.zeros(b) if leader_speed_changes is None else np.asarray(leader_speed_changes)
-        if _fast_enabled():
+        if _fast_enabled() and not self.config.paper_actions:
             from boidlab.policies.fast import batch_rules_step
 
             return batch_rules_step(
@@ -308,7 +326,7 @@ class FlockRulesPolicy(Policy):
                 MAX_TURN,
                 MAX_SPEED_CHANGE,
             )
-            return Controls(turns, dspeeds)
+            return self.on_actions(Controls(turns, dspeeds))
         n = state.n
         pos = snapshot.predicted
         vel = state.velocities
@@ -338,7 +356,7 @@ class FlockRulesPolicy(Policy):
             pos[leader] - pos,
             leader_vel[None, :],
         )[birds]
-        return rules_controls(state, birds, desired, world)
+        return self.on_actions(rules_controls(state, birds, desired, world))
 
 
 @dataclass

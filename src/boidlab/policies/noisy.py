@@ -370,7 +370,7 @@ def perceived_rules(
         rel[rows, leader],
         view.velocities[rows, leader],
     )
-    return rules_controls(state, birds, desired, world)
+    return policy.on_actions(rules_controls(state, birds, desired, world))
 
 
 PERCEIVED = {
