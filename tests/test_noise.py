@@ -90,6 +90,36 @@ def test_flock_v4_senses_its_nearest_among_the_birds_it_sees():
     np.testing.assert_allclose(got[..., 3:5], alone, atol=1e-12)
 
 
+@pytest.mark.parametrize(
+    "kind, strength",
+    [("gaussian", 0.5), ("dropout", 0.75), ("dropout", 1.0), ("delay", 3.0), ("fov", 270.0)],
+)
+def test_the_compiled_sensed_flock_v4_is_the_numpy_one_to_the_bit(kind, strength):
+    """flock-v4's own features from a view, compiled, one world or a batch of two: the
+    NumPy form's numbers (fewer than 7 seen, none but the leader, noisy places)."""
+    from boidlab.core import backend
+    from boidlab.policies.noisy import perceived_flock_v4, sense, sensed_flock_v4
+
+    snaps = [snapshot(3), snapshot(4)]
+    sensors = [Sensor(NoiseConfig(kind, strength), seed) for seed in (1, 2)]
+    for _ in range(4):  # a past for the delay
+        views = [sensor.view(snap, BIRDS) for sensor, snap in zip(sensors, snaps, strict=True)]
+    got = perceived_flock_v4(snaps[0], BIRDS, views[0])
+    with backend.use_reference():
+        ref = perceived_flock_v4(snaps[0], BIRDS, views[0])
+    np.testing.assert_array_equal(got[..., 3:], ref[..., 3:])
+    np.testing.assert_allclose(got[..., :3], ref[..., :3], atol=1e-9)
+    now = [np.stack([getattr(s.state, a) for s in snaps]) for a in ("positions", "headings")]
+    now.append(np.stack([s.state.speeds for s in snaps]))
+    pair = [Sensor(NoiseConfig(kind, strength), seed) for seed in (5, 6)]
+    view = sense(pair, *now, BIRDS, 0, CONFIG.world)
+    v1 = np.zeros((2, BIRDS.size, 91, 4))
+    args = (v1, *now, BIRDS, view, 0, CONFIG.world.max_speed)
+    batched = sensed_flock_v4(*args)
+    with backend.use_reference():
+        np.testing.assert_array_equal(batched, sensed_flock_v4(*args))
+
+
 def test_a_delayed_view_sees_old_headings():
     snap = snapshot()
     sensor = Sensor(NoiseConfig("delay", 2.0))

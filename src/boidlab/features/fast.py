@@ -230,20 +230,16 @@ def _batch_flock_v1_features_all(
             out_phi[w, m] = phi
 
 
+HOOD = 7
+"""Width of a neighbourhood row: the centroid of a bird's nearest now (2) and after the
+step (2), the sum of their unit heading vectors (2) and how many there are."""
+
+
 @njit(cache=True, inline="always")
-def _nearest_neighbourhood_of(pos, pred, head, b, k, near_d, near_j, out):
-    """The ``k`` nearest other birds of bird ``b`` by distance (nearest first, ties to
-    the lower index: :func:`boidlab.core.cells._keep_nearest`) into ``near_j``, and
-    their centroid now and after the step and the sum of their unit heading vectors
-    into ``out`` (6,), summed nearest first from the nearest."""
-    found = 0
-    bx = pos[b, 0]
-    by = pos[b, 1]
-    for j in range(pos.shape[0] if k > 0 else 0):
-        if j != b:
-            ex = bx - pos[j, 0]
-            ey = by - pos[j, 1]
-            found = _keep_nearest(np.sqrt(ex * ex + ey * ey), j, near_d, near_j, found, k)
+def _neighbour_sums(pos, pred, head, near_j, found, k, out):
+    """The row (:data:`HOOD`) of the neighbours ``near_j[:found]`` (of at most ``k``) at
+    ``pos``, ``pred`` and ``head``, into ``out``: summed nearest first from the nearest,
+    as the reference sums its k slots (an empty one adds 0.0)."""
     for f in range(6):
         out[f] = 0.0
     for s in range(found):
@@ -252,14 +248,46 @@ def _nearest_neighbourhood_of(pos, pred, head, b, k, near_d, near_j, out):
         values = (pos[j, 0], pos[j, 1], pred[j, 0], pred[j, 1], np.sin(rad), -np.cos(rad))
         for f in range(6):
             out[f] = values[f] if s == 0 else out[f] + values[f]
+    if found < k:
+        for f in range(6):
+            out[f] = out[f] + 0.0
     for f in range(4):
         out[f] = out[f] / max(found, 1)
+    out[6] = found
+
+
+@njit(cache=True, inline="always")
+def _nearest_neighbourhood_of(pos, pred, head, b, k, near_d, near_j, out):
+    """The row of bird ``b``'s ``k`` nearest other birds by distance (nearest first,
+    ties to the lower index: :func:`boidlab.core.cells._keep_nearest`), into ``out``."""
+    found = 0
+    bx = pos[b, 0]
+    by = pos[b, 1]
+    for j in range(pos.shape[0] if k > 0 else 0):
+        if j != b:
+            ex = bx - pos[j, 0]
+            ey = by - pos[j, 1]
+            found = _keep_nearest(np.sqrt(ex * ex + ey * ey), j, near_d, near_j, found, k)
+    _neighbour_sums(pos, pred, head, near_j, found, k, out)
+
+
+@njit(cache=True, inline="always")
+def _sensed_neighbourhood_of(ox, oy, pos, pred, head, seen, k, near_d, near_j, out):
+    """The row of the ``k`` nearest of the birds an observer at (ox, oy) sees (``seen``),
+    at their sensed places ``pos`` and ``pred`` and headings ``head`` (its view's row),
+    by sensed distance (``hypot``, ties to the lower index), into ``out``."""
+    found = 0
+    for j in range(pos.shape[0] if k > 0 else 0):
+        if seen[j]:
+            d = np.hypot(pos[j, 0] - ox, pos[j, 1] - oy)
+            found = _keep_nearest(d, j, near_d, near_j, found, k)
+    _neighbour_sums(pos, pred, head, near_j, found, k, out)
 
 
 @njit(cache=True, parallel=True)
 def _batch_nearest_neighbourhood(pos, pred, head, birds, k, out):
     """:func:`_nearest_neighbourhood_of` for every bird of ``birds`` in each of B worlds
-    (arrays (B, N, ...)), into ``out`` (B, M, 6), in parallel over chunks of birds."""
+    (arrays (B, N, ...)), into ``out`` (B, M, HOOD), in parallel over chunks of birds."""
     m = birds.shape[0]
     tasks = pos.shape[0] * m
     for c in prange((tasks + CHUNK - 1) // CHUNK):
@@ -274,16 +302,34 @@ def _batch_nearest_neighbourhood(pos, pred, head, birds, k, out):
 
 
 @njit(cache=True, parallel=True)
+def _batch_sensed_neighbourhood(own, pos, pred, head, seen, k, out):
+    """:func:`_sensed_neighbourhood_of` for every observer (own places (B, M, 2), views
+    (B, M, N, ...)), into ``out`` (B, M, HOOD), in parallel over chunks of observers."""
+    m = own.shape[1]
+    tasks = own.shape[0] * m
+    for c in prange((tasks + CHUNK - 1) // CHUNK):
+        near_d = np.empty(max(k, 1))
+        near_j = np.empty(max(k, 1), np.int64)
+        for t in range(c * CHUNK, min((c + 1) * CHUNK, tasks)):
+            w = t // m
+            i = t - w * m
+            _sensed_neighbourhood_of(
+                own[w, i, 0], own[w, i, 1], pos[w, i], pred[w, i], head[w, i], seen[w, i],
+                k, near_d, near_j, out[w, i],
+            )  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
 def _batch_flock_v4_local(
-    pos, head, speed, birds, leader, max_speed, hood, target, has, turns, dspeeds, out
+    pos, head, speed, birds, max_speed, hood, target, lead, turns, dspeeds, out
 ):
     """flock-v4's last three features (B, M, 91, 3) in each of B worlds: the change,
     under each action, of the distance to the nearest birds' centroid and of the angles
-    to their mean heading (``target``, (B, M)) and to the leader's heading, from each
-    bird's :func:`_batch_nearest_neighbourhood` row ``hood`` (B, M, 6); the first two are
-    0 unless ``has`` (the birds have neighbours). The operations of
-    :func:`boidlab.features.flock.local_terms` and ``leader_heading_change`` in
-    their order (candidate moves as ``candidate_moves``), so they agree to the bit."""
+    to their mean heading (``target``, (B, M)) and to the leader's heading (``lead``,
+    (B, M), as each bird has it), from each bird's neighbourhood row ``hood``
+    (B, M, HOOD); the first two are 0 for a bird with no neighbours. The operations of
+    :func:`boidlab.features.flock.local_terms` and ``leader_heading_change`` in their
+    order (candidate moves as ``candidate_moves``), so they agree to the bit."""
     to_rad = np.pi / 180.0
     m = birds.shape[0]
     tasks = pos.shape[0] * m
@@ -294,13 +340,13 @@ def _batch_flock_v4_local(
         bx = pos[w, b, 0]
         by = pos[w, b, 1]
         own = head[w, b]
-        lead = head[w, leader]
+        has = hood[w, i, 6] > 0
         ex = bx - hood[w, i, 0]
         ey = by - hood[w, i, 1]
         to_now = np.sqrt(ex * ex + ey * ey)
         d = _mod360(own - target[w, i])
         now_mean = min(d, 360.0 - d)
-        d = _mod360(own - lead)
+        d = _mod360(own - lead[w, i])
         now_lead = min(d, 360.0 - d)
         last = np.nan
         h = ux = uy = 0.0
@@ -314,8 +360,13 @@ def _batch_flock_v4_local(
             out[w, i, a, 0] = np.sqrt(ex * ex + ey * ey) - to_now if has else 0.0
             d = _mod360(h - target[w, i])
             out[w, i, a, 1] = (min(d, 360.0 - d) - now_mean) * to_rad if has else 0.0
-            d = _mod360(h - lead)
+            d = _mod360(h - lead[w, i])
             out[w, i, a, 2] = (min(d, 360.0 - d) - now_lead) * to_rad
+
+
+def _taken(k: int, n: int) -> int:
+    """How many neighbours a bird of a flock of ``n`` looks for: ``k``, at most n - 1."""
+    return max(min(int(k), n - 1), 0)
 
 
 def _neighbourhood_rows(
@@ -324,17 +375,16 @@ def _neighbourhood_rows(
     headings: NDArray[np.float64],
     birds: NDArray[np.intp],
     k: int,
-) -> tuple[NDArray[np.float64], int]:
-    """:func:`_batch_nearest_neighbourhood`'s rows (B, M, 6) of B worlds (arrays
-    (B, N, ...)) and how many neighbours each bird has."""
+) -> NDArray[np.float64]:
+    """:func:`_batch_nearest_neighbourhood`'s rows (B, M, HOOD) of B worlds (arrays
+    (B, N, ...))."""
     pos = np.ascontiguousarray(positions, dtype=np.float64)
     pred = np.ascontiguousarray(predicted, dtype=np.float64)
     head = np.ascontiguousarray(headings, dtype=np.float64)
     index = np.asarray(birds).astype(np.int64)
-    take = max(min(int(k), pos.shape[1] - 1), 0)
-    out = np.empty((pos.shape[0], index.shape[0], 6))
-    _batch_nearest_neighbourhood(pos, pred, head, index, take, out)
-    return out, take
+    out = np.empty((pos.shape[0], index.shape[0], HOOD))
+    _batch_nearest_neighbourhood(pos, pred, head, index, _taken(k, pos.shape[1]), out)
+    return out
 
 
 def nearest_neighbourhood(
@@ -352,11 +402,38 @@ def nearest_neighbourhood(
     one = np.ndim(headings) == 1
     if one:
         positions, predicted, headings = positions[None], predicted[None], headings[None]
-    rows, take = _neighbourhood_rows(positions, predicted, headings, birds, k)
+    rows = _neighbourhood_rows(positions, predicted, headings, birds, k)
     if one:
         rows = rows[0]
-    has = np.full(rows.shape[:-1], take > 0)
-    return rows[..., 0:2], rows[..., 2:4], rows[..., 4:6], has
+    return rows[..., 0:2], rows[..., 2:4], rows[..., 4:6], rows[..., 6] > 0
+
+
+def _local_from_rows(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    max_speed: float,
+    rows: NDArray[np.float64],
+    lead: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """:func:`_batch_flock_v4_local` (B, M, 91, 3) from neighbourhood rows; the mean
+    heading is NumPy's ``arctan2`` between the kernels, as in the reference."""
+    out = np.empty((*rows.shape[:2], N_ACTIONS, 3))
+    _batch_flock_v4_local(
+        np.ascontiguousarray(positions),
+        np.ascontiguousarray(headings),
+        np.ascontiguousarray(speeds),
+        np.asarray(birds).astype(np.int64),
+        float(max_speed),
+        rows,
+        vector_headings(rows[..., 4:6]),
+        np.ascontiguousarray(lead, dtype=np.float64),
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        out,
+    )
+    return out
 
 
 def flock_v4_local_features(
@@ -372,26 +449,44 @@ def flock_v4_local_features(
     """flock-v4's local-centroid, local-heading and leader-heading features
     (B, M, 91, 3) of ``birds`` in each of B worlds (arrays (B, N, ...)), compiled: the
     reference's numbers (:func:`boidlab.features.flock.local_terms` over the ``k``
-    nearest, ``leader_heading_change``) to the bit. The mean heading is NumPy's
-    ``arctan2`` between the two kernels, as in the reference."""
-    rows, take = _neighbourhood_rows(positions, predicted, headings, birds, k)
-    target = vector_headings(rows[..., 4:6])
-    out = np.empty((*rows.shape[:2], N_ACTIONS, 3))
-    _batch_flock_v4_local(
-        np.ascontiguousarray(positions),
-        np.ascontiguousarray(headings),
-        np.ascontiguousarray(speeds),
-        np.asarray(birds).astype(np.int64),
-        int(leader),
-        float(world.max_speed),
+    nearest, ``leader_heading_change``) to the bit."""
+    rows = _neighbourhood_rows(positions, predicted, headings, birds, k)
+    lead = np.broadcast_to(np.asarray(headings)[:, leader, None], rows.shape[:2])
+    return _local_from_rows(positions, headings, speeds, birds, world.max_speed, rows, lead)
+
+
+def sensed_flock_v4_local_features(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    view_positions: NDArray[np.float64],
+    view_predicted: NDArray[np.float64],
+    view_headings: NDArray[np.float64],
+    view_seen: NDArray[np.bool_],
+    leader: int,
+    max_speed: float,
+    k: int,
+) -> NDArray[np.float64]:
+    """:func:`flock_v4_local_features` from what each bird senses (views (B, M, N, ...)
+    of B worlds (B, N, ...)): the ``k`` nearest of the birds it sees, at their sensed
+    places and headings, and the leader's heading as it senses it; the numbers of
+    :func:`boidlab.policies.noisy.perceived_neighbourhood` and ``perceived_leader_turn``
+    to the bit."""
+    own = np.ascontiguousarray(np.asarray(positions)[:, birds])
+    m = own.shape[1]
+    rows = np.empty((own.shape[0], m, HOOD))
+    _batch_sensed_neighbourhood(
+        own,
+        np.ascontiguousarray(view_positions, dtype=np.float64),
+        np.ascontiguousarray(view_predicted, dtype=np.float64),
+        np.ascontiguousarray(view_headings, dtype=np.float64),
+        np.ascontiguousarray(view_seen),
+        _taken(k, view_seen.shape[-1]),
         rows,
-        target,
-        take > 0,
-        ACTION_TURNS,
-        ACTION_SPEED_CHANGES,
-        out,
     )
-    return out
+    lead = np.asarray(view_headings)[:, np.arange(m), leader]
+    return _local_from_rows(positions, headings, speeds, birds, max_speed, rows, lead)
 
 
 def flock_v1_inputs(

@@ -35,12 +35,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
-from boidlab.core.world import Candidates, WorldConfig, candidate_moves
+from boidlab.core.world import WorldConfig, candidate_moves, moved
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
@@ -261,28 +262,52 @@ def perceived_flock_v4(
 ) -> NDArray[np.float64]:
     """``flock-v4`` (M, 91, 6) from each bird's own view: :func:`sensed_flock_v4` after
     :func:`perceived_flock_v1`."""
-    state = snapshot.state
-    cand = candidate_moves(state, birds, snapshot.world.max_speed)
+    s = snapshot.state
     v1 = perceived_flock_v1(snapshot, birds, view)
-    return sensed_flock_v4(
-        v1, state.positions[birds], state.headings[birds], cand, view, snapshot.leader
-    )
+    now = (s.positions, s.headings, s.speeds)
+    return sensed_flock_v4(v1, *now, birds, view, snapshot.leader, snapshot.world.max_speed)
 
 
 def sensed_flock_v4(
     v1: NDArray[np.float64],
-    own_positions: NDArray[np.float64],
-    own_headings: NDArray[np.float64],
-    candidates: Candidates,
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
     view: View,
     leader: int,
+    max_speed: float,
 ) -> NDArray[np.float64]:
     """flock-v4 (..., M, 91, 6) from the sensed flock-v1 features ``v1`` (..., M, 91, 4) of
-    the same birds: its crash and leader features, :func:`perceived_neighbourhood` and
-    :func:`perceived_leader_turn` (one world or a batch, the same arithmetic)."""
-    local = perceived_neighbourhood(
-        own_positions, own_headings, candidates.positions, candidates.headings, view
-    )
+    ``birds``: its crash and leader features, :func:`perceived_neighbourhood` and
+    :func:`perceived_leader_turn`. One world (positions (N, 2), headings and speeds
+    (N,), a view (M, N, ...)) or a batch (a leading axis B on all); compiled where it
+    can be (:func:`boidlab.features.fast.sensed_flock_v4_local_features`, the same
+    numbers to the bit)."""
+    if get_feature_set("flock-v4").fast is not None:  # numba works and the fast path is on
+        from boidlab.features import fast
+
+        one = np.ndim(headings) == 1
+        lift = (lambda a: a[None]) if one else (lambda a: a)
+        local = fast.sensed_flock_v4_local_features(
+            *(lift(a) for a in (positions, headings, speeds)),
+            birds,
+            *(lift(a) for a in (view.positions, view.predicted, view.headings, view.seen)),
+            leader,
+            max_speed,
+            NEAREST,
+        )
+        return np.concatenate([v1[..., :3], local[0] if one else local], axis=-1)
+    own_positions, own_headings = positions[..., birds, :], headings[..., birds]
+    cand, heading_after, _ = moved(
+        own_positions[..., None, :],
+        own_headings[..., None],
+        speeds[..., birds, None],
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
+        max_speed,
+    )  # the candidates, as candidate_moves makes them
+    local = perceived_neighbourhood(own_positions, own_headings, cand, heading_after, view)
     lead = perceived_leader_turn(own_headings, view, leader)
     return np.concatenate([v1[..., :3], local, lead[..., None]], axis=-1)
 
@@ -524,9 +549,8 @@ class SensedFeatures:
         )
         if self.feature_set == "flock-v1":
             return phi
-        own, heads = batch.positions[:, birds], batch.headings[:, birds]
         if self.feature_set == "flock-v4":
-            cand = batch.candidates(birds, world.max_speed)
-            return sensed_flock_v4(phi, own, heads, cand, view, batch.leader)
+            return sensed_flock_v4(phi, *now, birds, view, batch.leader, world.max_speed)
+        own, heads = batch.positions[:, birds], batch.headings[:, birds]
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
         return np.concatenate([phi, extra], axis=-1)
