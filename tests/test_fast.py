@@ -453,11 +453,12 @@ def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
             np.testing.assert_allclose(ref[i, :, 3], after - now, atol=1e-9)
 
 
-@pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300])
+@pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):
     """flock-v4's nearest neighbours, compiled: the same birds (ties to the lower index,
-    as on a lattice, where many are equally far), the same sums, one world or a batch."""
+    as on a lattice, where many are equally far), the same sums, one world or a batch,
+    from a scan of every bird or (700) through the grid of cells."""
     from boidlab.features import fast
     from boidlab.features.flock import NEAREST, nearest_indices, neighbourhood
 
@@ -476,6 +477,29 @@ def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):
         for r, a, b in zip(ref, alone, batched, strict=True):
             np.testing.assert_array_equal(a, r)
             np.testing.assert_array_equal(b[w], r)
+
+
+@pytest.mark.parametrize("layout", ["two flocks", "a line", "one place"])
+def test_the_grid_finds_the_nearest_in_awkward_flocks(layout):
+    """Through the grid of cells (from GRID_FROM birds), where cells are empty or full:
+    two tight flocks far apart, birds in a line, every bird at one place."""
+    from boidlab.features import fast
+    from boidlab.features.flock import NEAREST, nearest_indices, neighbourhood
+
+    rng = np.random.default_rng(7)
+    n = fast.GRID_FROM + 88
+    if layout == "two flocks":
+        pos = rng.normal(0.0, 20.0, (n, 2)) + rng.choice([0.0, 9000.0], size=(n, 1))
+    elif layout == "a line":
+        pos = np.stack([rng.uniform(0.0, 1e4, n), np.full(n, 5.0)], axis=1)
+    else:
+        pos = np.full((n, 2), 3.0)
+    pred, head = pos + 1.0, rng.uniform(0.0, 360.0, n)
+    birds = np.arange(n)
+    idx = nearest_indices(pos, birds)
+    ref = neighbourhood(pos[idx], pred[idx], head[idx], np.ones(idx.shape, bool))
+    for r, g in zip(ref, fast.nearest_neighbourhood(pos, pred, head, birds, NEAREST), strict=True):
+        np.testing.assert_array_equal(g, r)
 
 
 def test_nearest_indices_rank_ties_to_the_lower_index():

@@ -206,22 +206,75 @@ def grid_components(points: NDArray[np.float64], radius: float) -> int:
 @njit(cache=True, inline="always")
 def _keep_nearest(d, j, near_d, near_j, found, k):
     """Insert candidate ``j`` at distance ``d`` into the ascending list
-    ``near_d[:found]``, ``near_j[:found]`` that keeps the k nearest seen so far; a tie
-    goes to the one already there (the lower index, in a scan by index). Returns the
-    list's new length."""
+    ``near_d[:found]``, ``near_j[:found]`` that keeps the k nearest seen so far, ordered
+    by distance and then by index (ties to the lower index, whatever the order of the
+    scan). Returns the list's new length."""
     m = found
     if m == k:
-        if d >= near_d[k - 1]:
+        if d > near_d[k - 1] or (d == near_d[k - 1] and j > near_j[k - 1]):
             return found
         m = k - 1
     else:
         found += 1
-    while m > 0 and d < near_d[m - 1]:
+    while m > 0 and (d < near_d[m - 1] or (d == near_d[m - 1] and j < near_j[m - 1])):
         near_d[m] = near_d[m - 1]
         near_j[m] = near_j[m - 1]
         m -= 1
     near_d[m] = d
     near_j[m] = j
+    return found
+
+
+@njit(cache=True)
+def _knn_grid(points):
+    """A grid of cells for k-nearest searches whatever the distance: cells sized so that
+    each holds about two points on average over the points' extent (:func:`_grid`)."""
+    n = points.shape[0]
+    x0 = y0 = np.inf
+    x1 = y1 = -np.inf
+    for p in range(n):
+        x0 = min(x0, points[p, 0])
+        x1 = max(x1, points[p, 0])
+        y0 = min(y0, points[p, 1])
+        y1 = max(y1, points[p, 1])
+    span = max(x1 - x0, y1 - y0, 0.0)
+    area = max((x1 - x0) * (y1 - y0), span * span / n)  # a line of birds: cells along it
+    cell = max(np.sqrt(2.0 * area / n), 1e-9)
+    if not cell < np.inf:  # a point at infinity: every point in one cell
+        cell = 1e300
+    return _grid(points, cell)
+
+
+@njit(cache=True, inline="always")
+def _ring_nearest(qx, qy, skip, k, sx, sy, order, starts, nx, ny, x0, inv, y0, near_d, near_j):
+    """The k nearest points to (qx, qy), a point of the grid's own (``skip``, its index,
+    left out), into ``near_d`` and ``near_j`` by :func:`_keep_nearest`: rings of cells
+    scanned outwards from its cell until no point of a further ring could be nearer than
+    the k-th (a point r + 1 rings out lies at least r cells' width away). ``sx``, ``sy``:
+    the points in cell order. Returns how many were found (k unless fewer exist)."""
+    cx = _clamped(qx, x0, inv, nx)
+    cy = _clamped(qy, y0, inv, ny)
+    width = 1.0 / inv
+    found = 0
+    for r in range(max(nx, ny)):
+        for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+            edge = gy == cy - r or gy == cy + r
+            step = 1 if edge else 2 * r
+            gx = cx - r
+            while gx <= cx + r:
+                if 0 <= gx < nx:
+                    cell = gy * nx + gx
+                    for b in range(starts[cell], starts[cell + 1]):
+                        p = order[b]
+                        if p != skip:
+                            ex = qx - sx[b]
+                            ey = qy - sy[b]
+                            found = _keep_nearest(
+                                np.sqrt(ex * ex + ey * ey), p, near_d, near_j, found, k
+                            )
+                gx += step
+        if found == k and near_d[k - 1] < (r - 1e-6) * width:
+            break
     return found
 
 

@@ -17,7 +17,14 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS
-from boidlab.core.cells import _grid, _keep_nearest, _query_cell, _sorted_copy
+from boidlab.core.cells import (
+    _grid,
+    _keep_nearest,
+    _knn_grid,
+    _query_cell,
+    _ring_nearest,
+    _sorted_copy,
+)
 from boidlab.core.geometry import vector_headings
 from boidlab.core.motion import _mod360
 from boidlab.core.world import WorldConfig
@@ -301,6 +308,32 @@ def _batch_nearest_neighbourhood(pos, pred, head, birds, k, out):
             )
 
 
+GRID_FROM = 512
+"""From this many birds a world's nearest are found through a grid of cells
+(:func:`boidlab.core.cells._ring_nearest`, O(1) a bird) instead of a scan of all."""
+
+
+@njit(cache=True, parallel=True)
+def _grid_nearest_neighbourhood(pos, pred, head, birds, k, out):
+    """:func:`_batch_nearest_neighbourhood` of one world (N, ...) through a grid of cells:
+    the same neighbours (by the same distances, ties to the lower index) and rows."""
+    order, starts, _, nx, ny, x0, y0, inv = _knn_grid(pos)
+    sx, sy = _sorted_copy(pos, order)
+    m = birds.shape[0]
+    for c in prange((m + CHUNK - 1) // CHUNK):
+        near_d = np.empty(max(k, 1))
+        near_j = np.empty(max(k, 1), np.int64)
+        for i in range(c * CHUNK, min((c + 1) * CHUNK, m)):
+            b = birds[i]
+            found = 0
+            if k > 0:
+                found = _ring_nearest(
+                    pos[b, 0], pos[b, 1], b, k, sx, sy, order, starts, nx, ny, x0, inv, y0,
+                    near_d, near_j,
+                )  # fmt: skip
+            _neighbour_sums(pos, pred, head, near_j, found, k, out[i])
+
+
 @njit(cache=True, parallel=True)
 def _batch_sensed_neighbourhood(own, pos, pred, head, seen, k, out):
     """:func:`_sensed_neighbourhood_of` for every observer (own places (B, M, 2), views
@@ -383,7 +416,12 @@ def _neighbourhood_rows(
     head = np.ascontiguousarray(headings, dtype=np.float64)
     index = np.asarray(birds).astype(np.int64)
     out = np.empty((pos.shape[0], index.shape[0], HOOD))
-    _batch_nearest_neighbourhood(pos, pred, head, index, _taken(k, pos.shape[1]), out)
+    take = _taken(k, pos.shape[1])
+    if pos.shape[1] < GRID_FROM:
+        _batch_nearest_neighbourhood(pos, pred, head, index, take, out)
+        return out
+    for w in range(pos.shape[0]):  # a big flock: its grid, world by world
+        _grid_nearest_neighbourhood(pos[w], pred[w], head[w], index, take, out[w])
     return out
 
 
