@@ -246,7 +246,7 @@ def _knn_grid(points):
 
 
 @njit(cache=True, inline="always")
-def _ring_nearest(qx, qy, skip, k, sx, sy, order, starts, nx, ny, x0, inv, y0, near_d, near_j):
+def _ring_nearest(qx, qy, skip, k, sx, sy, order, starts, nx, ny, x0, y0, inv, near_d, near_j):
     """The k nearest points to (qx, qy), a point of the grid's own (``skip``, its index,
     left out), into ``near_d`` and ``near_j`` by :func:`_keep_nearest`: rings of cells
     scanned outwards from its cell until no point of a further ring could be nearer than
@@ -280,7 +280,10 @@ def _ring_nearest(qx, qy, skip, k, sx, sy, order, starts, nx, ny, x0, inv, y0, n
 
 @njit(cache=True)
 def _nearest(queries, points, exclude, k, radius, out_d, out_i):
-    """The k nearest points within radius of each query, skipping the excluded index."""
+    """The k nearest points within radius of each query, skipping the excluded index
+    (:func:`_keep_nearest`: ties to the lower index)."""
+    if k == 0:
+        return
     order, starts, _, nx, ny, x0, y0, inv = _grid(points, radius)
     sx, sy = _sorted_copy(points, order)
     r2 = radius * radius
@@ -288,6 +291,7 @@ def _nearest(queries, points, exclude, k, radius, out_d, out_i):
         for m in range(k):
             out_d[q, m] = np.inf
             out_i[q, m] = -1
+        found = 0
         qx = queries[q, 0]
         qy = queries[q, 1]
         cx = _query_cell(qx, x0, inv, nx)
@@ -306,19 +310,7 @@ def _nearest(queries, points, exclude, k, radius, out_d, out_i):
                 d2 = ddx * ddx + ddy * ddy
                 if d2 >= r2:
                     continue
-                d = np.sqrt(d2)
-                # insert (d, p) into the sorted row; ties go to the lower index
-                m = k - 1
-                if d > out_d[q, m] or (d == out_d[q, m] and p > out_i[q, m] >= 0):
-                    continue
-                while m > 0 and (
-                    d < out_d[q, m - 1] or (d == out_d[q, m - 1] and p < out_i[q, m - 1])
-                ):
-                    out_d[q, m] = out_d[q, m - 1]
-                    out_i[q, m] = out_i[q, m - 1]
-                    m -= 1
-                out_d[q, m] = d
-                out_i[q, m] = p
+                found = _keep_nearest(np.sqrt(d2), p, out_d[q], out_i[q], found, k)
 
 
 def grid_nearest(

@@ -328,7 +328,7 @@ def _grid_nearest_neighbourhood(pos, pred, head, birds, k, out):
             found = 0
             if k > 0:
                 found = _ring_nearest(
-                    pos[b, 0], pos[b, 1], b, k, sx, sy, order, starts, nx, ny, x0, inv, y0,
+                    pos[b, 0], pos[b, 1], b, k, sx, sy, order, starts, nx, ny, x0, y0, inv,
                     near_d, near_j,
                 )  # fmt: skip
             _neighbour_sums(pos, pred, head, near_j, found, k, out[i])
