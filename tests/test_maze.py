@@ -177,10 +177,12 @@ def test_learned_follower_on_the_test_maze_beats_random_and_rules(trained_maze):
     assert learned["total_reward"] > rules["total_reward"] + 1000
 
 
-def test_maze_weights_are_refused_elsewhere(trained_maze, tmp_path, capsys):
+def test_maze_weights_are_refused_elsewhere(tmp_path, capsys):
     from boidlab.io.weights import save_weights
+    from boidlab.tasks.maze import MazeConfig, train_maze
 
-    config, result = trained_maze
+    config = MazeConfig(episodes=2, steps=100)  # any maze policy will do
+    result = train_maze(config, seed=0)
     w = tmp_path / "maze.json"
     save_weights(w, result.weights_file(config, 0))
     assert main(["eval", "follow", "--weights", str(w)]) == 2
