@@ -7,7 +7,7 @@ radius, *alignment* with their mean velocity, *cohesion* towards their
 centroid. To these it adds the rule-based follower's urge towards the leader
 (its velocity, plus a capped seek term in proportion to the gap beyond the
 following distance). Turns and speed changes are limited as the learner's
-actions are.
+actions are (with ``paper_actions``, each is rounded to the nearest of them).
 
 What a bird senses is no more than a learner senses: the other birds' places
 and motion (a learner extrapolates them by their velocity) and the leader's;
