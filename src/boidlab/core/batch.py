@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boidlab.core.geometry import heading_vectors
 from boidlab.core.maze import Maze, collide
-from boidlab.core.world import Candidates, FlockState, Role, candidate_moves, integrate, make_state
+from boidlab.core.world import Candidates, FlockState, Role, integrate, make_state, moves_of
 
 
 @dataclass(frozen=True)
@@ -85,15 +85,8 @@ class FlockBatch:
         """The outcome of every action for ``birds`` (M,) of every world: positions
         (B, M, 91, 2), headings and speeds (B, M, 91), as ``candidate_moves`` gives them
         world by world."""
-        (b, n), m = self.shape, birds.shape[0]
-        every = (np.arange(b)[:, None] * n + birds[None, :]).ravel()
-        moves = candidate_moves(self.flat(), every, max_speed)
-        a = moves.headings.shape[-1]
-        return Candidates(
-            moves.positions.reshape(b, m, a, 2),
-            moves.headings.reshape(b, m, a),
-            moves.speeds.reshape(b, m, a),
-        )
+        b = self.headings[:, birds]
+        return moves_of(self.positions[:, birds], b, self.speeds[:, birds], max_speed)
 
     @classmethod
     def stack(cls, states: list[FlockState], leader: int = 0) -> FlockBatch:

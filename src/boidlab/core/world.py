@@ -183,7 +183,8 @@ def integrate(
 class Candidates:
     """Where each deciding bird would be after each of the 91 actions.
 
-    positions: (M, 91, 2); headings: (M, 91) degrees; speeds: (M, 91).
+    positions: (..., M, 91, 2); headings: (..., M, 91) degrees; speeds: (..., M, 91),
+    the leading axes those of the birds asked about (none for one world).
     """
 
     positions: NDArray[np.float64]
@@ -193,15 +194,27 @@ class Candidates:
 
 def candidate_moves(state: FlockState, birds: NDArray[np.intp], max_speed: float) -> Candidates:
     """The outcome of every action for every bird in ``birds`` (M,), in one array op."""
-    positions, headings, speeds = moved(
-        state.positions[birds, None, :],
-        state.headings[birds, None],
-        state.speeds[birds, None],
-        ACTION_TURNS[None, :],
-        ACTION_SPEED_CHANGES[None, :],
+    return moves_of(state.positions[birds], state.headings[birds], state.speeds[birds], max_speed)
+
+
+def moves_of(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    max_speed: float,
+) -> Candidates:
+    """The outcome of every action for birds at ``positions`` (..., 2) with ``headings``
+    and ``speeds`` (...), any leading axes (a batch's (B, M), a view's), in one array op:
+    :func:`candidate_moves` of arrays rather than of a state."""
+    moves = moved(
+        positions[..., None, :],
+        headings[..., None],
+        speeds[..., None],
+        ACTION_TURNS,
+        ACTION_SPEED_CHANGES,
         max_speed,
     )
-    return Candidates(positions, headings, speeds)
+    return Candidates(*moves)
 
 
 def predicted_positions(state: FlockState, how: str) -> NDArray[np.float64]:

@@ -251,6 +251,10 @@ NEAREST = 7
 interact with their six or seven nearest neighbours (Ballerini et al. 2008)."""
 
 
+ROWS = 256
+"""Birds a block of :func:`nearest_indices` ranks at once."""
+
+
 def nearest_indices(
     positions: NDArray[np.float64], birds: NDArray[np.intp], k: int = NEAREST
 ) -> NDArray[np.intp]:
@@ -271,10 +275,6 @@ def nearest_indices(
         d[np.arange(rows.size), rows] = np.inf
         out[start : start + ROWS] = np.argsort(d, axis=1, kind="stable")[:, :k]
     return out
-
-
-ROWS = 256
-"""Birds a block of :func:`nearest_indices` ranks at once."""
 
 
 class Neighbourhood(NamedTuple):

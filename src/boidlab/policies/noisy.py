@@ -35,13 +35,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors, vector_headings
 from boidlab.core.maze import Maze
-from boidlab.core.world import WorldConfig, candidate_moves, moved
+from boidlab.core.world import WorldConfig, candidate_moves, moves_of
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
@@ -299,15 +298,10 @@ def sensed_flock_v4(
         )
         return np.concatenate([v1[..., :3], local[0] if one else local], axis=-1)
     own_positions, own_headings = positions[..., birds, :], headings[..., birds]
-    cand, heading_after, _ = moved(
-        own_positions[..., None, :],
-        own_headings[..., None],
-        speeds[..., birds, None],
-        ACTION_TURNS,
-        ACTION_SPEED_CHANGES,
-        max_speed,
-    )  # the candidates, as candidate_moves makes them
-    local = perceived_neighbourhood(own_positions, own_headings, cand, heading_after, view)
+    cand = moves_of(own_positions, own_headings, speeds[..., birds], max_speed)
+    local = perceived_neighbourhood(
+        own_positions, own_headings, cand.positions, cand.headings, view
+    )
     lead = perceived_leader_turn(own_headings, view, leader)
     return np.concatenate([v1[..., :3], local, lead[..., None]], axis=-1)
 
