@@ -19,6 +19,7 @@ from boidlab.tasks.split import (
     obstacle_course,
     passage,
     split_course,
+    stranded,
     summarize_split,
 )
 from conftest import assert_readable
@@ -74,6 +75,29 @@ def test_merge_time_and_passage():
     x = np.array([[0.0, OX - 3 * R], [0.0, OX - R], [0.0, OX + R + 1]])
     positions = np.stack([x, np.zeros_like(x)], axis=-1)  # (T, 2 birds, 2)
     assert passage(positions, np.array([True, False]), CONFIG.course) == (1, 2)
+    assert stranded(positions, np.array([True, False]), CONFIG.course) == 0
+    assert stranded(positions[:2], np.array([True, False]), CONFIG.course) == 1
+    assert stranded(positions[:2], np.array([False, True]), CONFIG.course) == 1  # leader aside
+
+
+def test_a_run_some_bird_never_passes_has_no_passage_time_and_counts_the_stranded():
+    """Birds held at the obstacle's face for the whole run: the passage never ends
+    (nan, reported as 'never', not the run's remaining length) and both are stranded."""
+    from boidlab.sim.episode import Episode
+
+    t = 30
+    x = np.zeros((t, 3, 2))
+    x[:, 0] = [OX, OY]  # the leader, over the obstacle
+    x[:, 1] = [OX - R - 5.0, OY - 10.0]
+    x[:, 2] = [OX - R - 5.0, OY + 10.0]
+    final = make_state(x[-1], [0.0] * 3, [0.0] * 3, [Role.LEADER, Role.RULES, Role.RULES])
+    names = ("cohesion", "separation", "alignment", "groups", "wall_touches")
+    metrics = {name: np.ones(t) for name in names}
+    episode = Episode(0.0, metrics, final, positions=x)
+    leader = final.roles == Role.LEADER
+    values = summarize_split(CONFIG, episode, leader, obstacle_course(CONFIG.course))
+    assert np.isnan(values["passage_steps"]) and np.isnan(values["merge_time"])
+    assert values["stranded"] == 2.0
 
 
 @pytest.mark.parametrize(

@@ -132,8 +132,14 @@ SPLIT = _table(
     ),
     Metric(
         "passage_steps",
-        "steps from meeting the first obstacle to all birds past it",
+        "steps from meeting the first obstacle to all birds past it (nan: some never are)",
         "steps",
+        "lower",
+    ),
+    Metric(
+        "stranded",
+        "birds still short of the first obstacle's far edge when the run ends",
+        "birds",
         "lower",
     ),
 )

@@ -217,7 +217,10 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "`rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "
-        "until the flock is one group for 10 steps, over the runs that merged.",
+        "until the flock is one group for 10 steps, over the runs that merged; "
+        "`passage_steps` the steps from the first bird near the obstacle to the last one "
+        "past it, over the runs in which every bird got past; `stranded` the birds still "
+        "short of it when the run ends.",
         "",
     ]
     for size, by in results["sizes"].items():

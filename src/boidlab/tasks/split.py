@@ -183,14 +183,26 @@ def merge_time(groups: NDArray[np.float64], clear: int, settle: int) -> float:
     return float("nan")
 
 
+def stranded(
+    positions: NDArray[np.float64], is_leader: NDArray[np.bool_], course: CourseConfig
+) -> int:
+    """Birds (the leader aside) not past the first obstacle's far edge at the last step
+    of ``positions`` (T, N, 2)."""
+    ox, _, r = course.obstacles[0]
+    return int((positions[-1, ~is_leader, 0] <= ox + r).sum())
+
+
 def summarize_split(
     config: SplitConfig, episode: Episode, is_leader: NDArray[np.bool_], maze: Maze
 ) -> dict[str, float]:
     """A run's numbers: flock metrics (means over steps), obstacle touches, the most
-    groups while passing, whether it split, and the time to merge behind the obstacle."""
+    groups while passing, whether it split, the time to merge behind the obstacle, how
+    long the flock took to pass it (nan if some bird never did) and how many birds never
+    did."""
     assert episode.positions is not None
     m = episode.metrics
     enter, clear = passage(episode.positions, is_leader, config.course)
+    passed = clear < episode.positions.shape[0]
     groups = m["groups"]
     during = groups[enter : clear + 1] if clear > enter else groups[enter : enter + 1]
     inside = maze.is_wall(episode.positions[:, ~is_leader])
@@ -205,7 +217,8 @@ def summarize_split(
         "max_groups_passing": float(during.max()) if during.size else 1.0,
         "split": float(during.max() > 1) if during.size else 0.0,
         "merge_time": merged,
-        "passage_steps": float(clear - enter),
+        "passage_steps": float(clear - enter) if passed else float("nan"),
+        "stranded": float(stranded(episode.positions, is_leader, config.course)),
     }
 
 
