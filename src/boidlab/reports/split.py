@@ -21,6 +21,7 @@ from boidlab.tasks.split import (
     evaluate_split,
     make_split_policy,
     split_course,
+    split_training_course,
     summarize_split,
 )
 from boidlab.training.batch import train_flock_seeds
@@ -28,24 +29,37 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "q_flock-v4", "rules")
-LABELS = {"q": "learned", "q_flock-v4": "learned flock-v4", "rules": "rules"}
-LEARNED = ("q", "q_flock-v4")
-"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4)."""
+POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "rules")
+LABELS = {
+    "q": "learned",
+    "q_flock-v4": "learned flock-v4",
+    "q_flock-sight-v4": "learned flock-sight-v4",
+    "rules": "rules",
+}
+LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4")
+"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
+flock-sight-v4 trained behind a leader that goes round the obstacles)."""
 GIF_EVERY = 5
 
 
 def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
-    """Each learned flock's configuration: ``config`` (flock-walls-v1), and flock-v4's
-    recipe with the wall feature (flock-walls-v4) at ``config``'s lengths."""
+    """Each learned flock's configuration: ``config`` (flock-walls-v1); flock-v4's
+    recipe with the wall feature (flock-walls-v4) at ``config``'s lengths; and that
+    recipe seeing its leader by line of sight (flock-sight-v4), trained behind a leader
+    that plans its way round the obstacles."""
     v4 = flock_v4_like(config.flock, features="flock-walls-v4")
-    return {"q": config, "q_flock-v4": replace(config, flock=v4)}
+    sight = flock_v4_like(config.flock, features="flock-sight-v4")
+    return {
+        "q": config,
+        "q_flock-v4": replace(config, flock=v4),
+        "q_flock-sight-v4": replace(config, flock=sight, training_leader="round"),
+    }
 
 
 def _train_share(config: SplitConfig, seeds: list[int]) -> list[FlockTrainResult]:
     """:func:`train_split` for each of ``seeds``, trained as one batch of worlds where
     it can be (:func:`boidlab.training.batch.train_flock_seeds`)."""
-    return train_flock_seeds(config.flock, seeds, course=split_course(config))
+    return train_flock_seeds(config.flock, seeds, course=split_training_course(config))
 
 
 def _eval_job(
@@ -102,7 +116,7 @@ def reproduce_split(
     for (v, share), results in zip(jobs, shares, strict=True):
         for s, result in zip(share, results, strict=True):
             weights[(v, s)] = result.weights_file(configs[v].flock, s)
-            name = "split" if v == "q" else "split_flock-v4"
+            name = "split" if v == "q" else "split_" + v.removeprefix("q_")
             save_weights(out / "weights" / f"{name}_seed{s}.json", weights[(v, s)])
     keys = [(size, p, s) for size in SIZES for p in POLICIES for s in seeds]
     evaluated = run_jobs(
@@ -154,6 +168,8 @@ def reproduce_split(
             "full": full,
             "config": to_dict(config),
             "flock-v4": to_dict(configs["q_flock-v4"].flock),
+            "flock-sight-v4": to_dict(configs["q_flock-sight-v4"].flock),
+            "flock-sight-v4 training_leader": configs["q_flock-sight-v4"].training_leader,
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -213,8 +229,11 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "they sense walls: the learner through `flock-walls-v1` (flock-v1 plus the maze's "
         "wall feature), trained with the flocking curriculum (trio, then crowd) in this "
         "course with a wall penalty; boidlab's flock-v4 learner through `flock-walls-v4` "
-        "(its recipe, the same wall feature and penalty); the Reynolds flock through the "
-        "`rules-walls` urge. "
+        "(its recipe, the same wall feature and penalty); flock-sight-v4, the same seeing "
+        "its leader by line of sight (where the obstacle hides the leader, its two leader "
+        "features follow the nearest clear bearing round it), trained behind a leader that "
+        "plans its way round the obstacle and flown behind the one that flies over it; "
+        "the Reynolds flock through the `rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "
         "until the flock is one group for 10 steps, over the runs that merged; "

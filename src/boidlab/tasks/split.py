@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boidlab.core.config import check_fields, doc, require_positive
+from boidlab.core.config import check_fields, doc, require_choice, require_positive
 from boidlab.core.errors import ConfigError
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role
@@ -43,6 +43,8 @@ from boidlab.tasks.flock import (
 from boidlab.tasks.spec import Option, TaskSpec
 
 Obstacle = tuple[float, float, float]
+TRAINING_LEADERS = ("as-run", "over", "round")
+"""How the leader may cross the course in training (``SplitConfig.training_leader``)."""
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,12 @@ class SplitConfig:
         "its way round them as in the maze, and the flock mostly squeezes past on its side.",
         True,
     )
+    training_leader: str = doc(
+        "How the leader crosses the course while the flock trains: 'as-run' (as "
+        "leader_over_obstacles says), 'over' the obstacles or 'round' them (planned, so "
+        "that flying after the leader is never a way into an obstacle).",
+        "as-run",
+    )
     steps: int = doc("Steps of an evaluation run.", 850)
     settle: int = doc("Steps one group must last to count as merged.", 10)
 
@@ -124,6 +132,7 @@ class SplitConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, "split")
+        require_choice("split", "training_leader", self.training_leader, TRAINING_LEADERS)
         if self.steps < 1:
             raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
         if self.settle < 1:
@@ -141,9 +150,17 @@ def split_course(config: SplitConfig) -> Course:
     return Course(obstacle_course(config.course), config.leader_over_obstacles)
 
 
+def split_training_course(config: SplitConfig) -> Course:
+    """The course's walls and how the leader crosses them while the flock trains
+    (``config.training_leader``)."""
+    over = {"as-run": config.leader_over_obstacles, "over": True, "round": False}
+    return Course(obstacle_course(config.course), over[config.training_leader])
+
+
 def train_split(config: SplitConfig, seed: int, course: Course | None = None) -> FlockTrainResult:
-    """The flocking curriculum (trio, then crowd) flown in the obstacle course."""
-    return train_flock(config.flock, seed, course=course or split_course(config))
+    """The flocking curriculum (trio, then crowd) flown in the obstacle course, the
+    leader crossing it as ``config.training_leader`` says."""
+    return train_flock(config.flock, seed, course=course or split_training_course(config))
 
 
 def evaluate_split(

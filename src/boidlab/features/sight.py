@@ -1,0 +1,218 @@
+"""The leader seen by line of sight: ``flock-sight-v4``, beyond the paper.
+
+Among obstacles a bird of ``flock-walls-v4`` is drawn straight at its leader even
+when an obstacle stands between them: its only sense of the obstacle is the wall
+feature, within the wall radius. Here a bird looks along the line to its leader, up
+to :data:`SIGHT` ahead. When a wall (or an obstacle) blocks that line, the leader is
+hidden and the bird steers by the way round instead: the nearest bearing, turning
+from the leader's in steps of :data:`FAN_STEP` up to :data:`FAN` degrees either
+side, whose line is clear for as far as the bird looks (the side its heading already
+leans to first, at equal turns). Its two leader features then take the way point
+(that far along the clear bearing as the leader is away) for the leader's place and
+the clear bearing for the leader's heading. Where the line is clear, or no bearing
+is, the features are flock-walls-v4's, to the bit.
+
+A line is blocked where it passes within :data:`MARGIN` of a wall, or within half
+the bird's own clearance when it is nearer a wall than that (so that a bird already
+close to a wall can still see along it). Looking is sampled every
+:data:`SIGHT_STEP` along each line, through :meth:`boidlab.core.maze.Maze.wall_distance`:
+local sensing, never the map. Everything is NumPy over any leading axes, so one
+world and a batch of worlds run the same code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boidlab.core.batch import FlockBatch
+from boidlab.core.geometry import (
+    distances,
+    heading_vectors,
+    signed_turn,
+    vector_headings,
+    wrap_degrees,
+)
+from boidlab.core.maze import Maze
+from boidlab.core.world import Candidates, WorldConfig
+from boidlab.features.base import FeatureSet, Snapshot
+from boidlab.features.flock import turn_towards
+from boidlab.features.maze import FLOCK_WALLS_V4, WALL_RADIUS
+
+SIGHT = 160.0
+"""How far along a line a bird looks for walls, world units (twice the course's
+obstacle radius)."""
+
+SIGHT_STEP = 5.0
+"""Spacing of the looks along a line, world units (a quarter of a maze cell)."""
+
+MARGIN = WALL_RADIUS
+"""A line passing nearer a wall than this is blocked, world units."""
+
+FAN = 90.0
+"""The widest turn from the leader's bearing a bird looks along, degrees."""
+
+FAN_STEP = 5.0
+"""The step between the bearings a bird looks along, degrees."""
+
+
+class Way(NamedTuple):
+    """Each bird's way to its leader (leading axes (...)): whether the leader is hidden
+    and a clear bearing was found, that bearing (degrees) and the way point (..., 2)."""
+
+    hidden: NDArray[np.bool_]
+    bearing: NDArray[np.float64]
+    point: NDArray[np.float64]
+
+
+def _blocked(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """(M, K): whether the line from each of ``positions`` (M, 2) along each of its
+    ``bearings`` (M, K) passes within ``margin`` (M,) of a wall in its first ``length``
+    (M,)."""
+    along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)  # (S,)
+    points = (
+        positions[:, None, None, :]
+        + along[:, None] * heading_vectors(bearings)[:, :, None, :]  # (M, K, S, 2)
+    )
+    near = maze.wall_distance(points, MARGIN) < margin[:, None, None]
+    return (near & (along <= length[:, None, None])).any(axis=-1)
+
+
+def way_to_leader(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    leader: NDArray[np.float64],
+    headings: NDArray[np.float64],
+) -> Way:
+    """The :class:`Way` of birds at ``positions`` (..., 2), heading ``headings`` (...),
+    to a leader at ``leader`` (broadcast to positions)."""
+    shape = np.shape(headings)
+    p = np.broadcast_to(positions, (*shape, 2)).reshape(-1, 2)
+    lead = np.broadcast_to(leader, (*shape, 2)).reshape(-1, 2)
+    heading = np.reshape(headings, -1)
+    away = distances(p, lead)
+    bearing = vector_headings(lead - p)
+    length = np.minimum(away, SIGHT)
+    margin = np.minimum(MARGIN, 0.5 * maze.wall_distance(p, MARGIN))
+    hidden = _blocked(maze, p, bearing[:, None], length, margin)[:, 0]
+    way = bearing.copy()
+    h = np.flatnonzero(hidden)
+    if h.size:
+        lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
+        turns = np.arange(FAN_STEP, FAN + FAN_STEP / 2, FAN_STEP)
+        fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
+        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan)  # (H, K)
+        clear = ~_blocked(maze, p[h], tried, length[h], margin[h])
+        seen = clear.any(axis=1)
+        first = np.argmax(clear, axis=1)
+        way[h] = np.where(seen, tried[np.arange(h.size), first], bearing[h])
+        hidden[h] = seen
+    point = p + away[:, None] * heading_vectors(way)
+    return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
+
+
+LEADER_COLUMNS = ("leader_delta", "leader_heading_delta")
+"""The features the way replaces where the leader is hidden."""
+
+
+def by_sight(
+    phi: NDArray[np.float64],
+    names: tuple[str, ...],
+    maze: Maze | None,
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    leader: NDArray[np.float64],
+    candidates: Candidates,
+) -> NDArray[np.float64]:
+    """``phi`` (..., M, 91, F) with its leader features (named in ``names``) taken from
+    each hidden bird's way: the change of distance to the way point and of the angle to
+    the way's bearing under each action. Birds at ``positions`` (..., M, 2) heading
+    ``headings`` (..., M), their leader at ``leader`` (..., 1, 2); ``candidates`` the
+    actions' outcomes (..., M, 91). No maze: ``phi`` unchanged."""
+    if maze is None:
+        return phi
+    way = way_to_leader(maze, positions, leader, headings)
+    if not way.hidden.any():
+        return phi
+    delta, heading = (names.index(n) for n in LEADER_COLUMNS)
+    away = distances(positions, leader)
+    to_way = distances(candidates.positions, way.point[..., None, :]) - away[..., None]
+    turned = turn_towards(headings, candidates.headings, way.bearing, way.hidden)
+    out = phi.copy()
+    hide = way.hidden[..., None]
+    out[..., delta] = np.where(hide, to_way, phi[..., delta])
+    out[..., heading] = np.where(hide, turned, phi[..., heading])
+    return out
+
+
+@dataclass(frozen=True)
+class _Sighted:
+    """A set's features with its leader seen by sight (a class, so it pickles)."""
+
+    base: FeatureSet
+
+    def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+        s = snapshot.state
+        phi = self.base(snapshot, birds)  # its fastest form (the same arithmetic)
+        lead = s.positions[snapshot.leader][None]
+        return by_sight(
+            phi, self.base.feature_names, snapshot.maze, s.positions[birds], s.headings[birds],
+            lead, cand,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _SightedBatch:
+    """The batched form of :class:`_Sighted`: every world at once."""
+
+    base: FeatureSet
+
+    def __call__(
+        self,
+        batch: FlockBatch,
+        predicted: NDArray[np.float64],
+        birds: NDArray[np.intp],
+        world: WorldConfig,
+        maze: Maze | None,
+    ) -> NDArray[np.float64]:
+        assert self.base.batched is not None
+        phi = self.base.batched(batch, predicted, birds, world, maze)
+        if maze is None:
+            return phi
+        cand = batch.candidates(birds, world.max_speed)
+        lead = batch.positions[:, batch.leader][:, None]
+        return by_sight(
+            phi, self.base.feature_names, maze, batch.positions[:, birds],
+            batch.headings[:, birds], lead, cand,
+        )  # fmt: skip
+
+
+def with_sight(base: FeatureSet, name: str, description: str) -> FeatureSet:
+    """``base`` with its leader features taken from the way round where the leader is
+    hidden (:func:`by_sight`), on both its paths."""
+    return FeatureSet(
+        name=name,
+        task=base.task,
+        feature_names=base.feature_names,
+        compute=_Sighted(base),
+        description=description,
+        batched=_SightedBatch(base),
+    )
+
+
+FLOCK_SIGHT_V4 = with_sight(
+    FLOCK_WALLS_V4,
+    "flock-sight-v4",
+    "flock-walls-v4 with its leader seen by line of sight: where a wall or obstacle hides "
+    "the leader, its two leader features follow the nearest clear bearing round it; "
+    "beyond the paper (docs/flock-v3.md)",
+)

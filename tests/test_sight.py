@@ -1,0 +1,118 @@
+"""flock-sight-v4: the leader seen by line of sight, the way round where an obstacle hides it."""
+
+import numpy as np
+import pytest
+
+from boidlab.core.batch import FlockBatch
+from boidlab.core.errors import ConfigError
+from boidlab.core.geometry import signed_turn
+from boidlab.core.maze import Maze
+from boidlab.core.world import Role, WorldConfig, make_state
+from boidlab.features import get_feature_set
+from boidlab.features.base import Snapshot
+from boidlab.features.sight import FAN, SIGHT, _blocked, way_to_leader
+from boidlab.tasks.split import SplitConfig, obstacle_course, split_training_course
+
+CONFIG = SplitConfig()
+OX, OY, R = CONFIG.course.obstacles[0]
+MAZE = obstacle_course(CONFIG.course)
+WORLD = WorldConfig()
+SIGHTED = get_feature_set("flock-sight-v4")
+WALLS = get_feature_set("flock-walls-v4")
+DELTA, HEADING = (WALLS.feature_names.index(n) for n in ("leader_delta", "leader_heading_delta"))
+
+
+def _snapshot(positions, headings, maze=MAZE):
+    n = len(positions)
+    state = make_state(positions, headings, [2.0] * n, [Role.LEADER] + [Role.RULES] * (n - 1))
+    return Snapshot.of(state, WORLD, maze)
+
+
+def test_a_bird_behind_the_obstacle_takes_the_way_round_on_the_side_it_leans_to():
+    birds = np.array([[OX - R - 40.0, OY], [OX - R - 40.0, OY]])
+    leader = np.array([OX + R + 100.0, OY])
+    way = way_to_leader(MAZE, birds, leader, np.array([100.0, 80.0]))  # east, and either side
+    assert way.hidden.all()
+    turn = signed_turn(90.0, way.bearing)  # from the leader's bearing (east)
+    assert 0 < turn[0] <= FAN and -FAN <= turn[1] < 0  # each on the side it leans to
+    assert turn[0] == pytest.approx(-turn[1])  # the course is symmetric
+    away = np.hypot(*(leader - birds[0]))
+    assert np.allclose(np.hypot(*(way.point - birds).T), away)  # as far as the leader
+    length = np.full(2, min(away, SIGHT))
+    clear = _blocked(MAZE, birds, way.bearing[:, None], length, np.full(2, 15.0))
+    assert not clear.any()  # the way's own line passes the obstacle
+    nearer = _blocked(MAZE, birds, way.bearing[:, None] - np.sign(turn)[:, None] * 5.0,
+                      length, np.full(2, 15.0))  # fmt: skip
+    assert nearer.all()  # and it is the least turn that does
+
+
+def test_in_the_open_and_with_no_way_seen_the_features_are_flock_walls_v4s_to_the_bit():
+    rng = np.random.default_rng(3)
+    n = 24
+    positions = np.c_[rng.uniform(300, 700, n), rng.uniform(300, 500, n)]  # left of it
+    positions[0] = [500.0, 400.0]  # the leader among them: in sight of every bird
+    snap = _snapshot(positions, rng.uniform(-180, 180, n))
+    birds = np.arange(1, n)
+    assert not way_to_leader(
+        MAZE, positions[birds], positions[0], snap.state.headings[birds]
+    ).hidden.any()
+    assert np.array_equal(SIGHTED(snap, birds), WALLS(snap, birds))
+    # a bird boxed in, walls on every side ahead of it: no clear bearing, no way
+    walls = np.ones((5, 5), dtype=bool)
+    walls[2, 1:3] = True
+    walls[2, 1] = False
+    boxed = Maze(walls, (2, 1), (2, 1), 20.0)
+    snap = _snapshot(np.array([[90.0, 50.0], [30.0, 50.0]]), np.array([90.0, 90.0]), boxed)
+    assert not way_to_leader(boxed, snap.state.positions[1:], snap.state.positions[0],
+                             snap.state.headings[1:]).hidden.any()  # fmt: skip
+    assert np.array_equal(SIGHTED(snap, np.array([1])), WALLS(snap, np.array([1])))
+
+
+def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes():
+    positions = np.array([[OX + R + 100.0, OY], [OX - R - 40.0, OY + 5.0], [OX - R - 90, OY]])
+    snap = _snapshot(positions, np.array([90.0, 110.0, 90.0]))
+    birds = np.array([1])
+    seen, walls = SIGHTED(snap, birds), WALLS(snap, birds)
+    others = [k for k in range(WALLS.n_features) if k not in (DELTA, HEADING)]
+    assert np.array_equal(seen[..., others], walls[..., others])
+    assert not np.array_equal(seen[..., DELTA], walls[..., DELTA])
+    way = way_to_leader(MAZE, positions[1], positions[0], np.float64(110.0))
+    # the action that gains most on the way point turns towards the way's bearing
+    best = int(np.argmin(seen[0, :, DELTA]))
+    assert seen[0, best, DELTA] < 0 and seen[0, best, HEADING] <= 0
+    assert way.hidden and 0 < float(signed_turn(90.0, way.bearing)) <= FAN
+
+
+def test_the_batched_form_is_each_worlds_own():
+    rng = np.random.default_rng(5)
+    n = 20
+    states, snaps = [], []
+    for w in range(3):
+        positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
+        positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0 + 10 * w]], positions)
+        positions[0] = [OX + R + 150.0, OY]
+        snap = _snapshot(positions, rng.uniform(-180, 180, n))
+        states.append(snap.state)
+        snaps.append(snap)
+    birds = np.arange(1, n)
+    batch = FlockBatch.stack(states)
+    predicted = np.stack([s.predicted for s in snaps])
+    phi = SIGHTED.batched(batch, predicted, birds, WORLD, MAZE)
+    hidden = 0
+    for w, snap in enumerate(snaps):
+        assert np.array_equal(phi[w], SIGHTED(snap, birds))
+        hidden += way_to_leader(MAZE, snap.state.positions[birds], snap.state.positions[0],
+                                snap.state.headings[birds]).hidden.sum()  # fmt: skip
+    assert hidden > 5  # the test looks at hidden birds, not only seen ones
+
+
+def test_the_training_leader_can_go_round_and_a_bad_choice_is_refused():
+    assert split_training_course(CONFIG).leader_over_walls  # as the runs: over
+    assert not split_training_course(SplitConfig(training_leader="round")).leader_over_walls
+    assert split_training_course(
+        SplitConfig(leader_over_obstacles=False, training_leader="over")
+    ).leader_over_walls
+    with pytest.raises(
+        ConfigError, match=r"split\.training_leader must be one of as-run, over, round"
+    ):
+        SplitConfig(training_leader="under")
