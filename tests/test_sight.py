@@ -116,3 +116,16 @@ def test_the_training_leader_can_go_round_and_a_bad_choice_is_refused():
         ConfigError, match=r"split\.training_leader must be one of as-run, over, round"
     ):
         SplitConfig(training_leader="under")
+
+
+def test_train_split_takes_boidlabs_learners_with_their_recipes():
+    from boidlab.tasks.split import SPEC, with_learner
+
+    sight = SPEC.base_config("flock-sight-v4")
+    walls = SPEC.base_config("flock-walls-v4")
+    assert sight.flock.features == "flock-sight-v4" and sight.training_leader == "round"
+    assert walls.flock.features == "flock-walls-v4" and walls.training_leader == "as-run"
+    assert sight.flock.crowd_size == walls.flock.crowd_size == 32  # flock-v4's recipe
+    assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
+    with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
+        with_learner(CONFIG, "flock-v4")

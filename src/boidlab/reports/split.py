@@ -13,7 +13,7 @@ from boidlab.core.config import to_dict
 from boidlab.io.weights import WeightsFile, save_weights
 from boidlab.metrics import catalog
 from boidlab.metrics.stats import format_summary, summarize, verdict
-from boidlab.tasks.flock import FlockTrainResult, flock_v4_like
+from boidlab.tasks.flock import FlockTrainResult
 from boidlab.tasks.split import (
     HIGHER_IS_BETTER,
     SPLIT_METRICS,
@@ -23,6 +23,7 @@ from boidlab.tasks.split import (
     split_course,
     split_training_course,
     summarize_split,
+    with_learner,
 )
 from boidlab.training.batch import train_flock_seeds
 from boidlab.training.parallel import run_jobs, seed_shares
@@ -43,16 +44,12 @@ GIF_EVERY = 5
 
 
 def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
-    """Each learned flock's configuration: ``config`` (flock-walls-v1); flock-v4's
-    recipe with the wall feature (flock-walls-v4) at ``config``'s lengths; and that
-    recipe seeing its leader by line of sight (flock-sight-v4), trained behind a leader
-    that plans its way round the obstacles."""
-    v4 = flock_v4_like(config.flock, features="flock-walls-v4")
-    sight = flock_v4_like(config.flock, features="flock-sight-v4")
+    """Each learned flock's configuration: ``config`` (flock-walls-v1), and boidlab's
+    learners at its lengths (:func:`boidlab.tasks.split.with_learner`)."""
     return {
         "q": config,
-        "q_flock-v4": replace(config, flock=v4),
-        "q_flock-sight-v4": replace(config, flock=sight, training_leader="round"),
+        "q_flock-v4": with_learner(config, "flock-walls-v4"),
+        "q_flock-sight-v4": with_learner(config, "flock-sight-v4"),
     }
 
 

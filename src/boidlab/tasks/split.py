@@ -14,7 +14,8 @@ sense obstacles as they sense walls: the learner through ``flock-walls-v1``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ from boidlab.tasks.flock import (
     check_size,
     evaluate_flock,
     flock_setup,
+    flock_v4_like,
     train_flock,
 )
 from boidlab.tasks.spec import Option, TaskSpec
@@ -137,6 +139,21 @@ class SplitConfig:
             raise ConfigError(f"split.steps must be a whole number of at least 1, got {self.steps}")
         if self.settle < 1:
             raise ConfigError(f"split.settle must be a whole number >= 1, got {self.settle}")
+
+
+BOIDLAB_LEARNERS = ("flock-walls-v4", "flock-sight-v4")
+"""boidlab's own learners among obstacles (docs/flock-v3.md)."""
+
+
+def with_learner(config: SplitConfig, features: str) -> SplitConfig:
+    """``config`` with boidlab's learner ``features`` (one of :data:`BOIDLAB_LEARNERS`):
+    flock-v4's recipe at ``config``'s lengths; flock-sight-v4 trains behind a leader that
+    plans its way round the obstacles (``training_leader = "round"``)."""
+    require_choice("split", "learner", features, BOIDLAB_LEARNERS)
+    flock = flock_v4_like(config.flock, features=features)
+    if features == "flock-sight-v4":
+        return replace(config, flock=flock, training_leader="round")
+    return replace(config, flock=flock)
 
 
 def make_split_policy(name: str, config: SplitConfig, weights: Any = None) -> Policy:
@@ -295,6 +312,7 @@ SPEC = TaskSpec(
     weights=_weights_run,
     weights_task="flock",
     section="flock",
+    recipes={name: partial(with_learner, SplitConfig(), name) for name in BOIDLAB_LEARNERS},
 )
 """The obstacle course (the paper's future work), as the CLI, the sweeps, the viewer and
 the API see it: trained with the flocking curriculum among the obstacles."""
