@@ -58,6 +58,10 @@ FAN = 90.0
 FAN_STEP = 5.0
 """The step between the bearings a bird looks along, degrees."""
 
+FAN_CHUNK = 12
+"""Bearings looked along at once (6 turns either side); the next only for birds that
+saw no clear one in these."""
+
 
 class Way(NamedTuple):
     """Each bird's way to its leader (leading axes (...)): whether the leader is hidden
@@ -106,16 +110,19 @@ def way_to_leader(
     hidden = _blocked(maze, p, bearing[:, None], length, margin)[:, 0]
     way = bearing.copy()
     h = np.flatnonzero(hidden)
-    if h.size:
-        lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
-        turns = np.arange(FAN_STEP, FAN + FAN_STEP / 2, FAN_STEP)
-        fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
-        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan)  # (H, K)
+    hidden[h] = False  # until a clear bearing is seen
+    lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
+    turns = np.arange(FAN_STEP, FAN + FAN_STEP / 2, FAN_STEP)
+    fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
+    for start in range(0, fan.size, FAN_CHUNK):  # the nearest turns first; most stop there
+        if not h.size:
+            break
+        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan[start : start + FAN_CHUNK])
         clear = ~_blocked(maze, p[h], tried, length[h], margin[h])
         seen = clear.any(axis=1)
-        first = np.argmax(clear, axis=1)
-        way[h] = np.where(seen, tried[np.arange(h.size), first], bearing[h])
-        hidden[h] = seen
+        way[h[seen]] = tried[seen, np.argmax(clear[seen], axis=1)]
+        hidden[h[seen]] = True
+        h, lean = h[~seen], lean[~seen]
     point = p + away[:, None] * heading_vectors(way)
     return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
 
