@@ -134,22 +134,17 @@ LEADER_COLUMNS = ("leader_delta", "leader_heading_delta")
 def by_sight(
     phi: NDArray[np.float64],
     names: tuple[str, ...],
-    maze: Maze | None,
+    way: Way,
     positions: NDArray[np.float64],
     headings: NDArray[np.float64],
     leader: NDArray[np.float64],
     candidates: Candidates,
 ) -> NDArray[np.float64]:
     """``phi`` (..., M, 91, F) with its leader features (named in ``names``) taken from
-    each hidden bird's way: the change of distance to the way point and of the angle to
-    the way's bearing under each action. Birds at ``positions`` (..., M, 2) heading
+    each hidden bird's ``way``: the change of distance to the way point and of the angle
+    to the way's bearing under each action. Birds at ``positions`` (..., M, 2) heading
     ``headings`` (..., M), their leader at ``leader`` (..., 1, 2); ``candidates`` the
-    actions' outcomes (..., M, 91). No maze: ``phi`` unchanged."""
-    if maze is None:
-        return phi
-    way = way_to_leader(maze, positions, leader, headings)
-    if not way.hidden.any():
-        return phi
+    actions' outcomes (..., M, 91)."""
     delta, heading = (names.index(n) for n in LEADER_COLUMNS)
     away = distances(positions, leader)
     to_way = distances(candidates.positions, way.point[..., None, :]) - away[..., None]
@@ -168,13 +163,16 @@ class _Sighted:
     base: FeatureSet
 
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-        s = snapshot.state
         phi = self.base(snapshot, birds)  # its fastest form (the same arithmetic)
+        if snapshot.maze is None:
+            return phi
+        s = snapshot.state
+        at, facing = s.positions[birds], s.headings[birds]
         lead = s.positions[snapshot.leader][None]
-        return by_sight(
-            phi, self.base.feature_names, snapshot.maze, s.positions[birds], s.headings[birds],
-            lead, cand,
-        )  # fmt: skip
+        way = way_to_leader(snapshot.maze, at, lead, facing)
+        if not way.hidden.any():
+            return phi
+        return by_sight(phi, self.base.feature_names, way, at, facing, lead, cand)
 
 
 @dataclass(frozen=True)
@@ -195,12 +193,13 @@ class _SightedBatch:
         phi = self.base.batched(batch, predicted, birds, world, maze)
         if maze is None:
             return phi
-        cand = batch.candidates(birds, world.max_speed)
+        at, facing = batch.positions[:, birds], batch.headings[:, birds]
         lead = batch.positions[:, batch.leader][:, None]
-        return by_sight(
-            phi, self.base.feature_names, maze, batch.positions[:, birds],
-            batch.headings[:, birds], lead, cand,
-        )  # fmt: skip
+        way = way_to_leader(maze, at, lead, facing)
+        if not way.hidden.any():
+            return phi
+        cand = batch.candidates(birds, world.max_speed)  # only where some bird needs them
+        return by_sight(phi, self.base.feature_names, way, at, facing, lead, cand)
 
 
 def with_sight(base: FeatureSet, name: str, description: str) -> FeatureSet:
