@@ -8,7 +8,11 @@ and merges again behind it, or squeezes past on the leader's side. Birds
 sense obstacles as they sense walls: the learner through ``flock-walls-v1``
 (flock-v1 plus maze-v1's wall feature), the Reynolds flock through the
 ``rules-walls`` urge. The learner is trained with the flocking curriculum
-(trio, then crowd stage) in the course itself.
+(trio, then crowd stage) in the course itself. boidlab's own learners among
+obstacles (:func:`with_learner`) are flock-v4's recipe with the wall feature
+(``flock-walls-v4``), and the same seeing its leader by line of sight
+(``flock-sight-v4``, :mod:`boidlab.features.sight`), which trains behind a leader
+that goes round the obstacles.
 """
 
 from __future__ import annotations
