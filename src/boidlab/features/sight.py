@@ -52,6 +52,10 @@ SIGHT_STEP = 5.0
 MARGIN = WALL_RADIUS
 """A line passing nearer a wall than this is blocked, world units."""
 
+CLEARANCE_SHARE = 0.5
+"""Nearer a wall than :data:`MARGIN`, a line is blocked where it passes within this share
+of the bird's own clearance."""
+
 FAN = 90.0
 """The widest turn from the leader's bearing a bird looks along, degrees."""
 
@@ -106,7 +110,7 @@ def way_to_leader(
     away = distances(p, lead)
     bearing = vector_headings(lead - p)
     length = np.minimum(away, SIGHT)
-    margin = np.minimum(MARGIN, 0.5 * maze.wall_distance(p, MARGIN))
+    margin = np.minimum(MARGIN, CLEARANCE_SHARE * maze.wall_distance(p, MARGIN))
     hidden = _blocked(maze, p, bearing[:, None], length, margin)[:, 0]
     way = bearing.copy()
     h = np.flatnonzero(hidden)
