@@ -44,6 +44,15 @@ def test_a_world_steps_as_the_evaluation_run_flies():
     np.testing.assert_array_equal(world.positions, alone.start.positions)
 
 
+def test_a_world_under_noise_steps_as_its_run_flies_and_differs_from_the_clean_one():
+    world = boidlab.make("flock", "rules", size=6, seed=2, noise="dropout:0.5")
+    world.step(30)
+    episode = world.run(30)
+    np.testing.assert_array_equal(world.positions, episode.positions[-1])
+    clean = boidlab.make("flock", "rules", size=6, seed=2).run(30)
+    assert not np.array_equal(episode.positions, clean.positions)
+
+
 def test_trained_weights_fly_and_save(tmp_path):
     trained = boidlab.train("follow", episodes=2, steps=40, seed=1)
     path = trained.save(tmp_path / "w.json")

@@ -171,6 +171,16 @@ def bad(capsys, *argv):
             ["eval", "follow", "--policy", "rules", "--set", "reward.crash_penalty=3"],
             "has no field 'crash_penalty'",
         ),
+        (
+            ["eval", "flock", "--policy", "rules", "--noise", "sonar:1"],
+            "noise must be none or KIND:STRENGTH with KIND one of gaussian, dropout, delay, fov",
+        ),
+        (["train", "flock", "--noise", "gaussian"], "noise must be none or KIND:STRENGTH"),
+        (["eval", "flock", "--policy", "rules", "--noise", "fov:400"], "blind angle"),
+        (
+            ["eval", "flock", "--policy", "random", "--noise", "delay:2"],
+            "noisy sensing works with q and rules, not random",
+        ),
         (["reproduce", "nest"], "unknown experiment 'nest'"),
         (["reproduce", "--seeds", "0"], "--seeds must be a whole number from 1 to 1,000, got 0"),
         (["eval", "follow", "--policy", "nonsense", "--bogus"], "unrecognized arguments: --bogus"),

@@ -16,13 +16,22 @@ from boidlab.policies.noisy import (
     NoiseConfig,
     NoisyPolicy,
     Sensor,
+    parse_noise,
     perceived_flock_v1,
     perceived_flock_v1_reference,
     perceived_rules,
 )
 from boidlab.reports import noise as noise_reproduce
 from boidlab.sim.seeding import Purpose, episode_streams
-from boidlab.tasks.flock import FlockConfig, start_flock, train_flock
+from boidlab.tasks.flock import SPEC as FLOCK
+from boidlab.tasks.flock import (
+    FlockConfig,
+    evaluate_seeds,
+    flock_v4_config,
+    start_flock,
+    train_flock,
+)
+from boidlab.training.batch import train_noisy_seeds
 from conftest import assert_readable
 
 CONFIG = FlockConfig()
@@ -252,3 +261,68 @@ def test_the_compiled_perceived_features_are_the_reference_bit_for_bit(kind, str
     assert (phi[..., 0] > 0).any()  # some candidates come too close
     ref = perceived_flock_v1_reference(snap, birds, view)
     np.testing.assert_allclose(phi, ref, rtol=0, atol=1e-12)  # on this machine: the same bits
+
+
+SMALL_V4 = flock_v4_config(
+    episodes=2, steps=50, crowd_episodes=1, follow=replace(CONFIG.follow, episodes=2)
+)
+
+
+def test_training_under_a_noise_option_is_the_noise_reports_training():
+    options = FLOCK.options_for({"noise": "delay:3"}, train=True)
+    assert FLOCK.train is not None
+    trained = FLOCK.train(SMALL_V4, 2, options, None, None)
+    (report,) = train_noisy_seeds(SMALL_V4, NoiseConfig("delay", 3.0), [2])
+    assert np.array_equal(trained.policy.weights_, report.policy.weights_)
+    clean = FLOCK.train(SMALL_V4, 2, FLOCK.options_for(train=True), None, None)
+    assert not np.array_equal(trained.policy.weights_, clean.policy.weights_)
+    weights = FLOCK.weights(trained, SMALL_V4, 2, options)
+    assert weights.config["noise"] == {"kind": "delay", "strength": 3.0}
+    assert "noise" not in FLOCK.weights(clean, SMALL_V4, 2, FLOCK.options_for(train=True)).config
+
+
+@pytest.mark.parametrize("noise", ["gaussian:0.25", "fov:180"])
+def test_a_run_under_a_noise_option_flies_as_the_noise_report_flies_it(noise):
+    trained = train_flock(SMALL_V4, 1)
+    policy = LinearQPolicy(trained.policy.feature_set, trained.policy.weights_)
+    kind, strength = noise.split(":")
+    run = FLOCK.run(SMALL_V4, policy, 3, 60, {"size": 12, "noise": noise})
+    noisy = NoisyPolicy(policy, NoiseConfig(kind, float(strength)), 3)
+    report, _ = evaluate_seeds(SMALL_V4, [noisy], 12, [3], 60)
+    clean = FLOCK.run(SMALL_V4, policy, 3, 60, {"size": 12})
+    for name in ("cohesion", "separation", "polarization"):
+        assert np.array_equal(run.metrics[name], report[name][0])
+    assert not np.array_equal(run.metrics["cohesion"], clean.metrics["cohesion"])
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("", None),
+        (" gaussian:0.1 ", NoiseConfig("gaussian", 0.1)),
+        ("fov:90", NoiseConfig("fov", 90.0)),
+    ],
+)
+def test_a_noise_model_is_written_kind_colon_strength(text, expected):
+    assert parse_noise(text) == expected
+
+
+@pytest.mark.parametrize("text", ["gaussian", "sonar:1", "delay:soon", ":2"])
+def test_a_noise_model_that_is_not_kind_colon_strength_is_refused(text):
+    with pytest.raises(ConfigError, match="noise must be none or KIND:STRENGTH"):
+        parse_noise(text)
+
+
+def test_the_viewer_senses_through_the_noise_option_and_its_epsilon_reaches_the_learner():
+    from boidlab.apps.live import LiveSpec, make_simulation, set_epsilon
+
+    trained = train_flock(SMALL_V4, 0)
+    weights = FLOCK.weights(trained, SMALL_V4, 0, FLOCK.options_for(train=True))
+    spec = LiveSpec("flock", SMALL_V4, "q", weights, options={"size": 8, "noise": "delay:2"})
+    sim = make_simulation(spec, 0)
+    (team,) = sim.setup.teams
+    assert isinstance(team.policy, NoisyPolicy) and team.policy.noise == NoiseConfig("delay", 2.0)
+    set_epsilon(sim, 0.3)
+    assert team.policy.base.epsilon == 0.3
+    plain = make_simulation(LiveSpec("flock", SMALL_V4, "q", weights, options={"size": 8}), 0)
+    assert isinstance(plain.setup.teams[0].policy, LinearQPolicy)

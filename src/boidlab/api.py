@@ -103,7 +103,8 @@ class World:
             self.seed = int(seed)
         (streams,) = episode_streams(self.seed, Purpose.EVAL, 1)
         options = {**self.options, "weights": self.weights}
-        self.sim = Simulation(self.spec.setup(self.config, self._policy(), streams, options))
+        policy = self.spec.sensed(self._policy(), self.seed, options)
+        self.sim = Simulation(self.spec.setup(self.config, policy, streams, options))
         return self
 
     def step(self, n: int = 1) -> dict[str, float]:
@@ -164,7 +165,8 @@ def make(
     **options: Any,
 ) -> World:
     """A world of ``task`` flown by ``policy``; ``options``: the task's run options
-    (a flock's ``size``, the ``maze``: a shipped one's name, a file or a Maze).
+    (a flock's ``size`` and ``noise``, the ``maze``: a shipped one's name, a file or a
+    Maze).
 
     ``q`` flies ``weights`` (a weights file or its path; default the weights that ship
     with boidlab, trained with the default settings); ``config``: the task's

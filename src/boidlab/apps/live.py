@@ -9,6 +9,7 @@ import numpy as np
 
 from boidlab.io.weights import WeightsFile
 from boidlab.policies import LinearQPolicy
+from boidlab.policies.noisy import NoisyPolicy
 from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.registry import get_task
@@ -41,14 +42,16 @@ def make_simulation(spec: LiveSpec, seed: int) -> Simulation:
     (streams,) = episode_streams(seed, Purpose.EVAL, 1)
     policy = task.make_policy(spec.policy, spec.config, weights=spec.weights, epsilon=spec.epsilon)
     options = task.options_for({**spec.options, "weights": spec.weights})
-    return Simulation(task.setup(spec.config, policy, streams, options))
+    sensing = task.sensed(policy, seed, options)
+    return Simulation(task.setup(spec.config, sensing, streams, options))
 
 
 def set_epsilon(sim: Simulation, epsilon: float) -> None:
     """Change the exploration rate of every learned policy in ``sim``."""
     for team in sim.setup.teams:
-        if isinstance(team.policy, LinearQPolicy):
-            team.policy.epsilon = epsilon
+        policy = team.policy.base if isinstance(team.policy, NoisyPolicy) else team.policy
+        if isinstance(policy, LinearQPolicy):
+            policy.epsilon = epsilon
 
 
 def waypoints(sim: Simulation) -> np.ndarray | None:

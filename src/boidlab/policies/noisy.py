@@ -76,6 +76,29 @@ class NoiseConfig:
             raise ConfigError(f"noise.strength of fov is a blind angle of 0 to 360, got {s!r}")
 
 
+NOISE_FORMAT = "KIND:STRENGTH"
+"""How a noise model is written on the command line and in a sweep, e.g. gaussian:0.25."""
+
+
+def parse_noise(text: str) -> NoiseConfig | None:
+    """The noise model written ``text`` (:data:`NOISE_FORMAT`), or None for 'none' or ''
+    (exact sensing); a ConfigError in one sentence where it is neither."""
+    text = str(text).strip()
+    if text in ("", "none"):
+        return None
+    kind, sep, strength = text.partition(":")
+    try:
+        value = float(strength)
+    except ValueError:
+        value = float("nan")
+    if not sep or kind not in NOISE_KINDS or value != value:
+        raise ConfigError(
+            f"noise must be none or {NOISE_FORMAT} with KIND one of {', '.join(NOISE_KINDS)} "
+            f"and STRENGTH a number (e.g. gaussian:0.25), got {text!r}"
+        )
+    return NoiseConfig(kind, value)
+
+
 @dataclass
 class View:
     """What M observers sense of N birds: positions now and one step on (M, N, 2),

@@ -23,6 +23,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_positive, require_probability
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
+from boidlab.features import get_feature_set
 from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot
 from boidlab.policies.base import BatchTeam, Controls, Policy
 
@@ -233,6 +234,13 @@ class LinearQPolicy(FeatureLearner):
         self.n_updates_ = int(n_updates)
         self._kept: NDArray[np.float64] | None = None  # scratch of the compiled kernel
         self.reset_td_stats()
+
+    @classmethod
+    def fresh(cls, features: str, q: QConfig) -> LinearQPolicy:
+        """A learner that has learned nothing yet: zero weights over the feature set
+        called ``features``, learning with the settings ``q`` and exploring at their
+        epsilon (what training starts from)."""
+        return cls(get_feature_set(features), epsilon=q.epsilon, config=q, learning=True)
 
     def q_from_features(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
         return phi @ self.weights_

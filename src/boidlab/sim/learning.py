@@ -9,7 +9,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boidlab.core.errors import TrainingDiverged
-from boidlab.features import get_feature_set
 from boidlab.policies import LinearQPolicy, QConfig
 from boidlab.sim.episode import Episode
 from boidlab.sim.seeding import Purpose, Streams, episode_streams
@@ -64,11 +63,7 @@ def q_learn(
     learning, and per episode the learner's total reward (its team,
     ``learner_team``, alone) and mean |TD error|.
     """
-    policy = learner
-    if policy is None:
-        policy = LinearQPolicy(
-            get_feature_set(features), epsilon=q.epsilon, config=q, learning=True
-        )
+    policy = learner if learner is not None else LinearQPolicy.fresh(features, q)
     rewards = np.empty(episodes)
     td = np.empty(episodes)
     for e, streams in enumerate(episode_streams(seed, Purpose.TRAIN, episodes)):

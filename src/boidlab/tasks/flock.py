@@ -46,6 +46,7 @@ from boidlab.policies import (
     QConfig,
 )
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
+from boidlab.policies.noisy import NoisyPolicy, parse_noise
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
 from boidlab.sim.episode import Episode, Setup, TaskBase, Team
@@ -724,8 +725,20 @@ def trio_follower(config: FlockConfig, options: Any) -> Policy | None:
 def _weights_run(
     result: FlockTrainResult, config: FlockConfig, seed: int, options: Any
 ) -> WeightsFile:
-    """A trained result's weights file, recording the configuration it trained with."""
-    return result.weights_file(for_size(config, options.get("size", 0)), seed)
+    """A trained result's weights file, recording the configuration it trained with (and
+    the noise model it sensed through, if any)."""
+    weights = result.weights_file(for_size(config, options.get("size", 0)), seed)
+    noise = parse_noise(options.get("noise", "none"))
+    if noise is None:
+        return weights
+    return replace(weights, config={**weights.config, "noise": to_dict(noise)})
+
+
+def _sensing(policy: Policy, seed: int, options: Any) -> Policy:
+    """The flock's policy behind the run's noise model (``noise``), seeded as the noise
+    report seeds each run's: by the run's seed."""
+    noise = parse_noise(options.get("noise", "none"))
+    return policy if noise is None else NoisyPolicy(policy, noise, seed)
 
 
 def _check_size_option(size: Any) -> None:
@@ -795,6 +808,10 @@ def _train_run(
 ) -> FlockTrainResult:
     config = for_size(config, options.get("size", 0))
     follower = _follower_file(options.get("follower_weights", ""))
+    noise = parse_noise(options.get("noise", "none"))
+    if noise is not None:  # the learner senses through it, the trio's follower does not
+        base = learner if learner is not None else LinearQPolicy.fresh(config.features, config.q)
+        learner = NoisyPolicy(base, noise, seed)
     if progress is None and learner is None and follower is None:
         return train_flock(config, seed)  # shared inside a reproduction
     return train_flock(config, seed, follower=follower, progress=progress, learner=learner)
@@ -809,7 +826,9 @@ def _flock_rules(config: FlockConfig) -> Policy:
 
 
 def _title(options: Any) -> str:
-    return f"flock of {options['size']}"
+    noise = options.get("noise", "none")
+    sensing = "" if parse_noise(noise) is None else f", sensing through {noise}"
+    return f"flock of {options['size']}{sensing}"
 
 
 SPEC = TaskSpec(
@@ -847,8 +866,21 @@ SPEC = TaskSpec(
             check=_follower_file,
             sweep=False,
         ),
+        Option(
+            "noise",
+            str,
+            "the flock (learned or rules) senses through this noise model, KIND:STRENGTH "
+            "(gaussian, dropout, delay or fov, e.g. gaussian:0.25; default none)",
+            "none",
+            train_default="none",
+            check=parse_noise,
+            train_help="the learner learns sensing through this noise model, KIND:STRENGTH "
+            "(gaussian, dropout, delay or fov, e.g. gaussian:0.25; default none): flock-v1, "
+            "flock-v3 or flock-v4",
+        ),
     ),
     adapt=trained_too_close,
+    sensing=_sensing,
     recipes={"flock-v3": flock_v3_config, "flock-v4": flock_v4_config},
     weights=_weights_run,
 )

@@ -84,6 +84,9 @@ class TaskSpec:
       ``title(options)``: a run's name in a table's header.
     - ``eval_steps`` and ``sweep_steps``: the default length of an evaluation and of a
       sweep trial; ``default_metric``: what a sweep plots by default.
+    - ``sensing(policy, seed, options)``: the policy as it senses the world in a run of
+      ``seed`` (behind a noise model its options name), or None where a task's birds
+      always sense exactly (:meth:`sensed`).
     """
 
     name: str
@@ -109,6 +112,7 @@ class TaskSpec:
     section: str = ""
     track: Callable[[Any, Options], dict[str, Any]] | None = None
     recipes: Mapping[str, Callable[[], Any]] = field(default_factory=dict)
+    sensing: Callable[[Policy, int, Options], Policy] | None = None
 
     def base_config(self, features: str | None = None) -> Any:
         """The configuration a run starts from: the defaults, or where the learner of
@@ -182,6 +186,11 @@ class TaskSpec:
         out.update({k: v for k, v in given.items() if k in extra})
         return out
 
+    def sensed(self, policy: Policy, seed: int, options: Options) -> Policy:
+        """``policy`` as it senses the world in a run of ``seed`` with these (checked)
+        ``options``: behind the noise model they name, where the task has ``sensing``."""
+        return policy if self.sensing is None else self.sensing(policy, seed, options)
+
     def run(
         self,
         config: Any,
@@ -194,7 +203,8 @@ class TaskSpec:
     ) -> Episode:
         """One evaluation run of ``policy``: the seed fixes its start and leader."""
         (streams,) = episode_streams(seed, Purpose.EVAL, 1)
-        setup = self.setup(config, policy, streams, self.options_for(options))
+        chosen = self.options_for(options)
+        setup = self.setup(config, self.sensed(policy, seed, chosen), streams, chosen)
         return run_episode(
             setup, steps or self.eval_steps, record=record or self.records, metrics=True
         )

@@ -210,10 +210,7 @@ def _noisy_learner(config: FlockConfig, noise: NoiseConfig, seed: int) -> NoisyP
 
 def _learner(config: FlockConfig | FollowConfig | MazeConfig) -> LinearQPolicy:
     """A fresh linear learner on ``config``'s features, as q_learn makes one."""
-    q = config.q
-    return LinearQPolicy(
-        get_feature_set(config.features), epsilon=q.epsilon, config=q, learning=True
-    )
+    return LinearQPolicy.fresh(config.features, config.q)
 
 
 def _train_batch(
