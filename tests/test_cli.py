@@ -176,6 +176,10 @@ def bad(capsys, *argv):
             "noise must be none or KIND:STRENGTH with KIND one of gaussian, dropout, delay, fov",
         ),
         (["train", "flock", "--noise", "gaussian"], "noise must be none or KIND:STRENGTH"),
+        (
+            ["train", "flock", "--features", "flock-v2", "--noise", "delay:2", "--steps", "5"],
+            "noisy sensing computes flock-v1 or flock-v3 or flock-v4 features, not flock-v2",
+        ),
         (["eval", "flock", "--policy", "rules", "--noise", "fov:400"], "blind angle"),
         (
             ["eval", "flock", "--policy", "random", "--noise", "delay:2"],

@@ -307,7 +307,7 @@ def test_a_noise_model_is_written_kind_colon_strength(text, expected):
     assert parse_noise(text) == expected
 
 
-@pytest.mark.parametrize("text", ["gaussian", "sonar:1", "delay:soon", ":2"])
+@pytest.mark.parametrize("text", ["gaussian", "sonar:1", "delay:soon", ":2", "gaussian:inf"])
 def test_a_noise_model_that_is_not_kind_colon_strength_is_refused(text):
     with pytest.raises(ConfigError, match="noise must be none or KIND:STRENGTH"):
         parse_noise(text)

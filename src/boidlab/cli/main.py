@@ -395,6 +395,10 @@ def _train(args: argparse.Namespace) -> int:
     section = _section(config, spec)
     options = _options(args, spec, train=True)
     learner = _learner(args, section.features, section.q) if spec.deep else None
+    if spec.sensing is not None:  # a learner that cannot sense as asked: say so before training
+        from boidlab.policies import LinearQPolicy
+
+        spec.sensed(learner or LinearQPolicy.fresh(section.features, section.q), 0, options)
     with claim_folder(
         args.out or f"runs/train-{spec.name}-{section.features}-seed{args.seed}"
     ) as out:

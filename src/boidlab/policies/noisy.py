@@ -91,7 +91,7 @@ def parse_noise(text: str) -> NoiseConfig | None:
         value = float(strength)
     except ValueError:
         value = float("nan")
-    if not sep or kind not in NOISE_KINDS or value != value:
+    if not sep or kind not in NOISE_KINDS or not np.isfinite(value):
         raise ConfigError(
             f"noise must be none or {NOISE_FORMAT} with KIND one of {', '.join(NOISE_KINDS)} "
             f"and STRENGTH a number (e.g. gaussian:0.25), got {text!r}"
