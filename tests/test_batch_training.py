@@ -21,6 +21,7 @@ from boidlab.tasks.flock import (
     FlockTask,
     flock_v3_config,
     flock_v4_config,
+    flock_v5_config,
     train_flock,
 )
 from boidlab.tasks.follow import (
@@ -62,6 +63,7 @@ def assert_same_training(batched, alone):
         replace(SMALL, features="flock-v2", episodes=1, crowd_size=12),
         flock_v3_config(episodes=3, steps=60, crowd_episodes=2, follow=SMALL.follow),
         flock_v4_config(episodes=2, steps=60, crowd_episodes=2, crowd_size=8, follow=SMALL.follow),
+        flock_v5_config(episodes=2, steps=60, crowd_episodes=2, crowd_size=8, follow=SMALL.follow),
         replace(SMALL, crowd_size=7, crowd_learners="all"),
     ],
     ids=[
@@ -72,6 +74,7 @@ def assert_same_training(batched, alone):
         "flock-v2 crowd of 12",
         "flock-v3",
         "flock-v4",
+        "flock-v5",
         "every bird learns",
     ],
 )
@@ -252,7 +255,8 @@ NOISES = [
 @pytest.mark.parametrize(
     ("noise", "features"),
     [(n, f) for f in ("flock-v1", "flock-v3") for n in NOISES]
-    + [(n, "flock-v4") for n in NOISES[1:4]],  # its sensed neighbourhood: who is seen, when
+    + [(n, "flock-v4") for n in NOISES[1:4]]  # its sensed neighbourhood: who is seen, when
+    + [(n, "flock-v5") for n in NOISES[:2]],  # and where each bird senses its leader
     ids=lambda x: x if isinstance(x, str) else f"{x.kind}-{x.strength}",
 )
 def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):

@@ -178,7 +178,8 @@ def bad(capsys, *argv):
         (["train", "flock", "--noise", "gaussian"], "noise must be none or KIND:STRENGTH"),
         (
             ["train", "flock", "--features", "flock-v2", "--noise", "delay:2", "--steps", "5"],
-            "noisy sensing computes flock-v1 or flock-v3 or flock-v4 features, not flock-v2",
+            "noisy sensing computes flock-v1, flock-v3, flock-v4 or flock-v5 features, "
+            "not flock-v2",
         ),
         (["eval", "flock", "--policy", "rules", "--noise", "fov:400"], "blind angle"),
         (

@@ -453,6 +453,36 @@ def test_compiled_and_batched_flock_v4_features_match_the_reference(n):
             np.testing.assert_allclose(ref[i, :, 3], after - now, atol=1e-9)
 
 
+@pytest.mark.parametrize("n", [2, 9, 40])
+def test_flock_v5_is_flock_v4_and_the_leaders_closeness_on_every_path(n):
+    """flock-v5's first six features are flock-v4's to the bit; the seventh is R_L / d to
+    the leader's next place inside R_L (1.5 too-close radii), else 0; compiled, batched
+    and the reference agree."""
+    from boidlab.core.batch import FlockBatch
+    from boidlab.features.flock import LEADER_MARGIN
+
+    rng = np.random.default_rng(n)
+    v4, v5 = get_feature_set("flock-v4"), get_feature_set("flock-v5")
+    world = WorldConfig()
+    pos = rng.uniform(0, 120.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = v5.batch(batch, pos + batch.velocities, birds, world, None)
+    margin = LEADER_MARGIN * world.too_close_radius
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        ref = reference(lambda snap=snap: v5(snap, birds))
+        np.testing.assert_array_equal(got[w], v5(snap, birds))
+        np.testing.assert_array_equal(ref[..., :6], reference(lambda snap=snap: v4(snap, birds)))
+        moves = candidate_moves(snap.state, birds, world.max_speed).positions
+        d = np.linalg.norm(moves - snap.predicted[0], axis=-1)
+        np.testing.assert_allclose(ref[..., 6], np.where(d < margin, margin / d, 0.0), rtol=1e-12)
+        np.testing.assert_allclose(got[w], ref, rtol=1e-9, atol=1e-9)
+    if n > 2:  # some actions end near the leader, some not
+        assert (got[..., 6] > 0).any() and (got[..., 6] == 0).any()
+
+
 @pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):

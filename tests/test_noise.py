@@ -58,7 +58,7 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological):
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
-@pytest.mark.parametrize("features", ["flock-v3", "flock-v4"])
+@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5"])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
 def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, features):
     from boidlab.core import backend

@@ -29,7 +29,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates, WorldConfig
+from boidlab.core.world import Candidates, WorldConfig, candidate_moves
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -413,5 +413,70 @@ FLOCK_V4 = FeatureSet(
         "of the 7 nearest birds (in place of the others' centroid) and of the angle to their "
         "mean heading (in place of the neighbours within 60); beyond the paper "
         "(docs/flock-v3.md)"
+    ),
+)
+
+
+LEADER_MARGIN = 1.5
+"""flock-v5 keeps this many too-close radii from its leader (56 world units at the
+defaults): the leader flies its own path and does not give way."""
+
+
+def leader_closeness(
+    candidate_positions: NDArray[np.float64],
+    leader_after: NDArray[np.float64],
+    too_close_radius: float,
+) -> NDArray[np.float64]:
+    """flock-v5's leader-close feature (..., M, 91): R_L / distance from each action's
+    outcome (``candidate_positions`` (..., M, 91, 2)) to where the leader will be
+    (``leader_after``, broadcast: (..., 1, 1, 2) or one point), inside R_L =
+    :data:`LEADER_MARGIN` too-close radii, else 0: Crash-bird1 with the leader alone and
+    a wider margin. The one home of the feature, for the world, a batch and a noisy
+    view."""
+    margin = LEADER_MARGIN * too_close_radius
+    d = distances(candidate_positions, leader_after)
+    return np.where(d < margin, inverse_distance(d, margin), 0.0)
+
+
+def _flock_v5(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    close = leader_closeness(
+        cand.positions, snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
+    )
+    return np.concatenate([_flock_v4(snapshot, birds, cand), close[..., None]], axis=-1)
+
+
+def _flock_v5_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    cand = candidate_moves(snapshot.state, birds, snapshot.world.max_speed)
+    close = leader_closeness(
+        cand.positions, snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
+    )
+    return np.concatenate([_flock_v4_compiled(snapshot, birds), close[..., None]], axis=-1)
+
+
+def _flock_v5_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    cand = batch.candidates(birds, world.max_speed)
+    lead = predicted[:, batch.leader][:, None, None, :]
+    close = leader_closeness(cand.positions, lead, world.too_close_radius)
+    phi = _flock_v4_batched(batch, predicted, birds, world, maze)
+    return np.concatenate([phi, close[..., None]], axis=-1)
+
+
+FLOCK_V5 = FeatureSet(
+    name="flock-v5",
+    task="flock",
+    feature_names=(*FLOCK_V4.feature_names, "leader_close"),
+    compute=_flock_v5,
+    compiled=_flock_v5_compiled,
+    batched=_flock_v5_batched,
+    description=(
+        "flock-v4 and the leader's closeness: the inverse distance to where the leader "
+        "will be, inside 1.5 too-close radii (the leader does not give way); beyond the "
+        "paper (docs/flock-v3.md)"
     ),
 )

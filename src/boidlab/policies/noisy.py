@@ -20,9 +20,9 @@ every model leaves the view exact, and the features and rules computed from it
 equal the noiseless ones.
 
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
-linear Q-learner (its ``flock-v1``, ``flock-v3`` or ``flock-v4`` features are computed from the
-noisy view, so it can also learn under noise) or the Reynolds flock (its urges use
-the noisy view).
+linear Q-learner (its ``flock-v1``, ``flock-v3``, ``flock-v4`` or ``flock-v5`` features
+are computed from the noisy view, so it can also learn under noise) or the Reynolds
+flock (its urges use the noisy view).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
     NEAREST,
     headings_after,
+    leader_closeness,
     local_terms,
     neighbourhood,
     turn_towards,
@@ -290,6 +291,38 @@ def perceived_flock_v4(
     return sensed_flock_v4(v1, *now, birds, view, snapshot.leader, snapshot.world.max_speed)
 
 
+def perceived_flock_v5(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v5`` (M, 91, 7) from each bird's own view: :func:`sensed_flock_v5` after
+    :func:`perceived_flock_v1`."""
+    s = snapshot.state
+    v1 = perceived_flock_v1(snapshot, birds, view)
+    now = (s.positions, s.headings, s.speeds)
+    return sensed_flock_v5(v1, *now, birds, view, snapshot.leader, snapshot.world)
+
+
+def sensed_flock_v5(
+    v1: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    view: View,
+    leader: int,
+    world: WorldConfig,
+) -> NDArray[np.float64]:
+    """flock-v5 (..., M, 91, 7): :func:`sensed_flock_v4` and the leader's closeness to
+    where each bird senses the leader will be (one world or a batch, as there)."""
+    v4 = sensed_flock_v4(v1, positions, headings, speeds, birds, view, leader, world.max_speed)
+    cand = moves_of(
+        positions[..., birds, :], headings[..., birds], speeds[..., birds], world.max_speed
+    )
+    lead = view.predicted[..., leader, :][..., None, :]  # (..., M, 1, 2): each bird's sense
+    close = leader_closeness(cand.positions, lead, world.too_close_radius)
+    return np.concatenate([v4, close[..., None]], axis=-1)
+
+
 def sensed_flock_v4(
     v1: NDArray[np.float64],
     positions: NDArray[np.float64],
@@ -419,6 +452,7 @@ PERCEIVED = {
     "flock-v1": perceived_flock_v1,
     "flock-v3": perceived_flock_v3,
     "flock-v4": perceived_flock_v4,
+    "flock-v5": perceived_flock_v5,
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
@@ -426,16 +460,18 @@ PERCEIVED = {
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3`` or ``flock-v4`` (it may be
-    learning: it learns from what it senses) or a :class:`FlockRulesPolicy`. The learner's
-    attributes (learning, epsilon, weights_, the TD statistics) are the base's.
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3``, ``flock-v4`` or
+    ``flock-v5`` (it may be learning: it learns from what it senses) or a
+    :class:`FlockRulesPolicy`. The learner's attributes (learning, epsilon, weights_, the
+    TD statistics) are the base's.
     """
 
     def __init__(self, base: Policy, noise: NoiseConfig, seed: int = 0) -> None:
         if isinstance(base, LinearQPolicy):
             if base.feature_set.name not in PERCEIVED:
+                *some, last = PERCEIVED
                 raise ConfigError(
-                    f"noisy sensing computes {' or '.join(PERCEIVED)} features, not "
+                    f"noisy sensing computes {', '.join(some)} or {last} features, not "
                     f"{base.feature_set.name}"
                 )
         elif not isinstance(base, FlockRulesPolicy):
@@ -491,8 +527,8 @@ class NoisyPolicy(Policy):
     ) -> BatchTeam:
         """Linear Q-learners sensing through noise models (any mix, each world its own
         sensor) as one :class:`LinearQTeam` on the compiled sensed features
-        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's or flock-v4's
-        features for all worlds at once); else world by world."""
+        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's, flock-v4's
+        or flock-v5's features for all worlds at once); else world by world."""
         if get_feature_set("flock-v1").batch is not None and all(
             isinstance(p, NoisyPolicy)
             and isinstance(p.base, LinearQPolicy)
@@ -514,11 +550,11 @@ class NoisyPolicy(Policy):
 
 @dataclass(frozen=True)
 class SensedFeatures:
-    """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6), of every world of a batch as
-    its birds sense it, world ``w`` through its own sensor: the worlds grouped by noise
-    model (``groups``: each model's worlds, in batch order, and their sensors), each
-    group sensed at once by :func:`sense`; the batched form :class:`LinearQTeam`
-    decides on."""
+    """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 (7), of
+    every world of a batch as its birds sense it, world ``w`` through its own sensor: the
+    worlds grouped by noise model (``groups``: each model's worlds, in batch order, and
+    their sensors), each group sensed at once by :func:`sense`; the batched form
+    :class:`LinearQTeam` decides on."""
 
     groups: tuple[tuple[NDArray[np.intp], tuple[Sensor, ...]], ...]
     feature_set: str = "flock-v1"
@@ -568,6 +604,8 @@ class SensedFeatures:
             return phi
         if self.feature_set == "flock-v4":
             return sensed_flock_v4(phi, *now, birds, view, batch.leader, world.max_speed)
+        if self.feature_set == "flock-v5":
+            return sensed_flock_v5(phi, *now, birds, view, batch.leader, world)
         own, heads = batch.positions[:, birds], batch.headings[:, birds]
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
         return np.concatenate([phi, extra], axis=-1)

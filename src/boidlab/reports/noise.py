@@ -21,7 +21,7 @@ from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v4_like
+from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v4_like, flock_v5_like
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
@@ -45,23 +45,37 @@ UNITS = {
 }
 """What a strength of each model is measured in."""
 METRICS = ("cohesion", "separation", "alignment", "polarization", "groups")
-FLOCKS = ("q", "q_noisy", "q_flock-v4", "q_flock-v4_noisy", "rules")
+FLOCKS = (
+    "q",
+    "q_noisy",
+    "q_flock-v4",
+    "q_flock-v4_noisy",
+    "q_flock-v5",
+    "q_flock-v5_noisy",
+    "rules",
+)
 LABELS = {
     "q": "learned",
     "q_noisy": "learned under noise",
     "q_flock-v4": "flock-v4",
     "q_flock-v4_noisy": "flock-v4 under noise",
+    "q_flock-v5": "flock-v5",
+    "q_flock-v5_noisy": "flock-v5 under noise",
     "rules": "rules",
 }
-LEARNERS = {"q": "flock-v1", "q_flock-v4": "flock-v4"}
+LEARNERS = {"q": "flock-v1", "q_flock-v4": "flock-v4", "q_flock-v5": "flock-v5"}
 """Each learned flock trained clean, by feature set; ``_noisy`` is the same trained under
 the noise."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
-    """The learners' configurations: ``config`` (the paper's learner, flock-v1) and
-    flock-v4's recipe at ``config``'s lengths."""
-    return {"flock-v1": config, "flock-v4": flock_v4_like(config)}
+    """The learners' configurations: ``config`` (the paper's learner, flock-v1), and
+    flock-v4's and flock-v5's recipes at ``config``'s lengths."""
+    return {
+        "flock-v1": config,
+        "flock-v4": flock_v4_like(config),
+        "flock-v5": flock_v5_like(config),
+    }
 
 
 def _train_share(
@@ -219,7 +233,14 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
     at = model["strengths"].index(model["trained_at"])
     words = {"a": "beats", "b": "loses to", "tie": "ties with", "few": "(too few seeds)"}
     said = []
-    for flock, label in (("q", "the paper's learner"), ("q_flock-v4", "flock-v4")):
+    learners = (
+        ("q", "the paper's learner"),
+        ("q_flock-v4", "flock-v4"),
+        ("q_flock-v5", "flock-v5"),
+    )
+    for flock, label in learners:
+        if flock not in model["flocks"]:  # older runs: not every learner
+            continue
         clean, noisy = model["flocks"][flock], model["flocks"][f"{flock}_noisy"]
         parts = [
             f"{words[verdict(noisy[m][at], clean[m][at], False)]} it on {m}"
@@ -244,15 +265,16 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "was trained (trio and crowd stage) under the same model at the strength marked "
         "*; `flock-v4` and `flock-v4 under noise` are boidlab's own learner "
         "(docs/flock-v3.md), the same two ways, its neighbourhood and heading features "
-        "also taken from what it senses; `rules` is the Reynolds flock sensing through the "
-        "same model. Models: "
+        "also taken from what it senses, and `flock-v5` flock-v4 keeping its distance "
+        "from where it senses the leader will be; `rules` is the Reynolds flock sensing "
+        "through the same model. Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
         "deviations), `dropout` (probability of missing each other bird each step), "
         "`delay` (steps), `fov` (blind angle behind, degrees). The leader is never missed.",
         "",
     ]
     for kind, model in results["models"].items():
-        shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: no flock-v4
+        shown = [f for f in FLOCKS if f in model["flocks"]]  # older runs: fewer learners
         head = " | ".join(
             f"{catalog.label(m, catalog.FLOCK)}: {LABELS[f]}" if i == 0 else LABELS[f]
             for m in ("cohesion", "separation")

@@ -65,9 +65,10 @@ class FlockConfig:
     """Everything that defines a flocking run."""
 
     features: str = doc(
-        "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2 or flock-v3 "
-        "(`boidlab train flock --features flock-v3` trains flock-v3's whole recipe, "
-        "flock_v3_config); flock-walls-v1 or -v3 among obstacles.",
+        "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
+        "flock-v3, flock-v4 or flock-v5 (`boidlab train flock --features flock-v5` trains "
+        "its whole recipe, flock_v5_config); flock-walls-v1, -v3 or -v4 and flock-sight-v4 "
+        "among obstacles.",
         "flock-v1",
     )
     episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)
@@ -776,6 +777,12 @@ def flock_v4_config(**fields: Any) -> FlockConfig:
     return flock_v3_config(**{"features": "flock-v4", **fields})
 
 
+def flock_v5_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v5 trains with (docs/flock-v3.md): flock-v4's recipe over the
+    flock-v5 features (flock-v4's and the leader's closeness); ``fields`` override it."""
+    return flock_v3_config(**{"features": "flock-v5", **fields})
+
+
 LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")
 """The fields that say how long a curriculum trains (a reproduction's scale)."""
 
@@ -789,6 +796,11 @@ def flock_v3_like(base: FlockConfig, **fields: Any) -> FlockConfig:
 def flock_v4_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v4's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
     return flock_v3_like(base, **{"features": "flock-v4", **fields})
+
+
+def flock_v5_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v5's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
+    return flock_v3_like(base, **{"features": "flock-v5", **fields})
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
@@ -881,7 +893,7 @@ SPEC = TaskSpec(
     ),
     adapt=trained_too_close,
     sensing=_sensing,
-    recipes={"flock-v3": flock_v3_config, "flock-v4": flock_v4_config},
+    recipes={"flock-v3": flock_v3_config, "flock-v4": flock_v4_config, "flock-v5": flock_v5_config},
     weights=_weights_run,
 )
 """The flock experiment, as the CLI, the sweeps, the viewer and the API see it."""
