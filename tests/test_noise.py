@@ -268,6 +268,12 @@ SMALL_V4 = flock_v4_config(
 )
 
 
+@pytest.fixture(scope="module")
+def small_v4():
+    """A small flock-v4 learner trained clean (seed 1)."""
+    return train_flock(SMALL_V4, 1)
+
+
 def test_training_under_a_noise_option_is_the_noise_reports_training():
     options = FLOCK.options_for({"noise": "delay:3"}, train=True)
     assert FLOCK.train is not None
@@ -282,8 +288,8 @@ def test_training_under_a_noise_option_is_the_noise_reports_training():
 
 
 @pytest.mark.parametrize("noise", ["gaussian:0.25", "fov:180"])
-def test_a_run_under_a_noise_option_flies_as_the_noise_report_flies_it(noise):
-    trained = train_flock(SMALL_V4, 1)
+def test_a_run_under_a_noise_option_flies_as_the_noise_report_flies_it(noise, small_v4):
+    trained = small_v4
     policy = LinearQPolicy(trained.policy.feature_set, trained.policy.weights_)
     kind, strength = noise.split(":")
     run = FLOCK.run(SMALL_V4, policy, 3, 60, {"size": 12, "noise": noise})
@@ -313,11 +319,12 @@ def test_a_noise_model_that_is_not_kind_colon_strength_is_refused(text):
         parse_noise(text)
 
 
-def test_the_viewer_senses_through_the_noise_option_and_its_epsilon_reaches_the_learner():
+def test_the_viewer_senses_through_the_noise_option_and_its_epsilon_reaches_the_learner(
+    small_v4,
+):
     from boidlab.apps.live import LiveSpec, make_simulation, set_epsilon
 
-    trained = train_flock(SMALL_V4, 0)
-    weights = FLOCK.weights(trained, SMALL_V4, 0, FLOCK.options_for(train=True))
+    weights = FLOCK.weights(small_v4, SMALL_V4, 1, FLOCK.options_for(train=True))
     spec = LiveSpec("flock", SMALL_V4, "q", weights, options={"size": 8, "noise": "delay:2"})
     sim = make_simulation(spec, 0)
     (team,) = sim.setup.teams
