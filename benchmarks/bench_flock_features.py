@@ -1,5 +1,6 @@
 """Greedy decisions per second of the flock learners' features: flock-v1 (the paper's),
-flock-v3 and flock-v4 (its neighbourhood the 7 nearest birds), one world of N birds.
+flock-v3, flock-v4 (its neighbourhood the 7 nearest birds) and flock-v5 (flock-v4 and its
+leader's closeness), one world of N birds.
 
     python benchmarks/bench_flock_features.py [--sizes 16 256 4096] [--seconds 1] [--json FILE]
 
@@ -24,7 +25,7 @@ from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 
-FEATURE_SETS = ("flock-v1", "flock-v3", "flock-v4")
+FEATURE_SETS = ("flock-v1", "flock-v3", "flock-v4", "flock-v5")
 
 
 def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
