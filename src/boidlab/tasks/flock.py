@@ -888,7 +888,7 @@ SPEC = TaskSpec(
             check=parse_noise,
             train_help="the learner learns sensing through this noise model, KIND:STRENGTH "
             "(gaussian, dropout, delay or fov, e.g. gaussian:0.25; default none): flock-v1, "
-            "flock-v3 or flock-v4",
+            "flock-v3, flock-v4 or flock-v5",
         ),
     ),
     adapt=trained_too_close,
