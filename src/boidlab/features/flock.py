@@ -438,19 +438,28 @@ def leader_closeness(
     return np.where(d < margin, inverse_distance(d, margin), 0.0)
 
 
+def with_leader_closeness(
+    v4: NDArray[np.float64],
+    candidate_positions: NDArray[np.float64],
+    leader_after: NDArray[np.float64],
+    too_close_radius: float,
+) -> NDArray[np.float64]:
+    """flock-v5 (..., M, 91, 7): flock-v4's features ``v4`` and :func:`leader_closeness`."""
+    close = leader_closeness(candidate_positions, leader_after, too_close_radius)
+    return np.concatenate([v4, close[..., None]], axis=-1)
+
+
 def _flock_v5(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
-    close = leader_closeness(
-        cand.positions, snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
-    )
-    return np.concatenate([_flock_v4(snapshot, birds, cand), close[..., None]], axis=-1)
+    v4 = _flock_v4(snapshot, birds, cand)
+    lead, radius = snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
+    return with_leader_closeness(v4, cand.positions, lead, radius)
 
 
 def _flock_v5_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
     cand = candidate_moves(snapshot.state, birds, snapshot.world.max_speed)
-    close = leader_closeness(
-        cand.positions, snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
-    )
-    return np.concatenate([_flock_v4_compiled(snapshot, birds), close[..., None]], axis=-1)
+    v4 = _flock_v4_compiled(snapshot, birds)
+    lead, radius = snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
+    return with_leader_closeness(v4, cand.positions, lead, radius)
 
 
 def _flock_v5_batched(
@@ -461,10 +470,9 @@ def _flock_v5_batched(
     maze: Maze | None,
 ) -> NDArray[np.float64]:
     cand = batch.candidates(birds, world.max_speed)
+    v4 = _flock_v4_batched(batch, predicted, birds, world, maze)
     lead = predicted[:, batch.leader][:, None, None, :]
-    close = leader_closeness(cand.positions, lead, world.too_close_radius)
-    phi = _flock_v4_batched(batch, predicted, birds, world, maze)
-    return np.concatenate([phi, close[..., None]], axis=-1)
+    return with_leader_closeness(v4, cand.positions, lead, world.too_close_radius)
 
 
 FLOCK_V5 = FeatureSet(

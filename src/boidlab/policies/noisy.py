@@ -46,10 +46,10 @@ from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
     NEAREST,
     headings_after,
-    leader_closeness,
     local_terms,
     neighbourhood,
     turn_towards,
+    with_leader_closeness,
 )
 from boidlab.policies.base import BatchTeam, Controls, Policy
 from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rules_controls
@@ -319,8 +319,7 @@ def sensed_flock_v5(
         positions[..., birds, :], headings[..., birds], speeds[..., birds], world.max_speed
     )
     lead = view.predicted[..., leader, :][..., None, :]  # (..., M, 1, 2): each bird's sense
-    close = leader_closeness(cand.positions, lead, world.too_close_radius)
-    return np.concatenate([v4, close[..., None]], axis=-1)
+    return with_leader_closeness(v4, cand.positions, lead, world.too_close_radius)
 
 
 def sensed_flock_v4(
