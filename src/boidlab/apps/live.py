@@ -9,7 +9,7 @@ import numpy as np
 
 from boidlab.io.weights import WeightsFile
 from boidlab.policies import LinearQPolicy
-from boidlab.policies.noisy import NoisyPolicy
+from boidlab.policies.noisy import learner_of
 from boidlab.sim.loop import Simulation
 from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.registry import get_task
@@ -49,7 +49,7 @@ def make_simulation(spec: LiveSpec, seed: int) -> Simulation:
 def set_epsilon(sim: Simulation, epsilon: float) -> None:
     """Change the exploration rate of every learned policy in ``sim``."""
     for team in sim.setup.teams:
-        policy = team.policy.base if isinstance(team.policy, NoisyPolicy) else team.policy
+        policy = learner_of(team.policy)
         if isinstance(policy, LinearQPolicy):
             policy.epsilon = epsilon
 

@@ -398,7 +398,8 @@ def _train(args: argparse.Namespace) -> int:
     if spec.sensing is not None:  # a learner that cannot sense as asked: say so before training
         from boidlab.policies import LinearQPolicy
 
-        spec.sensed(learner or LinearQPolicy.fresh(section.features, section.q), 0, options)
+        fresh = learner if learner is not None else LinearQPolicy.fresh(section.features, section.q)
+        spec.sensed(fresh, 0, options)
     with claim_folder(
         args.out or f"runs/train-{spec.name}-{section.features}-seed{args.seed}"
     ) as out:

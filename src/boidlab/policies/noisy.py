@@ -447,6 +447,12 @@ def perceived_rules(
     return policy.on_actions(rules_controls(state, birds, desired, world))
 
 
+def learner_of(policy: Policy) -> Policy:
+    """The policy that decides behind ``policy``'s noise model (``policy`` itself where it
+    senses exactly)."""
+    return policy.base if isinstance(policy, NoisyPolicy) else policy
+
+
 PERCEIVED = {
     "flock-v1": perceived_flock_v1,
     "flock-v3": perceived_flock_v3,

@@ -394,15 +394,8 @@ def _figures(
             {
                 m: {
                     LABELS[v]: series[(size, v)][m]
-                    for v in (
-                        "q",
-                        "q_flock-v2",
-                        "q_flock-v3",
-                        "q_flock-v4",
-                        "q_flock-v5",
-                        "q_paper",
-                        "rules",
-                    )
+                    for v in VARIANTS
+                    if v not in ("q_eps0.2", "random")
                 }
                 for m in ("cohesion", "separation", "alignment", "groups")
             },

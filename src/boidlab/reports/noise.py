@@ -233,14 +233,10 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
     at = model["strengths"].index(model["trained_at"])
     words = {"a": "beats", "b": "loses to", "tie": "ties with", "few": "(too few seeds)"}
     said = []
-    learners = (
-        ("q", "the paper's learner"),
-        ("q_flock-v4", "flock-v4"),
-        ("q_flock-v5", "flock-v5"),
-    )
-    for flock, label in learners:
+    for flock in LEARNERS:
         if flock not in model["flocks"]:  # older runs: not every learner
             continue
+        label = "the paper's learner" if flock == "q" else LABELS[flock]
         clean, noisy = model["flocks"][flock], model["flocks"][f"{flock}_noisy"]
         parts = [
             f"{words[verdict(noisy[m][at], clean[m][at], False)]} it on {m}"

@@ -38,7 +38,7 @@ from boidlab.features import get_feature_set
 from boidlab.io.memo import keep, recall
 from boidlab.mazes import resolve_maze
 from boidlab.policies import LinearQPolicy
-from boidlab.policies.noisy import NoiseConfig, NoisyPolicy
+from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, learner_of
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.sim.episode import Setup
 from boidlab.sim.learning import check_converging
@@ -279,7 +279,7 @@ def _episode(
     returns per world the last team's summed reward (per bird of it) and its mean |TD
     error|, as q_learn and crowd_stage record them, each world checked as q_learn checks
     it (``seeds``: the worlds')."""
-    learners = [_base(su.teams[-1].policy) for su in setups]
+    learners = [learner_of(su.teams[-1].policy) for su in setups]
     for p in learners:
         p.reset_td_stats()
     flown = fly_batch(setups, steps)
@@ -287,8 +287,3 @@ def _episode(
     for p, reward, seed in zip(learners, rewards, seeds, strict=True):
         check_converging(p, reward, episode, f" of seed {seed}")
     return rewards, np.array([p.mean_abs_td for p in learners])
-
-
-def _base(policy: Any) -> Any:
-    """The learner of a policy (behind its noise model, if it has one)."""
-    return policy.base if isinstance(policy, NoisyPolicy) else policy
