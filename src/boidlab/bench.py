@@ -88,16 +88,17 @@ def _rules_step(state: FlockState) -> Callable[[], None]:
 
 def _q_step(state: FlockState) -> Callable[[], None]:
     """One learning step a call (features, choice, TD update) of every bird but the
-    leader in ``state``."""
-    policy = LinearQPolicy(
-        get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0], epsilon=0.2, learning=True
-    )
+    leader in ``state``. The weights start again each call: the same transition learnt
+    over and over would drive them to overflow, and the timing would be of infinities."""
+    start = np.array([-38.0, -28.0, -5.0, 1.0])
+    policy = LinearQPolicy(get_feature_set("flock-v1"), start, epsilon=0.2, learning=True)
     birds = np.arange(1, state.n)
     rng = np.random.default_rng(0)
     snap = Snapshot.of(state, WORLD)
     rewards = np.zeros(birds.size)
 
     def step() -> None:
+        policy.weights_ = start.copy()
         policy.act(snap, birds, rng)
         policy.observe(rewards)
 

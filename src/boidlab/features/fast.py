@@ -354,16 +354,22 @@ def _batch_sensed_neighbourhood(own, pos, pred, head, seen, k, out):
 
 @njit(cache=True, parallel=True)
 def _batch_flock_v4_local(
-    pos, head, speed, birds, max_speed, hood, target, lead, turns, dspeeds, out
-):
+    pos, head, speed, birds, max_speed, hood, target, lead, turns, dspeeds, lead_after,
+    margin, out,
+):  # fmt: skip
     """flock-v4's last three features (B, M, 91, 3) in each of B worlds: the change,
     under each action, of the distance to the nearest birds' centroid and of the angles
     to their mean heading (``target``, (B, M)) and to the leader's heading (``lead``,
     (B, M), as each bird has it), from each bird's neighbourhood row ``hood``
     (B, M, HOOD); the first two are 0 for a bird with no neighbours. The operations of
     :func:`boidlab.features.flock.local_terms` and ``leader_heading_change`` in their
-    order (candidate moves as ``candidate_moves``), so they agree to the bit."""
+    order (candidate moves as ``candidate_moves``), so they agree to the bit. With a
+    fourth column in ``out`` (B, M, 91, 4), flock-v5's leader closeness there too:
+    ``margin`` / distance to where each bird has the leader after the step
+    (``lead_after`` (B, M, 2)) inside ``margin``, else 0, as
+    :func:`boidlab.features.flock.leader_closeness` computes it."""
     to_rad = np.pi / 180.0
+    close = out.shape[3] > 3
     m = birds.shape[0]
     tasks = pos.shape[0] * m
     for t in prange(tasks):
@@ -395,6 +401,11 @@ def _batch_flock_v4_local(
             out[w, i, a, 1] = (min(d, 360.0 - d) - now_mean) * to_rad if has else 0.0
             d = _mod360(h - lead[w, i])
             out[w, i, a, 2] = (min(d, 360.0 - d) - now_lead) * to_rad
+            if close:
+                ex = x - lead_after[w, i, 0]
+                ey = y - lead_after[w, i, 1]
+                d = np.sqrt(ex * ex + ey * ey)
+                out[w, i, a, 3] = margin / max(d, MIN_DISTANCE) if d < margin else 0.0
 
 
 def _taken(k: int, n: int) -> int:
@@ -454,10 +465,15 @@ def _local_from_rows(
     max_speed: float,
     rows: NDArray[np.float64],
     lead: NDArray[np.float64],
+    lead_after: NDArray[np.float64] | None = None,
+    margin: float = 0.0,
 ) -> NDArray[np.float64]:
-    """:func:`_batch_flock_v4_local` (B, M, 91, 3) from neighbourhood rows; the mean
-    heading is NumPy's ``arctan2`` between the kernels, as in the reference."""
-    out = np.empty((*rows.shape[:2], N_ACTIONS, 3))
+    """:func:`_batch_flock_v4_local` (B, M, 91, 3) from neighbourhood rows, or
+    (B, M, 91, 4) with the leader's closeness where ``lead_after`` (B, M, 2) is given;
+    the mean heading is NumPy's ``arctan2`` between the kernels, as in the reference."""
+    width = 3 if lead_after is None else 4
+    out = np.empty((*rows.shape[:2], N_ACTIONS, width))
+    after = np.zeros((0, 0, 2)) if lead_after is None else lead_after
     _batch_flock_v4_local(
         np.ascontiguousarray(positions),
         np.ascontiguousarray(headings),
@@ -469,6 +485,8 @@ def _local_from_rows(
         np.ascontiguousarray(lead, dtype=np.float64),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
+        np.ascontiguousarray(after, dtype=np.float64),
+        float(margin),
         out,
     )
     return out
@@ -483,14 +501,22 @@ def flock_v4_local_features(
     leader: int,
     world: WorldConfig,
     k: int,
+    leader_margin: float | None = None,
 ) -> NDArray[np.float64]:
     """flock-v4's local-centroid, local-heading and leader-heading features
     (B, M, 91, 3) of ``birds`` in each of B worlds (arrays (B, N, ...)), compiled: the
     reference's numbers (:func:`boidlab.features.flock.local_terms` over the ``k``
-    nearest, ``leader_heading_change``) to the bit."""
+    nearest, ``leader_heading_change``) to the bit. With ``leader_margin``, flock-v5's
+    leader closeness inside it as a fourth (B, M, 91, 4), to the bit of
+    :func:`boidlab.features.flock.leader_closeness` at the leader's predicted place."""
     rows = _neighbourhood_rows(positions, predicted, headings, birds, k)
     lead = np.broadcast_to(np.asarray(headings)[:, leader, None], rows.shape[:2])
-    return _local_from_rows(positions, headings, speeds, birds, world.max_speed, rows, lead)
+    after = None
+    if leader_margin is not None:
+        after = np.broadcast_to(np.asarray(predicted)[:, leader, None, :], (*rows.shape[:2], 2))
+    return _local_from_rows(
+        positions, headings, speeds, birds, world.max_speed, rows, lead, after, leader_margin or 0.0
+    )
 
 
 def sensed_flock_v4_local_features(
@@ -505,12 +531,14 @@ def sensed_flock_v4_local_features(
     leader: int,
     max_speed: float,
     k: int,
+    leader_margin: float | None = None,
 ) -> NDArray[np.float64]:
     """:func:`flock_v4_local_features` from what each bird senses (views (B, M, N, ...)
     of B worlds (B, N, ...)): the ``k`` nearest of the birds it sees, at their sensed
     places and headings, and the leader's heading as it senses it; the numbers of
     :func:`boidlab.policies.noisy.perceived_neighbourhood` and ``perceived_leader_turn``
-    to the bit."""
+    to the bit. With ``leader_margin``, the leader's closeness to where each bird senses
+    the leader will be, as a fourth feature."""
     own = np.ascontiguousarray(np.asarray(positions)[:, birds])
     m = own.shape[1]
     rows = np.empty((own.shape[0], m, HOOD))
@@ -524,7 +552,10 @@ def sensed_flock_v4_local_features(
         rows,
     )
     lead = np.asarray(view_headings)[:, np.arange(m), leader]
-    return _local_from_rows(positions, headings, speeds, birds, max_speed, rows, lead)
+    after = None if leader_margin is None else np.asarray(view_predicted)[:, np.arange(m), leader]
+    return _local_from_rows(
+        positions, headings, speeds, birds, max_speed, rows, lead, after, leader_margin or 0.0
+    )
 
 
 def flock_v1_inputs(

@@ -29,7 +29,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates, WorldConfig, candidate_moves
+from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -367,16 +367,41 @@ def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     )
 
 
-def _flock_v4_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+def _topological_compiled(
+    snapshot: Snapshot, birds: NDArray[np.intp], margin: float | None = None
+) -> NDArray[np.float64]:
+    """flock-v4 compiled, and flock-v5 with the leader's ``margin``: flock-v1's first
+    three features, then :func:`boidlab.features.fast.flock_v4_local_features`."""
     from boidlab.features import fast
 
     s = snapshot.state
     args = (s.positions, snapshot.predicted, s.headings, s.speeds)
     local = fast.flock_v4_local_features(
-        *(a[None] for a in args), birds, snapshot.leader, snapshot.world, NEAREST
+        *(a[None] for a in args), birds, snapshot.leader, snapshot.world, NEAREST, margin
     )[0]
     v1 = _flock_v1_compiled(snapshot, birds)
     return np.concatenate([v1[..., :3], local], axis=-1)
+
+
+def _topological_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+    margin: float | None = None,
+) -> NDArray[np.float64]:
+    """:func:`_topological_compiled` in every world of a batch."""
+    from boidlab.features import fast
+
+    args = (batch.positions, predicted, batch.headings, batch.speeds)
+    local = fast.flock_v4_local_features(*args, birds, batch.leader, world, NEAREST, margin)
+    v1 = _flock_v1_batched(batch, predicted, birds, world, maze)
+    return np.concatenate([v1[..., :3], local], axis=-1)
+
+
+def _flock_v4_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    return _topological_compiled(snapshot, birds)
 
 
 def _flock_v4_batched(
@@ -386,12 +411,7 @@ def _flock_v4_batched(
     world: WorldConfig,
     maze: Maze | None,
 ) -> NDArray[np.float64]:
-    from boidlab.features import fast
-
-    args = (batch.positions, predicted, batch.headings, batch.speeds)
-    local = fast.flock_v4_local_features(*args, birds, batch.leader, world, NEAREST)
-    v1 = _flock_v1_batched(batch, predicted, birds, world, maze)
-    return np.concatenate([v1[..., :3], local], axis=-1)
+    return _topological_batched(batch, predicted, birds, world, maze)
 
 
 FLOCK_V4 = FeatureSet(
@@ -422,6 +442,12 @@ LEADER_MARGIN = 1.5
 defaults): the leader flies its own path and does not give way."""
 
 
+def leader_margin(too_close_radius: float) -> float:
+    """R_L, the distance inside which flock-v5 feels its leader close:
+    :data:`LEADER_MARGIN` too-close radii."""
+    return LEADER_MARGIN * too_close_radius
+
+
 def leader_closeness(
     candidate_positions: NDArray[np.float64],
     leader_after: NDArray[np.float64],
@@ -429,11 +455,12 @@ def leader_closeness(
 ) -> NDArray[np.float64]:
     """flock-v5's leader-close feature (..., M, 91): R_L / distance from each action's
     outcome (``candidate_positions`` (..., M, 91, 2)) to where the leader will be
-    (``leader_after``, broadcast: (..., 1, 1, 2) or one point), inside R_L =
-    :data:`LEADER_MARGIN` too-close radii, else 0: Crash-bird1 with the leader alone and
-    a wider margin. The one home of the feature, for the world, a batch and a noisy
-    view."""
-    margin = LEADER_MARGIN * too_close_radius
+    (``leader_after``, broadcast: (..., 1, 1, 2) or one point), inside R_L
+    (:func:`leader_margin`), else 0: Crash-bird1 with the leader alone and a wider
+    margin. The reference, for the world, a batch and a noisy view; compiled, it is the
+    fourth column of :func:`boidlab.features.fast.flock_v4_local_features` (and of its
+    sensed form), the same numbers to the bit."""
+    margin = leader_margin(too_close_radius)
     d = distances(candidate_positions, leader_after)
     return np.where(d < margin, inverse_distance(d, margin), 0.0)
 
@@ -456,10 +483,7 @@ def _flock_v5(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
 
 
 def _flock_v5_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    cand = candidate_moves(snapshot.state, birds, snapshot.world.max_speed)
-    v4 = _flock_v4_compiled(snapshot, birds)
-    lead, radius = snapshot.predicted[snapshot.leader], snapshot.world.too_close_radius
-    return with_leader_closeness(v4, cand.positions, lead, radius)
+    return _topological_compiled(snapshot, birds, leader_margin(snapshot.world.too_close_radius))
 
 
 def _flock_v5_batched(
@@ -469,10 +493,8 @@ def _flock_v5_batched(
     world: WorldConfig,
     maze: Maze | None,
 ) -> NDArray[np.float64]:
-    cand = batch.candidates(birds, world.max_speed)
-    v4 = _flock_v4_batched(batch, predicted, birds, world, maze)
-    lead = predicted[:, batch.leader][:, None, None, :]
-    return with_leader_closeness(v4, cand.positions, lead, world.too_close_radius)
+    margin = leader_margin(world.too_close_radius)
+    return _topological_batched(batch, predicted, birds, world, maze, margin)
 
 
 FLOCK_V5 = FeatureSet(

@@ -46,6 +46,7 @@ from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
     NEAREST,
     headings_after,
+    leader_margin,
     local_terms,
     neighbourhood,
     turn_towards,
@@ -314,12 +315,10 @@ def sensed_flock_v5(
 ) -> NDArray[np.float64]:
     """flock-v5 (..., M, 91, 7): :func:`sensed_flock_v4` and the leader's closeness to
     where each bird senses the leader will be (one world or a batch, as there)."""
-    v4 = sensed_flock_v4(v1, positions, headings, speeds, birds, view, leader, world.max_speed)
-    cand = moves_of(
-        positions[..., birds, :], headings[..., birds], speeds[..., birds], world.max_speed
-    )
-    lead = view.predicted[..., leader, :][..., None, :]  # (..., M, 1, 2): each bird's sense
-    return with_leader_closeness(v4, cand.positions, lead, world.too_close_radius)
+    return _sensed_topological(
+        v1, positions, headings, speeds, birds, view, leader, world.max_speed,
+        world.too_close_radius,
+    )  # fmt: skip
 
 
 def sensed_flock_v4(
@@ -338,6 +337,24 @@ def sensed_flock_v4(
     (N,), a view (M, N, ...)) or a batch (a leading axis B on all); compiled where it
     can be (:func:`boidlab.features.fast.sensed_flock_v4_local_features`, the same
     numbers to the bit)."""
+    return _sensed_topological(v1, positions, headings, speeds, birds, view, leader, max_speed)
+
+
+def _sensed_topological(
+    v1: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    view: View,
+    leader: int,
+    max_speed: float,
+    too_close_radius: float | None = None,
+) -> NDArray[np.float64]:
+    """:func:`sensed_flock_v4`, and with a too-close radius flock-v5's leader closeness
+    (:func:`boidlab.features.flock.leader_closeness`) to where each bird senses the
+    leader will be; compiled where it can be, the same numbers to the bit."""
+    margin = None if too_close_radius is None else leader_margin(too_close_radius)
     if get_feature_set("flock-v4").fast is not None:  # numba works and the fast path is on
         from boidlab.features import fast
 
@@ -350,6 +367,7 @@ def sensed_flock_v4(
             leader,
             max_speed,
             NEAREST,
+            margin,
         )
         return np.concatenate([v1[..., :3], local[0] if one else local], axis=-1)
     own_positions, own_headings = positions[..., birds, :], headings[..., birds]
@@ -358,7 +376,11 @@ def sensed_flock_v4(
         own_positions, own_headings, cand.positions, cand.headings, view
     )
     lead = perceived_leader_turn(own_headings, view, leader)
-    return np.concatenate([v1[..., :3], local, lead[..., None]], axis=-1)
+    v4 = np.concatenate([v1[..., :3], local, lead[..., None]], axis=-1)
+    if too_close_radius is None:
+        return v4
+    lead_after = view.predicted[..., leader, :][..., None, :]  # (..., M, 1, 2): each bird's
+    return with_leader_closeness(v4, cand.positions, lead_after, too_close_radius)
 
 
 def perceived_flock_v1(
