@@ -104,29 +104,40 @@ def test_flock_v4_senses_its_nearest_among_the_birds_it_sees():
     [("gaussian", 0.5), ("dropout", 0.75), ("dropout", 1.0), ("delay", 3.0), ("fov", 270.0)],
 )
 def test_the_compiled_sensed_flock_v4_is_the_numpy_one_to_the_bit(kind, strength):
-    """flock-v4's own features from a view, compiled, one world or a batch of two: the
-    NumPy form's numbers (fewer than 7 seen, none but the leader, noisy places)."""
+    """flock-v4's own features from a view, and flock-v5's (the leader's closeness to
+    where each bird senses the leader will be), compiled, one world or a batch of two:
+    the NumPy form's numbers (fewer than 7 seen, none but the leader, noisy places)."""
     from boidlab.core import backend
-    from boidlab.policies.noisy import perceived_flock_v4, sense, sensed_flock_v4
+    from boidlab.policies.noisy import (
+        perceived_flock_v4,
+        perceived_flock_v5,
+        sense,
+        sensed_flock_v4,
+        sensed_flock_v5,
+    )
 
     snaps = [snapshot(3), snapshot(4)]
     sensors = [Sensor(NoiseConfig(kind, strength), seed) for seed in (1, 2)]
     for _ in range(4):  # a past for the delay
         views = [sensor.view(snap, BIRDS) for sensor, snap in zip(sensors, snaps, strict=True)]
-    got = perceived_flock_v4(snaps[0], BIRDS, views[0])
-    with backend.use_reference():
-        ref = perceived_flock_v4(snaps[0], BIRDS, views[0])
-    np.testing.assert_array_equal(got[..., 3:], ref[..., 3:])
-    np.testing.assert_allclose(got[..., :3], ref[..., :3], atol=1e-9)
+    for perceived in (perceived_flock_v4, perceived_flock_v5):
+        got = perceived(snaps[0], BIRDS, views[0])
+        with backend.use_reference():
+            ref = perceived(snaps[0], BIRDS, views[0])
+        np.testing.assert_array_equal(got[..., 3:], ref[..., 3:])
+        np.testing.assert_allclose(got[..., :3], ref[..., :3], atol=1e-9)
     now = [np.stack([getattr(s.state, a) for s in snaps]) for a in ("positions", "headings")]
     now.append(np.stack([s.state.speeds for s in snaps]))
     pair = [Sensor(NoiseConfig(kind, strength), seed) for seed in (5, 6)]
     view = sense(pair, *now, BIRDS, 0, CONFIG.world)
     v1 = np.zeros((2, BIRDS.size, 91, 4))
-    args = (v1, *now, BIRDS, view, 0, CONFIG.world.max_speed)
-    batched = sensed_flock_v4(*args)
+    args = (v1, *now, BIRDS, view, 0)
+    batched = [sensed_flock_v4(*args, CONFIG.world.max_speed), sensed_flock_v5(*args, CONFIG.world)]
     with backend.use_reference():
-        np.testing.assert_array_equal(batched, sensed_flock_v4(*args))
+        np.testing.assert_array_equal(batched[0], sensed_flock_v4(*args, CONFIG.world.max_speed))
+        np.testing.assert_array_equal(batched[1], sensed_flock_v5(*args, CONFIG.world))
+    np.testing.assert_array_equal(batched[1][..., :6], batched[0])
+    assert (batched[1][..., 6] > 0).any()  # some birds sense the leader close
 
 
 def test_a_delayed_view_sees_old_headings():
