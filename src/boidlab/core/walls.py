@@ -79,8 +79,8 @@ def nearest_wall(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Distance (...) from each point (..., 2) to the nearest wall point within ``reach``
     (inf where none is) and that point (..., 2), the query point itself where none is."""
-    p = np.ascontiguousarray(points, dtype=np.float64)
-    flat = p.reshape(-1, 2)
+    p = np.asarray(points, dtype=np.float64)
+    flat = np.require(p.reshape(-1, 2), np.float64, ("C", "W"))  # one kernel signature
     dist = np.empty(flat.shape[0])
     near = np.empty_like(flat)
     _nearest_wall(np.ascontiguousarray(walls), float(cell_size), float(reach), flat, dist, near)

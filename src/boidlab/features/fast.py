@@ -408,6 +408,12 @@ def _batch_flock_v4_local(
                 out[w, i, a, 3] = margin / max(d, MIN_DISTANCE) if d < margin else 0.0
 
 
+def _writable(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` as a C-contiguous, writable float64 array (a copy only where it is not one):
+    a read-only view (``np.broadcast_to``) would compile the kernel a second time."""
+    return np.require(a, np.float64, ("C", "W"))
+
+
 def _taken(k: int, n: int) -> int:
     """How many neighbours a bird of a flock of ``n`` looks for: ``k``, at most n - 1."""
     return max(min(int(k), n - 1), 0)
@@ -482,10 +488,10 @@ def _local_from_rows(
         float(max_speed),
         rows,
         vector_headings(rows[..., 4:6]),
-        np.ascontiguousarray(lead, dtype=np.float64),
+        _writable(lead),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
-        np.ascontiguousarray(after, dtype=np.float64),
+        _writable(after),
         float(margin),
         out,
     )
@@ -546,7 +552,7 @@ def sensed_flock_v4_local_features(
         own,
         np.ascontiguousarray(view_positions, dtype=np.float64),
         np.ascontiguousarray(view_predicted, dtype=np.float64),
-        np.ascontiguousarray(view_headings, dtype=np.float64),
+        _writable(view_headings),
         np.ascontiguousarray(view_seen),
         _taken(k, view_seen.shape[-1]),
         rows,
@@ -691,7 +697,7 @@ def follow_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[n
         np.ascontiguousarray(s.speeds),
         np.array([s.positions[leader, 0], snapshot.predicted[leader, 0]]),
         np.array([s.positions[leader, 1], snapshot.predicted[leader, 1]]),
-        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(birds, dtype=np.int64),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
         float(snapshot.world.crash_radius),
@@ -739,7 +745,7 @@ def batch_follow_v2_features(
         np.ascontiguousarray(speeds),
         np.stack([positions[:, leader, 0], predicted[:, leader, 0]], axis=1),
         np.stack([positions[:, leader, 1], predicted[:, leader, 1]], axis=1),
-        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(birds, dtype=np.int64),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
         float(world.crash_radius),
@@ -831,7 +837,7 @@ def perceived_flock_v1(
         np.ascontiguousarray(s.positions),
         np.ascontiguousarray(s.headings),
         np.ascontiguousarray(s.speeds),
-        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(birds, dtype=np.int64),
         np.ascontiguousarray(positions),
         np.ascontiguousarray(predicted),
         np.ascontiguousarray(seen),
@@ -876,7 +882,7 @@ def batch_perceived_flock_v1(
         np.ascontiguousarray(positions),
         np.ascontiguousarray(headings),
         np.ascontiguousarray(speeds),
-        np.asarray(birds, dtype=np.int64),
+        np.ascontiguousarray(birds, dtype=np.int64),
         np.ascontiguousarray(seen_positions),
         np.ascontiguousarray(seen_predicted),
         np.ascontiguousarray(seen),
@@ -990,7 +996,7 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
     s, world = snapshot.state, snapshot.world
     m = birds.shape[0]
     if s.n > BRUTE_LIMIT:
-        index = np.asarray(birds, dtype=np.int64)
+        index = np.ascontiguousarray(birds, dtype=np.int64)
         head = np.ascontiguousarray(s.headings)
         summed = np.empty((m, 2))
         has = np.empty(m, np.bool_)
@@ -1008,7 +1014,7 @@ def flock_v2_features(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np
         return out
     pos = np.ascontiguousarray(s.positions)
     head = np.ascontiguousarray(s.headings)
-    index = np.asarray(birds, dtype=np.int64)
+    index = np.ascontiguousarray(birds, dtype=np.int64)
     summed = np.empty((m, 2))
     has = np.empty(m, np.bool_)
     _neighbour_headings(pos, head, index, float(world.neighbour_radius), summed, has)
@@ -1147,7 +1153,7 @@ def batch_flock_v2_features(
     (b, n), m = headings.shape, birds.shape[0]
     pos = np.ascontiguousarray(positions)
     head = np.ascontiguousarray(headings)
-    index = np.asarray(birds, dtype=np.int64)
+    index = np.ascontiguousarray(birds, dtype=np.int64)
     summed = np.empty((b, m, 2))
     has = np.empty((b, m), np.bool_)
     out = np.empty((b, m, N_ACTIONS, 5))
