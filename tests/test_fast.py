@@ -577,3 +577,35 @@ def test_the_reynolds_block_scan_misses_no_neighbour_on_cell_borders(points, see
     ref = reference(lambda: policy.act(snap, birds, rng))
     np.testing.assert_allclose((got.turns - ref.turns + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
     np.testing.assert_allclose(got.speed_changes, ref.speed_changes, atol=1e-9)
+
+
+def test_each_kernel_compiles_one_signature_whatever_the_views_it_is_given():
+    """A read-only view (a broadcast, one bird's row) or a strided index array is a new
+    type to numba, and would compile a kernel again: the wrappers hand every kernel the
+    same types. One bird and many, one world and a batch, exact and sensed, a wall
+    lookup over a broadcast: one signature each."""
+    from boidlab.core.batch import FlockBatch
+    from boidlab.core.maze import Maze
+    from boidlab.core.walls import _nearest_wall
+    from boidlab.features import fast
+    from boidlab.policies.noisy import NoiseConfig, Sensor, perceived_flock_v5
+
+    rng = np.random.default_rng(0)
+    v5 = get_feature_set("flock-v5")
+    world = WorldConfig()
+    for n in (2, 9):  # one deciding bird (every per-bird row a contiguous view), then 8
+        pos = rng.uniform(0, 120.0, (2, n, 2))
+        batch = FlockBatch(pos, rng.uniform(0, 360, (2, n)), rng.uniform(0, 3, (2, n)))
+        for birds in (np.arange(1, n), np.arange(n)[1::2]):  # the second strided
+            v5.batch(batch, pos + batch.velocities, birds, world, None)
+            snap = Snapshot.of(batch.world(0), world)
+            v5(snap, birds)
+            view = Sensor(NoiseConfig("gaussian", 0.25), 1).view(snap, birds)
+            perceived_flock_v5(snap, birds, view)
+    maze = Maze(np.zeros((4, 4), bool) | np.eye(4, dtype=bool), (0, 1), (1, 0), 20.0)
+    maze.wall_distance(np.broadcast_to(np.array([30.0, 30.0]), (5, 2)), 60.0)
+    maze.wall_distance(rng.uniform(0, 80.0, (5, 2)), 60.0)
+    kernels = [fast._batch_flock_v4_local, fast._batch_sensed_neighbourhood, _nearest_wall]
+    if fast._batch_flock_v4_local.signatures:  # numba runs here (not NUMBA_DISABLE_JIT)
+        for kernel in kernels:
+            assert len(kernel.signatures) == 1, kernel.py_func.__name__

@@ -249,6 +249,19 @@ def test_bench_prints_and_writes_figures(tmp_path, capsys):
     assert "agent-steps/s" in capsys.readouterr().out
 
 
+def test_bench_writes_into_runs_unless_told(tmp_path, monkeypatch):
+    """By default the figures go into the run folder, never beside the code."""
+    from boidlab.bench import main as bench
+
+    monkeypatch.chdir(tmp_path)
+    assert (
+        bench(["--sizes", "8", "--seconds", "0.02", "--cluster-limit", "0", "--worlds", "0"]) == 0
+    )
+    written = list(tmp_path.rglob("*.json"))
+    assert [p.parent.name for p in written] == ["runs"], written
+    assert written[0].name.startswith("bench-")
+
+
 def test_bench_times_mesa_as_a_peer(tmp_path, capsys):
     pytest.importorskip("mesa")
     from boidlab.bench import main as bench

@@ -326,8 +326,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="also time Mesa's boid flockers at the largest size up to 4096 (needs mesa)",
     )
-    parser.add_argument("--json", default="bench.json", help="where to write the figures")
+    parser.add_argument(
+        "--json", help="where to write the figures (default runs/bench-<date-time>.json)"
+    )
     args = parser.parse_args(argv)
+    if args.json is None:  # a run's output goes into runs/, never beside the code
+        args.json = f"runs/bench-{time.strftime('%Y%m%d-%H%M%S')}.json"
     from boidlab.core.errors import BoidlabError
 
     problem = _bad_arguments(args)
