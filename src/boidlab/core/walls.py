@@ -80,7 +80,7 @@ def nearest_wall(
     """Distance (...) from each point (..., 2) to the nearest wall point within ``reach``
     (inf where none is) and that point (..., 2), the query point itself where none is."""
     p = np.asarray(points, dtype=np.float64)
-    flat = np.require(p.reshape(-1, 2), np.float64, ("C", "W"))  # one kernel signature
+    flat = compiled.kernel_floats(p.reshape(-1, 2))  # one kernel signature
     dist = np.empty(flat.shape[0])
     near = np.empty_like(flat)
     _nearest_wall(np.ascontiguousarray(walls), float(cell_size), float(reach), flat, dist, near)

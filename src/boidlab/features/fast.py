@@ -25,6 +25,7 @@ from boidlab.core.cells import (
     _ring_nearest,
     _sorted_copy,
 )
+from boidlab.core.compiled import kernel_floats
 from boidlab.core.geometry import vector_headings
 from boidlab.core.motion import _mod360
 from boidlab.core.world import WorldConfig
@@ -408,12 +409,6 @@ def _batch_flock_v4_local(
                 out[w, i, a, 3] = margin / max(d, MIN_DISTANCE) if d < margin else 0.0
 
 
-def _writable(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a`` as a C-contiguous, writable float64 array (a copy only where it is not one):
-    a read-only view (``np.broadcast_to``) would compile the kernel a second time."""
-    return np.require(a, np.float64, ("C", "W"))
-
-
 def _taken(k: int, n: int) -> int:
     """How many neighbours a bird of a flock of ``n`` looks for: ``k``, at most n - 1."""
     return max(min(int(k), n - 1), 0)
@@ -488,10 +483,10 @@ def _local_from_rows(
         float(max_speed),
         rows,
         vector_headings(rows[..., 4:6]),
-        _writable(lead),
+        kernel_floats(lead),
         ACTION_TURNS,
         ACTION_SPEED_CHANGES,
-        _writable(after),
+        kernel_floats(after),
         float(margin),
         out,
     )
@@ -552,7 +547,7 @@ def sensed_flock_v4_local_features(
         own,
         np.ascontiguousarray(view_positions, dtype=np.float64),
         np.ascontiguousarray(view_predicted, dtype=np.float64),
-        _writable(view_headings),
+        kernel_floats(view_headings),
         np.ascontiguousarray(view_seen),
         _taken(k, view_seen.shape[-1]),
         rows,
