@@ -367,7 +367,7 @@ def _flock_v4(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
     )
 
 
-def _topological_compiled(
+def _flock_v4_compiled(
     snapshot: Snapshot, birds: NDArray[np.intp], margin: float | None = None
 ) -> NDArray[np.float64]:
     """flock-v4 compiled, and flock-v5 with the leader's ``margin``: flock-v1's first
@@ -383,7 +383,7 @@ def _topological_compiled(
     return np.concatenate([v1[..., :3], local], axis=-1)
 
 
-def _topological_batched(
+def _flock_v4_batched(
     batch: FlockBatch,
     predicted: NDArray[np.float64],
     birds: NDArray[np.intp],
@@ -391,27 +391,13 @@ def _topological_batched(
     maze: Maze | None,
     margin: float | None = None,
 ) -> NDArray[np.float64]:
-    """:func:`_topological_compiled` in every world of a batch."""
+    """:func:`_flock_v4_compiled` in every world of a batch."""
     from boidlab.features import fast
 
     args = (batch.positions, predicted, batch.headings, batch.speeds)
     local = fast.flock_v4_local_features(*args, birds, batch.leader, world, NEAREST, margin)
     v1 = _flock_v1_batched(batch, predicted, birds, world, maze)
     return np.concatenate([v1[..., :3], local], axis=-1)
-
-
-def _flock_v4_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    return _topological_compiled(snapshot, birds)
-
-
-def _flock_v4_batched(
-    batch: FlockBatch,
-    predicted: NDArray[np.float64],
-    birds: NDArray[np.intp],
-    world: WorldConfig,
-    maze: Maze | None,
-) -> NDArray[np.float64]:
-    return _topological_batched(batch, predicted, birds, world, maze)
 
 
 FLOCK_V4 = FeatureSet(
@@ -483,7 +469,7 @@ def _flock_v5(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
 
 
 def _flock_v5_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    return _topological_compiled(snapshot, birds, leader_margin(snapshot.world.too_close_radius))
+    return _flock_v4_compiled(snapshot, birds, leader_margin(snapshot.world.too_close_radius))
 
 
 def _flock_v5_batched(
@@ -494,7 +480,7 @@ def _flock_v5_batched(
     maze: Maze | None,
 ) -> NDArray[np.float64]:
     margin = leader_margin(world.too_close_radius)
-    return _topological_batched(batch, predicted, birds, world, maze, margin)
+    return _flock_v4_batched(batch, predicted, birds, world, maze, margin)
 
 
 FLOCK_V5 = FeatureSet(

@@ -315,9 +315,9 @@ def sensed_flock_v5(
 ) -> NDArray[np.float64]:
     """flock-v5 (..., M, 91, 7): :func:`sensed_flock_v4` and the leader's closeness to
     where each bird senses the leader will be (one world or a batch, as there)."""
-    return _sensed_topological(
+    return sensed_flock_v4(
         v1, positions, headings, speeds, birds, view, leader, world.max_speed,
-        world.too_close_radius,
+        too_close_radius=world.too_close_radius,
     )  # fmt: skip
 
 
@@ -330,30 +330,17 @@ def sensed_flock_v4(
     view: View,
     leader: int,
     max_speed: float,
+    *,
+    too_close_radius: float | None = None,
 ) -> NDArray[np.float64]:
     """flock-v4 (..., M, 91, 6) from the sensed flock-v1 features ``v1`` (..., M, 91, 4) of
     ``birds``: its crash and leader features, :func:`perceived_neighbourhood` and
     :func:`perceived_leader_turn`. One world (positions (N, 2), headings and speeds
     (N,), a view (M, N, ...)) or a batch (a leading axis B on all); compiled where it
     can be (:func:`boidlab.features.fast.sensed_flock_v4_local_features`, the same
-    numbers to the bit)."""
-    return _sensed_topological(v1, positions, headings, speeds, birds, view, leader, max_speed)
-
-
-def _sensed_topological(
-    v1: NDArray[np.float64],
-    positions: NDArray[np.float64],
-    headings: NDArray[np.float64],
-    speeds: NDArray[np.float64],
-    birds: NDArray[np.intp],
-    view: View,
-    leader: int,
-    max_speed: float,
-    too_close_radius: float | None = None,
-) -> NDArray[np.float64]:
-    """:func:`sensed_flock_v4`, and with a too-close radius flock-v5's leader closeness
-    (:func:`boidlab.features.flock.leader_closeness`) to where each bird senses the
-    leader will be; compiled where it can be, the same numbers to the bit."""
+    numbers to the bit). With ``too_close_radius``, flock-v5 (..., M, 91, 7): these and
+    the leader's closeness (:func:`boidlab.features.flock.leader_closeness`) to where
+    each bird senses the leader will be."""
     margin = None if too_close_radius is None else leader_margin(too_close_radius)
     if get_feature_set("flock-v4").fast is not None:  # numba works and the fast path is on
         from boidlab.features import fast
