@@ -256,8 +256,9 @@ NOISES = [
     ("noise", "features"),
     [(n, f) for f in ("flock-v1", "flock-v3") for n in NOISES]
     + [(n, "flock-v4") for n in NOISES[1:4]]  # its sensed neighbourhood: who is seen, when
-    + [(n, "flock-v5") for n in NOISES[:2]],  # and where each bird senses its leader
-    ids=lambda x: x if isinstance(x, str) else f"{x.kind}-{x.strength}",
+    + [(n, "flock-v5") for n in NOISES[:2]]  # and where each bird senses its leader
+    + [(replace(n, track=True), "flock-v5") for n in NOISES[:3]],  # tracking, world by world
+    ids=lambda x: x if isinstance(x, str) else str(x),
 )
 def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):
     """Every world's sensor draws from its own generator, the copies' from theirs."""
@@ -289,6 +290,7 @@ def test_noise_models_mixed_in_one_batch_learn_what_each_learns_alone():
         (NoiseConfig("fov", 180.0), 3),
         (NoiseConfig("delay", 2.0), 5),
         (NoiseConfig("dropout", 0.5), 0),
+        (NoiseConfig("dropout", 0.5, track=True), 0),  # a group of its own: it tracks
     ]
     mixed = train_noisy_runs(config, runs)
     for (noise, seed), result in zip(runs, mixed, strict=True):

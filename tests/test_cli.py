@@ -173,7 +173,8 @@ def bad(capsys, *argv):
         ),
         (
             ["eval", "flock", "--policy", "rules", "--noise", "sonar:1"],
-            "noise must be none or KIND:STRENGTH with KIND one of gaussian, dropout, delay, fov",
+            "noise must be none or KIND:STRENGTH[:track] with KIND one of gaussian, dropout, "
+            "delay, fov",
         ),
         (["train", "flock", "--noise", "gaussian"], "noise must be none or KIND:STRENGTH"),
         (

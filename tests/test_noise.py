@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from boidlab.core.errors import ConfigError
+from boidlab.core.geometry import heading_vectors
 from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
@@ -13,6 +14,7 @@ from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.policies.noisy import (
     NOISE_KINDS,
+    TRACK_MEMORY,
     NoiseConfig,
     NoisyPolicy,
     Sensor,
@@ -44,11 +46,14 @@ def snapshot(seed: int = 3) -> Snapshot:
     return Snapshot.of(state, CONFIG.world)
 
 
+@pytest.mark.parametrize("track", [False, True])
 @pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
-def test_with_zero_strength_the_observations_are_unchanged(kind, topological):
+def test_with_zero_strength_the_observations_are_unchanged(kind, topological, track):
     snap = snapshot()
-    view = Sensor(NoiseConfig(kind, 0.0)).view(snap, BIRDS)
+    sensor = Sensor(NoiseConfig(kind, 0.0, track))
+    for _ in range(3):  # a tracking bird's estimates of an unmoving flock stay exact
+        view = sensor.view(snap, BIRDS)
     exact = get_feature_set("flock-v1")(snap, BIRDS)
     np.testing.assert_allclose(perceived_flock_v1(snap, BIRDS, view), exact, atol=1e-9)
     rules = FlockRulesPolicy(FlockRulesConfig(topological=topological))
@@ -294,7 +299,7 @@ def test_training_under_a_noise_option_is_the_noise_reports_training():
     clean = FLOCK.train(SMALL_V4, 2, FLOCK.options_for(train=True), None, None)
     assert not np.array_equal(trained.policy.weights_, clean.policy.weights_)
     weights = FLOCK.weights(trained, SMALL_V4, 2, options)
-    assert weights.config["noise"] == {"kind": "delay", "strength": 3.0}
+    assert weights.config["noise"] == {"kind": "delay", "strength": 3.0, "track": False}
     assert "noise" not in FLOCK.weights(clean, SMALL_V4, 2, FLOCK.options_for(train=True)).config
 
 
@@ -318,13 +323,16 @@ def test_a_run_under_a_noise_option_flies_as_the_noise_report_flies_it(noise, sm
         ("", None),
         (" gaussian:0.1 ", NoiseConfig("gaussian", 0.1)),
         ("fov:90", NoiseConfig("fov", 90.0)),
+        ("dropout:0.5:track", NoiseConfig("dropout", 0.5, track=True)),
     ],
 )
 def test_a_noise_model_is_written_kind_colon_strength(text, expected):
     assert parse_noise(text) == expected
 
 
-@pytest.mark.parametrize("text", ["gaussian", "sonar:1", "delay:soon", ":2", "gaussian:inf"])
+@pytest.mark.parametrize(
+    "text", ["gaussian", "sonar:1", "delay:soon", ":2", "gaussian:inf", "fov:90:trak", "fov::track"]
+)
 def test_a_noise_model_that_is_not_kind_colon_strength_is_refused(text):
     with pytest.raises(ConfigError, match="noise must be none or KIND:STRENGTH"):
         parse_noise(text)
@@ -344,3 +352,64 @@ def test_the_viewer_senses_through_the_noise_option_and_its_epsilon_reaches_the_
     assert team.policy.base.epsilon == 0.3
     plain = make_simulation(LiveSpec("flock", SMALL_V4, "q", weights, options={"size": 8}), 0)
     assert isinstance(plain.setup.teams[0].policy, LinearQPolicy)
+
+
+def _straight_flight(t: int, n: int = 12) -> Snapshot:
+    """Birds flying straight at their own constant velocities, at step ``t``."""
+    rng = np.random.default_rng(7)
+    headings, speeds = rng.uniform(0, 360, n), rng.uniform(1, 3, n)
+    start = rng.uniform(0, 150, (n, 2))
+    vel = speeds[:, None] * heading_vectors(headings)
+    state = make_state(start + t * vel, headings, speeds, [Role.LEADER] + [Role.LEARNER] * (n - 1))
+    return Snapshot.of(state, CONFIG.world)
+
+
+def _estimate_error(view, snap: Snapshot, birds: np.ndarray) -> float:
+    """Mean distance of the birds each observer sees from where they are."""
+    err = np.hypot(*np.moveaxis(view.positions - snap.state.positions[None], -1, 0))
+    return float(err[view.seen].mean())
+
+
+@pytest.mark.parametrize(
+    "noise", [NoiseConfig("dropout", 0.6, True), NoiseConfig("delay", 3.0, True)]
+)
+def test_a_tracking_bird_knows_where_straight_flyers_it_has_missed_or_seen_late_are(noise):
+    """Carried forward by the velocity last sensed (and over the delay), the estimates of
+    birds flying straight are where the birds are; the raw view is not."""
+    birds = np.arange(1, 12)
+    tracking, raw = Sensor(noise, seed=2), Sensor(replace(noise, track=False), seed=2)
+    for t in range(8):
+        snap = _straight_flight(t)
+        view, plain = tracking.view(snap, birds), raw.view(snap, birds)
+    assert view.seen.sum() > plain.seen.sum() or noise.kind == "delay"
+    assert (view.seen | ~plain.seen).all()  # whoever it senses now, and some it remembers
+    assert _estimate_error(view, snap, birds) < 1e-9
+    if noise.kind == "delay":
+        assert _estimate_error(plain, snap, birds) > 1.0
+    np.testing.assert_array_equal(view.predicted, view.positions + view.velocities)
+
+
+def test_a_tracking_bird_forgets_a_bird_it_has_not_sensed_for_its_memory():
+    birds = np.arange(1, 12)
+    sensor = Sensor(NoiseConfig("dropout", 0.0, True))
+    sensor.view(_straight_flight(0), birds)  # sees everyone once
+    sensor.noise = NoiseConfig("dropout", 1.0, True)  # then no one but the leader
+    for t in range(1, TRACK_MEMORY + 2):
+        view = sensor.view(_straight_flight(t), birds)
+        remembered = view.seen[:, 1:].sum()
+        assert remembered == (11 * 10 if t <= TRACK_MEMORY else 0)  # each the 10 others
+    assert view.seen[:, 0].all()  # the leader is never missed
+
+
+def test_a_tracking_bird_averages_gaussian_errors_out():
+    birds = np.arange(1, 12)
+    tracking = Sensor(NoiseConfig("gaussian", 0.25, True), seed=3)
+    raw = Sensor(NoiseConfig("gaussian", 0.25), seed=3)
+    errors = []
+    for t in range(40):
+        snap = _straight_flight(t)
+        view, plain = tracking.view(snap, birds), raw.view(snap, birds)
+        if t >= 10:
+            errors.append((_estimate_error(view, snap, birds), _estimate_error(plain, snap, birds)))
+    tracked, unfiltered = np.mean(errors, axis=0)
+    assert tracked < 0.6 * unfiltered  # a gain of 0.3 leaves about 0.42 of the spread

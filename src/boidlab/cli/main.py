@@ -144,7 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--size", type=int, default=16, help="flock size, leader included (16)")
     vw.add_argument("--maze", default="test", help="maze file, or train / test (default test)")
     vw.add_argument(
-        "--noise", default="none", help="flock: sense through KIND:STRENGTH (default none)"
+        "--noise",
+        default="none",
+        help="flock: sense through KIND:STRENGTH[:track] (default none)",
     )
     vw.add_argument("--epsilon", type=float, default=0.0, help="exploration rate (0; e toggles)")
     vw.add_argument("--seed", type=int, default=0, help="seed (0; r resets with the next)")

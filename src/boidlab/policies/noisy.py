@@ -19,6 +19,17 @@ it), but its position is as noisy and as late as the others'. With strength 0
 every model leaves the view exact, and the features and rules computed from it
 equal the noiseless ones.
 
+A bird may also **track** what it senses (``track=True``, written
+``KIND:STRENGTH:track``): it keeps, for every other bird, an estimate of where that
+bird is and how it moves, carried forward a step at a time by the velocity last
+sensed, and it acts on the estimates rather than on each step's raw view
+(:func:`track`). A fresh sighting replaces the estimate, except under ``gaussian``,
+where the estimate moves :data:`TRACK_GAIN` of the way to it (a constant-gain filter
+that averages the errors out); a bird missed (``dropout``, ``fov``) is remembered at
+its carried-forward place for :data:`TRACK_MEMORY` steps; under ``delay`` the bird
+knows its own lag and carries each sighting forward by it. With strength 0, tracking
+leaves the exact view as it is.
+
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
 linear Q-learner (its ``flock-v1``, ``flock-v3``, ``flock-v4`` or ``flock-v5`` features
 are computed from the noisy view, so it can also learn under noise) or the Reynolds
@@ -57,6 +68,11 @@ from boidlab.policies.flock_rules import FlockRulesPolicy, desired_velocity, rul
 from boidlab.policies.qlearning import LinearQPolicy, LinearQTeam
 
 NOISE_KINDS = ("gaussian", "dropout", "delay", "fov")
+TRACK_GAIN = 0.3
+"""How far a tracking bird moves its estimate of a bird towards each gaussian sighting
+of it (1: the sighting replaces it; smaller averages more sightings and lags more)."""
+TRACK_MEMORY = 20
+"""How many steps a tracking bird remembers a bird it no longer senses."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +81,11 @@ class NoiseConfig:
 
     kind: str = doc("gaussian, dropout, delay or fov (see boidlab.policies.noisy).", "gaussian")
     strength: float = doc("How strong: its meaning depends on the kind.", 0.0)
+    track: bool = doc(
+        "The bird tracks what it senses over time and acts on its estimates "
+        "(see boidlab.policies.noisy.track).",
+        False,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "noise")
@@ -77,9 +98,13 @@ class NoiseConfig:
         if self.kind == "fov" and s > 360:
             raise ConfigError(f"noise.strength of fov is a blind angle of 0 to 360, got {s!r}")
 
+    def __str__(self) -> str:
+        return f"{self.kind}:{self.strength:g}" + (":track" if self.track else "")
 
-NOISE_FORMAT = "KIND:STRENGTH"
-"""How a noise model is written on the command line and in a sweep, e.g. gaussian:0.25."""
+
+NOISE_FORMAT = "KIND:STRENGTH[:track]"
+"""How a noise model is written on the command line and in a sweep, e.g. gaussian:0.25,
+or dropout:0.5:track for a bird that tracks what it senses."""
 
 
 def parse_noise(text: str) -> NoiseConfig | None:
@@ -88,17 +113,23 @@ def parse_noise(text: str) -> NoiseConfig | None:
     text = str(text).strip()
     if text in ("", "none"):
         return None
-    kind, sep, strength = text.partition(":")
+    kind, sep, rest = text.partition(":")
+    strength, _, tracking = rest.partition(":")
     try:
         value = float(strength)
     except ValueError:
         value = float("nan")
-    if not sep or kind not in NOISE_KINDS or not np.isfinite(value):
+    if (
+        not sep
+        or kind not in NOISE_KINDS
+        or not np.isfinite(value)
+        or tracking not in ("", "track")
+    ):
         raise ConfigError(
             f"noise must be none or {NOISE_FORMAT} with KIND one of {', '.join(NOISE_KINDS)} "
-            f"and STRENGTH a number (e.g. gaussian:0.25), got {text!r}"
+            f"and STRENGTH a number (e.g. gaussian:0.25 or dropout:0.5:track), got {text!r}"
         )
-    return NoiseConfig(kind, value)
+    return NoiseConfig(kind, value, tracking == "track")
 
 
 @dataclass
@@ -115,18 +146,33 @@ class View:
     headings: NDArray[np.float64]
 
 
+@dataclass
+class Estimates:
+    """What a tracking bird holds of the others (:func:`track`), for M observers and N
+    birds: where each is now (M, N, 2), its velocity (M, N, 2) and heading (M, N) as
+    last sensed, and the steps since it was last sensed (M, N)."""
+
+    positions: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    unseen_for: NDArray[np.int64]
+
+
 class Sensor:
-    """One world's sensing under one noise model: its generator, and the past it keeps
-    for a delay. Builds each step's :class:`View` (:func:`sense`)."""
+    """One world's sensing under one noise model: its generator, the past it keeps for a
+    delay, and a tracking bird's estimates. Builds each step's :class:`View`
+    (:func:`sense`)."""
 
     def __init__(self, noise: NoiseConfig, seed: int = 0) -> None:
         self.noise = noise
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(11,)))
         self.past: deque[tuple[NDArray[np.float64], ...]] = deque(maxlen=int(noise.strength) + 1)
+        self.estimates: Estimates | None = None
 
     def reset(self) -> None:
-        """Forget the past (a new episode)."""
+        """Forget the past and the estimates (a new episode)."""
         self.past.clear()
+        self.estimates = None
 
     def view(self, snapshot: Snapshot, birds: NDArray[np.intp]) -> View:
         """The observers ``birds``' view of every bird, this step: :func:`sense` of one
@@ -202,9 +248,58 @@ def sense(
         seen[:, :, leader] = True
     seen[:, rows, birds] = False
     sensed = own[:, :, None, :] + rel
-    predicted = sensed + vel if world.predict_others != "current" else sensed
     heads = np.broadcast_to(seen_headings[:, None], (b, m, n))
+    if noise.track:
+        return track(sensors, View(sensed, sensed, vel, seen, heads), birds, world)
+    predicted = sensed + vel if world.predict_others != "current" else sensed
     return View(sensed, predicted, vel, seen, heads)
+
+
+def track(
+    sensors: Sequence[Sensor], raw: View, birds: NDArray[np.intp], world: WorldConfig
+) -> View:
+    """What tracking observers ``birds`` make of this step's raw view ``raw`` (B, M, N,
+    ...), world ``w`` by ``sensors[w]``'s estimates, which it updates: each estimate is
+    carried a step forward by the velocity last sensed, then a fresh sighting replaces
+    it (gaussian: moves it :data:`TRACK_GAIN` of the way there, unless it was
+    forgotten); under a delay of d
+    steps each sighting is first carried d steps forward. A bird unsensed for more than
+    :data:`TRACK_MEMORY` steps is not seen. A sensor without estimates (a new episode,
+    or another flock) starts from the sighting itself."""
+    noise = sensors[0].noise
+    lag = int(noise.strength) if noise.kind == "delay" else 0
+    gain = TRACK_GAIN if noise.kind == "gaussian" and noise.strength > 0 else 1.0
+    sighted = raw.positions + lag * raw.velocities if lag else raw.positions
+    shape = raw.seen.shape[1:]
+    priors = [
+        e if e is not None and e.unseen_for.shape == shape else None
+        for e in (s.estimates for s in sensors)
+    ]
+    if all(e is None for e in priors):
+        guess, velocities = sighted, raw.velocities
+        headings, unseen_for = raw.headings, np.full(raw.seen.shape, TRACK_MEMORY, np.int64)
+    else:
+        starts = [
+            e if e is not None else Estimates(sighted[w], np.zeros_like(sighted[w]),
+                                              raw.headings[w], np.full(shape, TRACK_MEMORY))
+            for w, e in enumerate(priors)
+        ]  # fmt: skip
+        velocities = np.stack([e.velocities for e in starts])
+        guess = np.stack([e.positions for e in starts]) + velocities
+        headings = np.stack([e.headings for e in starts])
+        unseen_for = np.stack([e.unseen_for for e in starts])
+    fresh = raw.seen[..., None]
+    gain = np.where(unseen_for > TRACK_MEMORY, 1.0, gain)[..., None]  # forgotten: start anew
+    positions = np.where(fresh, guess + gain * (sighted - guess), guess)
+    velocities = np.where(fresh, raw.velocities, velocities)
+    headings = np.where(raw.seen, raw.headings, headings)
+    unseen_for = np.where(raw.seen, 0, unseen_for + 1)
+    for w, sensor in enumerate(sensors):
+        sensor.estimates = Estimates(positions[w], velocities[w], headings[w], unseen_for[w])
+    seen = unseen_for <= TRACK_MEMORY
+    seen[:, np.arange(birds.shape[0]), birds] = False
+    predicted = positions + velocities if world.predict_others != "current" else positions
+    return View(positions, predicted, velocities, seen, headings)
 
 
 def perceived_headings(

@@ -1,10 +1,11 @@
 """``boidlab reproduce noise``: the flock of 16 under sensor noise (the paper's Section 6.2).
 
-For each noise model (:mod:`boidlab.policies.noisy`) three flocks fly at
-increasing strengths: the learned flock trained without noise, the learned
-flock trained under that noise (at its middle strength), and the Reynolds
-flock. Each flock metric is plotted against the strength, mean and 95%
-interval over seeds.
+For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
+increasing strengths: each learner (the paper's, flock-v4, flock-v5) trained
+without noise and trained under that noise (at its middle strength), flock-v5
+tracking what it senses (:func:`boidlab.policies.noisy.track`) with its clean
+weights and trained under the noise tracking it, and the Reynolds flock. Each
+flock metric is plotted against the strength, mean and 95% interval over seeds.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ FLOCKS = (
     "q_flock-v4_noisy",
     "q_flock-v5",
     "q_flock-v5_noisy",
+    "q_flock-v5_tracking",
+    "q_flock-v5_tracking_noisy",
     "rules",
 )
 LABELS = {
@@ -61,11 +64,21 @@ LABELS = {
     "q_flock-v4_noisy": "flock-v4 under noise",
     "q_flock-v5": "flock-v5",
     "q_flock-v5_noisy": "flock-v5 under noise",
+    "q_flock-v5_tracking": "flock-v5 tracking",
+    "q_flock-v5_tracking_noisy": "flock-v5 tracking under noise",
     "rules": "rules",
 }
-LEARNERS = {"q": "flock-v1", "q_flock-v4": "flock-v4", "q_flock-v5": "flock-v5"}
-"""Each learned flock trained clean, by feature set; ``_noisy`` is the same trained under
-the noise."""
+LEARNERS = {
+    "q": "flock-v1",
+    "q_flock-v4": "flock-v4",
+    "q_flock-v5": "flock-v5",
+    "q_flock-v5_tracking": "flock-v5",
+}
+"""Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
+it senses); ``_noisy`` is the same trained under the noise (tracking it, for
+``_tracking``)."""
+TRACKED = ("flock-v5",)
+"""The learners also trained under each noise model tracking what they sense."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
@@ -79,31 +92,33 @@ def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
 
 
 def _train_share(
-    config: FlockConfig, kinds: tuple[str | None, ...], seeds: list[int]
+    config: FlockConfig, kinds: tuple[str | None, ...], seeds: list[int], track: bool = False
 ) -> list[WeightsFile]:
     """The learners of ``seeds`` trained clean (``kinds`` (None,)) or under each noise
-    model of ``kinds`` at its training strength, every model's seeds in one batch;
-    in the order (kind, seed)."""
+    model of ``kinds`` at its training strength (``track``: tracking what they sense),
+    every model's seeds in one batch; in the order (kind, seed)."""
     if kinds == (None,):
         results = train_flock_seeds(config, seeds)
     else:
-        runs = [(NoiseConfig(k, TRAIN_STRENGTH[k]), s) for k in kinds for s in seeds]
+        runs = [(NoiseConfig(k, TRAIN_STRENGTH[k], track), s) for k in kinds for s in seeds]
         results = train_noisy_runs(config, runs)
     return [r.weights_file(config, s) for r, s in zip(results, seeds * len(kinds), strict=True)]
 
 
 def _training_jobs(
     config: FlockConfig, seeds: list[int], workers: int
-) -> list[tuple[FlockConfig, tuple[str | None, ...], list[int]]]:
+) -> list[tuple[FlockConfig, tuple[str | None, ...], list[int], bool]]:
     """The clean learners (shared with the flock experiment's, so often already
     trained) as one job, and the noise models spread over the workers: a batch of
     several models' seeds costs less a world than one model's alone (2 cores, 10
-    seeds: 27 against 34 to 42 microseconds a world-step)."""
+    seeds: 27 against 34 to 42 microseconds a world-step); for :data:`TRACKED`
+    learners, the noise models again, tracking."""
     groups = max(1, min(workers, len(NOISE_KINDS)))
     kinds: list[tuple[str | None, ...]] = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
-    shares = batch_shares(seeds, workers, len(kinds) + 1)
-    return [(config, (None,), share) for share in shares] + [
-        (config, k, list(seeds)) for k in kinds
+    tracks = (False, True) if config.features in TRACKED else (False,)
+    shares = batch_shares(seeds, workers, len(kinds) * len(tracks) + 1)
+    return [(config, (None,), share, False) for share in shares] + [
+        (config, k, list(seeds), t) for t in tracks for k in kinds
     ]
 
 
@@ -116,8 +131,9 @@ def _eval_share(
     seeds: list[int],
 ) -> list[dict[str, float]]:
     """Each seed's flock (``weights``: each seed's learner, None for the rules) under
-    the noise, all seeds as one batch of worlds; the mean of every metric per seed."""
-    noise = NoiseConfig(kind, strength)
+    the noise (tracking it, for a ``_tracking`` flock), all seeds as one batch of
+    worlds; the mean of every metric per seed."""
+    noise = NoiseConfig(kind, strength, "_tracking" in flock)
     policies = [
         NoisyPolicy(
             FlockRulesPolicy(config.rules)
@@ -148,13 +164,16 @@ def reproduce_noise(
     trained = run_jobs(
         _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
-    train_keys = [(c.features, k, s) for c, kinds, share in jobs for k in kinds for s in share]
+    train_keys = [
+        (c.features, k, t, s) for c, kinds, share, t in jobs for k in kinds for s in share
+    ]
     trained = [wf for share in trained for wf in share]
     weights = dict(zip(train_keys, trained, strict=True))
     (out / "weights").mkdir(exist_ok=True)
-    for (f, k, s), wf in weights.items():
+    for (f, k, t, s), wf in weights.items():
         prefix = "" if f == "flock-v1" else f"{f}_"
-        save_weights(out / "weights" / f"{prefix}{k or 'clean'}_seed{s}.json", wf)
+        tracking = "_track" if t else ""
+        save_weights(out / "weights" / f"{prefix}{k or 'clean'}{tracking}_seed{s}.json", wf)
     keys = [
         (kind, strength, flock)
         for kind in NOISE_KINDS
@@ -167,7 +186,9 @@ def reproduce_noise(
         learner = LEARNERS.get(flock.removesuffix("_noisy"))
         if learner is None:
             return None
-        return weights[(learner, kind if flock.endswith("_noisy") else None, s)]
+        if not flock.endswith("_noisy"):
+            return weights[(learner, None, False, s)]
+        return weights[(learner, kind, "_tracking" in flock, s)]
 
     evaluated = run_jobs(
         _eval_share,
@@ -232,21 +253,35 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
         return ""
     at = model["strengths"].index(model["trained_at"])
     words = {"a": "beats", "b": "loses to", "tie": "ties with", "few": "(too few seeds)"}
+    flocks = model["flocks"]
+
+    def against(a: str, b: str) -> str:
+        return " and ".join(
+            f"{words[verdict(flocks[a][m][at], flocks[b][m][at], False)]} it on {m}"
+            for m in ("separation", "cohesion")
+        )
+
     said = []
     for flock in LEARNERS:
-        if flock not in model["flocks"]:  # older runs: not every learner
+        if flock not in flocks:  # older runs: not every learner
             continue
         label = "the paper's learner" if flock == "q" else LABELS[flock]
-        clean, noisy = model["flocks"][flock], model["flocks"][f"{flock}_noisy"]
-        parts = [
-            f"{words[verdict(noisy[m][at], clean[m][at], False)]} it on {m}"
-            for m in ("separation", "cohesion")
-        ]
-        said.append(f"{label} trained under it " + " and ".join(parts))
-    return (
+        said.append(f"{label} trained under it {against(f'{flock}_noisy', flock)}")
+    lines = [
         f"At the training strength ({model['trained_at']:g}), against the same learner "
         "trained clean: " + "; ".join(said) + "."
-    )
+    ]
+    for flock in LEARNERS:
+        plain = flock.removesuffix("_tracking")
+        if flock == plain or flock not in flocks:
+            continue
+        label = LABELS[plain]
+        lines.append(
+            f"Tracking what it senses, {label} trained clean {against(flock, plain)} "
+            f"({label} trained clean, not tracking); trained under the noise, tracking "
+            f"it, {against(f'{flock}_noisy', plain)}."
+        )
+    return " ".join(lines)
 
 
 def noise_report(results: dict[str, Any], folder: str) -> str:
@@ -262,7 +297,11 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "*; `flock-v4` and `flock-v4 under noise` are boidlab's own learner "
         "(docs/flock-v3.md), the same two ways, its neighbourhood and heading features "
         "also taken from what it senses, and `flock-v5` flock-v4 keeping its distance "
-        "from where it senses the leader will be; `rules` is the Reynolds flock sensing "
+        "from where it senses the leader will be; `flock-v5 tracking` flies flock-v5's "
+        "clean weights tracking what it senses over time (an estimate of each bird carried "
+        "forward by its sensed velocity, smoothed under gaussian, remembered for a while "
+        "when missed, carried over a delay), and `flock-v5 tracking under noise` was "
+        "trained under the noise, tracking it; `rules` is the Reynolds flock sensing "
         "through the same model. Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
         "deviations), `dropout` (probability of missing each other bird each step), "

@@ -881,14 +881,16 @@ SPEC = TaskSpec(
         Option(
             "noise",
             str,
-            "the flock (learned or rules) senses through this noise model, KIND:STRENGTH "
-            "(gaussian, dropout, delay or fov, e.g. gaussian:0.25; default none)",
+            "the flock (learned or rules) senses through this noise model, "
+            "KIND:STRENGTH[:track] (gaussian, dropout, delay or fov, e.g. gaussian:0.25; "
+            ":track: each bird tracks what it senses over time; default none)",
             "none",
             train_default="none",
             check=parse_noise,
-            train_help="the learner learns sensing through this noise model, KIND:STRENGTH "
-            "(gaussian, dropout, delay or fov, e.g. gaussian:0.25; default none): flock-v1, "
-            "flock-v3, flock-v4 or flock-v5",
+            train_help="the learner learns sensing through this noise model, "
+            "KIND:STRENGTH[:track] (gaussian, dropout, delay or fov, e.g. gaussian:0.25; "
+            ":track: tracking what it senses over time; default none): flock-v1, flock-v3, "
+            "flock-v4 or flock-v5",
         ),
     ),
     adapt=trained_too_close,

@@ -45,6 +45,8 @@ POLICY_COLOURS = {
     "learned flock-v5": "black",
     "flock-v5": "black",
     "flock-v5 under noise": "darkgoldenrod",
+    "flock-v5 tracking": "teal",
+    "flock-v5 tracking under noise": "darkred",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
     "rules-walls": "tab:red",
