@@ -219,3 +219,23 @@ def test_reproduce_maze_writes_report_figure_and_results(tmp_path, monkeypatch, 
     assert "mazes.png" in figures
     for name, fig in figures.items():
         assert_readable(name, fig)
+
+
+@pytest.mark.parametrize("course", ["test maze", "obstacle course"])
+def test_the_wall_feature_searching_only_its_radius_is_what_a_search_of_the_reach_gives(course):
+    from boidlab.features.base import inverse_distance
+    from boidlab.features.maze import WALL_RADIUS, WALL_REACH, wall_closeness
+    from boidlab.mazes import builtin_maze
+    from boidlab.tasks.split import SplitConfig, obstacle_course
+
+    maze = builtin_maze("test") if course == "test maze" else obstacle_course(SplitConfig().course)
+    width, height = maze.size
+    rng = np.random.default_rng(2)
+    points = np.column_stack(
+        [rng.uniform(-20, width + 20, 5000), rng.uniform(-20, height + 20, 5000)]
+    )
+    d = maze.wall_distance(points, WALL_REACH)  # as far as a bird senses
+    near = d < WALL_RADIUS
+    wide = np.where(near, inverse_distance(np.where(near, d, 1.0), WALL_RADIUS), 0.0)
+    assert 0.05 < near.mean() < 0.95
+    np.testing.assert_array_equal(wall_closeness(maze, points), wide)

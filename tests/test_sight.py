@@ -129,3 +129,27 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")
+
+
+def test_the_compiled_line_of_sight_is_the_references_look_for_look():
+    """Lines from anywhere on the course (inside the walls' and the obstacle's margin too),
+    every bearing, short and long: each line left at its first blocked look gives the
+    answer of all its looks."""
+    from boidlab.core import walls
+    from boidlab.features.sight import blocked_reference
+
+    if not walls.usable():
+        pytest.skip("numba does not compile here")
+    rng = np.random.default_rng(5)
+    width, height = MAZE.size
+    m, k = 400, 7
+    starts = np.column_stack([rng.uniform(0, width, m), rng.uniform(0, height, m)])
+    starts[:100] = np.array([OX, OY]) + rng.normal(0, R + 20.0, (100, 2))  # round the obstacle
+    bearings = rng.uniform(0, 360, (m, k))
+    length = rng.uniform(0, 1.2 * SIGHT, m)
+    margin = np.minimum(15.0, 0.5 * MAZE.wall_distance(starts, 15.0))
+    fast = _blocked(MAZE, starts, bearings, length, margin)
+    ref = blocked_reference(MAZE, starts, bearings, length, margin)
+    assert fast.dtype == bool and fast.shape == (m, k)
+    assert 0.1 < fast.mean() < 0.9  # some lines blocked, some clear
+    np.testing.assert_array_equal(fast, ref)

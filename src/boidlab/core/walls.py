@@ -1,4 +1,5 @@
-"""Compiled wall sensing (numba): the nearest wall point within reach, per point.
+"""Compiled wall sensing (numba): the nearest wall point within reach, per point, and
+whether lines of sight pass near a wall (:func:`lines_blocked`).
 
 The same arithmetic as :meth:`boidlab.core.maze.Maze.nearest_wall`'s NumPy
 reference, cell by cell in the same order (rows, then columns, the first of
@@ -19,51 +20,64 @@ from boidlab.core import compiled
 
 
 @njit(cache=True)
-def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
+def _offsets(k):
+    """Cell offsets nearest first: 0, -1, 1, -2, 2, ..., -k, k."""
+    order = np.empty(2 * k + 1, np.int64)
+    order[0] = 0
+    for j in range(1, k + 1):
+        order[2 * j - 1] = -j
+        order[2 * j] = j
+    return order
+
+
+@njit(cache=True)
+def _point_nearest(walls, s, reach, k, order, px, py):
+    """(distance, x, y, found) of the nearest wall point within ``reach`` of (px, py)."""
     h, w = walls.shape
-    s = cell_size
-    k = int(np.ceil(reach / s))
     side = 2 * k + 1
+    col = int(np.floor(px / s))
+    row = int(np.floor(py / s))
+    best = np.inf
+    bx = px
+    by = py
+    found = False
+    rank = side * side
+    bound = reach
+    for a in range(side):
+        oy = order[a]
+        rr = row + oy
+        ny = min(max(py, rr * s), (rr + 1) * s)
+        if abs(ny - py) > bound:
+            continue
+        for c in range(side):
+            ox = order[c]
+            cc = col + ox
+            if 0 <= rr < h and 0 <= cc < w and not walls[rr, cc]:
+                continue
+            nx = min(max(px, cc * s), (cc + 1) * s)
+            if abs(nx - px) > bound:
+                continue
+            d = math.hypot(nx - px, ny - py)
+            here = (oy + k) * side + (ox + k)
+            if not found or d < best or (d == best and here < rank):
+                best, bx, by, found, rank = d, nx, ny, True, here
+                bound = min(best, reach)
+    return best, bx, by, found
+
+
+@njit(cache=True)
+def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
     # Offsets nearest first (0, -1, 1, -2, 2, ...): the first walls met are the near
     # ones, and every cell farther on one axis than the nearest so far is skipped
     # unmeasured (hypot(x, y) >= max(|x|, |y|), rounded too), as is every cell beyond
     # reach on one axis. Equal distances go to the cell first in row-major order, as
     # the reference's scan keeps it, so the answer is the reference's.
-    order = np.empty(side, np.int64)
-    order[0] = 0
-    for j in range(1, k + 1):
-        order[2 * j - 1] = -j
-        order[2 * j] = j
+    k = int(np.ceil(reach / cell_size))
+    order = _offsets(k)
     for i in range(points.shape[0]):
         px = points[i, 0]
         py = points[i, 1]
-        col = int(np.floor(px / s))
-        row = int(np.floor(py / s))
-        best = np.inf
-        bx = px
-        by = py
-        found = False
-        rank = side * side
-        bound = reach
-        for a in range(side):
-            oy = order[a]
-            rr = row + oy
-            ny = min(max(py, rr * s), (rr + 1) * s)
-            if abs(ny - py) > bound:
-                continue
-            for c in range(side):
-                ox = order[c]
-                cc = col + ox
-                if 0 <= rr < h and 0 <= cc < w and not walls[rr, cc]:
-                    continue
-                nx = min(max(px, cc * s), (cc + 1) * s)
-                if abs(nx - px) > bound:
-                    continue
-                d = math.hypot(nx - px, ny - py)
-                here = (oy + k) * side + (ox + k)
-                if not found or d < best or (d == best and here < rank):
-                    best, bx, by, found, rank = d, nx, ny, True, here
-                    bound = min(best, reach)
+        best, bx, by, found = _point_nearest(walls, cell_size, reach, k, order, px, py)
         if found and best <= reach:
             out_dist[i] = best
             out_near[i, 0] = bx
@@ -72,6 +86,29 @@ def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
             out_dist[i] = np.inf
             out_near[i, 0] = px
             out_near[i, 1] = py
+
+
+@njit(cache=True)
+def _lines_blocked(walls, cell_size, reach, starts, units, along, lengths, margins, out):
+    # Each line is walked from its start, look by look, and left at its first look
+    # nearer a wall than its margin or at its length: the looks a NumPy reference makes
+    # all of, at the same points (start + along * unit, in that order of operations).
+    k = int(np.ceil(reach / cell_size))
+    order = _offsets(k)
+    for m in range(units.shape[0]):
+        for j in range(units.shape[1]):
+            blocked = False
+            for t in range(along.shape[0]):
+                a = along[t]
+                if a > lengths[m]:
+                    break
+                px = starts[m, 0] + a * units[m, j, 0]
+                py = starts[m, 1] + a * units[m, j, 1]
+                best, _, _, found = _point_nearest(walls, cell_size, reach, k, order, px, py)
+                if found and best <= reach and best < margins[m]:
+                    blocked = True
+                    break
+            out[m, j] = blocked
 
 
 def nearest_wall(
@@ -85,6 +122,32 @@ def nearest_wall(
     near = np.empty_like(flat)
     _nearest_wall(np.ascontiguousarray(walls), float(cell_size), float(reach), flat, dist, near)
     return dist.reshape(p.shape[:-1]), near.reshape(p.shape)
+
+
+def lines_blocked(
+    walls: NDArray[np.bool_],
+    cell_size: float,
+    starts: NDArray[np.float64],
+    units: NDArray[np.float64],
+    along: NDArray[np.float64],
+    lengths: NDArray[np.float64],
+    margins: NDArray[np.float64],
+    reach: float,
+) -> NDArray[np.bool_]:
+    """(M, K): whether the line from each of ``starts`` (M, 2) along each of its unit
+    vectors ``units`` (M, K, 2), looked along at the distances ``along`` (S,,
+    increasing) up to its ``lengths`` (M,), has a look nearer a wall than its
+    ``margins`` (M,), the walls sensed within ``reach``: :func:`nearest_wall` at
+    every look, each line left at its first blocked look."""
+    out = np.empty(units.shape[:2], dtype=np.bool_)
+    _lines_blocked(
+        np.ascontiguousarray(walls),
+        float(cell_size),
+        float(reach),
+        *(compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)),
+        out,
+    )
+    return out
 
 
 def usable() -> bool:

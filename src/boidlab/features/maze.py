@@ -36,8 +36,11 @@ def wall_feature(snapshot: Snapshot, candidates: Candidates) -> NDArray[np.float
 
 
 def wall_closeness(maze: Maze, points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(...): W / d from each point (..., 2) to the nearest wall if d < W, else 0."""
-    d = maze.wall_distance(points, WALL_REACH)
+    """(...): W / d from each point (..., 2) to the nearest wall if d < W, else 0.
+
+    Only a wall nearer than W counts, so the search looks no farther than W (within
+    :data:`WALL_REACH`, what a bird senses): the same answers at a fraction of the cells."""
+    d = maze.wall_distance(points, WALL_RADIUS)
     near = d < WALL_RADIUS
     return np.where(near, inverse_distance(np.where(near, d, 1.0), WALL_RADIUS), 0.0)
 

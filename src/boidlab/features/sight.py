@@ -85,7 +85,27 @@ def _blocked(
 ) -> NDArray[np.bool_]:
     """(M, K): whether the line from each of ``positions`` (M, 2) along each of its
     ``bearings`` (M, K) passes within ``margin`` (M,) of a wall in its first ``length``
-    (M,)."""
+    (M,). Compiled where it can be (:func:`boidlab.core.walls.lines_blocked`, each line
+    left at its first blocked look; the same answers), else :func:`blocked_reference`."""
+    from boidlab.core import backend, walls
+
+    if backend.fast_path() and walls.usable():
+        along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
+        units = heading_vectors(bearings)
+        return walls.lines_blocked(
+            maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN
+        )
+    return blocked_reference(maze, positions, bearings, length, margin)
+
+
+def blocked_reference(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """:func:`_blocked` in NumPy: every look along every line at once."""
     along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)  # (S,)
     points = (
         positions[:, None, None, :]

@@ -277,9 +277,9 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
             continue
         label = LABELS[plain]
         lines.append(
-            f"Tracking what it senses, {label} trained clean {against(flock, plain)} "
-            f"({label} trained clean, not tracking); trained under the noise, tracking "
-            f"it, {against(f'{flock}_noisy', plain)}."
+            f"Against {label} trained clean and not tracking: {label} trained clean and "
+            f"tracking what it senses {against(flock, plain)}; trained under the noise and "
+            f"tracking it, {against(f'{flock}_noisy', plain)}."
         )
     return " ".join(lines)
 
