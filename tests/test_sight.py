@@ -153,3 +153,32 @@ def test_the_compiled_line_of_sight_is_the_references_look_for_look():
     assert fast.dtype == bool and fast.shape == (m, k)
     assert 0.1 < fast.mean() < 0.9  # some lines blocked, some clear
     np.testing.assert_array_equal(fast, ref)
+
+
+def test_the_compiled_way_round_is_the_references_bit_for_bit():
+    """Birds anywhere before, beside and past the obstacle, their leader beyond it: the
+    compiled search of the fan (each bird's first clear bearing, no line walked after
+    it) finds the way the NumPy reference's chunks find, to the bit."""
+    from boidlab.core import backend, walls
+    from boidlab.features.sight import _first_clear, first_clear_reference
+
+    if not walls.usable():
+        pytest.skip("numba does not compile here")
+    rng = np.random.default_rng(8)
+    n = 600
+    birds = np.column_stack([OX + rng.uniform(-3 * R, R, n), OY + rng.uniform(-2 * R, 2 * R, n)])
+    leader = np.array([OX + R + 100.0, OY])
+    headings = rng.uniform(0, 360, n)
+    fast = way_to_leader(MAZE, birds, leader, headings)
+    with backend.use_reference():
+        ref = way_to_leader(MAZE, birds, leader, headings)
+    assert 0.2 < fast.hidden.mean() < 0.9
+    for a, b in zip(fast, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+    bearings = rng.uniform(0, 360, (n, 30))
+    length, margin = np.full(n, SIGHT), np.full(n, 15.0)
+    first = _first_clear(MAZE, birds, bearings, length, margin)
+    np.testing.assert_array_equal(
+        first, first_clear_reference(MAZE, birds, bearings, length, margin)
+    )
+    assert (first == -1).any() and (first > 0).any()

@@ -1,5 +1,5 @@
 """Compiled wall sensing (numba): the nearest wall point within reach, per point, and
-whether lines of sight pass near a wall (:func:`lines_blocked`).
+whether lines of sight pass near a wall (:func:`lines_blocked`, :func:`first_clear`).
 
 The same arithmetic as :meth:`boidlab.core.maze.Maze.nearest_wall`'s NumPy
 reference, cell by cell in the same order (rows, then columns, the first of
@@ -89,26 +89,49 @@ def _nearest_wall(walls, cell_size, reach, points, out_dist, out_near):
 
 
 @njit(cache=True)
+def _line_blocked(walls, cell_size, reach, k, order, x, y, ux, uy, along, length, margin):
+    # A line walked from (x, y) look by look, left at its first look nearer a wall
+    # than ``margin`` or at its length: the looks a NumPy reference makes all of, at
+    # the same points (start + along * unit, in that order of operations).
+    for t in range(along.shape[0]):
+        a = along[t]
+        if a > length:
+            break
+        best, _, _, found = _point_nearest(
+            walls, cell_size, reach, k, order, x + a * ux, y + a * uy
+        )
+        if found and best <= reach and best < margin:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _lines_blocked(walls, cell_size, reach, starts, units, along, lengths, margins, out):
-    # Each line is walked from its start, look by look, and left at its first look
-    # nearer a wall than its margin or at its length: the looks a NumPy reference makes
-    # all of, at the same points (start + along * unit, in that order of operations).
     k = int(np.ceil(reach / cell_size))
     order = _offsets(k)
     for m in range(units.shape[0]):
+        x, y = starts[m, 0], starts[m, 1]
         for j in range(units.shape[1]):
-            blocked = False
-            for t in range(along.shape[0]):
-                a = along[t]
-                if a > lengths[m]:
-                    break
-                px = starts[m, 0] + a * units[m, j, 0]
-                py = starts[m, 1] + a * units[m, j, 1]
-                best, _, _, found = _point_nearest(walls, cell_size, reach, k, order, px, py)
-                if found and best <= reach and best < margins[m]:
-                    blocked = True
-                    break
-            out[m, j] = blocked
+            out[m, j] = _line_blocked(
+                walls, cell_size, reach, k, order, x, y, units[m, j, 0], units[m, j, 1],
+                along, lengths[m], margins[m],
+            )  # fmt: skip
+
+
+@njit(cache=True)
+def _first_clear(walls, cell_size, reach, starts, units, along, lengths, margins, out):
+    k = int(np.ceil(reach / cell_size))
+    order = _offsets(k)
+    for m in range(units.shape[0]):
+        x, y = starts[m, 0], starts[m, 1]
+        out[m] = -1
+        for j in range(units.shape[1]):
+            if not _line_blocked(
+                walls, cell_size, reach, k, order, x, y, units[m, j, 0], units[m, j, 1],
+                along, lengths[m], margins[m],
+            ):  # fmt: skip
+                out[m] = j
+                break
 
 
 def nearest_wall(
@@ -141,6 +164,30 @@ def lines_blocked(
     every look, each line left at its first blocked look."""
     out = np.empty(units.shape[:2], dtype=np.bool_)
     _lines_blocked(
+        np.ascontiguousarray(walls),
+        float(cell_size),
+        float(reach),
+        *(compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)),
+        out,
+    )
+    return out
+
+
+def first_clear(
+    walls: NDArray[np.bool_],
+    cell_size: float,
+    starts: NDArray[np.float64],
+    units: NDArray[np.float64],
+    along: NDArray[np.float64],
+    lengths: NDArray[np.float64],
+    margins: NDArray[np.float64],
+    reach: float,
+) -> NDArray[np.int64]:
+    """(M,): the first of each start's lines (its units (M, K, 2), in order) that
+    :func:`lines_blocked` finds clear, -1 where none is; the lines after it are not
+    walked."""
+    out = np.empty(units.shape[0], dtype=np.int64)
+    _first_clear(
         np.ascontiguousarray(walls),
         float(cell_size),
         float(reach),

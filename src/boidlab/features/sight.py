@@ -98,6 +98,50 @@ def _blocked(
     return blocked_reference(maze, positions, bearings, length, margin)
 
 
+def _first_clear(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+) -> NDArray[np.intp]:
+    """(M,): the first of each bird's ``bearings`` (M, K), in order, whose line
+    :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
+    (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
+    else :func:`first_clear_reference`."""
+    from boidlab.core import backend, walls
+
+    if backend.fast_path() and walls.usable():
+        along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
+        units = heading_vectors(bearings)
+        return walls.first_clear(
+            maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN
+        )
+    return first_clear_reference(maze, positions, bearings, length, margin)
+
+
+def first_clear_reference(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+) -> NDArray[np.intp]:
+    """:func:`_first_clear` in NumPy: :data:`FAN_CHUNK` bearings at a time, the next
+    chunk only for birds that found none clear in this one (most stop in the first)."""
+    first = np.full(bearings.shape[0], -1, dtype=np.intp)
+    left = np.arange(bearings.shape[0])
+    for start in range(0, bearings.shape[1], FAN_CHUNK):
+        if not left.size:
+            break
+        chunk = bearings[left, start : start + FAN_CHUNK]
+        clear = ~blocked_reference(maze, positions[left], chunk, length[left], margin[left])
+        seen = clear.any(axis=1)
+        first[left[seen]] = start + np.argmax(clear[seen], axis=1)
+        left = left[~seen]
+    return first
+
+
 def blocked_reference(
     maze: Maze,
     positions: NDArray[np.float64],
@@ -138,15 +182,12 @@ def way_to_leader(
     lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
     turns = np.arange(FAN_STEP, FAN + FAN_STEP / 2, FAN_STEP)
     fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
-    for start in range(0, fan.size, FAN_CHUNK):  # the nearest turns first; most stop there
-        if not h.size:
-            break
-        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan[start : start + FAN_CHUNK])
-        clear = ~_blocked(maze, p[h], tried, length[h], margin[h])
-        seen = clear.any(axis=1)
-        way[h[seen]] = tried[seen, np.argmax(clear[seen], axis=1)]
+    if h.size:
+        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan)  # (H, fan), in order
+        first = _first_clear(maze, p[h], tried, length[h], margin[h])
+        seen = first >= 0
+        way[h[seen]] = tried[seen, first[seen]]
         hidden[h[seen]] = True
-        h, lean = h[~seen], lean[~seen]
     point = p + away[:, None] * heading_vectors(way)
     return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
 
