@@ -63,8 +63,9 @@ FAN_STEP = 5.0
 """The step between the bearings a bird looks along, degrees."""
 
 FAN_CHUNK = 12
-"""Bearings looked along at once (6 turns either side); the next only for birds that
-saw no clear one in these."""
+"""Bearings the NumPy reference looks along at once (6 turns either side); the next
+only for birds that saw no clear one in these (compiled, each bird stops at its first
+clear one)."""
 
 
 class Way(NamedTuple):
