@@ -23,7 +23,7 @@ import numpy as np
 
 from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
-from boidlab.features.base import Snapshot
+from boidlab.features.base import FeatureSet, Snapshot
 
 FEATURE_SETS = ("flock-v1", "flock-v3", "flock-v4", "flock-v5")
 
@@ -39,7 +39,16 @@ def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
     snapshot = Snapshot.of(state, WorldConfig())
     fs = get_feature_set(name)
     weights = rng.normal(size=fs.n_features)
-    birds = np.arange(1, n)
+    best = seconds_per_decision_step(fs, snapshot, weights, seconds)
+    return {"features": name, "n": n, "seconds_per_step": best, "decisions_per_s": (n - 1) / best}
+
+
+def seconds_per_decision_step(
+    fs: FeatureSet, snapshot: Snapshot, weights: np.ndarray, seconds: float
+) -> float:
+    """The best of 3 timings (a third of ``seconds`` each) of every follower's greedy
+    decision on ``fs``'s features in ``snapshot`` (bird 0 leads), after a warm-up."""
+    birds = np.arange(1, snapshot.state.positions.shape[0])
     np.argmax(fs(snapshot, birds) @ weights, axis=1)  # warm-up (compilation)
     best = np.inf
     for _ in range(3):
@@ -51,7 +60,7 @@ def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
             if elapsed >= seconds / 3 and repeats >= 2:
                 break
         best = min(best, elapsed / repeats)
-    return {"features": name, "n": n, "seconds_per_step": best, "decisions_per_s": (n - 1) / best}
+    return best
 
 
 def main() -> None:

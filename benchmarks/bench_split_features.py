@@ -17,10 +17,10 @@ import argparse
 import json
 import os
 import platform
-import time
 
 import numpy as np
 
+from bench_flock_features import seconds_per_decision_step  # beside this file
 from boidlab.core import backend
 from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
@@ -53,18 +53,7 @@ def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
     snapshot = course_snapshot(n)
     fs = get_feature_set(name)
     weights = np.random.default_rng(1).normal(size=fs.n_features)
-    birds = np.arange(1, n)
-    np.argmax(fs(snapshot, birds) @ weights, axis=1)  # warm-up (compilation)
-    best = np.inf
-    for _ in range(3):
-        repeats, start = 0, time.perf_counter()
-        while True:
-            np.argmax(fs(snapshot, birds) @ weights, axis=1)
-            repeats += 1
-            elapsed = time.perf_counter() - start
-            if elapsed >= seconds / 3 and repeats >= 2:
-                break
-        best = min(best, elapsed / repeats)
+    best = seconds_per_decision_step(fs, snapshot, weights, seconds)
     return {"features": name, "n": n, "seconds_per_step": best, "decisions_per_s": (n - 1) / best}
 
 

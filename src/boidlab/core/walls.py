@@ -11,6 +11,7 @@ NumPy's ``hypot`` is the C library's, as on our machines (the tests allow
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -163,13 +164,7 @@ def lines_blocked(
     ``margins`` (M,), the walls sensed within ``reach``: :func:`nearest_wall` at
     every look, each line left at its first blocked look."""
     out = np.empty(units.shape[:2], dtype=np.bool_)
-    _lines_blocked(
-        np.ascontiguousarray(walls),
-        float(cell_size),
-        float(reach),
-        *(compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)),
-        out,
-    )
+    _walk(_lines_blocked, walls, cell_size, reach, (starts, units, along, lengths, margins), out)
     return out
 
 
@@ -187,14 +182,14 @@ def first_clear(
     :func:`lines_blocked` finds clear, -1 where none is; the lines after it are not
     walked."""
     out = np.empty(units.shape[0], dtype=np.int64)
-    _first_clear(
-        np.ascontiguousarray(walls),
-        float(cell_size),
-        float(reach),
-        *(compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)),
-        out,
-    )
+    _walk(_first_clear, walls, cell_size, reach, (starts, units, along, lengths, margins), out)
     return out
+
+
+def _walk(kernel: Any, walls: Any, cell_size: float, reach: float, lines: Any, out: Any) -> None:
+    """Run a line-walking kernel on one form of its arrays (one signature each)."""
+    floats = (compiled.kernel_floats(a) for a in lines)
+    kernel(np.ascontiguousarray(walls), float(cell_size), float(reach), *floats, out)
 
 
 def usable() -> bool:

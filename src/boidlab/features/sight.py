@@ -22,8 +22,9 @@ world and a batch of worlds run the same code.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -77,6 +78,30 @@ class Way(NamedTuple):
     point: NDArray[np.float64]
 
 
+def _looks() -> NDArray[np.float64]:
+    """How far along a line each look is: every :data:`SIGHT_STEP` up to :data:`SIGHT`."""
+    return np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
+
+
+def _walked(
+    kernel: Callable[..., NDArray[Any]],
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+) -> NDArray[Any] | None:
+    """``kernel`` (a line walk of :mod:`boidlab.core.walls`) over the lines from
+    ``positions`` along ``bearings``, their looks and unit vectors computed in NumPy;
+    None where the compiled path is off or numba does not work here."""
+    from boidlab.core import backend, walls
+
+    if not (backend.fast_path() and walls.usable()):
+        return None
+    units = heading_vectors(bearings)
+    return kernel(maze.walls, maze.cell_size, positions, units, _looks(), length, margin, MARGIN)
+
+
 def _blocked(
     maze: Maze,
     positions: NDArray[np.float64],
@@ -88,15 +113,12 @@ def _blocked(
     ``bearings`` (M, K) passes within ``margin`` (M,) of a wall in its first ``length``
     (M,). Compiled where it can be (:func:`boidlab.core.walls.lines_blocked`, each line
     left at its first blocked look; the same answers), else :func:`blocked_reference`."""
-    from boidlab.core import backend, walls
+    from boidlab.core import walls
 
-    if backend.fast_path() and walls.usable():
-        along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
-        units = heading_vectors(bearings)
-        return walls.lines_blocked(
-            maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN
-        )
-    return blocked_reference(maze, positions, bearings, length, margin)
+    walked = _walked(walls.lines_blocked, maze, positions, bearings, length, margin)
+    return (
+        blocked_reference(maze, positions, bearings, length, margin) if walked is None else walked
+    )
 
 
 def _first_clear(
@@ -110,15 +132,12 @@ def _first_clear(
     :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
     (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
     else :func:`first_clear_reference`."""
-    from boidlab.core import backend, walls
+    from boidlab.core import walls
 
-    if backend.fast_path() and walls.usable():
-        along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
-        units = heading_vectors(bearings)
-        return walls.first_clear(
-            maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN
-        )
-    return first_clear_reference(maze, positions, bearings, length, margin)
+    walked = _walked(walls.first_clear, maze, positions, bearings, length, margin)
+    if walked is None:
+        return first_clear_reference(maze, positions, bearings, length, margin)
+    return walked
 
 
 def first_clear_reference(
@@ -151,7 +170,7 @@ def blocked_reference(
     margin: NDArray[np.float64],
 ) -> NDArray[np.bool_]:
     """:func:`_blocked` in NumPy: every look along every line at once."""
-    along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)  # (S,)
+    along = _looks()  # (S,)
     points = (
         positions[:, None, None, :]
         + along[:, None] * heading_vectors(bearings)[:, :, None, :]  # (M, K, S, 2)
