@@ -56,6 +56,7 @@ FLOCKS = (
     "q_flock-v5_tracking",
     "q_flock-v5_tracking_noisy",
     "rules",
+    "rules_tracking",
 )
 LABELS = {
     "q": "learned",
@@ -67,6 +68,7 @@ LABELS = {
     "q_flock-v5_tracking": "flock-v5 tracking",
     "q_flock-v5_tracking_noisy": "flock-v5 tracking under noise",
     "rules": "rules",
+    "rules_tracking": "rules tracking",
 }
 LEARNERS = {
     "q": "flock-v1",
@@ -302,7 +304,8 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "forward by its sensed velocity, smoothed under gaussian, remembered for a while "
         "when missed, carried over a delay), and `flock-v5 tracking under noise` was "
         "trained under the noise, tracking it; `rules` is the Reynolds flock sensing "
-        "through the same model. Models: "
+        "through the same model, and `rules tracking` the same tracking what it senses. "
+        "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
         "deviations), `dropout` (probability of missing each other bird each step), "
         "`delay` (steps), `fov` (blind angle behind, degrees). The leader is never missed.",

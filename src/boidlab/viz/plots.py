@@ -49,6 +49,7 @@ POLICY_COLOURS = {
     "flock-v5 tracking under noise": "darkred",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
+    "rules tracking": "gold",
     "rules-walls": "tab:red",
     "random": "tab:gray",
 }
