@@ -262,10 +262,10 @@ def track(
     ...), world ``w`` by ``sensors[w]``'s estimates, which it updates: each estimate is
     carried a step forward by the velocity last sensed, then a fresh sighting replaces
     it (gaussian: moves it :data:`TRACK_GAIN` of the way there, unless it was
-    forgotten); under a delay of d
-    steps each sighting is first carried d steps forward. A bird unsensed for more than
-    :data:`TRACK_MEMORY` steps is not seen. A sensor without estimates (a new episode,
-    or another flock) starts from the sighting itself."""
+    forgotten); under a delay of d steps each sighting is first carried d steps
+    forward. A bird unsensed for more than :data:`TRACK_MEMORY` steps is not seen. A
+    sensor without estimates (a new episode, or another flock) starts from the
+    sighting itself."""
     noise = sensors[0].noise
     lag = int(noise.strength) if noise.kind == "delay" else 0
     gain = TRACK_GAIN if noise.kind == "gaussian" and noise.strength > 0 else 1.0
