@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import platform
+from contextlib import nullcontext
 
 import numpy as np
 
@@ -72,10 +73,8 @@ def main() -> None:
     for name in FEATURE_SETS:
         for n in args.sizes:
             for path in ("fast", "reference"):
-                if path == "reference":
-                    with backend.use_reference():
-                        row = bench_features(name, n, args.seconds)
-                else:
+                on_path = backend.use_reference() if path == "reference" else nullcontext()
+                with on_path:
                     row = bench_features(name, n, args.seconds)
                 row["path"] = path if backend.numba_usable() else "reference"
                 rows.append(row)

@@ -84,22 +84,25 @@ def _looks() -> NDArray[np.float64]:
 
 
 def _walked(
-    kernel: Callable[..., NDArray[Any]],
+    kernel: str,
+    reference: Callable[..., NDArray[Any]],
     maze: Maze,
     positions: NDArray[np.float64],
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
-) -> NDArray[Any] | None:
-    """``kernel`` (a line walk of :mod:`boidlab.core.walls`) over the lines from
-    ``positions`` along ``bearings``, their looks and unit vectors computed in NumPy;
-    None where the compiled path is off or numba does not work here."""
+) -> NDArray[Any]:
+    """The lines from ``positions`` along ``bearings`` walked by the line walk
+    ``kernel`` of :mod:`boidlab.core.walls` (their looks and unit vectors computed in
+    NumPy), or by its NumPy ``reference`` where the compiled path is off or numba does
+    not work here."""
     from boidlab.core import backend, walls
 
     if not (backend.fast_path() and walls.usable()):
-        return None
+        return reference(maze, positions, bearings, length, margin)
     units = heading_vectors(bearings)
-    return kernel(maze.walls, maze.cell_size, positions, units, _looks(), length, margin, MARGIN)
+    walk = getattr(walls, kernel)
+    return walk(maze.walls, maze.cell_size, positions, units, _looks(), length, margin, MARGIN)
 
 
 def _blocked(
@@ -113,12 +116,7 @@ def _blocked(
     ``bearings`` (M, K) passes within ``margin`` (M,) of a wall in its first ``length``
     (M,). Compiled where it can be (:func:`boidlab.core.walls.lines_blocked`, each line
     left at its first blocked look; the same answers), else :func:`blocked_reference`."""
-    from boidlab.core import walls
-
-    walked = _walked(walls.lines_blocked, maze, positions, bearings, length, margin)
-    return (
-        blocked_reference(maze, positions, bearings, length, margin) if walked is None else walked
-    )
+    return _walked("lines_blocked", blocked_reference, maze, positions, bearings, length, margin)
 
 
 def _first_clear(
@@ -132,12 +130,7 @@ def _first_clear(
     :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
     (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
     else :func:`first_clear_reference`."""
-    from boidlab.core import walls
-
-    walked = _walked(walls.first_clear, maze, positions, bearings, length, margin)
-    if walked is None:
-        return first_clear_reference(maze, positions, bearings, length, margin)
-    return walked
+    return _walked("first_clear", first_clear_reference, maze, positions, bearings, length, margin)
 
 
 def first_clear_reference(

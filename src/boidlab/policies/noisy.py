@@ -271,23 +271,15 @@ def track(
     gain = TRACK_GAIN if noise.kind == "gaussian" and noise.strength > 0 else 1.0
     sighted = raw.positions + lag * raw.velocities if lag else raw.positions
     shape = raw.seen.shape[1:]
-    priors = [
-        e if e is not None and e.unseen_for.shape == shape else None
-        for e in (s.estimates for s in sensors)
-    ]
-    if all(e is None for e in priors):
-        guess, velocities = sighted, raw.velocities
-        headings, unseen_for = raw.headings, np.full(raw.seen.shape, TRACK_MEMORY, np.int64)
-    else:
-        starts = [
-            e if e is not None else Estimates(sighted[w], np.zeros_like(sighted[w]),
-                                              raw.headings[w], np.full(shape, TRACK_MEMORY))
-            for w, e in enumerate(priors)
-        ]  # fmt: skip
-        velocities = np.stack([e.velocities for e in starts])
-        guess = np.stack([e.positions for e in starts]) + velocities
-        headings = np.stack([e.headings for e in starts])
-        unseen_for = np.stack([e.unseen_for for e in starts])
+
+    def prior(w: int, e: Estimates | None) -> tuple[NDArray[Any], ...]:
+        """World ``w``'s guess of this step, carried forward, and what goes with it."""
+        if e is None or e.unseen_for.shape != shape:  # start from the sighting itself
+            return sighted[w], raw.velocities[w], raw.headings[w], np.full(shape, TRACK_MEMORY)
+        return e.positions + e.velocities, e.velocities, e.headings, e.unseen_for
+
+    priors = zip(*(prior(w, s.estimates) for w, s in enumerate(sensors)), strict=True)
+    guess, velocities, headings, unseen_for = (np.stack(a) for a in priors)
     fresh = raw.seen[..., None]
     gain = np.where(unseen_for > TRACK_MEMORY, 1.0, gain)[..., None]  # forgotten: start anew
     positions = np.where(fresh, guess + gain * (sighted - guess), guess)
