@@ -22,6 +22,7 @@ from boidlab.tasks.flock import (
     flock_v3_config,
     flock_v4_config,
     flock_v5_config,
+    flock_v6_config,
     train_flock,
 )
 from boidlab.tasks.follow import (
@@ -64,6 +65,7 @@ def assert_same_training(batched, alone):
         flock_v3_config(episodes=3, steps=60, crowd_episodes=2, follow=SMALL.follow),
         flock_v4_config(episodes=2, steps=60, crowd_episodes=2, crowd_size=8, follow=SMALL.follow),
         flock_v5_config(episodes=2, steps=60, crowd_episodes=2, crowd_size=8, follow=SMALL.follow),
+        flock_v6_config(episodes=2, steps=60, crowd_episodes=3, crowd_size=8, follow=SMALL.follow),
         replace(SMALL, crowd_size=7, crowd_learners="all"),
     ],
     ids=[
@@ -75,6 +77,7 @@ def assert_same_training(batched, alone):
         "flock-v3",
         "flock-v4",
         "flock-v5",
+        "flock-v6 (its weights averaged)",
         "every bird learns",
     ],
 )
@@ -257,12 +260,15 @@ NOISES = [
     [(n, f) for f in ("flock-v1", "flock-v3") for n in NOISES]
     + [(n, "flock-v4") for n in NOISES[1:4]]  # its sensed neighbourhood: who is seen, when
     + [(n, "flock-v5") for n in NOISES[:2]]  # and where each bird senses its leader
-    + [(replace(n, track=True), "flock-v5") for n in NOISES[:3]],  # tracking, world by world
+    + [(replace(n, track=True), "flock-v5") for n in NOISES[:3]]  # tracking, world by world
+    + [(replace(NOISES[1], track=True), "flock-v6")],  # its weights averaged
     ids=lambda x: x if isinstance(x, str) else str(x),
 )
 def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):
     """Every world's sensor draws from its own generator, the copies' from theirs."""
     config = replace(SMALL, crowd_size=4, features=features)
+    if features == "flock-v6":
+        config = replace(config, crowd_episodes=2, average_last=1.0)
     seeds = [0, 5]
     batched = train_noisy_seeds(config, noise, seeds)
     for seed, result in zip(seeds, batched, strict=True):

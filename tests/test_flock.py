@@ -73,12 +73,57 @@ def test_crowd_stage_goes_on_training_one_bird_among_its_copies():
     assert np.array_equal(again.policy.weights_, result.policy.weights_)
 
 
+def test_averaged_weights_are_the_mean_of_the_last_episodes_weights():
+    """flock.average_last 0.5 of 5 crowd episodes: the learner trains as it does without
+    averaging, and ends with the mean of the weights its last 3 episodes ended with."""
+    from dataclasses import replace
+
+    from boidlab.policies import LinearQPolicy
+
+    config = FlockConfig.small(crowd_episodes=5, crowd_size=5)
+    ends: dict[int, np.ndarray] = {}
+    learner = LinearQPolicy.fresh(config.features, config.q)
+    plain = train_flock(
+        config,
+        2,
+        learner=learner,
+        progress=lambda e, r: ends.setdefault(e, learner.weights_.copy()),
+    )
+    averaged = train_flock(replace(config, average_last=0.5), 2)
+    assert np.array_equal(averaged.episode_rewards, plain.episode_rewards)  # the same training
+    last = [ends[config.episodes + e] for e in (2, 3, 4)]
+    assert np.array_equal(averaged.policy.weights_, sum(last[1:], last[0].copy()) / 3)
+    assert not np.array_equal(averaged.policy.weights_, plain.policy.weights_)
+    whole = train_flock(replace(config, average_last=1.0), 2).policy.weights_
+    assert np.allclose(whole, np.mean([ends[config.episodes + e] for e in range(5)], axis=0))
+
+
+def test_flock_v6_is_flock_v5_with_its_weights_averaged():
+    from dataclasses import replace
+
+    from boidlab.features import get_feature_set
+    from boidlab.policies.flock_rules import FlockRulesPolicy
+    from boidlab.policies.qlearning import TailAverage
+    from boidlab.tasks.flock import flock_v5_config, flock_v6_config
+
+    v6 = flock_v6_config()
+    assert v6.average_last == 0.5
+    assert replace(v6, features="flock-v5", average_last=0.0) == flock_v5_config()
+    five, six = get_feature_set("flock-v5"), get_feature_set("flock-v6")
+    assert six.feature_names == five.feature_names and six.batched is five.batched
+    with pytest.raises(ConfigError, match="crowd_episodes is 0"):
+        replace(v6, crowd_episodes=0)
+    with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):
+        TailAverage(2, 1.0).add(0, FlockRulesPolicy(v6.rules))
+
+
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [
         ("crowd_size", 2, "flock.crowd_size must be at least 3, got 2"),
         ("crowd_episodes", -1, "flock.crowd_episodes must be 0 or more, got -1"),
         ("crowd_epsilon", 1.5, "crowd_epsilon"),
+        ("average_last", 1.5, "flock.average_last must be between 0 and 1, got 1.5"),
     ],
 )
 def test_crowd_stage_settings_are_checked(field, value, message):

@@ -18,6 +18,7 @@ their mean heading (in place of the neighbours within the neighbour radius).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -496,3 +497,16 @@ FLOCK_V5 = FeatureSet(
         "paper (docs/flock-v3.md)"
     ),
 )
+
+
+FLOCK_V6 = replace(
+    FLOCK_V5,
+    name="flock-v6",
+    description=(
+        "flock-v5's features, for flock-v6's recipe: flock-v5's with the learned weights "
+        "averaged over the last half of the crowd stage; beyond the paper "
+        "(docs/flock-v3.md)"
+    ),
+)
+"""flock-v6 senses as flock-v5 does (the same computations, compiled and batched); the
+learner differs in how its weights are learned (``tasks.flock.flock_v6_config``)."""

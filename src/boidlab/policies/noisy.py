@@ -31,8 +31,8 @@ knows its own lag and carries each sighting forward by it. With strength 0, trac
 leaves the exact view as it is.
 
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
-linear Q-learner (its ``flock-v1``, ``flock-v3``, ``flock-v4`` or ``flock-v5`` features
-are computed from the noisy view, so it can also learn under noise) or the Reynolds
+linear Q-learner (its ``flock-v1``, ``flock-v3``, ``flock-v4``, ``flock-v5`` or ``flock-v6``
+features are computed from the noisy view, so it can also learn under noise) or the Reynolds
 flock (its urges use the noisy view).
 """
 
@@ -554,6 +554,7 @@ PERCEIVED = {
     "flock-v3": perceived_flock_v3,
     "flock-v4": perceived_flock_v4,
     "flock-v5": perceived_flock_v5,
+    "flock-v6": perceived_flock_v5,
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
@@ -561,8 +562,8 @@ PERCEIVED = {
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3``, ``flock-v4`` or
-    ``flock-v5`` (it may be learning: it learns from what it senses) or a
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3``, ``flock-v4``,
+    ``flock-v5`` or ``flock-v6`` (it may be learning: it learns from what it senses) or a
     :class:`FlockRulesPolicy`. The learner's attributes (learning, epsilon, weights_, the
     TD statistics) are the base's.
     """
@@ -705,7 +706,7 @@ class SensedFeatures:
             return phi
         if self.feature_set == "flock-v4":
             return sensed_flock_v4(phi, *now, birds, view, batch.leader, world.max_speed)
-        if self.feature_set == "flock-v5":
+        if self.feature_set in ("flock-v5", "flock-v6"):
             return sensed_flock_v5(phi, *now, birds, view, batch.leader, world)
         own, heads = batch.positions[:, birds], batch.headings[:, birds]
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)

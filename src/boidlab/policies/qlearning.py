@@ -11,6 +11,7 @@ text's "0.1 sqrt(t)" is a misprint). Actions are epsilon-greedy.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from boidlab.core.actions import ACTION_SPEED_CHANGES, ACTION_TURNS, N_ACTIONS, decode
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_positive, require_probability
+from boidlab.core.errors import ConfigError
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig
 from boidlab.features import get_feature_set
@@ -318,6 +320,43 @@ class LinearQPolicy(FeatureLearner):
     def frozen_copy(self) -> LinearQPolicy:
         """A greedy copy of the current weights that does not learn."""
         return LinearQPolicy(self.feature_set, self.weights_.copy(), n_updates=self.n_updates_)
+
+
+class TailAverage:
+    """Polyak-Ruppert averaging of a linear learner's weights over a stage's last episodes.
+
+    A weight whose feature is large moves by much each update, so it forgets within about
+    an episode and ends where the last episode left it (flock-v5's leader weight swings
+    by about 1 from one crowd episode to the next); the mean of the iterates over many
+    episodes does not. Of a stage of ``episodes`` episodes, the weights each of the last
+    ``ceil(share * episodes)`` leaves are summed (:meth:`add`, after every episode);
+    :meth:`apply` gives the learner their mean. It changes nothing the learner does while
+    it trains: only the weights it ends with. ``share`` 0 averages nothing.
+    """
+
+    def __init__(self, episodes: int, share: float) -> None:
+        self.first = episodes - math.ceil(share * episodes)
+        self._sum: NDArray[np.float64] | None = None
+        self._count = 0
+
+    def add(self, episode: int, learner: Policy) -> None:
+        """After the stage's episode ``episode`` (from 0): count ``learner``'s weights
+        (a :class:`LinearQPolicy`) if it is one of the last."""
+        if episode < self.first:
+            return
+        if not isinstance(learner, LinearQPolicy):
+            raise ConfigError(
+                "averaging the weights (flock.average_last) needs the linear Q-learner, "
+                f"not {learner.name}"
+            )
+        w = learner.weights_
+        self._sum = w.copy() if self._sum is None else self._sum + w
+        self._count += 1
+
+    def apply(self, learner: Policy) -> None:
+        """Give ``learner`` the mean of the weights counted (none counted: as it is)."""
+        if self._sum is not None and isinstance(learner, LinearQPolicy):
+            learner.weights_ = self._sum / self._count
 
 
 def _fused(feature_set: FeatureSet) -> bool:

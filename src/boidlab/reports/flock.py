@@ -32,6 +32,7 @@ from boidlab.tasks.flock import (
     flock_v3_like,
     flock_v4_like,
     flock_v5_like,
+    flock_v6_like,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -65,6 +66,7 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q_flock-v3": ("q", "flock-v3", 0.0),
     "q_flock-v4": ("q", "flock-v4", 0.0),
     "q_flock-v5": ("q", "flock-v5", 0.0),
+    "q_flock-v6": ("q", "flock-v6", 0.0),
     "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
@@ -78,6 +80,7 @@ LABELS = {
     "q_flock-v3": "learned flock-v3",
     "q_flock-v4": "learned flock-v4",
     "q_flock-v5": "learned flock-v5",
+    "q_flock-v6": "learned flock-v6",
     "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
@@ -98,7 +101,7 @@ def paper_literal(config: FlockConfig) -> FlockConfig:
 
 def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
     """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
-    flock-v3, flock-v4 and flock-v5 with their own recipe (at the base's lengths), and
+    flock-v3, flock-v4, flock-v5 and flock-v6 with their own recipe (at the base's lengths), and
     flock-v1 exactly as the paper writes it."""
     return {
         LEARNED: replace(base, features=LEARNED),
@@ -106,6 +109,7 @@ def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
         "flock-v3": flock_v3_like(base),
         "flock-v4": flock_v4_like(base),
         "flock-v5": flock_v5_like(base),
+        "flock-v6": flock_v6_like(base),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 
@@ -368,6 +372,7 @@ CURVE_LABELS = {
     "flock-v3": "learned flock-v3",
     "flock-v4": "learned flock-v4",
     "flock-v5": "learned flock-v5",
+    "flock-v6": "learned flock-v6",
     PAPER_LITERAL: "learned, the text read literally",
 }
 """The learning curves' names: the trained configurations as the tables call them."""
@@ -512,8 +517,9 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "`flock-v3` is boidlab's own learner (beyond the paper: flock-v2's features and "
         "its angle to the leader's heading, an alignment term in its reward, a crowd "
         "stage of 32), `flock-v4` the same with its neighbourhood the 7 nearest "
-        "birds, and `flock-v5` flock-v4 keeping its distance from the leader (a "
-        "seventh feature, docs/flock-v3.md). The "
+        "birds, `flock-v5` flock-v4 keeping its distance from the leader (a "
+        "seventh feature), and `flock-v6` flock-v5 with its weights averaged over the "
+        "last half of the crowd stage (docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
         "interval); where the paper's two figures are equal there is no direction to "
         "compare.",

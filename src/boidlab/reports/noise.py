@@ -1,10 +1,11 @@
 """``boidlab reproduce noise``: the flock of 16 under sensor noise (the paper's Section 6.2).
 
 For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
-increasing strengths: each learner (the paper's, flock-v4, flock-v5) trained
-without noise and trained under that noise (at its middle strength), flock-v5
-tracking what it senses (:func:`boidlab.policies.noisy.track`) with its clean
-weights and trained under the noise tracking it, and the Reynolds flock. Each
+increasing strengths: each learner (the paper's, flock-v4, flock-v5, flock-v6)
+trained without noise and trained under that noise (at its middle strength),
+flock-v5 and flock-v6 tracking what they sense
+(:func:`boidlab.policies.noisy.track`) with their clean weights and trained under
+the noise tracking it, and the Reynolds flock. Each
 flock metric is plotted against the strength, mean and 95% interval over seeds.
 """
 
@@ -22,7 +23,13 @@ from boidlab.metrics.stats import format_summary, summarize, verdict
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
-from boidlab.tasks.flock import FlockConfig, evaluate_seeds, flock_v4_like, flock_v5_like
+from boidlab.tasks.flock import (
+    FlockConfig,
+    evaluate_seeds,
+    flock_v4_like,
+    flock_v5_like,
+    flock_v6_like,
+)
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
 from boidlab.viz.plots import plot_against_strength
@@ -55,6 +62,10 @@ FLOCKS = (
     "q_flock-v5_noisy",
     "q_flock-v5_tracking",
     "q_flock-v5_tracking_noisy",
+    "q_flock-v6",
+    "q_flock-v6_noisy",
+    "q_flock-v6_tracking",
+    "q_flock-v6_tracking_noisy",
     "rules",
     "rules_tracking",
 )
@@ -67,6 +78,10 @@ LABELS = {
     "q_flock-v5_noisy": "flock-v5 under noise",
     "q_flock-v5_tracking": "flock-v5 tracking",
     "q_flock-v5_tracking_noisy": "flock-v5 tracking under noise",
+    "q_flock-v6": "flock-v6",
+    "q_flock-v6_noisy": "flock-v6 under noise",
+    "q_flock-v6_tracking": "flock-v6 tracking",
+    "q_flock-v6_tracking_noisy": "flock-v6 tracking under noise",
     "rules": "rules",
     "rules_tracking": "rules tracking",
 }
@@ -75,21 +90,24 @@ LEARNERS = {
     "q_flock-v4": "flock-v4",
     "q_flock-v5": "flock-v5",
     "q_flock-v5_tracking": "flock-v5",
+    "q_flock-v6": "flock-v6",
+    "q_flock-v6_tracking": "flock-v6",
 }
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
 it senses); ``_noisy`` is the same trained under the noise (tracking it, for
 ``_tracking``)."""
-TRACKED = ("flock-v5",)
+TRACKED = ("flock-v5", "flock-v6")
 """The learners also trained under each noise model tracking what they sense."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     """The learners' configurations: ``config`` (the paper's learner, flock-v1), and
-    flock-v4's and flock-v5's recipes at ``config``'s lengths."""
+    flock-v4's, flock-v5's and flock-v6's recipes at ``config``'s lengths."""
     return {
         "flock-v1": config,
         "flock-v4": flock_v4_like(config),
         "flock-v5": flock_v5_like(config),
+        "flock-v6": flock_v6_like(config),
     }
 
 
@@ -303,7 +321,9 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "clean weights tracking what it senses over time (an estimate of each bird carried "
         "forward by its sensed velocity, smoothed under gaussian, remembered for a while "
         "when missed, carried over a delay), and `flock-v5 tracking under noise` was "
-        "trained under the noise, tracking it; `rules` is the Reynolds flock sensing "
+        "trained under the noise, tracking it; `flock-v6` is flock-v5 with its weights "
+        "averaged over the last half of the crowd stage, flown and trained the same four "
+        "ways; `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "

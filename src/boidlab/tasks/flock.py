@@ -46,7 +46,8 @@ from boidlab.policies import (
     QConfig,
 )
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
-from boidlab.policies.noisy import NoisyPolicy, parse_noise
+from boidlab.policies.noisy import NoisyPolicy, learner_of, parse_noise
+from boidlab.policies.qlearning import TailAverage
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
 from boidlab.sim.episode import Episode, Setup, TaskBase, Team
@@ -88,6 +89,13 @@ class FlockConfig:
         "one",
     )
     crowd_epsilon: float = doc("Exploration rate of the learner in the crowd stage.", 0.1)
+    average_last: float = doc(
+        "Share of the crowd stage's last episodes over which the learned weights are "
+        "averaged (Polyak-Ruppert: the mean of the weights each of those episodes ends "
+        "with, in place of the last; flock-v6 averages the last half); 0: the last "
+        "weights, as the paper's learner. Linear learners only.",
+        0.0,
+    )
     spacing: float = doc(
         "Typical gap between birds at the start, world units; the flock starts in a "
         "disc behind the leader that gives each bird about this much room.",
@@ -109,12 +117,19 @@ class FlockConfig:
         require_choice("flock", "features", self.features, feature_set_names("flock"))
         require_positive("flock", episodes=self.episodes, steps=self.steps)
         require_positive("flock", spacing=self.spacing, group_radius=self.group_radius)
-        require_probability("flock", crowd_epsilon=self.crowd_epsilon)
+        require_probability(
+            "flock", crowd_epsilon=self.crowd_epsilon, average_last=self.average_last
+        )
         require_choice("flock", "crowd_learners", self.crowd_learners, CROWD_LEARNERS)
         if self.crowd_episodes < 0:
             raise ConfigError(f"flock.crowd_episodes must be 0 or more, got {self.crowd_episodes}")
         if self.crowd_size < 3:
             raise ConfigError(f"flock.crowd_size must be at least 3, got {self.crowd_size}")
+        if self.average_last and not self.crowd_episodes:
+            raise ConfigError(
+                "flock.average_last averages the crowd stage's weights, but "
+                "flock.crowd_episodes is 0"
+            )
 
     @classmethod
     def small(cls, **fields: Any) -> FlockConfig:
@@ -571,6 +586,7 @@ def crowd_stage(
     |TD error|.
     """
     policy.learning, policy.epsilon = True, config.crowd_epsilon
+    average = TailAverage(config.crowd_episodes, config.average_last)
     rewards = np.empty(config.crowd_episodes)
     td = np.empty(config.crowd_episodes)
     for e in range(config.crowd_episodes):
@@ -585,9 +601,11 @@ def crowd_stage(
         rewards[e] = episode.team_rewards[:, -1].sum() / teams[-1].birds.size
         td[e] = policy.mean_abs_td
         check_converging(policy, rewards[e], index)
+        average.add(e, learner_of(policy))
         if progress is not None:
             progress(index, float(rewards[e]))
     policy.learning, policy.epsilon = False, 0.0
+    average.apply(learner_of(policy))
     return policy, rewards, td
 
 
@@ -783,6 +801,17 @@ def flock_v5_config(**fields: Any) -> FlockConfig:
     return flock_v3_config(**{"features": "flock-v5", **fields})
 
 
+FLOCK_V6_AVERAGE = 0.5
+"""flock-v6 averages its weights over this share of the crowd stage's last episodes."""
+
+
+def flock_v6_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v6 trains with (docs/flock-v3.md): flock-v5's recipe, the
+    learned weights the mean of those the last :data:`FLOCK_V6_AVERAGE` of the crowd
+    stage's episodes end with; ``fields`` override it."""
+    return flock_v3_config(**{"features": "flock-v6", "average_last": FLOCK_V6_AVERAGE, **fields})
+
+
 LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")
 """The fields that say how long a curriculum trains (a reproduction's scale)."""
 
@@ -801,6 +830,13 @@ def flock_v4_like(base: FlockConfig, **fields: Any) -> FlockConfig:
 def flock_v5_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v5's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
     return flock_v3_like(base, **{"features": "flock-v5", **fields})
+
+
+def flock_v6_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v6's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
+    return flock_v3_like(
+        base, **{"features": "flock-v6", "average_last": FLOCK_V6_AVERAGE, **fields}
+    )
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
@@ -890,12 +926,17 @@ SPEC = TaskSpec(
             train_help="the learner learns sensing through this noise model, "
             "KIND:STRENGTH[:track] (gaussian, dropout, delay or fov, e.g. gaussian:0.25; "
             ":track: tracking what it senses over time; default none): flock-v1, flock-v3, "
-            "flock-v4 or flock-v5",
+            "flock-v4, flock-v5 or flock-v6",
         ),
     ),
     adapt=trained_too_close,
     sensing=_sensing,
-    recipes={"flock-v3": flock_v3_config, "flock-v4": flock_v4_config, "flock-v5": flock_v5_config},
+    recipes={
+        "flock-v3": flock_v3_config,
+        "flock-v4": flock_v4_config,
+        "flock-v5": flock_v5_config,
+        "flock-v6": flock_v6_config,
+    },
     weights=_weights_run,
 )
 """The flock experiment, as the CLI, the sweeps, the viewer and the API see it."""

@@ -39,6 +39,7 @@ from boidlab.io.memo import keep, recall
 from boidlab.mazes import resolve_maze
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.noisy import NoiseConfig, NoisyPolicy, learner_of
+from boidlab.policies.qlearning import TailAverage
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.sim.episode import Setup
 from boidlab.sim.learning import check_converging
@@ -253,6 +254,7 @@ def _train_batch(
         for learner in learners:  # crowd_stage's loop
             learner.learning, learner.epsilon = True, config.crowd_epsilon
         roles = [Role.LEARNER] * (config.crowd_size - 1)
+        averages = [TailAverage(config.crowd_episodes, config.average_last) for _ in learners]
         for e in range(config.crowd_episodes):
             index = config.episodes + e
             setups = []
@@ -262,8 +264,11 @@ def _train_batch(
                 teams = crowd_teams(config, learners[w])
                 setups.append(_setup(config, state, path, teams, streams, course))
             rewards[:, index], td[:, index] = _episode(setups, config.steps, index, seeds)
-        for learner in learners:
+            for average, learner in zip(averages, learners, strict=True):
+                average.add(e, learner_of(learner))
+        for average, learner in zip(averages, learners, strict=True):
             learner.learning, learner.epsilon = False, 0.0
+            average.apply(learner_of(learner))
     return [
         FlockTrainResult(
             learners[w], follower_files[w], rewards[w], td[w], followers[w].episode_rewards
