@@ -325,10 +325,13 @@ class LinearQPolicy(FeatureLearner):
 class TailAverage:
     """Polyak-Ruppert averaging of a linear learner's weights over a stage's last episodes.
 
-    A weight whose feature is large moves by much each update, so it forgets within about
-    an episode and ends where the last episode left it (flock-v5's leader weight swings
-    by about 1 from one crowd episode to the next); the mean of the iterates over many
-    episodes does not. Of a stage of ``episodes`` episodes, the weights each of the last
+    The last iterate of a stochastic approximation carries the noise of its last few
+    episodes. That matters for a small weight: flock-v5's leader weight swings by about
+    its own size over the crowd stage (a standard deviation of 0.2 to 0.33 over the last
+    40 episodes, about a mean of -0.3 to -0.7), so the value a seed ends with is a draw
+    from that swing; the mean of the iterates over many episodes is not.
+
+    Of a stage of ``episodes`` episodes, the weights each of the last
     ``ceil(share * episodes)`` leaves are summed (:meth:`add`, after every episode);
     :meth:`apply` gives the learner their mean. It changes nothing the learner does while
     it trains: only the weights it ends with. ``share`` 0 averages nothing.
