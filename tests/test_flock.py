@@ -114,7 +114,7 @@ def test_flock_v6_is_flock_v5_with_its_weights_averaged():
     with pytest.raises(ConfigError, match="crowd_episodes is 0"):
         replace(v6, crowd_episodes=0)
     with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):
-        TailAverage(2, 1.0).add(0, FlockRulesPolicy(v6.rules))
+        TailAverage(2, 1.0, FlockRulesPolicy(v6.rules))
 
 
 @pytest.mark.parametrize(

@@ -332,34 +332,37 @@ class TailAverage:
     from that swing; the mean of the iterates over many episodes is not.
 
     Of a stage of ``episodes`` episodes, the weights each of the last
-    ``ceil(share * episodes)`` leaves are summed (:meth:`add`, after every episode);
-    :meth:`apply` gives the learner their mean. It changes nothing the learner does while
-    it trains: only the weights it ends with. ``share`` 0 averages nothing.
+    ``ceil(share * episodes)`` leaves ``learner`` with are summed (:meth:`add`, after
+    every episode); :meth:`apply` gives the learner their mean. It changes nothing the
+    learner does while it trains: only the weights it ends with. ``share`` 0 averages
+    nothing; a share for a learner that is not a :class:`LinearQPolicy` is a
+    ConfigError before the stage trains.
     """
 
-    def __init__(self, episodes: int, share: float) -> None:
-        self.first = episodes - math.ceil(share * episodes)
-        self._sum: NDArray[np.float64] | None = None
-        self._count = 0
-
-    def add(self, episode: int, learner: Policy) -> None:
-        """After the stage's episode ``episode`` (from 0): count ``learner``'s weights
-        (a :class:`LinearQPolicy`) if it is one of the last."""
-        if episode < self.first:
-            return
-        if not isinstance(learner, LinearQPolicy):
+    def __init__(self, episodes: int, share: float, learner: Policy) -> None:
+        if share and not isinstance(learner, LinearQPolicy):
             raise ConfigError(
                 "averaging the weights (flock.average_last) needs the linear Q-learner, "
                 f"not {learner.name}"
             )
-        w = learner.weights_
+        self.first = episodes - math.ceil(share * episodes)
+        self.learner = learner
+        self._sum: NDArray[np.float64] | None = None
+        self._count = 0
+
+    def add(self, episode: int) -> None:
+        """After the stage's episode ``episode`` (from 0): count the learner's weights if
+        it is one of the last."""
+        if episode < self.first or not isinstance(self.learner, LinearQPolicy):
+            return
+        w = self.learner.weights_
         self._sum = w.copy() if self._sum is None else self._sum + w
         self._count += 1
 
-    def apply(self, learner: Policy) -> None:
-        """Give ``learner`` the mean of the weights counted (none counted: as it is)."""
-        if self._sum is not None and isinstance(learner, LinearQPolicy):
-            learner.weights_ = self._sum / self._count
+    def apply(self) -> None:
+        """Give the learner the mean of the weights counted (none counted: as it is)."""
+        if self._sum is not None and isinstance(self.learner, LinearQPolicy):
+            self.learner.weights_ = self._sum / self._count
 
 
 def _fused(feature_set: FeatureSet) -> bool:

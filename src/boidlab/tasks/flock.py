@@ -586,7 +586,7 @@ def crowd_stage(
     |TD error|.
     """
     policy.learning, policy.epsilon = True, config.crowd_epsilon
-    average = TailAverage(config.crowd_episodes, config.average_last)
+    average = TailAverage(config.crowd_episodes, config.average_last, learner_of(policy))
     rewards = np.empty(config.crowd_episodes)
     td = np.empty(config.crowd_episodes)
     for e in range(config.crowd_episodes):
@@ -601,11 +601,11 @@ def crowd_stage(
         rewards[e] = episode.team_rewards[:, -1].sum() / teams[-1].birds.size
         td[e] = policy.mean_abs_td
         check_converging(policy, rewards[e], index)
-        average.add(e, learner_of(policy))
+        average.add(e)
         if progress is not None:
             progress(index, float(rewards[e]))
     policy.learning, policy.epsilon = False, 0.0
-    average.apply(learner_of(policy))
+    average.apply()
     return policy, rewards, td
 
 

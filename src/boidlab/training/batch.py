@@ -254,7 +254,10 @@ def _train_batch(
         for learner in learners:  # crowd_stage's loop
             learner.learning, learner.epsilon = True, config.crowd_epsilon
         roles = [Role.LEARNER] * (config.crowd_size - 1)
-        averages = [TailAverage(config.crowd_episodes, config.average_last) for _ in learners]
+        averages = [
+            TailAverage(config.crowd_episodes, config.average_last, learner_of(learner))
+            for learner in learners
+        ]
         for e in range(config.crowd_episodes):
             index = config.episodes + e
             setups = []
@@ -264,11 +267,11 @@ def _train_batch(
                 teams = crowd_teams(config, learners[w])
                 setups.append(_setup(config, state, path, teams, streams, course))
             rewards[:, index], td[:, index] = _episode(setups, config.steps, index, seeds)
-            for average, learner in zip(averages, learners, strict=True):
-                average.add(e, learner_of(learner))
+            for average in averages:
+                average.add(e)
         for average, learner in zip(averages, learners, strict=True):
             learner.learning, learner.epsilon = False, 0.0
-            average.apply(learner_of(learner))
+            average.apply()
     return [
         FlockTrainResult(
             learners[w], follower_files[w], rewards[w], td[w], followers[w].episode_rewards
