@@ -285,12 +285,16 @@ def test_eval_keeps_the_too_close_radius_the_weights_were_trained_with(trained):
 
 @pytest.mark.parametrize(
     ("features", "feature"),
-    [("flock-v3", "leader_heading_delta"), ("flock-v4", "local_heading_delta")],
+    [
+        ("flock-v3", "leader_heading_delta"),
+        ("flock-v4", "local_heading_delta"),
+        ("flock-v6", "leader_close"),
+    ],
 )
 def test_train_flock_for_a_size_with_a_learners_recipe(tmp_path, capsys, features, feature):
-    """``train flock --features flock-v3`` (or flock-v4) trains that learner's recipe (its
-    reward's alignment term, all of it recorded), ``--size`` the flock it will fly in; a
-    size too small is one sentence and exit 2."""
+    """``train flock --features flock-v3`` (or flock-v4, flock-v6) trains that learner's
+    recipe (its reward's alignment term, flock-v6's averaging, all of it recorded),
+    ``--size`` the flock it will fly in; a size too small is one sentence and exit 2."""
     from boidlab.cli.main import main
 
     out = tmp_path / "v3"
@@ -301,6 +305,7 @@ def test_train_flock_for_a_size_with_a_learners_recipe(tmp_path, capsys, feature
     assert data["features"] == features and feature in data["weights"]
     assert data["config"]["crowd_size"] == 5
     assert data["config"]["reward"]["alignment"] == 5.0
+    assert data["config"]["average_last"] == (0.5 if features == "flock-v6" else 0.0)
     assert main([*args, "--size", "2", *small, "--out", str(tmp_path / "bad")]) == 2
     assert "--size of training must be 3 or more" in capsys.readouterr().err
     assert not (tmp_path / "bad" / "weights.json").exists()
