@@ -702,11 +702,12 @@ class SensedFeatures:
         phi = fast.batch_perceived_flock_v1(
             *now, birds, view.positions, view.predicted, view.seen, batch.leader, world
         )
-        if self.feature_set == "flock-v1":
+        sensed_as = PERCEIVED[self.feature_set]  # flock-v6 senses as flock-v5 does
+        if sensed_as is perceived_flock_v1:
             return phi
-        if self.feature_set == "flock-v4":
+        if sensed_as is perceived_flock_v4:
             return sensed_flock_v4(phi, *now, birds, view, batch.leader, world.max_speed)
-        if self.feature_set in ("flock-v5", "flock-v6"):
+        if sensed_as is perceived_flock_v5:
             return sensed_flock_v5(phi, *now, birds, view, batch.leader, world)
         own, heads = batch.positions[:, birds], batch.headings[:, birds]
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)

@@ -353,7 +353,7 @@ class TailAverage:
     def add(self, episode: int) -> None:
         """After the stage's episode ``episode`` (from 0): count the learner's weights if
         it is one of the last."""
-        if episode < self.first or not isinstance(self.learner, LinearQPolicy):
+        if episode < self.first:  # never, with a share of 0
             return
         w = self.learner.weights_
         self._sum = w.copy() if self._sum is None else self._sum + w
@@ -361,7 +361,7 @@ class TailAverage:
 
     def apply(self) -> None:
         """Give the learner the mean of the weights counted (none counted: as it is)."""
-        if self._sum is not None and isinstance(self.learner, LinearQPolicy):
+        if self._sum is not None:
             self.learner.weights_ = self._sum / self._count
 
 

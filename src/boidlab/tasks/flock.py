@@ -803,13 +803,14 @@ def flock_v5_config(**fields: Any) -> FlockConfig:
 
 FLOCK_V6_AVERAGE = 0.5
 """flock-v6 averages its weights over this share of the crowd stage's last episodes."""
+_FLOCK_V6: dict[str, Any] = {"features": "flock-v6", "average_last": FLOCK_V6_AVERAGE}
 
 
 def flock_v6_config(**fields: Any) -> FlockConfig:
     """The configuration flock-v6 trains with (docs/flock-v3.md): flock-v5's recipe, the
     learned weights the mean of those the last :data:`FLOCK_V6_AVERAGE` of the crowd
     stage's episodes end with; ``fields`` override it."""
-    return flock_v3_config(**{"features": "flock-v6", "average_last": FLOCK_V6_AVERAGE, **fields})
+    return flock_v3_config(**{**_FLOCK_V6, **fields})
 
 
 LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")
@@ -834,9 +835,7 @@ def flock_v5_like(base: FlockConfig, **fields: Any) -> FlockConfig:
 
 def flock_v6_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v6's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
-    return flock_v3_like(
-        base, **{"features": "flock-v6", "average_last": FLOCK_V6_AVERAGE, **fields}
-    )
+    return flock_v3_like(base, **{**_FLOCK_V6, **fields})
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
