@@ -51,6 +51,9 @@ def assert_same_training(batched, alone):
     assert_same_learning(batched, alone)
     np.testing.assert_array_equal(batched.follower.weights, alone.follower.weights)
     np.testing.assert_array_equal(batched.follower_rewards, alone.follower_rewards)
+    assert (batched.last_weights is None) == (alone.last_weights is None)
+    if alone.last_weights is not None:  # the weights before the average
+        np.testing.assert_array_equal(batched.last_weights, alone.last_weights)
     assert batched.policy.learning is False and batched.policy.epsilon == 0.0
 
 
@@ -340,6 +343,30 @@ def test_train_variants_in_batches_saves_what_seed_by_seed_saves(tmp_path):
         assert a == (tmp_path / "two" / f"{name}_seed{seed}.json").read_text()
     for name in configs:
         np.testing.assert_array_equal(curves_one[name], curves_two[name])
+
+
+def test_train_variants_derives_a_learner_from_another_ones_training(tmp_path):
+    """flock-v5 taken from flock-v6's training (unaveraged) saves what training it does."""
+    from boidlab.tasks.flock import FlockTrainResult
+    from boidlab.training.parallel import train_variants
+
+    lengths = {"episodes": 2, "steps": 40, "crowd_episodes": 3, "crowd_size": 6}  # 2 averaged
+    six, five = flock_v6_config(**lengths), flock_v5_config(**lengths)
+    kw = {"workers": 1, "progress": False, "desc": "", "train_seeds": train_flock_seeds}
+    both, curves = train_variants(
+        train_flock,
+        {"six": six, "five": five},
+        [0, 1],
+        tmp_path / "both",
+        derived={"five": ("six", FlockTrainResult.unaveraged)},
+        **kw,
+    )
+    _, alone_curves = train_variants(train_flock, {"five": five}, [0, 1], tmp_path / "one", **kw)
+    for seed in (0, 1):
+        a = (tmp_path / "both" / f"five_seed{seed}.json").read_text()
+        assert a == (tmp_path / "one" / f"five_seed{seed}.json").read_text()
+        assert not np.array_equal(both[("six", seed)].weights, both[("five", seed)].weights)
+    np.testing.assert_array_equal(curves["five"], alone_curves["five"])
 
 
 def test_workers_start_clean_after_parallel_kernels_ran_here(reference_path):

@@ -117,6 +117,34 @@ def test_flock_v6_is_flock_v5_with_its_weights_averaged():
         TailAverage(2, 1.0, FlockRulesPolicy(v6.rules))
 
 
+def test_one_averaged_training_gives_the_unaveraged_learner_too():
+    """flock-v6's training, unaveraged, is flock-v5's: the same episodes and the same
+    weights file, to the bit; the reproductions train it once for both."""
+    from boidlab.reports.flock import trained_configs
+    from boidlab.reports.noise import noise_configs
+    from boidlab.tasks.flock import averaged_twins, flock_v5_config, flock_v6_config, unaveraged
+
+    lengths = {"episodes": 2, "steps": 40, "crowd_episodes": 3, "crowd_size": 6}
+    six, five = flock_v6_config(**lengths), flock_v5_config(**lengths)
+    assert unaveraged(six) == five and unaveraged(five) == five
+    twin, alone = train_flock(six, 1).unaveraged(), train_flock(five, 1)
+    assert twin.policy.feature_set.name == "flock-v5" and twin.last_weights is None
+    np.testing.assert_array_equal(twin.episode_rewards, alone.episode_rewards)
+    ours, theirs = twin.weights_file(five, 1), alone.weights_file(five, 1)
+    np.testing.assert_array_equal(ours.weights, theirs.weights)
+    assert (ours.feature_set, ours.n_updates, ours.config) == (
+        theirs.feature_set,
+        theirs.n_updates,
+        theirs.config,
+    )
+    with pytest.raises(ValueError, match="did not average"):
+        alone.unaveraged()
+    base = FlockConfig.small()
+    assert averaged_twins(trained_configs(base)) == {"flock-v5": "flock-v6"}
+    assert averaged_twins(noise_configs(base)) == {"flock-v5": "flock-v6"}
+    assert averaged_twins({"a": five, "b": replace(five, features="flock-v4")}) == {}
+
+
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [

@@ -10,6 +10,7 @@ from boidlab.core.geometry import heading_vectors
 from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
+from boidlab.io.weights import load_weights
 from boidlab.policies import LinearQPolicy
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
 from boidlab.policies.noisy import (
@@ -30,6 +31,7 @@ from boidlab.tasks.flock import (
     FlockConfig,
     evaluate_seeds,
     flock_v4_config,
+    flock_v5_like,
     start_flock,
     train_flock,
 )
@@ -248,6 +250,11 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     assert set(results["models"]) == set(NOISE_KINDS)
     assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
     assert (tmp_path / "noise" / "weights" / "flock-v4_dropout_seed1.json").exists()
+    # flock-v5 comes from flock-v6's training, unaveraged: what training it gives
+    derived = load_weights(tmp_path / "noise" / "weights" / "flock-v5_dropout_track_seed1.json")
+    dropout = NoiseConfig("dropout", noise_reproduce.TRAIN_STRENGTH["dropout"], True)
+    (trained,) = train_noisy_seeds(flock_v5_like(tiny), dropout, [1])
+    np.testing.assert_array_equal(derived.weights, trained.policy.weights_)
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section

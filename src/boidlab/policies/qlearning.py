@@ -359,10 +359,15 @@ class TailAverage:
         self._sum = w.copy() if self._sum is None else self._sum + w
         self._count += 1
 
-    def apply(self) -> None:
-        """Give the learner the mean of the weights counted (none counted: as it is)."""
-        if self._sum is not None:
-            self.learner.weights_ = self._sum / self._count
+    def apply(self) -> NDArray[np.float64] | None:
+        """Give the learner the mean of the weights counted (none counted: as it is).
+        Returns the weights it had before, which the same training without the average
+        ends with (None where nothing was counted)."""
+        if self._sum is None:
+            return None
+        last = self.learner.weights_.copy()
+        self.learner.weights_ = self._sum / self._count
+        return last
 
 
 def _fused(feature_set: FeatureSet) -> bool:

@@ -26,6 +26,7 @@ from boidlab.sim.seeding import Purpose, episode_streams
 from boidlab.tasks.flock import (
     FlockConfig,
     FlockTrainResult,
+    averaged_twins,
     evaluate_seeds,
     flock_roles,
     flock_setup,
@@ -280,6 +281,10 @@ def _boidlab_flock(
         progress=progress,
         desc="flock: training",
         train_seeds=train_flock_seeds,
+        derived={
+            name: (source, FlockTrainResult.unaveraged)
+            for name, source in averaged_twins(configs).items()
+        },
     )
 
     steps_of = dict(scale.eval_steps)

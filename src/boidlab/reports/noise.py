@@ -25,10 +25,12 @@ from boidlab.policies.flock_rules import FlockRulesPolicy
 from boidlab.policies.noisy import NOISE_KINDS, NoiseConfig, NoisyPolicy
 from boidlab.tasks.flock import (
     FlockConfig,
+    averaged_twins,
     evaluate_seeds,
     flock_v4_like,
     flock_v5_like,
     flock_v6_like,
+    unaveraged,
 )
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
 from boidlab.training.parallel import batch_shares, run_jobs
@@ -113,16 +115,25 @@ def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
 
 def _train_share(
     config: FlockConfig, kinds: tuple[str | None, ...], seeds: list[int], track: bool = False
-) -> list[WeightsFile]:
+) -> list[tuple[WeightsFile, WeightsFile | None]]:
     """The learners of ``seeds`` trained clean (``kinds`` (None,)) or under each noise
     model of ``kinds`` at its training strength (``track``: tracking what they sense),
-    every model's seeds in one batch; in the order (kind, seed)."""
+    every model's seeds in one batch; in the order (kind, seed). Each comes with the
+    learner of the same training unaveraged, where it averaged its weights
+    (:meth:`FlockTrainResult.unaveraged`), else None."""
     if kinds == (None,):
         results = train_flock_seeds(config, seeds)
     else:
         runs = [(NoiseConfig(k, TRAIN_STRENGTH[k], track), s) for k in kinds for s in seeds]
         results = train_noisy_runs(config, runs)
-    return [r.weights_file(config, s) for r, s in zip(results, seeds * len(kinds), strict=True)]
+    twin = unaveraged(config)
+    return [
+        (
+            r.weights_file(config, s),
+            None if r.last_weights is None else r.unaveraged().weights_file(twin, s),
+        )
+        for r, s in zip(results, seeds * len(kinds), strict=True)
+    ]
 
 
 def _training_jobs(
@@ -179,16 +190,25 @@ def reproduce_noise(
     """Train the clean and the noisy learners over ``seeds``; fly each at every strength."""
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
     configs = noise_configs(config)
+    twins = averaged_twins(configs)  # flock-v5: flock-v6's training, unaveraged
+    twin_of = {configs[source].features: configs[name].features for name, source in twins.items()}
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [job for c in configs.values() for job in _training_jobs(c, list(seeds), workers)]
+    jobs = [
+        job
+        for name, c in configs.items()
+        if name not in twins
+        for job in _training_jobs(c, list(seeds), workers)
+    ]
     trained = run_jobs(
         _train_share, jobs, workers=workers, desc="noise: training", progress=progress
     )
-    train_keys = [
-        (c.features, k, t, s) for c, kinds, share, t in jobs for k in kinds for s in share
-    ]
-    trained = [wf for share in trained for wf in share]
-    weights = dict(zip(train_keys, trained, strict=True))
+    weights: dict[tuple[str, str | None, bool, int], WeightsFile] = {}
+    for (c, kinds, share, t), files in zip(jobs, trained, strict=True):
+        keys = [(k, s) for k in kinds for s in share]
+        for (k, s), (wf, twin) in zip(keys, files, strict=True):
+            weights[(c.features, k, t, s)] = wf
+            if twin is not None and c.features in twin_of:
+                weights[(twin_of[c.features], k, t, s)] = twin
     (out / "weights").mkdir(exist_ok=True)
     for (f, k, t, s), wf in weights.items():
         prefix = "" if f == "flock-v1" else f"{f}_"

@@ -9,7 +9,7 @@ flock, each acting on its own.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -435,6 +435,9 @@ class FlockTrainResult:
 
     episode_rewards and episode_td_errors run over the trio's episodes, then the
     crowd stage's (``config.episodes`` and ``config.crowd_episodes`` of them).
+    last_weights: where the crowd stage averaged the weights (``config.average_last``),
+    those its last episode ended with, which the same curriculum without the average
+    learns (:meth:`unaveraged`); else None.
     """
 
     policy: Any
@@ -442,6 +445,23 @@ class FlockTrainResult:
     episode_rewards: NDArray[np.float64]
     episode_td_errors: NDArray[np.float64]
     follower_rewards: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    last_weights: NDArray[np.float64] | None = None
+
+    def unaveraged(self) -> FlockTrainResult:
+        """The result of the same training without the average (:func:`unaveraged`'s
+        configuration: flock-v6's is flock-v5's), which flies the same episodes and
+        updates to the bit and keeps the last weights: one training gives both."""
+        if self.last_weights is None:
+            raise ValueError("this training did not average its weights")
+        learner = learner_of(self.policy)
+        features = UNAVERAGED_FEATURES.get(learner.feature_set.name, learner.feature_set.name)
+        policy = LinearQPolicy(
+            get_feature_set(features),
+            self.last_weights,
+            config=learner.config,
+            n_updates=learner.n_updates_,
+        )
+        return replace(self, policy=policy, last_weights=None)
 
     def weights_file(self, config: FlockConfig, seed: int) -> WeightsFile:
         """The flocking policy as a weights file; the follower's weights travel inside."""
@@ -541,13 +561,14 @@ def _train_flock(
         learner=learner,
         progress=progress,
     )
+    last = None
     if config.crowd_episodes:
-        policy, crowd_rewards, crowd_td = crowd_stage(
+        policy, crowd_rewards, crowd_td, last = crowd_stage(
             config, policy, seed, progress=progress, course=course
         )
         rewards = np.concatenate([rewards, crowd_rewards])
         td = np.concatenate([td, crowd_td])
-    return FlockTrainResult(policy, follower, rewards, td, follower_rewards)
+    return FlockTrainResult(policy, follower, rewards, td, follower_rewards, last)
 
 
 def crowd_teams(config: FlockConfig, policy: Any) -> list[Team]:
@@ -569,7 +590,7 @@ def crowd_stage(
     *,
     progress: Callable[[int, float], None] | None = None,
     course: Course | None = None,
-) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[Any, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
     """Go on training ``policy`` where it will fly: among copies of itself.
 
     Beyond the paper. In each of ``config.crowd_episodes`` episodes one bird
@@ -581,9 +602,10 @@ def crowd_stage(
     seed; in the crowd it meets them often. Episode e continues the training
     stream at index ``config.episodes + e``; the learner keeps what it has
     learned (and, for the linear one, its step size keeps counting down).
-    Returns the policy, greedy again, and per episode the reward of a learning
-    bird (the learners' sum over the episode, divided by their number) and the mean
-    |TD error|.
+    Returns the policy, greedy again, per episode the reward of a learning bird (the
+    learners' sum over the episode, divided by their number) and the mean |TD error|,
+    and where it averaged the weights (``config.average_last``) those the last episode
+    ended with (else None).
     """
     policy.learning, policy.epsilon = True, config.crowd_epsilon
     average = TailAverage(config.crowd_episodes, config.average_last, learner_of(policy))
@@ -605,8 +627,7 @@ def crowd_stage(
         if progress is not None:
             progress(index, float(rewards[e]))
     policy.learning, policy.epsilon = False, 0.0
-    average.apply()
-    return policy, rewards, td
+    return policy, rewards, td, average.apply()
 
 
 def make_flock_policy(
@@ -811,6 +832,29 @@ def flock_v6_config(**fields: Any) -> FlockConfig:
     learned weights the mean of those the last :data:`FLOCK_V6_AVERAGE` of the crowd
     stage's episodes end with; ``fields`` override it."""
     return flock_v3_config(**{**_FLOCK_V6, **fields})
+
+
+UNAVERAGED_FEATURES = {"flock-v6": "flock-v5"}
+"""A recipe named for its averaging and the one it averages (the same features)."""
+
+
+def unaveraged(config: FlockConfig) -> FlockConfig:
+    """The configuration that trains as ``config`` does but keeps the weights its last
+    crowd episode ends with: no average (flock-v6's recipe: flock-v5's)."""
+    features = UNAVERAGED_FEATURES.get(config.features, config.features)
+    return replace(config, average_last=0.0, features=features)
+
+
+def averaged_twins(configs: Mapping[str, FlockConfig]) -> dict[str, str]:
+    """Of named configurations, those another one's training gives as well
+    (:meth:`FlockTrainResult.unaveraged`): name -> the name of the averaging one."""
+    return {
+        name: source
+        for source, averaged in configs.items()
+        if averaged.average_last
+        for name, config in configs.items()
+        if name != source and config == unaveraged(averaged)
+    }
 
 
 LENGTHS = ("episodes", "steps", "crowd_episodes", "follow")

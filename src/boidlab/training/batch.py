@@ -269,12 +269,14 @@ def _train_batch(
             rewards[:, index], td[:, index] = _episode(setups, config.steps, index, seeds)
             for average in averages:
                 average.add(e)
-        for average, learner in zip(averages, learners, strict=True):
+        for learner in learners:
             learner.learning, learner.epsilon = False, 0.0
-            average.apply()
+        last = [average.apply() for average in averages]
+    else:
+        last = [None] * b
     return [
         FlockTrainResult(
-            learners[w], follower_files[w], rewards[w], td[w], followers[w].episode_rewards
+            learners[w], follower_files[w], rewards[w], td[w], followers[w].episode_rewards, last[w]
         )
         for w in range(b)
     ]

@@ -235,6 +235,7 @@ def train_variants(
     progress: bool,
     desc: str,
     train_seeds: Callable[[Any, list[int]], list[Any]] | None = None,
+    derived: Mapping[str, tuple[str, Callable[[Any], Any]]] | None = None,
 ) -> tuple[dict[tuple[str, int], WeightsFile], dict[str, NDArray[np.float64]]]:
     """Train each named configuration over ``seeds``; save every policy's weights.
 
@@ -242,26 +243,35 @@ def train_variants(
     and ``episode_rewards``; ``train_seeds(config, seeds)``, if given, returns
     ``[train(config, s) for s in seeds]`` faster (seeds as one batch): each
     configuration's seeds are then one batch, or split into shares when there are
-    fewer configurations than workers (:func:`batch_shares`). Returns the
+    fewer configurations than workers (:func:`batch_shares`). ``derived``: names
+    whose results another's training gives (name -> (that name, ``derive``): each
+    seed's result is ``derive(its result)``), not trained again. Returns the
     weights by (name, seed), saved as ``NAME_seedS.json``, and the learning
     curves by name, (seeds, episodes).
     """
-    jobs = [(name, config, s) for name, config in configs.items() for s in seeds]
+    derived = dict(derived or {})
+    trained = {name: config for name, config in configs.items() if name not in derived}
+    jobs = [(name, config, s) for name, config in trained.items() for s in seeds]
     if train_seeds is None:
         results = run_jobs(
             train, [(c, s) for _, c, s in jobs], workers=workers, desc=desc, progress=progress
         )
     else:
-        shares = batch_shares(seeds, workers, len(configs))
-        batches = [(config, share) for config in configs.values() for share in shares]
+        shares = batch_shares(seeds, workers, len(trained))
+        batches = [(config, share) for config in trained.values() for share in shares]
         done = run_jobs(train_seeds, batches, workers=workers, desc=desc, progress=progress)
         results = [result for batch in done for result in batch]  # configs, then seeds
+    by_key = {(name, seed): result for (name, _, seed), result in zip(jobs, results, strict=True)}
+    for name, (source, derive) in derived.items():
+        by_key.update({(name, s): derive(by_key[(source, s)]) for s in seeds})
     weights: dict[tuple[str, int], WeightsFile] = {}
     curves: dict[str, list[NDArray[np.float64]]] = {name: [] for name in configs}
     weights_folder.mkdir(parents=True, exist_ok=True)
-    for (name, config, seed), result in zip(jobs, results, strict=True):
-        wf = result.weights_file(config, seed)
-        weights[(name, seed)] = wf
-        save_weights(weights_folder / f"{name}_seed{seed}.json", wf)
-        curves[name].append(result.episode_rewards)
+    for name, config in configs.items():
+        for seed in seeds:
+            result = by_key[(name, seed)]
+            wf = result.weights_file(config, seed)
+            weights[(name, seed)] = wf
+            save_weights(weights_folder / f"{name}_seed{seed}.json", wf)
+            curves[name].append(result.episode_rewards)
     return weights, {name: np.stack(c) for name, c in curves.items()}
