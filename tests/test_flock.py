@@ -327,13 +327,21 @@ def test_train_flock_for_a_size_with_a_learners_recipe(tmp_path, capsys, feature
 
     out = tmp_path / "v3"
     args = ["train", "flock", "--features", features, "--episodes", "1", "--steps", "30"]
-    small = ["--set", "crowd_episodes=1", "--set", "follow.episodes=1", "--quiet"]
+    crowd = 3 if features == "flock-v6" else 1  # 2 of 3 averaged
+    small = ["--set", f"crowd_episodes={crowd}", "--set", "follow.episodes=1", "--quiet"]
     assert main([*args, "--size", "5", *small, "--out", str(out)]) == 0
     data = json.loads((out / "weights.json").read_text())
     assert data["features"] == features and feature in data["weights"]
     assert data["config"]["crowd_size"] == 5
     assert data["config"]["reward"]["alignment"] == 5.0
     assert data["config"]["average_last"] == (0.5 if features == "flock-v6" else 0.0)
+    last = out / "weights_last.json"  # averaged: the same training's last weights too
+    assert last.exists() == (features == "flock-v6")
+    if features == "flock-v6":
+        twin = json.loads(last.read_text())
+        assert twin["features"] == "flock-v5" and twin["config"]["average_last"] == 0.0
+        assert twin["config"]["crowd_size"] == 5 and twin["n_updates"] == data["n_updates"]
+        assert twin["weights"] != data["weights"]
     assert main([*args, "--size", "2", *small, "--out", str(tmp_path / "bad")]) == 2
     assert "--size of training must be 3 or more" in capsys.readouterr().err
     assert not (tmp_path / "bad" / "weights.json").exists()

@@ -408,6 +408,11 @@ def _train(args: argparse.Namespace) -> int:
         return _train_into(out, args, spec, config, options, learner)
 
 
+LAST_WEIGHTS = "weights_last.json"
+"""Where a learner whose weights were averaged (flock.average_last) also leaves the weights
+its training ended with: the unaveraged learner (flock-v6's: flock-v5's)."""
+
+
 def _train_into(
     out: Path, args: argparse.Namespace, spec: TaskSpec, config: Any, options: Any, learner: Any
 ) -> int:
@@ -432,7 +437,7 @@ def _train_into(
         assert spec.train is not None  # only a task that trains has the subcommand
         result = spec.train(config, args.seed, options, progress, learner)
     written = [out / n for n in ("follower.json", "learning_curve.csv", "learning_curve.png")]
-    written += [out / "model.json", out / "weights.json"]
+    written += [out / "model.json", out / "weights.json", out / LAST_WEIGHTS]
     started = time.time_ns()
     try:
         follower = getattr(result, "follower", None)
@@ -443,13 +448,20 @@ def _train_into(
         if learner is not None:
             return _save_dqn(out, learner, config, args.seed, spec.name, **simple)
         save_weights(out / "weights.json", spec.weights(result, config, args.seed, options))
+        averaged = getattr(result, "last_weights", None) is not None
+        if averaged:  # the same training's last weights: the learner it averages
+            from boidlab.tasks.flock import unaveraged
+
+            last = spec.weights(result.unaveraged(), unaveraged(config), args.seed, options)
+            save_weights(out / LAST_WEIGHTS, last)
     except BaseException:  # a full disk: none of this run's files, rather than some of them
         for path in written:
             if path.exists() and path.stat().st_mtime_ns >= started:
                 path.unlink()
         raise
     _print_weights(result.policy, f"{section.features} over {total} {spec.train_unit}s")
-    print(f"wrote {out / 'weights.json'}, learning_curve.csv and learning_curve.png")
+    also = f", {LAST_WEIGHTS} (its last weights, unaveraged)" if averaged else ""
+    print(f"wrote {out / 'weights.json'}{also}, learning_curve.csv and learning_curve.png")
     return 0
 
 
