@@ -1,5 +1,8 @@
 import contextlib
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -78,17 +81,38 @@ def reference_path():
         yield lambda: stack.enter_context(backend.use_reference())
 
 
+_WARMER: list[subprocess.Popen[bytes]] = []
+
+
 def pytest_sessionstart(session):
-    """Compile the flock kernels once, before any test runs: on a cold numba cache (a
-    fresh clone, as in CI) that takes about half a minute, which would otherwise be
-    charged to whichever test first flies a learned flock. Nothing is compiled twice:
-    the kernels are cached on disk, and later tests load them."""
+    """Compile the flock kernels before any test runs: on a cold numba cache (a fresh
+    clone, as in CI) that takes about half a minute, which would otherwise be charged to
+    whichever test first flies a learned flock. With a second core, a process of its own
+    (``tests/warm_kernels.py``) compiles the batched kernels and the ones most tests
+    fly meanwhile, into the same disk cache, where the tests load them."""
     import numpy as np
 
     from boidlab.features import get_feature_set
     from boidlab.policies import LinearQPolicy
     from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
 
+    warm = Path(__file__).with_name("warm_kernels.py")
+    if (os.cpu_count() or 1) >= 2:
+        _WARMER.append(
+            subprocess.Popen(
+                [sys.executable, str(warm)],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
     policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
     evaluate_flock(FlockConfig(), policy, 16, 0, 3)
-    evaluate_seeds(FlockConfig(), [policy, policy], 16, [0, 1], 3)
+    if not _WARMER:
+        evaluate_seeds(FlockConfig(), [policy, policy], 16, [0, 1], 3)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Stop the compiling process if it is still at work."""
+    for warmer in _WARMER:
+        warmer.kill()
+        warmer.wait()
