@@ -507,10 +507,26 @@ def _start_sweep(tmp_path):
     argv += ["--out", str(tmp_path / "o"), "--quiet"]
     proc = subprocess.Popen(argv, start_new_session=True, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while time.time() < deadline and len(_session(proc.pid)) < 4:  # driver, server, workers
+    while time.time() < deadline and len(_working(proc.pid)) < 3:  # server and workers
         time.sleep(0.2)
-    assert len(_session(proc.pid)) >= 4, "the sweep's workers did not start"
+    assert len(_working(proc.pid)) >= 3, "the sweep's workers did not start"
     return proc
+
+
+def _working(sid, seconds=0.3):
+    """Processes of session ``sid`` but its leader that have run ``seconds`` of CPU time:
+    a worker past its start (one stopped while the pool still forks it is another case:
+    multiprocessing's server prints the failed start)."""
+    busy = []
+    for pid in _session(sid):
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        ticks = int(fields[11]) + int(fields[12])  # utime + stime
+        if pid != sid and ticks >= seconds * os.sysconf("SC_CLK_TCK"):
+            busy.append(pid)
+    return busy
 
 
 def _gone(sid, seconds=15):
