@@ -191,7 +191,6 @@ def reproduce_noise(
     config = FlockConfig(episodes=100, steps=1200) if full else FlockConfig()
     configs = noise_configs(config)
     twins = averaged_twins(configs)  # flock-v5: flock-v6's training, unaveraged
-    twin_of = {configs[source].features: configs[name].features for name, source in twins.items()}
     out.mkdir(parents=True, exist_ok=True)
     jobs = [
         job
@@ -207,8 +206,8 @@ def reproduce_noise(
         keys = [(k, s) for k in kinds for s in share]
         for (k, s), (wf, twin) in zip(keys, files, strict=True):
             weights[(c.features, k, t, s)] = wf
-            if twin is not None and c.features in twin_of:
-                weights[(twin_of[c.features], k, t, s)] = twin
+            if twin is not None and twin.feature_set.name in twins:  # named as it trains
+                weights[(twin.feature_set.name, k, t, s)] = twin
     (out / "weights").mkdir(exist_ok=True)
     for (f, k, t, s), wf in weights.items():
         prefix = "" if f == "flock-v1" else f"{f}_"
