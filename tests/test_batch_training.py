@@ -350,8 +350,13 @@ def test_train_variants_derives_a_learner_from_another_ones_training(tmp_path):
     from boidlab.tasks.flock import FlockTrainResult
     from boidlab.training.parallel import train_variants
 
-    lengths = {"episodes": 2, "steps": 40, "crowd_episodes": 3, "crowd_size": 6}  # 2 averaged
-    lengths["follow"] = SMALL.follow
+    lengths = {
+        "episodes": 2,
+        "steps": 40,
+        "crowd_episodes": 3,  # 2 averaged
+        "crowd_size": 6,
+        "follow": SMALL.follow,
+    }
     six, five = flock_v6_config(**lengths), flock_v5_config(**lengths)
     kw = {"workers": 1, "progress": False, "desc": "", "train_seeds": train_flock_seeds}
     both, curves = train_variants(

@@ -124,8 +124,13 @@ def test_one_averaged_training_gives_the_unaveraged_learner_too():
     from boidlab.reports.noise import noise_configs
     from boidlab.tasks.flock import averaged_twins, flock_v5_config, flock_v6_config, unaveraged
 
-    lengths = {"episodes": 2, "steps": 40, "crowd_episodes": 3, "crowd_size": 6}
-    lengths["follow"] = FlockConfig.small().follow
+    lengths = {
+        "episodes": 2,
+        "steps": 40,
+        "crowd_episodes": 3,
+        "crowd_size": 6,
+        "follow": FlockConfig.small().follow,
+    }
     six, five = flock_v6_config(**lengths), flock_v5_config(**lengths)
     assert unaveraged(six) == five and unaveraged(five) == five
     twin, alone = train_flock(six, 1).unaveraged(), train_flock(five, 1)

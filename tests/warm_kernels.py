@@ -10,9 +10,6 @@ test process would have compiled. Its output is dropped, and it stops with the s
 
 from __future__ import annotations
 
-import contextlib
-import io
-
 import numpy as np
 
 
@@ -37,9 +34,8 @@ def main() -> None:
     noises = [NoiseConfig("dropout", 0.5, True), NoiseConfig("gaussian", 0.25)]
     train_noisy_runs(small, [(noises[0], 0), (noises[0], 1)])
     train_noisy_runs(small, [(noises[1], 0), (noises[1], 1)])
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        for task in ("split", "maze", "leaderless"):
-            cli(["eval", task, "--policy", "rules", "--steps", "3", "--quiet"])
+    for task in ("split", "maze", "leaderless"):  # conftest drops this process's output
+        cli(["eval", task, "--policy", "rules", "--steps", "3", "--quiet"])
 
 
 if __name__ == "__main__":
