@@ -151,8 +151,8 @@ def bad(capsys, *argv):
             "follow.features must be one of follow-v1",
         ),
         (
-            ["eval", "follow", "--policy", "rules", "--features", "flock-v7"],
-            "unknown feature set 'flock-v7'",
+            ["eval", "follow", "--policy", "rules", "--features", "flock-v9"],
+            "unknown feature set 'flock-v9'",
         ),
         (
             ["eval", "follow", "--policy", "rules", "--leader", "zigzag"],

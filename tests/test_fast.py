@@ -483,6 +483,53 @@ def test_flock_v5_is_flock_v4_and_the_leaders_closeness_on_every_path(n):
         assert (got[..., 6] > 0).any() and (got[..., 6] == 0).any()
 
 
+@pytest.mark.parametrize("n", [2, 9, 40, 300])
+def test_flock_v7_is_flock_v5_with_crash_features_to_the_others_moved_by_the_local_flow(n):
+    """flock-v7's last five features are flock-v5's to the bit; crash-bird 1 and 2 are
+    R / d to the two nearest others inside R, each other bird moved by the deciding
+    bird's local flow (the step of its 15 nearest birds' centroid), not by its own
+    velocity; compiled, batched and the reference agree (300: the grid's path)."""
+    from boidlab.core.batch import FlockBatch
+    from boidlab.features.base import MIN_DISTANCE
+    from boidlab.features.flock import FLOW_NEAREST
+
+    rng = np.random.default_rng(n)
+    v5, v7 = get_feature_set("flock-v5"), get_feature_set("flock-v7")
+    world = WorldConfig()
+    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = v7.batch(batch, pos + batch.velocities, birds, world, None)
+    radius = world.too_close_radius
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        ref = reference(lambda snap=snap: v7(snap, birds))
+        np.testing.assert_array_equal(got[w], v7(snap, birds))
+        np.testing.assert_array_equal(got[w][..., 2:], v5(snap, birds)[..., 2:])
+        np.testing.assert_array_equal(
+            ref[..., 2:], reference(lambda snap=snap: v5(snap, birds))[..., 2:]
+        )
+        np.testing.assert_allclose(got[w], ref, rtol=1e-9, atol=1e-9)
+        state = snap.state
+        moves = candidate_moves(state, birds, world.max_speed).positions
+        for i, b in enumerate(birds):  # by hand: the flow, then every other bird moved by it
+            d = np.linalg.norm(state.positions - state.positions[b], axis=1)
+            d[b] = np.inf
+            near = np.argsort(d, kind="stable")[: min(FLOW_NEAREST, n - 1)]
+            flow = (snap.predicted[near] - state.positions[near]).mean(axis=0)
+            others = np.delete(state.positions, b, axis=0) + flow
+            gap = np.sort(np.linalg.norm(moves[i][:, None] - others[None], axis=-1), axis=1)
+            gap = np.pad(gap, ((0, 0), (0, 2)), constant_values=np.inf)[:, :2]
+            want = np.where(gap < radius, radius / np.maximum(gap, MIN_DISTANCE), 0.0)
+            np.testing.assert_allclose(ref[i, :, :2], want, rtol=1e-9)
+    crash = got[..., :2] > 0
+    assert crash.any() and not crash.all()  # some actions end near another bird, some not
+    own = v5.batch(batch, pos + batch.velocities, birds, world, None)[..., :2]
+    # two birds: the other is the leader, its velocity the flow: flock-v5's prediction
+    assert (got[..., :2] != own).any() == (n > 2)
+
+
 @pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):

@@ -98,19 +98,22 @@ def test_averaged_weights_are_the_mean_of_the_last_episodes_weights():
     assert np.allclose(whole, np.mean([ends[config.episodes + e] for e in range(5)], axis=0))
 
 
-def test_flock_v6_is_flock_v5_with_its_weights_averaged():
+def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
     from dataclasses import replace
 
     from boidlab.features import get_feature_set
     from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.policies.qlearning import TailAverage
-    from boidlab.tasks.flock import flock_v5_config, flock_v6_config
+    from boidlab.tasks.flock import flock_v5_config, flock_v6_config, flock_v7_config
 
     v6 = flock_v6_config()
     assert v6.average_last == 0.5
     assert replace(v6, features="flock-v5", average_last=0.0) == flock_v5_config()
     five, six = get_feature_set("flock-v5"), get_feature_set("flock-v6")
     assert six.feature_names == five.feature_names and six.batched is five.batched
+    # flock-v7: flock-v6's recipe over flock-v5's features, its crash features its own
+    assert replace(flock_v7_config(), features="flock-v6") == v6
+    assert get_feature_set("flock-v7").feature_names == five.feature_names
     with pytest.raises(ConfigError, match="crowd_episodes is 0"):
         replace(v6, crowd_episodes=0)
     with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 from boidlab.core.errors import ConfigError
 from boidlab.features.base import FeatureSet, Snapshot, with_bias
-from boidlab.features.flock import FLOCK_V1, FLOCK_V2, FLOCK_V3, FLOCK_V4, FLOCK_V5, FLOCK_V6
+from boidlab.features.flock import (
+    FLOCK_V1,
+    FLOCK_V2,
+    FLOCK_V3,
+    FLOCK_V4,
+    FLOCK_V5,
+    FLOCK_V6,
+    FLOCK_V7,
+)
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
 from boidlab.features.maze import FLOCK_WALLS_V1, FLOCK_WALLS_V3, FLOCK_WALLS_V4, MAZE_V1
 from boidlab.features.sight import FLOCK_SIGHT_V4
@@ -20,6 +28,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_V4,
         FLOCK_V5,
         FLOCK_V6,
+        FLOCK_V7,
         FLOCK_WALLS_V1,
         FLOCK_WALLS_V3,
         FLOCK_WALLS_V4,

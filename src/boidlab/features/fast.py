@@ -511,6 +511,23 @@ def flock_v4_local_features(
     leader closeness inside it as a fourth (B, M, 91, 4), to the bit of
     :func:`boidlab.features.flock.leader_closeness` at the leader's predicted place."""
     rows = _neighbourhood_rows(positions, predicted, headings, birds, k)
+    return _world_local(
+        positions, predicted, headings, speeds, birds, leader, world, rows, leader_margin
+    )
+
+
+def _world_local(
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    rows: NDArray[np.float64],
+    leader_margin: float | None,
+) -> NDArray[np.float64]:
+    """:func:`flock_v4_local_features` from the neighbourhood ``rows`` it takes."""
     lead = np.broadcast_to(np.asarray(headings)[:, leader, None], rows.shape[:2])
     after = None
     if leader_margin is not None:
@@ -518,6 +535,36 @@ def flock_v4_local_features(
     return _local_from_rows(
         positions, headings, speeds, birds, world.max_speed, rows, lead, after, leader_margin or 0.0
     )
+
+
+def flock_v7_features(
+    positions: NDArray[np.float64],
+    predicted: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    leader: int,
+    world: WorldConfig,
+    leader_margin: float,
+) -> NDArray[np.float64]:
+    """flock-v7 (B, M, 91, 7) of ``birds`` in each of B worlds (arrays (B, N, ...)),
+    compiled: flock-v5's features, crash-bird 1 and 2 measured from each action's
+    outcome with the bird's local flow (over its ``FLOW_NEAREST`` nearest) taken off
+    to the others where they are now (:func:`boidlab.features.flock.local_flow`,
+    ``flowed_candidates``); the reference's numbers."""
+    from boidlab.features.flock import FLOW_NEAREST, NEAREST
+
+    rows = _neighbourhood_rows(positions, predicted, headings, birds, NEAREST)
+    local = _world_local(
+        positions, predicted, headings, speeds, birds, leader, world, rows, leader_margin
+    )
+    v1 = batch_flock_v1_features(positions, headings, speeds, predicted, birds, leader, world)
+    wide = _neighbourhood_rows(positions, predicted, headings, birds, FLOW_NEAREST)
+    flow = np.where(wide[..., 6:7] > 0, wide[..., 2:4] - wide[..., 0:2], 0.0)
+    start = np.array(positions, dtype=np.float64, copy=True)
+    start[:, birds] = start[:, birds] - flow
+    crash = batch_flock_v1_features(start, headings, speeds, positions, birds, leader, world)
+    return np.concatenate([crash[..., :2], v1[..., 2:3], local], axis=-1)
 
 
 def sensed_flock_v4_local_features(

@@ -30,7 +30,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.geometry import distances, heading_vectors, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import nearest_others, pairs_within
-from boidlab.core.world import Candidates, WorldConfig
+from boidlab.core.world import Candidates, WorldConfig, moves_of
 from boidlab.features.base import FeatureSet, Snapshot, inverse_distance
 from boidlab.features.follow import leader_distances
 
@@ -335,11 +335,13 @@ def local_terms(
     return np.stack([centroid, heading], axis=-1)
 
 
-def world_neighbourhood(snapshot: Snapshot, birds: NDArray[np.intp]) -> Neighbourhood:
-    """The :class:`Neighbourhood` (M, ...) of each bird's :data:`NEAREST` nearest birds
-    now, placed after the step as ``WorldConfig.predict_others`` says: the reference."""
+def world_neighbourhood(
+    snapshot: Snapshot, birds: NDArray[np.intp], k: int = NEAREST
+) -> Neighbourhood:
+    """The :class:`Neighbourhood` (M, ...) of each bird's ``k`` nearest birds now, placed
+    after the step as ``WorldConfig.predict_others`` says: the reference."""
     state = snapshot.state
-    idx = nearest_indices(state.positions, birds)
+    idx = nearest_indices(state.positions, birds, k)
     valid = np.ones(idx.shape, dtype=bool)
     return neighbourhood(state.positions[idx], snapshot.predicted[idx], state.headings[idx], valid)
 
@@ -510,3 +512,83 @@ FLOCK_V6 = replace(
 )
 """flock-v6 senses as flock-v5 does (the same computations, compiled and batched); the
 learner differs in how its weights are learned (``tasks.flock.flock_v6_config``)."""
+
+
+FLOW_NEAREST = 15
+"""flock-v7 takes the local flow from this many nearest birds: the 15 aligned flocks of
+16, 64 and 256 better than 7 (and 7 than 3) for about as many crashes (docs/flock-v3.md)."""
+
+
+def local_flow(hood: Neighbourhood) -> NDArray[np.float64]:
+    """The local flow (..., M, 2): how far the centroid of a bird's neighbours ``hood``
+    (its :data:`FLOW_NEAREST` nearest) moves in the step as the bird places them (after
+    minus now), 0 where it has none."""
+    return np.where(hood.has[..., None], hood.centre_after - hood.centre_now, 0.0)
+
+
+def flowed_candidates(
+    positions: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    speeds: NDArray[np.float64],
+    flow: NDArray[np.float64],
+    max_speed: float,
+) -> Candidates:
+    """Each action's outcome (..., M, 91) for birds at ``positions`` (..., M, 2) with
+    ``headings`` and ``speeds`` (..., M), measured against the others where they are now
+    once the bird's local ``flow`` (..., M, 2) is taken off: the bird starts from
+    ``positions - flow``. So the distance from one of these to a bird now is the
+    distance after the step to that bird moved by the flow."""
+    return moves_of(positions - flow, headings, speeds, max_speed)
+
+
+def _flock_v7(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
+    """flock-v5's features, crash-bird 1 and 2 to the others moved by the local flow."""
+    state, world = snapshot.state, snapshot.world
+    v5 = _flock_v5(snapshot, birds, cand)
+    flow = local_flow(world_neighbourhood(snapshot, birds, FLOW_NEAREST))
+    flowed = flowed_candidates(
+        state.positions[birds], state.headings[birds], state.speeds[birds], flow, world.max_speed
+    )
+    now = replace(snapshot, predicted=state.positions)
+    return np.concatenate([crash_features(now, birds, flowed), v5[..., 2:]], axis=-1)
+
+
+def _flock_v7_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    s = snapshot.state
+    args = (s.positions, snapshot.predicted, s.headings, s.speeds)
+    margin = leader_margin(snapshot.world.too_close_radius)
+    return fast.flock_v7_features(
+        *(a[None] for a in args), birds, snapshot.leader, snapshot.world, margin
+    )[0]
+
+
+def _flock_v7_batched(
+    batch: FlockBatch,
+    predicted: NDArray[np.float64],
+    birds: NDArray[np.intp],
+    world: WorldConfig,
+    maze: Maze | None,
+) -> NDArray[np.float64]:
+    from boidlab.features import fast
+
+    args = (batch.positions, predicted, batch.headings, batch.speeds)
+    margin = leader_margin(world.too_close_radius)
+    return fast.flock_v7_features(*args, birds, batch.leader, world, margin)
+
+
+FLOCK_V7 = FeatureSet(
+    name="flock-v7",
+    task="flock",
+    feature_names=FLOCK_V5.feature_names,
+    compute=_flock_v7,
+    compiled=_flock_v7_compiled,
+    batched=_flock_v7_batched,
+    description=(
+        "flock-v5's features, its crash features measured to the other birds moved by "
+        "the local flow (how far the centroid of the bird's 15 nearest moves in the "
+        "step) rather than each by its own velocity, for flock-v6's recipe; beyond the "
+        "paper (docs/flock-v3.md)"
+    ),
+)

@@ -34,6 +34,7 @@ from boidlab.tasks.flock import (
     flock_v4_like,
     flock_v5_like,
     flock_v6_like,
+    flock_v7_like,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -68,6 +69,7 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q_flock-v4": ("q", "flock-v4", 0.0),
     "q_flock-v5": ("q", "flock-v5", 0.0),
     "q_flock-v6": ("q", "flock-v6", 0.0),
+    "q_flock-v7": ("q", "flock-v7", 0.0),
     "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
@@ -82,6 +84,7 @@ LABELS = {
     "q_flock-v4": "learned flock-v4",
     "q_flock-v5": "learned flock-v5",
     "q_flock-v6": "learned flock-v6",
+    "q_flock-v7": "learned flock-v7",
     "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
@@ -102,8 +105,8 @@ def paper_literal(config: FlockConfig) -> FlockConfig:
 
 def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
     """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
-    flock-v3, flock-v4, flock-v5 and flock-v6 with their own recipe (at the base's lengths), and
-    flock-v1 exactly as the paper writes it."""
+    flock-v3 to flock-v7 with their own recipe (at the base's lengths), and flock-v1 exactly
+    as the paper writes it."""
     return {
         LEARNED: replace(base, features=LEARNED),
         "flock-v2": replace(base, features="flock-v2"),
@@ -111,6 +114,7 @@ def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
         "flock-v4": flock_v4_like(base),
         "flock-v5": flock_v5_like(base),
         "flock-v6": flock_v6_like(base),
+        "flock-v7": flock_v7_like(base),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 
@@ -378,6 +382,7 @@ CURVE_LABELS = {
     "flock-v4": "learned flock-v4",
     "flock-v5": "learned flock-v5",
     "flock-v6": "learned flock-v6",
+    "flock-v7": "learned flock-v7",
     PAPER_LITERAL: "learned, the text read literally",
 }
 """The learning curves' names: the trained configurations as the tables call them."""
@@ -524,7 +529,8 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "stage of 32), `flock-v4` the same with its neighbourhood the 7 nearest "
         "birds, `flock-v5` flock-v4 keeping its distance from the leader (a "
         "seventh feature), and `flock-v6` flock-v5 with its weights averaged over the "
-        "last half of the crowd stage (docs/flock-v3.md). The "
+        "last half of the crowd stage, and `flock-v7` flock-v6 measuring its crash "
+        "features to the others moved by the local flow (docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
         "interval); where the paper's two figures are equal there is no direction to "
         "compare.",

@@ -834,6 +834,16 @@ def flock_v6_config(**fields: Any) -> FlockConfig:
     return flock_v3_config(**{**_FLOCK_V6, **fields})
 
 
+_FLOCK_V7: dict[str, Any] = {**_FLOCK_V6, "features": "flock-v7"}
+
+
+def flock_v7_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v7 trains with (docs/flock-v3.md): flock-v6's recipe over
+    the flock-v7 features (flock-v5's, its crash features measured to the others moved
+    by the local flow); ``fields`` override it."""
+    return flock_v3_config(**{**_FLOCK_V7, **fields})
+
+
 UNAVERAGED_FEATURES = {"flock-v6": "flock-v5"}
 """A recipe named for its averaging and the one it averages (the same features)."""
 
@@ -880,6 +890,11 @@ def flock_v5_like(base: FlockConfig, **fields: Any) -> FlockConfig:
 def flock_v6_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v6's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
     return flock_v3_like(base, **{**_FLOCK_V6, **fields})
+
+
+def flock_v7_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v7's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
+    return flock_v3_like(base, **{**_FLOCK_V7, **fields})
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
@@ -979,6 +994,7 @@ SPEC = TaskSpec(
         "flock-v4": flock_v4_config,
         "flock-v5": flock_v5_config,
         "flock-v6": flock_v6_config,
+        "flock-v7": flock_v7_config,
     },
     weights=_weights_run,
 )

@@ -52,6 +52,8 @@ POLICY_COLOURS = {
     "flock-v6 under noise": "olive",
     "flock-v6 tracking": "mediumvioletred",
     "flock-v6 tracking under noise": "saddlebrown",
+    "learned flock-v7": "crimson",
+    "flock-v7": "crimson",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
     "rules tracking": "gold",
