@@ -488,7 +488,7 @@ def test_flock_v7_is_flock_v5_with_crash_features_to_the_others_moved_by_the_loc
     """flock-v7's last five features are flock-v5's to the bit; crash-bird 1 and 2 are
     R / d to the two nearest others inside R, each other bird moved by the deciding
     bird's local flow (the step of its 15 nearest birds' centroid), not by its own
-    velocity; compiled, batched and the reference agree (300: the grid's path)."""
+    velocity; compiled, batched and the reference agree, from 2 birds to 300."""
     from boidlab.core.batch import FlockBatch
     from boidlab.features.base import MIN_DISTANCE
     from boidlab.features.flock import FLOW_NEAREST

@@ -14,6 +14,8 @@ change of the angle to the leader's heading. flock-v4 takes flock-v3's neighbour
 from the :data:`NEAREST` nearest birds, whatever their distance: the change in
 distance to their centroid (in place of the others' centroid) and of the angle to
 their mean heading (in place of the neighbours within the neighbour radius).
+flock-v5 adds the leader's closeness; flock-v7 measures flock-v5's crash features to the
+others moved by the local flow (:func:`local_flow`) rather than each by its own velocity.
 """
 
 from __future__ import annotations
@@ -515,14 +517,15 @@ learner differs in how its weights are learned (``tasks.flock.flock_v6_config``)
 
 
 FLOW_NEAREST = 15
-"""flock-v7 takes the local flow from this many nearest birds: the 15 aligned flocks of
-16, 64 and 256 better than 7 (and 7 than 3) for about as many crashes (docs/flock-v3.md)."""
+"""flock-v7 takes the local flow from this many nearest birds: with 15 its flocks of 16,
+64 and 256 aligned better than with 7, and with 7 better than with 3; the wider flow
+crashed more at 16 (docs/flock-v3.md)."""
 
 
 def local_flow(hood: Neighbourhood) -> NDArray[np.float64]:
     """The local flow (..., M, 2): how far the centroid of a bird's neighbours ``hood``
-    (its :data:`FLOW_NEAREST` nearest) moves in the step as the bird places them (after
-    minus now), 0 where it has none."""
+    (flock-v7's: its :data:`FLOW_NEAREST` nearest) moves in the step as the bird places
+    them (after minus now), 0 where it has none."""
     return np.where(hood.has[..., None], hood.centre_after - hood.centre_now, 0.0)
 
 

@@ -528,7 +528,7 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "its angle to the leader's heading, an alignment term in its reward, a crowd "
         "stage of 32), `flock-v4` the same with its neighbourhood the 7 nearest "
         "birds, `flock-v5` flock-v4 keeping its distance from the leader (a "
-        "seventh feature), and `flock-v6` flock-v5 with its weights averaged over the "
+        "seventh feature), `flock-v6` flock-v5 with its weights averaged over the "
         "last half of the crowd stage, and `flock-v7` flock-v6 measuring its crash "
         "features to the others moved by the local flow (docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
