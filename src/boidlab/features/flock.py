@@ -557,14 +557,10 @@ def _flock_v7(snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> 
 
 
 def _flock_v7_compiled(snapshot: Snapshot, birds: NDArray[np.intp]) -> NDArray[np.float64]:
-    from boidlab.features import fast
-
+    """:func:`_flock_v7_batched` of the one world of ``snapshot``."""
     s = snapshot.state
-    args = (s.positions, snapshot.predicted, s.headings, s.speeds)
-    margin = leader_margin(snapshot.world.too_close_radius)
-    return fast.flock_v7_features(
-        *(a[None] for a in args), birds, snapshot.leader, snapshot.world, margin
-    )[0]
+    one = FlockBatch(s.positions[None], s.headings[None], s.speeds[None], snapshot.leader)
+    return _flock_v7_batched(one, snapshot.predicted[None], birds, snapshot.world, None)[0]
 
 
 def _flock_v7_batched(
