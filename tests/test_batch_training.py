@@ -264,13 +264,14 @@ NOISES = [
     + [(n, "flock-v4") for n in NOISES[1:4]]  # its sensed neighbourhood: who is seen, when
     + [(n, "flock-v5") for n in NOISES[:2]]  # and where each bird senses its leader
     + [(replace(n, track=True), "flock-v5") for n in NOISES[:3]]  # tracking, world by world
-    + [(replace(NOISES[1], track=True), "flock-v6")],  # its weights averaged
+    + [(replace(NOISES[1], track=True), "flock-v6")]  # its weights averaged
+    + [(NOISES[0], "flock-v7"), (replace(NOISES[2], track=True), "flock-v7")],  # sensed flow
     ids=lambda x: x if isinstance(x, str) else str(x),
 )
 def test_learners_under_noise_trained_as_one_batch_learn_what_each_learns_alone(noise, features):
     """Every world's sensor draws from its own generator, the copies' from theirs."""
     config = replace(SMALL, crowd_size=4, features=features)
-    if features == "flock-v6":
+    if features in ("flock-v6", "flock-v7"):
         config = replace(config, crowd_episodes=2, average_last=1.0)
     seeds = [0, 5]
     batched = train_noisy_seeds(config, noise, seeds)

@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from boidlab.core.batch import FlockBatch
 from boidlab.core.errors import ConfigError
 from boidlab.core.geometry import heading_vectors
 from boidlab.core.world import Role, WorldConfig, candidate_moves, make_state
@@ -65,7 +66,7 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological, tr
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
-@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5"])
+@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5", "flock-v7"])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
 def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, features):
     from boidlab.core import backend
@@ -145,6 +146,73 @@ def test_the_compiled_sensed_flock_v4_is_the_numpy_one_to_the_bit(kind, strength
         np.testing.assert_array_equal(batched[1], sensed_flock_v5(*args, CONFIG.world))
     np.testing.assert_array_equal(batched[1][..., :6], batched[0])
     assert (batched[1][..., 6] > 0).any()  # some birds sense the leader close
+
+
+@pytest.mark.parametrize(
+    "kind, strength", [("gaussian", 0.5), ("dropout", 0.75), ("delay", 3.0), ("fov", 270.0)]
+)
+def test_the_sensed_flock_v7_is_flock_v5_with_its_crash_features_from_the_sensed_flow(
+    kind, strength
+):
+    """flock-v7 from a view: flock-v5's features from the same view, and crash-bird 1
+    and 2 recomputed by hand (the centroid of the 15 birds each bird sees nearest, its
+    sensed step, each action's outcome from the bird's place less that step, to the
+    others where the bird senses them now); compiled and NumPy to the bit, one world
+    and a batch of two."""
+    from boidlab.core import backend
+    from boidlab.features.base import inverse_distance
+    from boidlab.policies.noisy import SensedFeatures, perceived_flock_v5, perceived_flock_v7
+
+    snaps = [snapshot(3), snapshot(4)]
+    sensors = [Sensor(NoiseConfig(kind, strength), seed) for seed in (1, 2)]
+    for _ in range(4):  # a past for the delay
+        views = [sensor.view(snap, BIRDS) for sensor, snap in zip(sensors, snaps, strict=True)]
+    snap, view = snaps[0], views[0]
+    got = perceived_flock_v7(snap, BIRDS, view)
+    with backend.use_reference():
+        np.testing.assert_array_equal(got, perceived_flock_v7(snap, BIRDS, view))
+    np.testing.assert_array_equal(got[..., 2:], perceived_flock_v5(snap, BIRDS, view)[..., 2:])
+    own = snap.state.positions[BIRDS]
+    rel = view.positions - own[:, None, :]
+    d = np.where(view.seen, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
+    flow = np.zeros((BIRDS.size, 2))
+    for i in range(BIRDS.size):  # by hand, bird by bird
+        near = [j for j in np.argsort(d[i], kind="stable")[:15] if view.seen[i, j]]
+        if near:
+            flow[i] = (view.predicted[i, near] - view.positions[i, near]).mean(axis=0)
+    cand = candidate_moves(snap.state, BIRDS, CONFIG.world.max_speed).positions - flow[:, None]
+    gap = np.linalg.norm(cand[:, :, None, :] - view.positions[:, None, :, :], axis=-1)
+    radius = CONFIG.world.too_close_radius
+    gap = np.where(view.seen[:, None, :] & (gap < radius), gap, np.inf)
+    two = np.sort(gap, axis=-1)[..., :2]
+    crash = np.where(
+        np.isfinite(two), inverse_distance(np.where(np.isfinite(two), two, 1), radius), 0
+    )
+    np.testing.assert_allclose(got[..., :2], crash, atol=1e-9)
+    assert (crash > 0).any()
+
+    # the batched form (the one training flies): each world as it is alone
+    def policies() -> list[NoisyPolicy]:
+        fresh = [
+            NoisyPolicy(LinearQPolicy(get_feature_set("flock-v7")), NoiseConfig(kind, strength), s)
+            for s in (7, 8)
+        ]
+        for p, snap_w in zip(fresh, snaps, strict=True):
+            for _ in range(4):
+                p.sensor.view(snap_w, BIRDS)
+        return fresh
+
+    alone = [
+        perceived_flock_v7(sn, BIRDS, p.sensor.view(sn, BIRDS))
+        for sn, p in zip(snaps, policies(), strict=True)
+    ]
+    now = (
+        np.stack([getattr(sn.state, a) for sn in snaps])
+        for a in ("positions", "headings", "speeds")
+    )
+    batch = FlockBatch(*now, 0)
+    together = SensedFeatures.of(policies())(batch, batch.positions, BIRDS, CONFIG.world, None)
+    np.testing.assert_array_equal(together, np.stack(alone))
 
 
 def test_a_delayed_view_sees_old_headings():

@@ -587,11 +587,29 @@ def sensed_flock_v4_local_features(
     :func:`boidlab.policies.noisy.perceived_neighbourhood` and ``perceived_leader_turn``
     to the bit. With ``leader_margin``, the leader's closeness to where each bird senses
     the leader will be, as a fourth feature."""
-    own = np.ascontiguousarray(np.asarray(positions)[:, birds])
+    own = np.asarray(positions)[:, birds]
     m = own.shape[1]
-    rows = np.empty((own.shape[0], m, HOOD))
+    rows = _sensed_rows(own, view_positions, view_predicted, view_headings, view_seen, k)
+    lead = np.asarray(view_headings)[:, np.arange(m), leader]
+    after = None if leader_margin is None else np.asarray(view_predicted)[:, np.arange(m), leader]
+    return _local_from_rows(
+        positions, headings, speeds, birds, max_speed, rows, lead, after, leader_margin or 0.0
+    )
+
+
+def _sensed_rows(
+    own: NDArray[np.float64],
+    view_positions: NDArray[np.float64],
+    view_predicted: NDArray[np.float64],
+    view_headings: NDArray[np.float64],
+    view_seen: NDArray[np.bool_],
+    k: int,
+) -> NDArray[np.float64]:
+    """The neighbourhood rows (B, M, HOOD) of the ``k`` nearest birds each observer at
+    ``own`` (B, M, 2) sees, from its view (B, M, N, ...)."""
+    rows = np.empty((*own.shape[:2], HOOD))
     _batch_sensed_neighbourhood(
-        own,
+        np.ascontiguousarray(own, dtype=np.float64),
         np.ascontiguousarray(view_positions, dtype=np.float64),
         np.ascontiguousarray(view_predicted, dtype=np.float64),
         kernel_floats(view_headings),
@@ -599,11 +617,23 @@ def sensed_flock_v4_local_features(
         _taken(k, view_seen.shape[-1]),
         rows,
     )
-    lead = np.asarray(view_headings)[:, np.arange(m), leader]
-    after = None if leader_margin is None else np.asarray(view_predicted)[:, np.arange(m), leader]
-    return _local_from_rows(
-        positions, headings, speeds, birds, max_speed, rows, lead, after, leader_margin or 0.0
-    )
+    return rows
+
+
+def sensed_local_flow(
+    own: NDArray[np.float64],
+    view_positions: NDArray[np.float64],
+    view_predicted: NDArray[np.float64],
+    view_headings: NDArray[np.float64],
+    view_seen: NDArray[np.bool_],
+    k: int,
+) -> NDArray[np.float64]:
+    """flock-v7's local flow (B, M, 2) from what each observer at ``own`` (B, M, 2) senses
+    (views (B, M, N, ...)): how far the centroid of the ``k`` nearest birds it sees moves
+    in the step as it places them, 0 where it sees none; the numbers of
+    :func:`boidlab.policies.noisy.perceived_flow` to the bit."""
+    rows = _sensed_rows(own, view_positions, view_predicted, view_headings, view_seen, k)
+    return np.where(rows[..., 6:7] > 0, rows[..., 2:4] - rows[..., 0:2], 0.0)
 
 
 def flock_v1_inputs(

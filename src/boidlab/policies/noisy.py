@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -55,9 +55,12 @@ from boidlab.core.world import WorldConfig, candidate_moves, moves_of
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
+    FLOW_NEAREST,
     NEAREST,
+    Neighbourhood,
     headings_after,
     leader_margin,
+    local_flow,
     local_terms,
     neighbourhood,
     turn_towards,
@@ -354,18 +357,70 @@ def perceived_neighbourhood(
     nearest (by sensed distance, ties to the lower index; fewer where it sees fewer).
     own_positions (..., M, 2), own_headings (..., M), the candidates (..., M, 91, ...);
     ``view`` with the same leading axes."""
+    hood = sensed_neighbourhood(own_positions, view, NEAREST)
+    return local_terms(own_positions, own_headings, candidate_positions, candidate_headings, hood)
+
+
+def sensed_neighbourhood(own_positions: NDArray[np.float64], view: View, k: int) -> Neighbourhood:
+    """The :class:`~boidlab.features.flock.Neighbourhood` of the ``k`` birds each bird at
+    ``own_positions`` (..., M, 2) sees nearest (by sensed distance, ties to the lower
+    index; fewer where it sees fewer), at their sensed places now and after the step."""
     rel = view.positions - own_positions[..., None, :]
     d = np.where(view.seen, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
-    k = min(NEAREST, d.shape[-1] - 1)
+    k = min(k, d.shape[-1] - 1)
     ranked = np.argsort(d, axis=-1, kind="stable")[..., :k]  # (..., M, k)
     valid = np.take_along_axis(view.seen, ranked, axis=-1)
-    hood = neighbourhood(
+    return neighbourhood(
         np.take_along_axis(view.positions, ranked[..., None], axis=-2),
         np.take_along_axis(view.predicted, ranked[..., None], axis=-2),
         np.take_along_axis(view.headings, ranked, axis=-1),
         valid,
     )
-    return local_terms(own_positions, own_headings, candidate_positions, candidate_headings, hood)
+
+
+def perceived_flow(own_positions: NDArray[np.float64], view: View) -> NDArray[np.float64]:
+    """flock-v7's local flow (..., M, 2) from what each bird at ``own_positions`` (..., M,
+    2) senses: :func:`boidlab.features.flock.local_flow` over the :data:`FLOW_NEAREST`
+    birds it sees nearest (compiled where it can be, the same numbers to the bit)."""
+    if get_feature_set("flock-v4").fast is not None:  # numba works and the fast path is on
+        from boidlab.features import fast
+
+        one = own_positions.ndim == 2
+        lift = (lambda a: a[None]) if one else (lambda a: a)
+        flow = fast.sensed_local_flow(
+            lift(own_positions),
+            *(lift(a) for a in (view.positions, view.predicted, view.headings, view.seen)),
+            FLOW_NEAREST,
+        )
+        return flow[0] if one else flow
+    return local_flow(sensed_neighbourhood(own_positions, view, FLOW_NEAREST))
+
+
+def flowed_start(
+    positions: NDArray[np.float64], birds: NDArray[np.intp], view: View
+) -> tuple[NDArray[np.float64], View]:
+    """Where flock-v7 measures its sensed crash features from and to: the birds'
+    ``positions`` (..., N, 2) with each of ``birds`` moved back by the local flow it
+    senses, and ``view`` with the others placed where the bird senses them now (so the
+    distance from an action's outcome to one of them is the distance after the step to
+    that bird moved by the flow)."""
+    start = np.array(positions, dtype=np.float64, copy=True)
+    start[..., birds, :] -= perceived_flow(start[..., birds, :], view)
+    still = View(view.positions, view.positions, view.velocities, view.seen, view.headings)
+    return start, still
+
+
+def perceived_flock_v7(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v7`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v5`,
+    crash-bird 1 and 2 measured from each action's outcome with the sensed local flow
+    taken off to the others where the bird senses them now (:func:`flowed_start`)."""
+    v5 = perceived_flock_v5(snapshot, birds, view)
+    start, still = flowed_start(snapshot.state.positions, birds, view)
+    flowed = replace(snapshot, state=replace(snapshot.state, positions=start))
+    crash = perceived_flock_v1(flowed, birds, still)[..., :2]
+    return np.concatenate([crash, v5[..., 2:]], axis=-1)
 
 
 def perceived_flock_v4(
@@ -555,6 +610,7 @@ PERCEIVED = {
     "flock-v4": perceived_flock_v4,
     "flock-v5": perceived_flock_v5,
     "flock-v6": perceived_flock_v5,
+    "flock-v7": perceived_flock_v7,
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
@@ -709,6 +765,14 @@ class SensedFeatures:
             return sensed_flock_v4(phi, *now, birds, view, batch.leader, world.max_speed)
         if sensed_as is perceived_flock_v5:
             return sensed_flock_v5(phi, *now, birds, view, batch.leader, world)
+        if sensed_as is perceived_flock_v7:
+            v5 = sensed_flock_v5(phi, *now, birds, view, batch.leader, world)
+            start, still = flowed_start(batch.positions, birds, view)
+            crash = fast.batch_perceived_flock_v1(
+                start, *now[1:], birds, still.positions, still.predicted, still.seen,
+                batch.leader, world,
+            )  # fmt: skip
+            return np.concatenate([crash[..., :2], v5[..., 2:]], axis=-1)
         own, heads = batch.positions[:, birds], batch.headings[:, birds]
         extra = perceived_headings(own, heads, view, batch.leader, world.neighbour_radius)
         return np.concatenate([phi, extra], axis=-1)

@@ -1,9 +1,9 @@
 """``boidlab reproduce noise``: the flock of 16 under sensor noise (the paper's Section 6.2).
 
 For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
-increasing strengths: each learner (the paper's, flock-v4, flock-v5, flock-v6)
+increasing strengths: each learner (the paper's, flock-v4 to flock-v7)
 trained without noise and trained under that noise (at its middle strength),
-flock-v5 and flock-v6 tracking what they sense
+flock-v5, flock-v6 and flock-v7 tracking what they sense
 (:func:`boidlab.policies.noisy.track`) with their clean weights and trained under
 the noise tracking it, and the Reynolds flock. Each
 flock metric is plotted against the strength, mean and 95% interval over seeds.
@@ -30,6 +30,7 @@ from boidlab.tasks.flock import (
     flock_v4_like,
     flock_v5_like,
     flock_v6_like,
+    flock_v7_like,
     unaveraged,
 )
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
@@ -68,6 +69,10 @@ FLOCKS = (
     "q_flock-v6_noisy",
     "q_flock-v6_tracking",
     "q_flock-v6_tracking_noisy",
+    "q_flock-v7",
+    "q_flock-v7_noisy",
+    "q_flock-v7_tracking",
+    "q_flock-v7_tracking_noisy",
     "rules",
     "rules_tracking",
 )
@@ -84,6 +89,10 @@ LABELS = {
     "q_flock-v6_noisy": "flock-v6 under noise",
     "q_flock-v6_tracking": "flock-v6 tracking",
     "q_flock-v6_tracking_noisy": "flock-v6 tracking under noise",
+    "q_flock-v7": "flock-v7",
+    "q_flock-v7_noisy": "flock-v7 under noise",
+    "q_flock-v7_tracking": "flock-v7 tracking",
+    "q_flock-v7_tracking_noisy": "flock-v7 tracking under noise",
     "rules": "rules",
     "rules_tracking": "rules tracking",
 }
@@ -94,22 +103,25 @@ LEARNERS = {
     "q_flock-v5_tracking": "flock-v5",
     "q_flock-v6": "flock-v6",
     "q_flock-v6_tracking": "flock-v6",
+    "q_flock-v7": "flock-v7",
+    "q_flock-v7_tracking": "flock-v7",
 }
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
 it senses); ``_noisy`` is the same trained under the noise (tracking it, for
 ``_tracking``)."""
-TRACKED = ("flock-v5", "flock-v6")
+TRACKED = ("flock-v5", "flock-v6", "flock-v7")
 """The learners also trained under each noise model tracking what they sense."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     """The learners' configurations: ``config`` (the paper's learner, flock-v1), and
-    flock-v4's, flock-v5's and flock-v6's recipes at ``config``'s lengths."""
+    flock-v4's to flock-v7's recipes at ``config``'s lengths."""
     return {
         "flock-v1": config,
         "flock-v4": flock_v4_like(config),
         "flock-v5": flock_v5_like(config),
         "flock-v6": flock_v6_like(config),
+        "flock-v7": flock_v7_like(config),
     }
 
 
@@ -341,8 +353,10 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "forward by its sensed velocity, smoothed under gaussian, remembered for a while "
         "when missed, carried over a delay), and `flock-v5 tracking under noise` was "
         "trained under the noise, tracking it; `flock-v6` is flock-v5 with its weights "
-        "averaged over the last half of the crowd stage, flown and trained the same four "
-        "ways; `rules` is the Reynolds flock sensing "
+        "averaged over the last half of the crowd stage, and `flock-v7` flock-v6 placing the "
+        "others, in its crash features, where the local flow it senses (the step of the "
+        "centroid of the 15 birds it sees nearest) takes them, each flown and trained the "
+        "same four ways; `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
