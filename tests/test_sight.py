@@ -83,7 +83,9 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
     assert way.hidden and 0 < float(signed_turn(90.0, way.bearing)) <= FAN
 
 
-def test_the_batched_form_is_each_worlds_own():
+@pytest.mark.parametrize("name", ["flock-sight-v4", "flock-sight-v7"])
+def test_the_batched_form_is_each_worlds_own(name):
+    sighted = get_feature_set(name)
     rng = np.random.default_rng(5)
     n = 20
     states, snaps = [], []
@@ -97,10 +99,10 @@ def test_the_batched_form_is_each_worlds_own():
     birds = np.arange(1, n)
     batch = FlockBatch.stack(states)
     predicted = np.stack([s.predicted for s in snaps])
-    phi = SIGHTED.batched(batch, predicted, birds, WORLD, MAZE)
+    phi = sighted.batched(batch, predicted, birds, WORLD, MAZE)
     hidden = 0
     for w, snap in enumerate(snaps):
-        assert np.array_equal(phi[w], SIGHTED(snap, birds))
+        assert np.array_equal(phi[w], sighted(snap, birds))
         hidden += way_to_leader(MAZE, snap.state.positions[birds], snap.state.positions[0],
                                 snap.state.headings[birds]).hidden.sum()  # fmt: skip
     assert hidden > 5  # the test looks at hidden birds, not only seen ones
@@ -126,6 +128,11 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
     assert sight.flock.features == "flock-sight-v4" and sight.training_leader == "round"
     assert walls.flock.features == "flock-walls-v4" and walls.training_leader == "as-run"
     assert sight.flock.crowd_size == walls.flock.crowd_size == 32  # flock-v4's recipe
+    seven = SPEC.base_config("flock-sight-v7")  # flock-v7's recipe: its weights averaged
+    assert seven.training_leader == "round" and seven.flock.average_last == 0.5
+    assert seven.flock.features == "flock-sight-v7" and seven.flock.crowd_size == 32
+    v7 = get_feature_set("flock-v7").feature_names
+    assert get_feature_set("flock-sight-v7").feature_names == (*v7, "wall_close_inverse")
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")

@@ -139,13 +139,14 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     monkeypatch.setattr(split_reproduce, "SIZES", (16,))
     results, section = split_reproduce.reproduce_split(tmp_path / "split", [0, 1], progress=False)
     by = results["sizes"]["16"]
-    assert set(by) == {"q", "q_flock-v4", "q_flock-sight-v4", "rules"}
+    assert set(by) == {"q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "rules"}
     assert len(by["q"]["cohesion"]["per_seed"]) == 2
     assert "merged" in by["rules"] and "### Flock of 16" in section
     assert "learned flock-v4" in section and "learned flock-sight-v4" in section
     assert results["settings"]["flock-sight-v4"]["features"] == "flock-sight-v4"
+    assert results["settings"]["flock-sight-v7"]["average_last"] == 0.5
     written = ("groups.png", "split16_q.gif", "split16_q_flock-v4.gif", "split16_rules.gif")
-    weights = ("split_seed1.json", "split_flock-v4_seed1.json", "split_flock-sight-v4_seed1.json")
+    weights = ("split_seed1.json", "split_flock-v4_seed1.json", "split_flock-sight-v7_seed1.json")
     for name in (*written, "split16_q_flock-sight-v4.gif", *(f"weights/{w}" for w in weights)):
         assert (tmp_path / "split" / name).exists()
     assert "groups.png" in figures

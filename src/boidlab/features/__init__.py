@@ -14,8 +14,14 @@ from boidlab.features.flock import (
     FLOCK_V7,
 )
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
-from boidlab.features.maze import FLOCK_WALLS_V1, FLOCK_WALLS_V3, FLOCK_WALLS_V4, MAZE_V1
-from boidlab.features.sight import FLOCK_SIGHT_V4
+from boidlab.features.maze import (
+    FLOCK_WALLS_V1,
+    FLOCK_WALLS_V3,
+    FLOCK_WALLS_V4,
+    FLOCK_WALLS_V7,
+    MAZE_V1,
+)
+from boidlab.features.sight import FLOCK_SIGHT_V4, FLOCK_SIGHT_V7
 
 FEATURE_SETS: dict[str, FeatureSet] = {
     fs.name: fs
@@ -32,7 +38,9 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_WALLS_V1,
         FLOCK_WALLS_V3,
         FLOCK_WALLS_V4,
+        FLOCK_WALLS_V7,
         FLOCK_SIGHT_V4,
+        FLOCK_SIGHT_V7,
         MAZE_V1,
     )
 }

@@ -18,7 +18,7 @@ from boidlab.core.batch import FlockBatch
 from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import BatchFeatures, FeatureSet, Snapshot, inverse_distance
-from boidlab.features.flock import FLOCK_V1, FLOCK_V3, FLOCK_V4
+from boidlab.features.flock import FLOCK_V1, FLOCK_V3, FLOCK_V4, FLOCK_V7
 from boidlab.features.follow import FOLLOW_V2
 
 WALL_RADIUS = 15.0
@@ -127,5 +127,13 @@ FLOCK_WALLS_V4 = with_walls(
     "flock-walls-v4",
     "flock",
     "flock-v4 plus the inverse distance to the nearest wall or obstacle inside the wall "
+    "radius, as flock-walls-v1 adds it to flock-v1",
+)
+
+FLOCK_WALLS_V7 = with_walls(
+    FLOCK_V7,
+    "flock-walls-v7",
+    "flock",
+    "flock-v7 plus the inverse distance to the nearest wall or obstacle inside the wall "
     "radius, as flock-walls-v1 adds it to flock-v1",
 )

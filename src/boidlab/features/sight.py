@@ -41,7 +41,7 @@ from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot
 from boidlab.features.flock import turn_towards
-from boidlab.features.maze import FLOCK_WALLS_V4, WALL_RADIUS
+from boidlab.features.maze import FLOCK_WALLS_V4, FLOCK_WALLS_V7, WALL_RADIUS
 
 SIGHT = 160.0
 """How far along a line a bird looks for walls, world units (twice the course's
@@ -298,5 +298,12 @@ FLOCK_SIGHT_V4 = with_sight(
     "flock-sight-v4",
     "flock-walls-v4 with its leader seen by line of sight: where a wall or obstacle hides "
     "the leader, its two leader features follow the nearest clear bearing round it; "
+    "beyond the paper (docs/flock-v3.md)",
+)
+
+FLOCK_SIGHT_V7 = with_sight(
+    FLOCK_WALLS_V7,
+    "flock-sight-v7",
+    "flock-walls-v7 with its leader seen by line of sight, as flock-sight-v4 sees it; "
     "beyond the paper (docs/flock-v3.md)",
 )

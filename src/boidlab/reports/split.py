@@ -30,16 +30,18 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "rules")
+POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "rules")
 LABELS = {
     "q": "learned",
     "q_flock-v4": "learned flock-v4",
     "q_flock-sight-v4": "learned flock-sight-v4",
+    "q_flock-sight-v7": "learned flock-sight-v7",
     "rules": "rules",
 }
-LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4")
+LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7")
 """The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4 trained behind a leader that goes round the obstacles)."""
+flock-sight-v4 and flock-sight-v7 trained behind a leader that goes round the
+obstacles)."""
 GIF_EVERY = 5
 
 
@@ -50,6 +52,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q": config,
         "q_flock-v4": with_learner(config, "flock-walls-v4"),
         "q_flock-sight-v4": with_learner(config, "flock-sight-v4"),
+        "q_flock-sight-v7": with_learner(config, "flock-sight-v7"),
     }
 
 
@@ -167,6 +170,7 @@ def reproduce_split(
             "flock-v4": to_dict(configs["q_flock-v4"].flock),
             "flock-sight-v4": to_dict(configs["q_flock-sight-v4"].flock),
             "flock-sight-v4 training_leader": configs["q_flock-sight-v4"].training_leader,
+            "flock-sight-v7": to_dict(configs["q_flock-sight-v7"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -230,6 +234,9 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "its leader by line of sight (where the obstacle hides the leader, its two leader "
         "features follow the nearest clear bearing round it), trained behind a leader that "
         "plans its way round the obstacle and flown behind the one that flies over it; "
+        "flock-sight-v7, flock-v7's features and recipe (crash features to the others "
+        "moved by the local flow, weights averaged) with the same wall feature and sight, "
+        "trained and flown as flock-sight-v4; "
         "the Reynolds flock through the `rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "

@@ -67,9 +67,9 @@ class FlockConfig:
 
     features: str = doc(
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
-        "flock-v3, flock-v4 or flock-v5 (`boidlab train flock --features flock-v5` trains "
-        "its whole recipe, flock_v5_config); flock-walls-v1, -v3 or -v4 and flock-sight-v4 "
-        "among obstacles.",
+        "flock-v3 to flock-v7 (`boidlab train flock --features flock-v7` trains its whole "
+        "recipe, flock_v7_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 or "
+        "-v7 among obstacles.",
         "flock-v1",
     )
     episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)

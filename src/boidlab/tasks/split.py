@@ -12,7 +12,8 @@ sense obstacles as they sense walls: the learner through ``flock-walls-v1``
 obstacles (:func:`with_learner`) are flock-v4's recipe with the wall feature
 (``flock-walls-v4``), and the same seeing its leader by line of sight
 (``flock-sight-v4``, :mod:`boidlab.features.sight`), which trains behind a leader
-that goes round the obstacles.
+that goes round the obstacles, and flock-v7's recipe seeing the same way
+(``flock-sight-v7``).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from boidlab.tasks.flock import (
     evaluate_flock,
     flock_setup,
     flock_v4_like,
+    flock_v7_like,
     train_flock,
 )
 from boidlab.tasks.spec import Option, TaskSpec
@@ -145,17 +147,19 @@ class SplitConfig:
             raise ConfigError(f"split.settle must be a whole number >= 1, got {self.settle}")
 
 
-BOIDLAB_LEARNERS = ("flock-walls-v4", "flock-sight-v4")
+BOIDLAB_LEARNERS = ("flock-walls-v4", "flock-sight-v4", "flock-sight-v7")
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
 
 def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     """``config`` with boidlab's learner ``features`` (one of :data:`BOIDLAB_LEARNERS`):
-    flock-v4's recipe at ``config``'s lengths; flock-sight-v4 trains behind a leader that
-    plans its way round the obstacles (``training_leader = "round"``)."""
+    flock-v4's recipe at ``config``'s lengths (flock-v7's, its weights averaged, for
+    flock-sight-v7); the sight learners train behind a leader that plans its way round
+    the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    flock = flock_v4_like(config.flock, features=features)
-    if features == "flock-sight-v4":
+    like = flock_v7_like if features.endswith("-v7") else flock_v4_like
+    flock = like(config.flock, features=features)
+    if features.startswith("flock-sight-"):
         return replace(config, flock=flock, training_leader="round")
     return replace(config, flock=flock)
 
