@@ -4,8 +4,8 @@ For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
 increasing strengths: each learner (the paper's, flock-v4 to flock-v7)
 trained without noise and trained under that noise (at its middle strength),
 flock-v5, flock-v6 and flock-v7 tracking what they sense
-(:func:`boidlab.policies.noisy.track`) with their clean weights and trained under
-the noise tracking it, and the Reynolds flock. Each
+(:func:`boidlab.policies.noisy.track`) with their clean weights, flock-v5 and
+flock-v6 also trained under the noise tracking it, and the Reynolds flock. Each
 flock metric is plotted against the strength, mean and 95% interval over seeds.
 """
 
@@ -72,7 +72,6 @@ FLOCKS = (
     "q_flock-v7",
     "q_flock-v7_noisy",
     "q_flock-v7_tracking",
-    "q_flock-v7_tracking_noisy",
     "rules",
     "rules_tracking",
 )
@@ -92,7 +91,6 @@ LABELS = {
     "q_flock-v7": "flock-v7",
     "q_flock-v7_noisy": "flock-v7 under noise",
     "q_flock-v7_tracking": "flock-v7 tracking",
-    "q_flock-v7_tracking_noisy": "flock-v7 tracking under noise",
     "rules": "rules",
     "rules_tracking": "rules tracking",
 }
@@ -107,10 +105,12 @@ LEARNERS = {
     "q_flock-v7_tracking": "flock-v7",
 }
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
-it senses); ``_noisy`` is the same trained under the noise (tracking it, for
-``_tracking``)."""
-TRACKED = ("flock-v5", "flock-v6", "flock-v7")
-"""The learners also trained under each noise model tracking what they sense."""
+it senses); ``_noisy``, where :data:`FLOCKS` has it, is the same trained under the noise
+(tracking it, for ``_tracking``)."""
+TRACKED = ("flock-v5", "flock-v6")
+"""The learners also trained under each noise model tracking what they sense (flock-v7
+is flown tracking with its clean weights only: trained under the noise while tracking,
+it doubled the experiment's time and met the target under no model)."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
@@ -314,7 +314,7 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
 
     said = []
     for flock in LEARNERS:
-        if flock not in flocks:  # older runs: not every learner
+        if f"{flock}_noisy" not in flocks:  # older runs: not every learner
             continue
         label = "the paper's learner" if flock == "q" else LABELS[flock]
         said.append(f"{label} trained under it {against(f'{flock}_noisy', flock)}")
@@ -327,10 +327,13 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
         if flock == plain or flock not in flocks:
             continue
         label = LABELS[plain]
+        noisy = f"{flock}_noisy"
+        trained = f"; trained under the noise and tracking it, {against(noisy, plain)}"
         lines.append(
             f"Against {label} trained clean and not tracking: {label} trained clean and "
-            f"tracking what it senses {against(flock, plain)}; trained under the noise and "
-            f"tracking it, {against(f'{flock}_noisy', plain)}."
+            f"tracking what it senses {against(flock, plain)}"
+            + (trained if noisy in flocks else "")
+            + "."
         )
     return " ".join(lines)
 
@@ -353,10 +356,11 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "forward by its sensed velocity, smoothed under gaussian, remembered for a while "
         "when missed, carried over a delay), and `flock-v5 tracking under noise` was "
         "trained under the noise, tracking it; `flock-v6` is flock-v5 with its weights "
-        "averaged over the last half of the crowd stage, and `flock-v7` flock-v6 placing the "
-        "others, in its crash features, where the local flow it senses (the step of the "
-        "centroid of the 15 birds it sees nearest) takes them, each flown and trained the "
-        "same four ways; `rules` is the Reynolds flock sensing "
+        "averaged over the last half of the crowd stage, flown and trained the same four "
+        "ways; `flock-v7` is flock-v6 placing the others, in its crash features, where the "
+        "local flow it senses (the step of the centroid of the 15 birds it sees nearest) "
+        "takes them, flown three ways (trained clean, trained under the noise, and its "
+        "clean weights tracking); `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
