@@ -31,7 +31,7 @@ knows its own lag and carries each sighting forward by it. With strength 0, trac
 leaves the exact view as it is.
 
 :class:`NoisyPolicy` puts a noise model between the world and a policy: the
-linear Q-learner (its ``flock-v1``, ``flock-v3``, ``flock-v4``, ``flock-v5`` or ``flock-v6``
+linear Q-learner (its ``flock-v1`` or ``flock-v3`` to ``flock-v7``
 features are computed from the noisy view, so it can also learn under noise) or the Reynolds
 flock (its urges use the noisy view).
 """
@@ -618,8 +618,8 @@ PERCEIVED = {
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1``, ``flock-v3``, ``flock-v4``,
-    ``flock-v5`` or ``flock-v6`` (it may be learning: it learns from what it senses) or a
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` to ``flock-v7``
+    (it may be learning: it learns from what it senses) or a
     :class:`FlockRulesPolicy`. The learner's attributes (learning, epsilon, weights_, the
     TD statistics) are the base's.
     """
@@ -685,8 +685,8 @@ class NoisyPolicy(Policy):
     ) -> BatchTeam:
         """Linear Q-learners sensing through noise models (any mix, each world its own
         sensor) as one :class:`LinearQTeam` on the compiled sensed features
-        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's, flock-v4's
-        or flock-v5's features for all worlds at once); else world by world."""
+        (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's to
+        flock-v7's features for all worlds at once); else world by world."""
         if get_feature_set("flock-v1").batch is not None and all(
             isinstance(p, NoisyPolicy)
             and isinstance(p.base, LinearQPolicy)
@@ -708,8 +708,8 @@ class NoisyPolicy(Policy):
 
 @dataclass(frozen=True)
 class SensedFeatures:
-    """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 (7), of
-    every world of a batch as its birds sense it, world ``w`` through its own sensor: the
+    """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 to
+    flock-v7 (7), of every world of a batch as its birds sense it, world ``w`` through its own sensor: the
     worlds grouped by noise model (``groups``: each model's worlds, in batch order, and
     their sensors), each group sensed at once by :func:`sense`; the batched form
     :class:`LinearQTeam` decides on."""
