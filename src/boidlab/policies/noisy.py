@@ -709,10 +709,10 @@ class NoisyPolicy(Policy):
 @dataclass(frozen=True)
 class SensedFeatures:
     """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 to
-    flock-v7 (7), of every world of a batch as its birds sense it, world ``w`` through its own sensor: the
-    worlds grouped by noise model (``groups``: each model's worlds, in batch order, and
-    their sensors), each group sensed at once by :func:`sense`; the batched form
-    :class:`LinearQTeam` decides on."""
+    flock-v7 (7), of every world of a batch as its birds sense it, world ``w`` through
+    its own sensor: the worlds grouped by noise model (``groups``: each model's worlds,
+    in batch order, and their sensors), each group sensed at once by :func:`sense`; the
+    batched form :class:`LinearQTeam` decides on."""
 
     groups: tuple[tuple[NDArray[np.intp], tuple[Sensor, ...]], ...]
     feature_set: str = "flock-v1"
