@@ -110,7 +110,8 @@ it senses); ``_noisy``, where :data:`FLOCKS` has it, is the same trained under t
 TRACKED = ("flock-v5", "flock-v6")
 """The learners also trained under each noise model tracking what they sense (flock-v7
 is flown tracking with its clean weights only: trained under the noise while tracking,
-it doubled the experiment's time and met the target under no model)."""
+its 20 trainings cost about as much as its other 20, and it met the target under no
+model; docs/flock-v3.md)."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
