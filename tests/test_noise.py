@@ -488,3 +488,25 @@ def test_a_tracking_bird_averages_gaussian_errors_out():
             errors.append((_estimate_error(view, snap, birds), _estimate_error(plain, snap, birds)))
     tracked, unfiltered = np.mean(errors, axis=0)
     assert tracked < 0.6 * unfiltered  # a gain of 0.3 leaves about 0.42 of the spread
+
+
+def test_the_noise_report_gives_a_verdict_for_every_learner_at_the_training_strength():
+    """Every flock of the report, the training strength flown: each learner trained
+    under the noise against itself trained clean, and each tracking flock against its
+    learner not tracking (trained under the noise too where the report has it)."""
+    strengths = [0.0, noise_reproduce.TRAIN_STRENGTH["dropout"]]
+
+    def summary(value: float) -> dict:
+        return {"mean": value, "ci95": [value - 0.01, value + 0.01], "per_seed": [value] * 3}
+
+    flocks = {
+        f: {m: [summary(1.0 + k), summary(2.0 + k)] for m in noise_reproduce.METRICS}
+        for k, f in enumerate(noise_reproduce.FLOCKS)
+    }
+    model = {"strengths": strengths, "trained_at": strengths[1], "flocks": flocks}
+    results = {"seeds": [0, 1, 2], "size": 16, "steps": 30, "models": {"dropout": model}}
+    section = noise_reproduce.noise_report(results, "noise")
+    assert "flock-v7 trained under it" in section
+    assert "flock-v7 trained clean and tracking what it senses" in section
+    assert "flock-v6 trained clean and tracking what it senses" in section
+    assert section.count("trained under the noise and tracking it") == 2  # v5 and v6

@@ -329,12 +329,11 @@ def _trained_under_noise(model: dict[str, Any]) -> str:
             continue
         label = LABELS[plain]
         noisy = f"{flock}_noisy"
-        trained = f"; trained under the noise and tracking it, {against(noisy, plain)}"
+        said = f"tracking what it senses {against(flock, plain)}"
+        if noisy in flocks:
+            said += f"; trained under the noise and tracking it, {against(noisy, plain)}"
         lines.append(
-            f"Against {label} trained clean and not tracking: {label} trained clean and "
-            f"tracking what it senses {against(flock, plain)}"
-            + (trained if noisy in flocks else "")
-            + "."
+            f"Against {label} trained clean and not tracking: {label} trained clean and {said}."
         )
     return " ".join(lines)
 
