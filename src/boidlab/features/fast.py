@@ -560,7 +560,7 @@ def flock_v7_features(
     )
     v1 = batch_flock_v1_features(positions, headings, speeds, predicted, birds, leader, world)
     wide = _neighbourhood_rows(positions, predicted, headings, birds, FLOW_NEAREST)
-    flow = np.where(wide[..., 6:7] > 0, wide[..., 2:4] - wide[..., 0:2], 0.0)
+    flow = _flow_of(wide)
     start = np.array(positions, dtype=np.float64, copy=True)
     start[:, birds] = start[:, birds] - flow
     crash = batch_flock_v1_features(start, headings, speeds, positions, birds, leader, world)
@@ -632,7 +632,12 @@ def sensed_local_flow(
     (views (B, M, N, ...)): how far the centroid of the ``k`` nearest birds it sees moves
     in the step as it places them, 0 where it sees none; the numbers of
     :func:`boidlab.policies.noisy.perceived_flow` to the bit."""
-    rows = _sensed_rows(own, view_positions, view_predicted, view_headings, view_seen, k)
+    return _flow_of(_sensed_rows(own, view_positions, view_predicted, view_headings, view_seen, k))
+
+
+def _flow_of(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The local flow (B, M, 2) of neighbourhood rows: their centroid after the step
+    less now, 0 where a bird has none (:func:`boidlab.features.flock.local_flow`)."""
     return np.where(rows[..., 6:7] > 0, rows[..., 2:4] - rows[..., 0:2], 0.0)
 
 
