@@ -34,10 +34,13 @@ def figures(monkeypatch):
     kept: dict[str, object] = {}
 
     def keep(fig, path):
-        fig.canvas.draw()
+        import numpy as np
+        from PIL import Image
+
+        fig.canvas.draw()  # one draw: it lays the figure out for assert_readable...
         kept[os.path.basename(str(path))] = fig
-        with plots.atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=60, bbox_inches="tight")
+        with plots.atomic_path(path) as tmp:  # ...and gives the pixels of the file
+            Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).save(tmp, format="PNG")
 
     monkeypatch.setattr(plots, "_save", keep)
     monkeypatch.setattr(collective, "_save", keep)

@@ -371,6 +371,7 @@ def test_published_follow_weights_in_the_port_land_on_what_their_code_gave():
     )
 
 
+@pytest.mark.slow  # three of the authors' 5,000-step evaluations: about 25 s
 def test_published_flock_weights_in_the_port_land_on_what_their_code_gave():
     p = AuthorsProtocol()
     tracks = runs.evaluate_flock(

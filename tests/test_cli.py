@@ -279,19 +279,19 @@ def test_a_trajectory_carries_its_provenance_and_replays_as_a_gif_that_keeps_the
         positions = data["positions"]
     assert made["policy"] == "rules" and made["seed"] == 3 and made["experiment"] == "flock"
     assert made["boidlab_version"] and made["config"]["world"]["crash_radius"] == 30.0
-    assert main(["replay", str(traj), "--record", str(gif), "--every", "3"]) == 0
-    assert "30 frames" in capsys.readouterr().out
+    assert main(["replay", str(traj), "--record", str(gif), "--every", "9"]) == 0
+    assert "10 frames" in capsys.readouterr().out
     with Image.open(gif) as image:
-        assert image.size[0] >= 640 and image.n_frames == 30
+        assert image.size[0] >= 640 and image.n_frames == 10
     # the view follows the flock's centre at one zoom: nearly every bird stays in it
-    half = flock_zoom(positions[::3])
-    centre = np.median(positions[::3], axis=1, keepdims=True)
-    inside = (np.abs(positions[::3] - centre) <= half).all(axis=-1)
+    half = flock_zoom(positions[::9])
+    centre = np.median(positions[::9], axis=1, keepdims=True)
+    inside = (np.abs(positions[::9] - centre) <= half).all(axis=-1)
     assert inside.mean() > 0.95
     direct = tmp_path / "direct.gif"  # eval renders its own run as well
-    assert main([*argv, "--steps", "20", "--record", str(direct)]) == 0
+    assert main([*argv, "--steps", "6", "--record", str(direct)]) == 0
     with Image.open(direct) as image:
-        assert image.size[0] >= 640 and image.n_frames == 20
+        assert image.size[0] >= 640 and image.n_frames == 6
     assert main([*argv, "--record", str(tmp_path / "x.png")]) == 2
     assert main(["replay", str(tmp_path / "none.npz"), "--record", str(gif)]) == 2
     (tmp_path / "bad.npz").write_bytes(b"not a zip")

@@ -250,6 +250,7 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
         ),
     )
     monkeypatch.setattr(fr, "SNAPSHOT_STEP", 50)
+    monkeypatch.setattr(fr, "GIF_EVERY", 20)  # three frames in the GIF
     small = AuthorsProtocol.small()
     reproduce(["flock"], tmp_path, seeds=2, progress=False, authors=small)
     results = json.loads((tmp_path / "results.json").read_text())

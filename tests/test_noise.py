@@ -314,7 +314,8 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     monkeypatch.setattr(
         noise_reproduce, "STRENGTHS", {k: v[:2] for k, v in noise_reproduce.STRENGTHS.items()}
     )
-    results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [0, 1], progress=False)
+    # one seed (1): the report's code paths all run; verdicts over seeds have a test below
+    results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [1], progress=False)
     assert set(results["models"]) == set(NOISE_KINDS)
     assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
     assert (tmp_path / "noise" / "weights" / "flock-v4_dropout_seed1.json").exists()
@@ -324,7 +325,7 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     (trained,) = train_noisy_seeds(flock_v5_like(tiny), dropout, [1])
     np.testing.assert_array_equal(derived.weights, trained.policy.weights_)
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
-    assert len(sep) == 2 and len(sep[0]["per_seed"]) == 2
+    assert len(sep) == 2 and len(sep[0]["per_seed"]) == 1
     assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section
     assert "noise.png" in figures
     for name, fig in figures.items():

@@ -133,32 +133,34 @@ CRASH = textwrap.dedent(
     from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.policies.qlearning import LinearQPolicy
 
-    value = float(sys.argv[1])
-    rng = np.random.default_rng(0)
-    pos = rng.uniform(0, 500, (16, 2))
-    pos[3] = (value, value)
-    state = make_state(pos, rng.uniform(0, 360, 16), np.full(16, 2.0), [0] + [3] * 15)
-    FlockRulesPolicy().step(state, WorldConfig())
-    snap = Snapshot.of(state, WorldConfig())
-    for name in ("flock-v1", "flock-v2"):
-        get_feature_set(name)(snap, np.arange(1, 16))
-    LinearQPolicy(get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0]).act(
-        snap, np.arange(1, 16), rng
-    )
-    print("answered")
+    for value in sys.argv[1:]:
+        print("trying", value, flush=True)  # the last one tried is the one that crashed
+        rng = np.random.default_rng(0)
+        pos = rng.uniform(0, 500, (16, 2))
+        pos[3] = (float(value), float(value))
+        state = make_state(pos, rng.uniform(0, 360, 16), np.full(16, 2.0), [0] + [3] * 15)
+        FlockRulesPolicy().step(state, WorldConfig())
+        snap = Snapshot.of(state, WorldConfig())
+        for name in ("flock-v1", "flock-v2"):
+            get_feature_set(name)(snap, np.arange(1, 16))
+        LinearQPolicy(get_feature_set("flock-v1"), [-38.0, -28.0, -5.0, 1.0]).act(
+            snap, np.arange(1, 16), rng
+        )
+        print("answered", value, flush=True)
     """
 )
 
 
-@pytest.mark.parametrize("value", ["1e300", "nan", "inf", "-1e308", "1e15"])
-def test_one_bird_far_off_or_not_a_number_gets_an_answer_not_a_crash(value):
+def test_one_bird_far_off_or_not_a_number_gets_an_answer_not_a_crash():
     """A bird at 1e300 once made the Reynolds kernel write off its grid (a segmentation
-    fault), a NaN a bus error; in a process of their own, so a crash fails the test."""
+    fault), a NaN a bus error; in a process of their own (one for all five values, one
+    after another), so a crash fails the test and its output names the value."""
+    values = ["1e300", "nan", "inf", "-1e308", "1e15"]
     done = subprocess.run(
-        [sys.executable, "-c", CRASH, value], capture_output=True, text=True, timeout=300
+        [sys.executable, "-c", CRASH, *values], capture_output=True, text=True, timeout=300
     )
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "answered" in done.stdout
+    assert done.returncode == 0, done.stdout[-300:] + done.stderr[-2000:]
+    assert done.stdout.split() == [w for v in values for w in ("trying", v, "answered", v)]
 
 
 def test_the_kernels_answer_any_input_hypothesis():
@@ -349,11 +351,17 @@ def _runs_into(disk, *argv):
     ],
     ids=["eval --trajectory", "train", "sweep", "reproduce"],
 )
-def test_a_full_disk_is_one_sentence_and_no_partial_file(capsys, tmp_path, tiny_disk, argv):
+def test_a_full_disk_is_one_sentence_and_no_partial_file(
+    capsys, monkeypatch, tmp_path, tiny_disk, argv
+):
     sweep = tmp_path / "s.toml"
     sweep.write_text(SWEEP)
     argv = [a.replace("{sweep}", str(sweep)) for a in _runs_into(tiny_disk, *argv)]
     if argv[0] == "reproduce":
+        from boidlab.reports import follow
+
+        small = follow.FollowScale(episodes=2, steps=50, eval_steps=100)  # seconds, not minutes
+        monkeypatch.setattr(follow, "DEFAULT_SCALE", small)
         argv += ["--out", f"{tiny_disk}/rep", "--quiet"]
     err = one_sentence(capsys, *argv)
     assert "No space left on device" in err and str(tiny_disk) in err

@@ -137,6 +137,7 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     )
     monkeypatch.setattr(split_reproduce, "SplitConfig", lambda: tiny)
     monkeypatch.setattr(split_reproduce, "SIZES", (16,))
+    monkeypatch.setattr(split_reproduce, "GIF_EVERY", 20)  # three frames a GIF
     results, section = split_reproduce.reproduce_split(tmp_path / "split", [0, 1], progress=False)
     by = results["sizes"]["16"]
     assert set(by) == {"q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "rules"}
