@@ -41,6 +41,7 @@ def train(
     import torch
     from stable_baselines3 import DQN, PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(1)
     vec = make_vec_env(
@@ -75,6 +76,7 @@ def train(
         )
     else:
         raise SystemExit(f"--algo must be ppo or dqn, got {algo!r}")
+    model.set_logger(Logger(None, []))  # no log folder (SB3's default makes one in /tmp)
     model.learn(total_timesteps=steps)
     return model
 

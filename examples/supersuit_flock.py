@@ -45,6 +45,7 @@ def train(n_birds: int, reward: str, steps: int, seed: int, n_envs: int = 2, **p
     """A shared PPO policy trained ``steps`` agent-steps (every bird's steps count)."""
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(1)
     torch.manual_seed(seed)  # PPO(seed=...) fails on SuperSuit's vector (see above)
@@ -54,6 +55,7 @@ def train(n_birds: int, reward: str, steps: int, seed: int, n_envs: int = 2, **p
     model = PPO(
         "MlpPolicy", vec, seed=None, verbose=0, device="cpu", n_steps=rollout, batch_size=batch
     )
+    model.set_logger(Logger(None, []))  # no log folder (SB3's default makes one in /tmp)
     model.learn(total_timesteps=steps)
     return model
 

@@ -89,14 +89,15 @@ _WARMER: list[subprocess.Popen[bytes]] = []
 
 def pytest_sessionstart(session):
     """Compile the flock kernels before any test runs: on a cold numba cache (a fresh
-    clone, as in CI) that takes about half a minute, which would otherwise be charged to
-    whichever test first flies a learned flock. With a second core, a process of its own
-    (``tests/warm_kernels.py``) compiles the batched kernels and the ones most tests
-    fly meanwhile, into the same disk cache, where the tests load them."""
+    clone, as in CI) that takes about a minute, which would otherwise be charged to
+    whichever test first flies a flock. With a second core, a process of its own
+    (``tests/warm_kernels.py``) meanwhile compiles the other kernels, in the order the
+    test files need them, into the same disk cache, where the tests load them."""
     import numpy as np
 
     from boidlab.features import get_feature_set
     from boidlab.policies import LinearQPolicy
+    from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
 
     warm = Path(__file__).with_name("warm_kernels.py")
@@ -110,6 +111,8 @@ def pytest_sessionstart(session):
         )
     policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
     evaluate_flock(FlockConfig(), policy, 16, 0, 3)
+    rules = FlockRulesPolicy(FlockConfig().rules)
+    evaluate_seeds(FlockConfig(), [rules, rules], 16, [0, 1], 3)  # the batched Reynolds step
     if not _WARMER:
         evaluate_seeds(FlockConfig(), [policy, policy], 16, [0, 1], 3)
 

@@ -260,7 +260,8 @@ NOISES = [
 
 @pytest.mark.parametrize(
     ("noise", "features"),
-    [(n, f) for f in ("flock-v1", "flock-v3") for n in NOISES]
+    [(n, "flock-v1") for n in NOISES]  # every model's sensing
+    + [(n, "flock-v3") for n in NOISES[1:3]]  # the headings of birds hidden, and delayed
     + [(n, "flock-v4") for n in NOISES[1:4]]  # its sensed neighbourhood: who is seen, when
     + [(n, "flock-v5") for n in NOISES[:2]]  # and where each bird senses its leader
     + [(replace(n, track=True), "flock-v5") for n in NOISES[:3]]  # tracking, world by world

@@ -6,9 +6,9 @@ tests themselves (four minutes of CPU), and the test process runs on one core. W
 process compiles first, the tests then load from the cache; what they reach first, they
 compile themselves, as without it. So it goes in the order the test files need them
 (api, batch, batch_training, collective, fast, ...), leaving out what the session's
-start compiles in the test process (flock-v1 in one world). It changes no result: a
-kernel compiled here is the one the test process would have compiled. Its output is
-dropped, and it stops with the session.
+start compiles in the test process (flock-v1 in one world, the batched Reynolds step).
+It changes no result: a kernel compiled here is the one the test process would have
+compiled. Its output is dropped, and it stops with the session.
 """
 
 from __future__ import annotations
@@ -46,8 +46,6 @@ def main() -> None:
         FlockRulesPolicy(FlockRulesConfig(topological=k)).act_batch(batch, world)
     policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
     evaluate_seeds(config, [policy, policy], 16, [0, 1], 3)  # the batched flock-v1 decision
-    rules = FlockRulesPolicy(config.rules)
-    evaluate_seeds(config, [rules, rules], 16, [0, 1], 3)
     birds = np.arange(1, 16)
     predicted = batch.positions + batch.velocities
     maze = builtin_maze("train")
