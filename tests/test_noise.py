@@ -314,9 +314,12 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     monkeypatch.setattr(
         noise_reproduce, "STRENGTHS", {k: v[:2] for k, v in noise_reproduce.STRENGTHS.items()}
     )
-    # one seed (1): the report's code paths all run; verdicts over seeds have a test below
+    # Two models (one tracked learner derives another; one keeps a history) and one seed
+    # (1): every code path of the report runs, each model's the same; the verdicts over
+    # seeds, every flock's at every model, have a test of their own below.
+    monkeypatch.setattr(noise_reproduce, "NOISE_KINDS", ("dropout", "delay"))
     results, section = noise_reproduce.reproduce_noise(tmp_path / "noise", [1], progress=False)
-    assert set(results["models"]) == set(NOISE_KINDS)
+    assert set(results["models"]) == {"dropout", "delay"}
     assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
     assert (tmp_path / "noise" / "weights" / "flock-v4_dropout_seed1.json").exists()
     # flock-v5 comes from flock-v6's training, unaveraged: what training it gives
@@ -326,7 +329,7 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     np.testing.assert_array_equal(derived.weights, trained.policy.weights_)
     sep = results["models"]["dropout"]["flocks"]["rules"]["separation"]
     assert len(sep) == 2 and len(sep[0]["per_seed"]) == 1
-    assert (tmp_path / "noise" / "noise.png").exists() and "### fov" in section
+    assert (tmp_path / "noise" / "noise.png").exists() and "### delay" in section
     assert "noise.png" in figures
     for name, fig in figures.items():
         assert_readable(name, fig)
@@ -495,7 +498,6 @@ def test_the_noise_report_gives_a_verdict_for_every_learner_at_the_training_stre
     """Every flock of the report, the training strength flown: each learner trained
     under the noise against itself trained clean, and each tracking flock against its
     learner not tracking (trained under the noise too where the report has it)."""
-    strengths = [0.0, noise_reproduce.TRAIN_STRENGTH["dropout"]]
 
     def summary(value: float) -> dict:
         return {"mean": value, "ci95": [value - 0.01, value + 0.01], "per_seed": [value] * 3}
@@ -504,10 +506,16 @@ def test_the_noise_report_gives_a_verdict_for_every_learner_at_the_training_stre
         f: {m: [summary(1.0 + k), summary(2.0 + k)] for m in noise_reproduce.METRICS}
         for k, f in enumerate(noise_reproduce.FLOCKS)
     }
-    model = {"strengths": strengths, "trained_at": strengths[1], "flocks": flocks}
-    results = {"seeds": [0, 1, 2], "size": 16, "steps": 30, "models": {"dropout": model}}
+    models = {}
+    for kind in NOISE_KINDS:  # every model
+        strengths = [0.0, noise_reproduce.TRAIN_STRENGTH[kind]]
+        models[kind] = {"strengths": strengths, "trained_at": strengths[1], "flocks": flocks}
+    results = {"seeds": [0, 1, 2], "size": 16, "steps": 30, "models": models}
     section = noise_reproduce.noise_report(results, "noise")
-    assert "flock-v7 trained under it" in section
+    for kind in NOISE_KINDS:
+        assert f"### {kind}" in section
+    assert section.count("flock-v7 trained under it") >= len(NOISE_KINDS)
     assert "flock-v7 trained clean and tracking what it senses" in section
     assert "flock-v6 trained clean and tracking what it senses" in section
-    assert section.count("trained under the noise and tracking it") == 2  # v5 and v6
+    # flock-v5 and flock-v6, under every model
+    assert section.count("trained under the noise and tracking it") == 2 * len(NOISE_KINDS)

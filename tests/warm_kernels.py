@@ -44,11 +44,13 @@ def main() -> None:
     )
     for k in (0, 7):  # test_batch: the batched rules, metric and topological
         FlockRulesPolicy(FlockRulesConfig(topological=k)).act_batch(batch, world)
-    policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
-    evaluate_seeds(config, [policy, policy], 16, [0, 1], 3)  # the batched flock-v1 decision
     birds = np.arange(1, 16)
     predicted = batch.positions + batch.velocities
     maze = builtin_maze("train")
+    v1 = get_feature_set("flock-v1")
+    v1.batch(batch, predicted, birds, world, None)  # flock-v1's batched form, which most use
+    policy = LinearQPolicy(v1, np.array([-38.0, -28.0, -5.0, 1.0]))
+    evaluate_seeds(config, [policy, policy], 16, [0, 1], 3)  # the batched flock-v1 decision
     for name, fs in sorted(FEATURE_SETS.items()):  # every set's batched form
         walls = maze if name.startswith(("maze", "flock-walls")) else None
         if fs.batch is not None:
