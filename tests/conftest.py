@@ -97,6 +97,7 @@ def pytest_sessionstart(session):
 
     from boidlab.features import get_feature_set
     from boidlab.policies import LinearQPolicy
+    from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.tasks.flock import FlockConfig, evaluate_flock, evaluate_seeds
 
     warm = Path(__file__).with_name("warm_kernels.py")
@@ -110,6 +111,8 @@ def pytest_sessionstart(session):
         )
     policy = LinearQPolicy(get_feature_set("flock-v1"), np.array([-38.0, -28.0, -5.0, 1.0]))
     evaluate_flock(FlockConfig(), policy, 16, 0, 3)
+    rules = FlockRulesPolicy(FlockConfig().rules)
+    evaluate_seeds(FlockConfig(), [rules, rules], 16, [0, 1], 3)  # the batched Reynolds step
     if not _WARMER:
         evaluate_seeds(FlockConfig(), [policy, policy], 16, [0, 1], 3)
 

@@ -6,9 +6,9 @@ tests themselves (four minutes of CPU), and the test process runs on one core. W
 process compiles first, the tests then load from the cache; what they reach first, they
 compile themselves, as without it. So it goes in the order the test files need them
 (api, batch, batch_training, collective, fast, ...), leaving out what the session's
-start compiles in the test process (flock-v1 in one world). It changes no result: a
-kernel compiled here is the one the test process would have compiled. Its output is
-dropped, and it stops with the session.
+start compiles in the test process (flock-v1 in one world, the batched Reynolds step).
+It changes no result: a kernel compiled here is the one the test process would have
+compiled. Its output is dropped, and it stops with the session.
 """
 
 from __future__ import annotations
@@ -38,9 +38,7 @@ def main() -> None:
     state = make_state(
         rng.uniform(0, 120, (16, 2)), rng.uniform(0, 360, 16), np.full(16, 2.0), [0] + [3] * 15
     )
-    rules = FlockRulesPolicy(config.rules)
-    evaluate_seeds(config, [rules, rules], 16, [0, 1], 3)  # the batched Reynolds step
-    rules.step(state, world)  # test_api: the rules in one world
+    FlockRulesPolicy(config.rules).step(state, world)  # test_api: the rules in one world
     batch = FlockBatch(
         rng.uniform(0, 120, (6, 16, 2)), rng.uniform(0, 360, (6, 16)), rng.uniform(0, 3, (6, 16))
     )
