@@ -77,6 +77,17 @@ def assert_readable(name, fig):
 
 
 @pytest.fixture
+def tiny_follow_reproduction(monkeypatch):
+    """``reproduce follow`` at a tiny scale (2 episodes of 50 steps, 100 evaluation
+    steps: seconds, not minutes) until the test ends; the scale is returned."""
+    from boidlab.reports import follow
+
+    small = follow.FollowScale(episodes=2, steps=50, eval_steps=100)
+    monkeypatch.setattr(follow, "DEFAULT_SCALE", small)
+    return small
+
+
+@pytest.fixture
 def reference_path():
     """A function that switches the compiled fast path off (the NumPy reference runs,
     :func:`boidlab.core.backend.use_reference`) until the test ends."""

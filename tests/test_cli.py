@@ -72,18 +72,13 @@ def test_eval_baselines(policy, capsys):
     assert "ideal_distance" in capsys.readouterr().out
 
 
-def test_reproduce_follow_writes_report_figures_and_results(tmp_path, figures):
+def test_reproduce_follow_writes_report_figures_and_results(
+    tmp_path, figures, tiny_follow_reproduction
+):
     from boidlab.authors.protocol import AuthorsProtocol
-    from boidlab.reports import follow as follow_reproduce
     from boidlab.reports.reproduce import reproduce
 
-    small = follow_reproduce.FollowScale(episodes=2, steps=50, eval_steps=100)
-    original = follow_reproduce.DEFAULT_SCALE
-    follow_reproduce.DEFAULT_SCALE = small
-    try:
-        reproduce(["follow"], tmp_path, seeds=2, progress=False, authors=AuthorsProtocol.small())
-    finally:
-        follow_reproduce.DEFAULT_SCALE = original
+    reproduce(["follow"], tmp_path, seeds=2, progress=False, authors=AuthorsProtocol.small())
     results = json.loads((tmp_path / "results.json").read_text())
     assert results["experiment"] == "follow" and results["steps"] == 100
     assert results["seeds"] == [0, 1]

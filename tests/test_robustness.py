@@ -352,16 +352,12 @@ def _runs_into(disk, *argv):
     ids=["eval --trajectory", "train", "sweep", "reproduce"],
 )
 def test_a_full_disk_is_one_sentence_and_no_partial_file(
-    capsys, monkeypatch, tmp_path, tiny_disk, argv
+    capsys, tmp_path, tiny_disk, tiny_follow_reproduction, argv
 ):
     sweep = tmp_path / "s.toml"
     sweep.write_text(SWEEP)
     argv = [a.replace("{sweep}", str(sweep)) for a in _runs_into(tiny_disk, *argv)]
     if argv[0] == "reproduce":
-        from boidlab.reports import follow
-
-        small = follow.FollowScale(episodes=2, steps=50, eval_steps=100)  # seconds, not minutes
-        monkeypatch.setattr(follow, "DEFAULT_SCALE", small)
         argv += ["--out", f"{tiny_disk}/rep", "--quiet"]
     err = one_sentence(capsys, *argv)
     assert "No space left on device" in err and str(tiny_disk) in err
