@@ -198,6 +198,25 @@ def _flock_v1_scratch(n_actions):
     )
 
 
+@njit(cache=True)
+def _flock_v1_birds(
+    lo, hi, birds, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds,
+    grid, sums, out_phi,
+):  # fmt: skip
+    """flock-v1 of the birds ``birds[lo:hi]`` into ``out_phi[lo:hi]``, one after another
+    (each by :func:`_flock_v1_bird`, with one scratch): the serial body of both parallel
+    loops below. It is called, not inlined, so numba compiles it once for both, and their
+    parallel loops stay small (compiling a parallel loop costs with the size of its body;
+    one call a chunk or a world costs nothing measurable)."""
+    near, qx, qy, cx, cy, m1, m2, phi, _ = _flock_v1_scratch(dspeeds.shape[0])
+    for m in range(lo, hi):
+        near, qx, qy = _flock_v1_bird(
+            birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
+            dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
+        )  # fmt: skip
+        out_phi[m] = phi
+
+
 _SIN_T = np.sin(np.deg2rad(ACTION_TURNS))
 _COS_T = np.cos(np.deg2rad(ACTION_TURNS))
 
@@ -207,17 +226,14 @@ def _flock_v1_features_all(
     pos, head, speed, pred, birds, leader, radius, max_speed, sin_t, cos_t, dspeeds, out_phi
 ):
     """flock-v1 of every bird in ``birds`` and each of its actions, into ``out_phi``
-    (M, 4, 91): bird by bird in parallel, each by :func:`_flock_v1_bird`."""
+    (M, 4, 91): in parallel over chunks of birds, each by :func:`_flock_v1_birds`."""
     grid, sums = _flock_v1_world(pos, pred, radius, max_speed)
     m_birds = birds.shape[0]
     for c in prange((m_birds + CHUNK - 1) // CHUNK):
-        near, qx, qy, cx, cy, m1, m2, phi, _ = _flock_v1_scratch(dspeeds.shape[0])
-        for m in range(c * CHUNK, min((c + 1) * CHUNK, m_birds)):
-            near, qx, qy = _flock_v1_bird(
-                birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
-                dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
-            )  # fmt: skip
-            out_phi[m] = phi
+        _flock_v1_birds(
+            c * CHUNK, min((c + 1) * CHUNK, m_birds), birds, pos, head, speed, pred, leader,
+            radius, max_speed, sin_t, cos_t, dspeeds, grid, sums, out_phi,
+        )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
@@ -229,13 +245,11 @@ def _batch_flock_v1_features_all(
     m_birds = birds.shape[0]
     for w in prange(pos.shape[0]):
         grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
-        near, qx, qy, cx, cy, m1, m2, phi, _ = _flock_v1_scratch(dspeeds.shape[0])
-        for m in range(m_birds):
-            near, qx, qy = _flock_v1_bird(
-                birds[m], pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
-                sin_t, cos_t, dspeeds, grid, sums, near, qx, qy, cx, cy, m1, m2, phi,
-            )  # fmt: skip
-            out_phi[w, m] = phi
+        # np.int64: a literal 0 would compile the callee a second time
+        _flock_v1_birds(
+            np.int64(0), m_birds, birds, pos[w], head[w], speed[w], pred[w], leader, radius,
+            max_speed, sin_t, cos_t, dspeeds, grid, sums, out_phi[w],
+        )  # fmt: skip
 
 
 HOOD = 7

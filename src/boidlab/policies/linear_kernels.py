@@ -78,6 +78,35 @@ def _write_choice(phi, q, best, override, out_max, out_arg, out_chosen, out_phi,
                 out_phi[m, f, a] = phi[f, a]
 
 
+@njit(cache=True)
+def _flock_v1_decide_birds(
+    lo, hi, birds, pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t, dspeeds,
+    grid, sums, weights, override, actions_only, out_phi, out_chosen, out_max, out_arg,
+):  # fmt: skip
+    """The decisions of the birds ``birds[lo:hi]`` of one world, one after another, into
+    rows ``lo:hi`` of the outputs (as :func:`_flock_v1_all` says; ``actions_only``: only
+    ``out_arg``, the override where there is one, its features left uncomputed): the
+    serial body of :func:`_batch_flock_v1`'s worlds. It is called, not inlined, so that
+    parallel loop stays small: numba's parallel passes cost with the size of the loop's
+    body (a cold compile of the batched kernel: about 11 s less on 2 cores), and one call
+    a world costs nothing measurable. :func:`_flock_v1_all` keeps its body inlined: a
+    call for each chunk of its birds made one world of 4,096 about 10% slower."""
+    scratch = _flock_v1_scratch(dspeeds.shape[0])
+    for m in range(lo, hi):
+        if actions_only and override[m] >= 0:
+            out_arg[m] = override[m]
+            continue
+        best, scratch = _flock_v1_choice(
+            birds[m], pos, head, speed, pred, leader, radius, max_speed, sin_t, cos_t,
+            dspeeds, grid, sums, weights, scratch,
+        )  # fmt: skip
+        if actions_only:
+            out_arg[m] = best
+        else:
+            phi, q = scratch[7], scratch[8]
+            _write_choice(phi, q, best, override[m], out_max, out_arg, out_chosen, out_phi, m)
+
+
 @njit(cache=True, parallel=True)
 def _flock_v1_all(
     pos,
@@ -193,23 +222,12 @@ def _batch_flock_v1(
     m_birds = birds.shape[0]
     for w in prange(pos.shape[0]):
         grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
-        scratch = _flock_v1_scratch(dspeeds.shape[0])
-        for m in range(m_birds):
-            if actions_only and override[w, m] >= 0:
-                out_arg[w, m] = override[w, m]
-                continue
-            best, scratch = _flock_v1_choice(
-                birds[m], pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
-                sin_t, cos_t, dspeeds, grid, sums, weights[w], scratch,
-            )  # fmt: skip
-            if actions_only:
-                out_arg[w, m] = best
-            else:
-                _write_choice(
-                    scratch[7], scratch[8], best, override[w, m], out_max[w], out_arg[w],
-                    out_chosen[w], out_phi[w] if out_phi.shape[0] > 0 else out_phi[0:0, 0],
-                    m,
-                )  # fmt: skip
+        # np.int64: a literal 0 would compile the callee a second time
+        _flock_v1_decide_birds(
+            np.int64(0), m_birds, birds, pos[w], head[w], speed[w], pred[w], leader, radius,
+            max_speed, sin_t, cos_t, dspeeds, grid, sums, weights[w], override[w],
+            actions_only, out_phi[w], out_chosen[w], out_max[w], out_arg[w],
+        )  # fmt: skip
 
 
 def _run_batch_flock_v1(
@@ -226,7 +244,7 @@ def _run_batch_flock_v1(
     keep_all: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
     b, m = override.shape
-    out_phi = np.empty((b, m, 4, N_ACTIONS) if keep_all else (0, 0, 4, N_ACTIONS))
+    out_phi = np.empty((b, m if keep_all else 0, 4, N_ACTIONS))  # each world's (0, 4, 91): none
     out_chosen = np.empty((b, m, 4))
     out_max = np.empty((b, m))
     out_arg = np.empty((b, m), np.int64)
@@ -240,7 +258,7 @@ def _run_batch_flock_v1(
         out_max,
         out_arg,
     )
-    return out_phi, out_chosen, out_max, out_arg.astype(np.intp)
+    return out_phi if keep_all else out_phi[:0], out_chosen, out_max, out_arg.astype(np.intp)
 
 
 def batch_flock_v1_decide(
