@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -481,7 +482,7 @@ def test_a_damaged_trial_file_is_reported_and_run_again(capsys, tmp_path):
 LONG_SWEEP = """
 experiment = "flock"
 seeds = 4
-eval_steps = 4000
+eval_steps = 40000
 [settings]
 policy = "rules"
 [grid]
@@ -559,7 +560,10 @@ def test_sigterm_stops_a_sweep_as_ctrl_c_does(tmp_path):
     proc = _start_sweep(tmp_path)
     try:
         os.kill(proc.pid, signal.SIGTERM)
+        asked = time.monotonic()
         _, err = proc.communicate(timeout=60)
+        # Each trial runs for about a minute: the driver stops its workers, not waits.
+        assert time.monotonic() - asked < 20.0
         assert proc.returncode == 143
         assert "Traceback" not in err
         assert "run the same command with --out" in err
@@ -598,6 +602,55 @@ def _busy_then_report():
     for _ in range(20):
         state = FlockRulesPolicy().step(state, WorldConfig())
     return os.getpid(), numba.get_num_threads()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_jobs_stopped_by_an_interrupt_end_their_workers_at_once(tmp_path):
+    from boidlab.training.parallel import run_jobs
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    asked = []
+
+    def press_ctrl_c_once_both_run():  # as a terminal's Ctrl-C would, in the main thread
+        deadline = time.monotonic() + 60
+        while len(list(tmp_path.glob("*.running"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        asked.append(time.monotonic())
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGALRM)
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    threading.Thread(target=press_ctrl_c_once_both_run, daemon=True).start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            jobs = [(tmp_path / f"{k}.running", 60.0) for k in range(3)]
+            run_jobs(_mark_and_sleep, jobs, workers=2, progress=False)
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+    assert time.monotonic() - asked[0] < 15.0  # not the minute its jobs would run
+    workers = [p for child in _children(os.getpid()) for p in _children(child)]
+    assert not workers, f"workers left: {workers}"  # the pool's server forks them
+
+
+def _mark_and_sleep(marker, seconds):
+    """In a worker: say this job runs (a file at ``marker``), then sleep ``seconds``."""
+    marker.touch()
+    time.sleep(seconds)
+
+
+def _children(pid):
+    """The live processes whose parent is ``pid`` (Linux's /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

@@ -29,7 +29,7 @@ from boidlab.io.folders import claim_folder
 from boidlab.metrics.stats import format_summary, summarize
 from boidlab.sweeps.spec import SweepSpec, Trial, metric_names
 from boidlab.sweeps.trials import run_trial
-from boidlab.training.parallel import one_thread_each, process_pool
+from boidlab.training.parallel import one_thread_each, process_pool, stop_pool
 
 BACKENDS = ("local", "ray")
 
@@ -91,9 +91,8 @@ def _run_local(
                 "a worker process died (killed, or out of memory); the finished trials are "
                 "saved: run the sweep again with the same --out to finish it"
             ) from None
-        except BaseException:
-            for f in futures:
-                f.cancel()
+        except BaseException:  # stopping (Ctrl-C, kill, a failed save): not for the trials
+            stop_pool(pool)
             raise
 
 

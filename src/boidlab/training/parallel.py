@@ -118,6 +118,7 @@ def _worker_start(switches: dict[str, Any]) -> None:
 
     die_with_parent()
     _watch(switches["driver"])
+    _own_locks_unnamed()
     if switches["cache"] is None:
         os.environ.pop(ENV, None)
     else:
@@ -126,6 +127,31 @@ def _worker_start(switches: dict[str, Any]) -> None:
     if switches.get("headroom") is not None:
         keep_headroom(switches["headroom"])
     one_thread_each()
+
+
+def _own_locks_unnamed() -> None:
+    """In a worker process (Linux): the locks this process makes for itself (numba's
+    thread-pool start lock, tqdm's write lock, both through multiprocessing's default
+    context, which a worker inherits as ``forkserver``) are made as for ``fork``:
+    unnamed, so a worker stopped at once (:func:`stop_pool`) leaves no named semaphore
+    behind for the resource tracker to clean up and warn about. The pools a worker may
+    start name their start method themselves (:func:`_pool_context`)."""
+    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
+        multiprocessing.set_start_method("fork", force=True)
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop ``pool`` now, for a command that is stopping (Ctrl-C, ``kill``): cancel the
+    jobs not started and end the workers (SIGTERM), rather than wait for the jobs they
+    are running, as leaving the pool's ``with`` block does. What finished is kept by
+    the caller; what was running is lost, as it would be with the command."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(5.0)
 
 
 def one_thread_each() -> None:
@@ -172,10 +198,14 @@ def run_jobs(
                 bar.update()
             return out
         with process_pool(min(workers, len(jobs))) as pool:
-            futures = [pool.submit(fn, *job) for job in jobs]
-            for f in futures:
-                f.add_done_callback(lambda _f: bar.update())
-            return [f.result() for f in futures]
+            try:
+                futures = [pool.submit(fn, *job) for job in jobs]
+                for f in futures:
+                    f.add_done_callback(lambda _f: bar.update())
+                return [f.result() for f in futures]
+            except (KeyboardInterrupt, SystemExit):  # stopping: not the jobs' own errors
+                stop_pool(pool)
+                raise
     finally:
         bar.close()
 
