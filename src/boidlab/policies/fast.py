@@ -511,28 +511,6 @@ def _world_motion(pos, head, speed, leader, extrapolate, sx, sy, vx, vy, flock):
         flock[p] = 0.0 if p == leader else 1.0
 
 
-@njit(cache=True, fastmath=SCAN_MATH)
-def _world_rules(
-    sx, sy, vx, vy, flock, head, speed, leader, r2, k, max_speed, params, max_turn,
-    max_dspeed, turn, dspeed, scratch, near_j,
-):  # fmt: skip
-    """The Reynolds controls of one world: :func:`_world_controls` (``k`` 0) or
-    :func:`_world_topological`. The serial body of both batched loops below, called, not
-    inlined, so numba compiles it once for both (with their fast-math flags, so the
-    same arithmetic) and their parallel loops stay small; one call a world costs
-    nothing measurable."""
-    if k == 0:
-        _world_controls(
-            sx, sy, vx, vy, flock, head, speed, leader, r2, max_speed, params, max_turn,
-            max_dspeed, turn, dspeed,
-        )  # fmt: skip
-    else:
-        _world_topological(
-            sx, sy, vx, vy, flock, head, speed, leader, k, max_speed, params, max_turn,
-            max_dspeed, turn, dspeed, scratch, near_j,
-        )  # fmt: skip
-
-
 @njit(cache=True, parallel=True, fastmath=SCAN_MATH)
 def _batch_rules(
     pos, vel, head, speed, leader, radius, k, max_speed, params, max_turn, max_dspeed, turn, dspeed
@@ -540,17 +518,24 @@ def _batch_rules(
     """The Reynolds controls of B independent worlds (B, N, ...), in parallel over worlds."""
     n_worlds, n = head.shape
     r2 = radius * radius
-    scratch = np.empty((n_worlds, 6, max(k, 1)))  # room for the k nearest: one allocation
-    near_j = np.empty((n_worlds, max(k, 1)), np.int64)
+    rooms = n_worlds if k else 1  # room for the k nearest: one allocation a call
+    scratch = np.empty((rooms, 6, max(k, 1)))
+    near_j = np.empty((rooms, max(k, 1)), np.int64)
     for w in prange(n_worlds):
         sx, sy = pos[w, :, 0].copy(), pos[w, :, 1].copy()
         vx, vy = vel[w, :, 0].copy(), vel[w, :, 1].copy()
         flock = np.ones(n)
         flock[leader] = 0.0
-        _world_rules(
-            sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, k, max_speed, params,
-            max_turn, max_dspeed, turn[w], dspeed[w], scratch[w], near_j[w],
-        )  # fmt: skip
+        if k == 0:
+            _world_controls(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, max_speed, params,
+                max_turn, max_dspeed, turn[w], dspeed[w],
+            )  # fmt: skip
+        else:
+            _world_topological(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, k, max_speed, params,
+                max_turn, max_dspeed, turn[w], dspeed[w], scratch[w], near_j[w],
+            )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, fastmath=SCAN_MATH)
@@ -576,16 +561,23 @@ def _batch_step(
     speed as ``leader_turn`` and ``leader_dspeed`` (B,) say."""
     n_worlds, n = head.shape
     r2 = radius * radius
-    scratch = np.empty((n_worlds, 6, max(k, 1)))  # room for the k nearest: one allocation
-    near_j = np.empty((n_worlds, max(k, 1)), np.int64)
+    rooms = n_worlds if k else 1  # room for the k nearest: one allocation a call
+    scratch = np.empty((rooms, 6, max(k, 1)))
+    near_j = np.empty((rooms, max(k, 1)), np.int64)
     for w in prange(n_worlds):
         sx, sy, vx, vy, flock = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         turn, dspeed = np.empty(n), np.empty(n)
         _world_motion(pos[w], head[w], speed[w], leader, extrapolate, sx, sy, vx, vy, flock)
-        _world_rules(
-            sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, k, max_speed, params,
-            max_turn, max_dspeed, turn, dspeed, scratch[w], near_j[w],
-        )  # fmt: skip
+        if k == 0:
+            _world_controls(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, r2, max_speed, params,
+                max_turn, max_dspeed, turn, dspeed,
+            )  # fmt: skip
+        else:
+            _world_topological(
+                sx, sy, vx, vy, flock, head[w], speed[w], leader, k, max_speed, params,
+                max_turn, max_dspeed, turn, dspeed, scratch[w], near_j[w],
+            )  # fmt: skip
         turn[leader] = leader_turn[w]
         dspeed[leader] = leader_dspeed[w]
         _move(
