@@ -490,8 +490,9 @@ size = [64, 65]
 """
 
 
-def _session(sid):
-    """Processes of session ``sid`` still alive (Linux's /proc)."""
+def _alive_where(field, value):
+    """Live processes whose field ``field`` of /proc/PID/stat after the name (1: the
+    parent, 3: the session) is ``value`` (Linux's /proc)."""
     alive = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -500,9 +501,19 @@ def _session(sid):
             fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if int(fields[3]) == sid and fields[0] != "Z":
+        if int(fields[field]) == value and fields[0] != "Z":
             alive.append(int(entry.name))
     return alive
+
+
+def _session(sid):
+    """Processes of session ``sid`` still alive."""
+    return _alive_where(3, sid)
+
+
+def _children(pid):
+    """The live processes whose parent is ``pid``."""
+    return _alive_where(1, pid)
 
 
 def _start_sweep(tmp_path):
@@ -637,20 +648,6 @@ def _mark_and_sleep(marker, seconds):
     """In a worker: say this job runs (a file at ``marker``), then sleep ``seconds``."""
     marker.touch()
     time.sleep(seconds)
-
-
-def _children(pid):
-    """The live processes whose parent is ``pid`` (Linux's /proc)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid and fields[0] != "Z":
-                found.append(int(entry.name))
-    return found
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
