@@ -88,7 +88,7 @@ def _flock_v1_decide_birds(
     ``out_arg``, the override where there is one, its features left uncomputed): the
     serial body of :func:`_batch_flock_v1`'s worlds. It is called, not inlined, so that
     parallel loop stays small: numba's parallel passes cost with the size of the loop's
-    body (a cold compile of the batched kernel: about 11 s less on 2 cores), and one call
+    body (a cold compile of the batched kernel: about 8 s less on 2 cores), and one call
     a world costs nothing measurable. :func:`_flock_v1_all` keeps its body inlined: a
     call for each chunk of its birds made one world of 4,096 about 10% slower."""
     scratch = _flock_v1_scratch(dspeeds.shape[0])
@@ -222,11 +222,10 @@ def _batch_flock_v1(
     m_birds = birds.shape[0]
     for w in prange(pos.shape[0]):
         grid, sums = _flock_v1_world(pos[w], pred[w], radius, max_speed)
-        # np.int64: a literal 0 would compile the callee a second time
         _flock_v1_decide_birds(
-            np.int64(0), m_birds, birds, pos[w], head[w], speed[w], pred[w], leader, radius,
-            max_speed, sin_t, cos_t, dspeeds, grid, sums, weights[w], override[w],
-            actions_only, out_phi[w], out_chosen[w], out_max[w], out_arg[w],
+            0, m_birds, birds, pos[w], head[w], speed[w], pred[w], leader, radius, max_speed,
+            sin_t, cos_t, dspeeds, grid, sums, weights[w], override[w], actions_only,
+            out_phi[w], out_chosen[w], out_max[w], out_arg[w],
         )  # fmt: skip
 
 

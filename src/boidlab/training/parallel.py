@@ -145,6 +145,8 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     jobs not started and end the workers (SIGTERM), rather than wait for the jobs they
     are running, as leaving the pool's ``with`` block does. What finished is kept by
     the caller; what was running is lost, as it would be with the command."""
+    # concurrent.futures keeps a pool's processes in ``_processes`` (3.9 to 3.14); were it
+    # gone, nothing would be terminated, and the pool's exit would wait, as it used to.
     processes = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
