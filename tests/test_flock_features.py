@@ -63,6 +63,34 @@ def test_a_too_close_factor_below_one_is_refused():
         WorldConfig(too_close_factor=0.5)
 
 
+def test_the_penalty_factor_moves_the_crash_penalty_and_leaves_the_features():
+    from boidlab.core.batch import FlockBatch
+    from boidlab.core.errors import ConfigError
+    from boidlab.core.overrides import apply_overrides
+    from boidlab.tasks.flock import FlockConfig, FlockTask
+
+    # Two learners 34 apart: inside the too-close radius (37.5), outside the crash radius.
+    roles = np.array([0, 1, 1], dtype=np.int8)
+    state = make_state([[0, 0], [200, 0], [234, 0]], [90, 90, 90], [2, 2, 2], roles)
+    birds = np.array([1, 2])
+    default = FlockConfig()
+    narrow = apply_overrides(default, ["world.penalty_factor=1.0"], "test")
+    assert default.world.penalty_radius == default.world.too_close_radius == 37.5
+    assert narrow.world.penalty_radius == 30.0 and narrow.world.too_close_radius == 37.5
+    for config, crashed in ((default, True), (narrow, False)):
+        task = FlockTask(config)
+        alone = task.reward(state, state, birds)
+        batch = FlockBatch.stack([state])
+        np.testing.assert_array_equal(task.reward_batch(batch, batch, birds, None, roles)[0], alone)
+        assert bool((alone == config.reward.crash_one).all()) is crashed
+    fs = get_feature_set("flock-v5")
+    phi = fs(Snapshot.of(state, narrow.world), birds)
+    np.testing.assert_array_equal(phi, fs(Snapshot.of(state, default.world), birds))
+    assert (phi[:, :, 0] > 0).any()
+    with pytest.raises(ConfigError, match="penalty_factor"):
+        WorldConfig(penalty_factor=0.5)
+
+
 def reward_of(reward, crashes, centroid, leader):
     """One bird's reward from its crash count and its (before, after) distances."""
     return reward(

@@ -32,10 +32,18 @@ class WorldConfig:
     )
     too_close_factor: float = doc(
         "A flocking learner's 'too-close' radius (its Crash-bird features and its crash "
-        "penalty) is crash_radius times this. The paper's is 1; the default keeps a "
-        "margin for the error of predicting the others one step ahead, as the Reynolds "
-        "flock's separation distance does (see docs/flocking.md).",
+        "penalty, unless penalty_factor sets the penalty's) is crash_radius times this. "
+        "The paper's is 1; the default keeps a margin for the error of predicting the "
+        "others one step ahead, as the Reynolds flock's separation distance does (see "
+        "docs/flocking.md).",
         1.25,
+    )
+    penalty_factor: float = doc(
+        "A flocking learner's crash penalty counts the birds within crash_radius times "
+        "this after its step, its Crash-bird features still those within the too-close "
+        "radius; 0 (the default): the too-close factor, one radius for both, as every "
+        "learner of boidlab trains (see docs/flock-v3.md).",
+        0.0,
     )
     neighbour_radius: float = doc(
         "How far a bird sees the other birds' headings, world units (flock-v2 features and "
@@ -63,12 +71,24 @@ class WorldConfig:
             raise ConfigError(
                 f"world.too_close_factor must be at least 1, got {self.too_close_factor!r}"
             )
+        if self.penalty_factor != 0.0 and not self.penalty_factor >= 1.0:
+            raise ConfigError(
+                f"world.penalty_factor must be 0 (the too-close factor) or at least 1, "
+                f"got {self.penalty_factor!r}"
+            )
         require_choice("world", "predict_others", self.predict_others, PREDICTIONS)
 
     @property
     def too_close_radius(self) -> float:
-        """Radius of a flocking learner's Crash-bird features and crash penalty."""
+        """Radius of a flocking learner's Crash-bird features (and of its crash penalty,
+        unless ``penalty_factor`` sets that: :attr:`penalty_radius`)."""
         return self.crash_radius * self.too_close_factor
+
+    @property
+    def penalty_radius(self) -> float:
+        """Radius of a flocking learner's crash penalty: the too-close radius unless
+        ``penalty_factor`` sets its own."""
+        return self.crash_radius * (self.penalty_factor or self.too_close_factor)
 
 
 class Role(IntEnum):

@@ -176,7 +176,7 @@ class FlockTask(TaskBase):
     def reward(
         self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
     ) -> NDArray[np.float64]:
-        radius = self.config.world.too_close_radius
+        radius = self.config.world.penalty_radius
         crashes = count_within(after.positions[birds], after.positions, birds, radius)
         if backend.fast_path() and reward_kernels.usable():
             c_before, l_before = reward_kernels.centroid_and_leader_distances(
@@ -227,7 +227,7 @@ class FlockTask(TaskBase):
         if not (backend.fast_path() and reward_kernels.usable()):
             return super().reward_batch(before, after, birds, touched, roles)
         crashes, cb, ca, lb, la = reward_kernels.batch_flock_terms(
-            before.positions, after.positions, birds, LEADER, self.config.world.too_close_radius
+            before.positions, after.positions, birds, LEADER, self.config.world.penalty_radius
         )
         turned = None
         if self.config.reward.alignment:

@@ -103,7 +103,7 @@ class LeaderlessTask(TaskBase):
     def reward(
         self, before: FlockState, after: FlockState, birds: NDArray[np.intp]
     ) -> NDArray[np.float64]:
-        radius = self.config.world.too_close_radius
+        radius = self.config.world.penalty_radius
         return -count_within(after.positions[birds], after.positions, birds, radius).astype(
             np.float64
         )
