@@ -1,11 +1,13 @@
 """flock-sight-v4: the leader seen by line of sight, the way round where an obstacle hides it."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from boidlab.core.batch import FlockBatch
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import signed_turn
+from boidlab.core.geometry import signed_turn, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
@@ -83,7 +85,7 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
     assert way.hidden and 0 < float(signed_turn(90.0, way.bearing)) <= FAN
 
 
-@pytest.mark.parametrize("name", ["flock-sight-v4", "flock-sight-v7"])
+@pytest.mark.parametrize("name", ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8"])
 def test_the_batched_form_is_each_worlds_own(name):
     sighted = get_feature_set(name)
     rng = np.random.default_rng(5)
@@ -106,6 +108,36 @@ def test_the_batched_form_is_each_worlds_own(name):
         hidden += way_to_leader(MAZE, snap.state.positions[birds], snap.state.positions[0],
                                 snap.state.headings[birds]).hidden.sum()  # fmt: skip
     assert hidden > 5  # the test looks at hidden birds, not only seen ones
+
+
+def test_flock_sight_v8_looks_all_the_way_round_off_an_obstacles_face():
+    from boidlab.features.sight import (
+        CLEARANCE_SHARE,
+        MARGIN,
+        WIDE_CLEARANCE_SHARE,
+        WIDE_FAN,
+    )
+
+    bird = np.array([[938.0, 352.0]])  # 2 from the disc's face, the leader beyond the disc
+    leader = np.array([1400.0, 400.0])
+    heading = np.array([90.0])
+    bearing = vector_headings(leader - bird)
+    margin = np.minimum(MARGIN, CLEARANCE_SHARE * MAZE.wall_distance(bird, MARGIN))
+    assert _blocked(MAZE, bird, bearing[:, None], np.full(1, SIGHT), margin).all()
+    assert not way_to_leader(MAZE, bird, leader, heading).hidden.any()  # none clear within 90
+    wide = way_to_leader(MAZE, bird, leader, heading, WIDE_FAN, WIDE_CLEARANCE_SHARE)
+    assert wide.hidden.all() and abs(float(signed_turn(bearing, wide.bearing)[0])) > FAN
+    # flock-sight-v7 keeps flock-walls-v7's leader features there; flock-sight-v8 takes the way
+    snap = _snapshot(np.array([leader, bird[0]]), np.array([90.0, 90.0]))
+    one = np.array([1])
+    walls = get_feature_set("flock-walls-v7")(snap, one)
+    assert np.array_equal(get_feature_set("flock-sight-v7")(snap, one), walls)
+    v8 = get_feature_set("flock-sight-v8")(snap, one)
+    names = get_feature_set("flock-walls-v7").feature_names
+    delta, turn = names.index("leader_delta"), names.index("leader_heading_delta")
+    others = [k for k in range(len(names)) if k not in (delta, turn)]
+    assert not np.array_equal(v8[..., delta], walls[..., delta])
+    assert np.array_equal(v8[..., others], walls[..., others])
 
 
 def test_the_training_leader_can_go_round_and_a_bad_choice_is_refused():
@@ -133,6 +165,13 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
     assert seven.flock.features == "flock-sight-v7" and seven.flock.crowd_size == 32
     v7 = get_feature_set("flock-v7").feature_names
     assert get_feature_set("flock-sight-v7").feature_names == (*v7, "wall_close_inverse")
+    eight = SPEC.base_config("flock-sight-v8")  # the same, its crash penalty narrower
+    assert eight.flock.world.penalty_factor == 1.1 and eight.flock.world.too_close_factor == 1.25
+    assert (
+        eight.flock == replace(seven.flock, features="flock-sight-v8", world=eight.flock.world)
+        and eight.training_leader == "round"
+    )
+    assert get_feature_set("flock-sight-v8").feature_names == (*v7, "wall_close_inverse")
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")

@@ -21,7 +21,7 @@ from boidlab.features.maze import (
     FLOCK_WALLS_V7,
     MAZE_V1,
 )
-from boidlab.features.sight import FLOCK_SIGHT_V4, FLOCK_SIGHT_V7
+from boidlab.features.sight import FLOCK_SIGHT_V4, FLOCK_SIGHT_V7, FLOCK_SIGHT_V8
 
 FEATURE_SETS: dict[str, FeatureSet] = {
     fs.name: fs
@@ -41,6 +41,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_WALLS_V7,
         FLOCK_SIGHT_V4,
         FLOCK_SIGHT_V7,
+        FLOCK_SIGHT_V8,
         MAZE_V1,
     )
 }

@@ -63,6 +63,16 @@ FAN = 90.0
 FAN_STEP = 5.0
 """The step between the bearings a bird looks along, degrees."""
 
+WIDE_FAN = 180.0
+"""``flock-sight-v8``'s widest turn: every bearing round, so that a bird pressed on an
+obstacle's face, with nothing clear within :data:`FAN` of the leader's bearing, still
+finds a way off it."""
+
+WIDE_CLEARANCE_SHARE = 0.75
+"""``flock-sight-v8``'s share of the bird's own clearance that blocks a line nearer a
+wall than :data:`MARGIN` (:data:`CLEARANCE_SHARE`: half): a bird close to a wall sees
+less room along it."""
+
 FAN_CHUNK = 12
 """Bearings the NumPy reference looks along at once (6 turns either side); the next
 only for birds that saw no clear one in these (compiled, each bird stops at its first
@@ -177,9 +187,13 @@ def way_to_leader(
     positions: NDArray[np.float64],
     leader: NDArray[np.float64],
     headings: NDArray[np.float64],
+    fan: float = FAN,
+    share: float = CLEARANCE_SHARE,
 ) -> Way:
     """The :class:`Way` of birds at ``positions`` (..., 2), heading ``headings`` (...),
-    to a leader at ``leader`` (broadcast to positions)."""
+    to a leader at ``leader`` (broadcast to positions), looking round up to ``fan``
+    degrees either side of the leader's bearing, a line blocked nearer a wall than
+    :data:`MARGIN` where it passes within ``share`` of the bird's clearance."""
     shape = np.shape(headings)
     p = np.broadcast_to(positions, (*shape, 2)).reshape(-1, 2)
     lead = np.broadcast_to(leader, (*shape, 2)).reshape(-1, 2)
@@ -187,13 +201,13 @@ def way_to_leader(
     away = distances(p, lead)
     bearing = vector_headings(lead - p)
     length = np.minimum(away, SIGHT)
-    margin = np.minimum(MARGIN, CLEARANCE_SHARE * maze.wall_distance(p, MARGIN))
+    margin = np.minimum(MARGIN, share * maze.wall_distance(p, MARGIN))
     hidden = _blocked(maze, p, bearing[:, None], length, margin)[:, 0]
     way = bearing.copy()
     h = np.flatnonzero(hidden)
     hidden[h] = False  # until a clear bearing is seen
     lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
-    turns = np.arange(FAN_STEP, FAN + FAN_STEP / 2, FAN_STEP)
+    turns = np.arange(FAN_STEP, fan + FAN_STEP / 2, FAN_STEP)
     fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
     if h.size:
         tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan)  # (H, fan), in order
@@ -236,9 +250,12 @@ def by_sight(
 
 @dataclass(frozen=True)
 class _Sighted:
-    """A set's features with its leader seen by sight (a class, so it pickles)."""
+    """A set's features with its leader seen by sight (a class, so it pickles), looking
+    round up to ``fan`` degrees, lines blocked within ``share`` of the clearance."""
 
     base: FeatureSet
+    fan: float = FAN
+    share: float = CLEARANCE_SHARE
 
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
         phi = self.base(snapshot, birds)  # its fastest form (the same arithmetic)
@@ -247,7 +264,7 @@ class _Sighted:
         s = snapshot.state
         at, facing = s.positions[birds], s.headings[birds]
         lead = s.positions[snapshot.leader][None]
-        way = way_to_leader(snapshot.maze, at, lead, facing)
+        way = way_to_leader(snapshot.maze, at, lead, facing, self.fan, self.share)
         if not way.hidden.any():
             return phi
         return by_sight(phi, self.base.feature_names, way, at, facing, lead, cand)
@@ -258,6 +275,8 @@ class _SightedBatch:
     """The batched form of :class:`_Sighted`: every world at once."""
 
     base: FeatureSet
+    fan: float = FAN
+    share: float = CLEARANCE_SHARE
 
     def __call__(
         self,
@@ -273,23 +292,30 @@ class _SightedBatch:
             return phi
         at, facing = batch.positions[:, birds], batch.headings[:, birds]
         lead = batch.positions[:, batch.leader][:, None]
-        way = way_to_leader(maze, at, lead, facing)
+        way = way_to_leader(maze, at, lead, facing, self.fan, self.share)
         if not way.hidden.any():
             return phi
         cand = batch.candidates(birds, world.max_speed)  # only where some bird needs them
         return by_sight(phi, self.base.feature_names, way, at, facing, lead, cand)
 
 
-def with_sight(base: FeatureSet, name: str, description: str) -> FeatureSet:
+def with_sight(
+    base: FeatureSet,
+    name: str,
+    description: str,
+    fan: float = FAN,
+    share: float = CLEARANCE_SHARE,
+) -> FeatureSet:
     """``base`` with its leader features taken from the way round where the leader is
-    hidden (:func:`by_sight`), on both its paths."""
+    hidden (:func:`by_sight`), on both its paths, looking round up to ``fan`` degrees
+    with lines blocked within ``share`` of the bird's clearance."""
     return FeatureSet(
         name=name,
         task=base.task,
         feature_names=base.feature_names,
-        compute=_Sighted(base),
+        compute=_Sighted(base, fan, share),
         description=description,
-        batched=_SightedBatch(base),
+        batched=_SightedBatch(base, fan, share),
     )
 
 
@@ -306,4 +332,14 @@ FLOCK_SIGHT_V7 = with_sight(
     "flock-sight-v7",
     "flock-walls-v7 with its leader seen by line of sight, as flock-sight-v4 sees it; "
     "beyond the paper (docs/flock-v3.md)",
+)
+
+FLOCK_SIGHT_V8 = with_sight(
+    FLOCK_WALLS_V7,
+    "flock-sight-v8",
+    "flock-walls-v7 with its leader seen by line of sight, looking all the way round "
+    "(flock-sight-v7: up to 90 degrees either side of the leader's bearing) and seeing "
+    "less room beside a wall; beyond the paper (docs/flock-v3.md)",
+    fan=WIDE_FAN,
+    share=WIDE_CLEARANCE_SHARE,
 )
