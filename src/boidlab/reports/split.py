@@ -30,18 +30,19 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "rules")
+POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "q_flock-sight-v8", "rules")
 LABELS = {
     "q": "learned",
     "q_flock-v4": "learned flock-v4",
     "q_flock-sight-v4": "learned flock-sight-v4",
     "q_flock-sight-v7": "learned flock-sight-v7",
+    "q_flock-sight-v8": "learned flock-sight-v8",
     "rules": "rules",
 }
-LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7")
+LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "q_flock-sight-v8")
 """The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4 and flock-sight-v7 trained behind a leader that goes round the
-obstacles)."""
+flock-sight-v4, flock-sight-v7 and flock-sight-v8 trained behind a leader that goes round
+the obstacles)."""
 GIF_EVERY = 5
 
 
@@ -53,6 +54,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q_flock-v4": with_learner(config, "flock-walls-v4"),
         "q_flock-sight-v4": with_learner(config, "flock-sight-v4"),
         "q_flock-sight-v7": with_learner(config, "flock-sight-v7"),
+        "q_flock-sight-v8": with_learner(config, "flock-sight-v8"),
     }
 
 
@@ -171,6 +173,7 @@ def reproduce_split(
             "flock-sight-v4": to_dict(configs["q_flock-sight-v4"].flock),
             "flock-sight-v4 training_leader": configs["q_flock-sight-v4"].training_leader,
             "flock-sight-v7": to_dict(configs["q_flock-sight-v7"].flock),
+            "flock-sight-v8": to_dict(configs["q_flock-sight-v8"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -215,6 +218,15 @@ def _cell(entry: dict[str, Any]) -> str:
     return text + (f" ({entry['missing']} never)" if entry["missing"] else "")
 
 
+EIGHT = (
+    "flock-sight-v8, flock-sight-v7 looking all the way round (not only 90 degrees either "
+    "side of the leader's bearing), seeing less room beside a wall, its crash penalty at "
+    "1.1 crash radii (its crash features still at 1.25); "
+)
+"""How the report names flock-sight-v8 (said only where the results have it: older runs
+do not)."""
+
+
 def split_report(results: dict[str, Any], folder: str) -> str:
     """The obstacle section of report.md."""
     seeds = results["seeds"]
@@ -237,7 +249,8 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         "flock-sight-v7, flock-v7's features and recipe (crash features to the others "
         "moved by the local flow, weights averaged) with the same wall feature and sight, "
         "trained and flown as flock-sight-v4; "
-        "the Reynolds flock through the `rules-walls` urge. "
+        + (EIGHT if any("q_flock-sight-v8" in by for by in results["sizes"].values()) else "")
+        + "the Reynolds flock through the `rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "
         "until the flock is one group for 10 steps, over the runs that merged; "
