@@ -208,9 +208,9 @@ def way_to_leader(
     hidden[h] = False  # until a clear bearing is seen
     lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
     turns = np.arange(FAN_STEP, fan + FAN_STEP / 2, FAN_STEP)
-    fan = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
+    order = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
     if h.size:
-        tried = wrap_degrees(bearing[h, None] + lean[:, None] * fan)  # (H, fan), in order
+        tried = wrap_degrees(bearing[h, None] + lean[:, None] * order)  # (H, turns), in order
         first = _first_clear(maze, p[h], tried, length[h], margin[h])
         seen = first >= 0
         way[h[seen]] = tried[seen, first[seen]]
