@@ -145,7 +145,10 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     assert len(by["q"]["cohesion"]["per_seed"]) == 2
     assert "merged" in by["rules"] and "### Flock of 16" in section
     assert "learned flock-v4" in section and "learned flock-sight-v4" in section
-    assert split_reproduce.EIGHT in section and "learned flock-sight-v8" in section
+    assert (
+        split_reproduce.DESCRIBED["q_flock-sight-v8"] in section
+        and "learned flock-sight-v8" in section
+    )
     assert results["settings"]["flock-sight-v4"]["features"] == "flock-sight-v4"
     assert results["settings"]["flock-sight-v7"]["average_last"] == 0.5
     assert results["settings"]["flock-sight-v8"]["world"]["penalty_factor"] == 1.1

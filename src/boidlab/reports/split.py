@@ -218,13 +218,25 @@ def _cell(entry: dict[str, Any]) -> str:
     return text + (f" ({entry['missing']} never)" if entry["missing"] else "")
 
 
-EIGHT = (
-    "flock-sight-v8, flock-sight-v7 looking all the way round (not only 90 degrees either "
-    "side of the leader's bearing), seeing less room beside a wall, its crash penalty at "
-    "1.1 crash radii (its crash features still at 1.25); "
-)
-"""How the report names flock-sight-v8 (said only where the results have it: older runs
-do not)."""
+DESCRIBED = {
+    "q": "the learner through `flock-walls-v1` (flock-v1 plus the maze's wall feature), "
+    "trained with the flocking curriculum (trio, then crowd) in this course with a wall "
+    "penalty; ",
+    "q_flock-v4": "boidlab's flock-v4 learner through `flock-walls-v4` (its recipe, the "
+    "same wall feature and penalty); ",
+    "q_flock-sight-v4": "flock-sight-v4, the same seeing its leader by line of sight (where "
+    "the obstacle hides the leader, its two leader features follow the nearest clear "
+    "bearing round it), trained behind a leader that plans its way round the obstacle and "
+    "flown behind the one that flies over it; ",
+    "q_flock-sight-v7": "flock-sight-v7, flock-v7's features and recipe (crash features to "
+    "the others moved by the local flow, weights averaged) with the same wall feature and "
+    "sight, trained and flown as flock-sight-v4; ",
+    "q_flock-sight-v8": "flock-sight-v8, flock-sight-v7 looking all the way round (not only "
+    "90 degrees either side of the leader's bearing), seeing less room beside a wall, its "
+    "crash penalty at 1.1 crash radii (its crash features still at 1.25); ",
+}
+"""How the report describes each learned flock (only those the results have: older runs
+lack some)."""
 
 
 def split_report(results: dict[str, Any], folder: str) -> str:
@@ -239,17 +251,8 @@ def split_report(results: dict[str, Any], folder: str) -> str:
         f"round obstacle of radius {r:g} at ({ox:g}, {oy:g}) on the leader's line. The "
         "leader flies straight over it to the goal (a leader higher up), so the flock "
         "meets the obstacle head on and must part to pass it. Birds sense the obstacle as "
-        "they sense walls: the learner through `flock-walls-v1` (flock-v1 plus the maze's "
-        "wall feature), trained with the flocking curriculum (trio, then crowd) in this "
-        "course with a wall penalty; boidlab's flock-v4 learner through `flock-walls-v4` "
-        "(its recipe, the same wall feature and penalty); flock-sight-v4, the same seeing "
-        "its leader by line of sight (where the obstacle hides the leader, its two leader "
-        "features follow the nearest clear bearing round it), trained behind a leader that "
-        "plans its way round the obstacle and flown behind the one that flies over it; "
-        "flock-sight-v7, flock-v7's features and recipe (crash features to the others "
-        "moved by the local flow, weights averaged) with the same wall feature and sight, "
-        "trained and flown as flock-sight-v4; "
-        + (EIGHT if any("q_flock-sight-v8" in by for by in results["sizes"].values()) else "")
+        "they sense walls: "
+        + "".join(DESCRIBED[p] for p in LEARNED if any(p in by for by in results["sizes"].values()))
         + "the Reynolds flock through the `rules-walls` urge. "
         f"{results['steps']} steps per run, {len(seeds)} seeds, mean [95% interval]. "
         "`merge_time` counts the steps from the moment the last bird is past the obstacle "
