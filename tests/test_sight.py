@@ -7,12 +7,21 @@ import pytest
 
 from boidlab.core.batch import FlockBatch
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import signed_turn, vector_headings
+from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
-from boidlab.features.sight import FAN, SIGHT, _blocked, way_to_leader
+from boidlab.features.sight import (
+    FAN,
+    SIGHT,
+    TOUCH_FLOOR,
+    WIDE_CLEARANCE_SHARE,
+    WIDE_FAN,
+    Look,
+    _blocked,
+    way_to_leader,
+)
 from boidlab.tasks.split import SplitConfig, obstacle_course, split_training_course
 
 CONFIG = SplitConfig()
@@ -85,7 +94,9 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
     assert way.hidden and 0 < float(signed_turn(90.0, way.bearing)) <= FAN
 
 
-@pytest.mark.parametrize("name", ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8"])
+@pytest.mark.parametrize(
+    "name", ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8", "flock-sight-v9"]
+)
 def test_the_batched_form_is_each_worlds_own(name):
     sighted = get_feature_set(name)
     rng = np.random.default_rng(5)
@@ -116,6 +127,7 @@ def test_flock_sight_v8_looks_all_the_way_round_off_an_obstacles_face():
         MARGIN,
         WIDE_CLEARANCE_SHARE,
         WIDE_FAN,
+        Look,
     )
 
     bird = np.array([[938.0, 352.0]])  # 2 from the disc's face, the leader beyond the disc
@@ -125,7 +137,7 @@ def test_flock_sight_v8_looks_all_the_way_round_off_an_obstacles_face():
     margin = np.minimum(MARGIN, CLEARANCE_SHARE * MAZE.wall_distance(bird, MARGIN))
     assert _blocked(MAZE, bird, bearing[:, None], np.full(1, SIGHT), margin).all()
     assert not way_to_leader(MAZE, bird, leader, heading).hidden.any()  # none clear within 90
-    wide = way_to_leader(MAZE, bird, leader, heading, WIDE_FAN, WIDE_CLEARANCE_SHARE)
+    wide = way_to_leader(MAZE, bird, leader, heading, Look(WIDE_FAN, WIDE_CLEARANCE_SHARE))
     assert wide.hidden.all() and abs(float(signed_turn(bearing, wide.bearing)[0])) > FAN
     # flock-sight-v7 keeps flock-walls-v7's leader features there; flock-sight-v8 takes the way
     snap = _snapshot(np.array([leader, bird[0]]), np.array([90.0, 90.0]))
@@ -138,6 +150,52 @@ def test_flock_sight_v8_looks_all_the_way_round_off_an_obstacles_face():
     others = [k for k in range(len(names)) if k not in (delta, turn)]
     assert not np.array_equal(v8[..., delta], walls[..., delta])
     assert np.array_equal(v8[..., others], walls[..., others])
+
+
+V9 = Look(WIDE_FAN, WIDE_CLEARANCE_SHARE, TOUCH_FLOOR, near=True, by_side=True)
+
+
+def test_flock_sight_v9_parts_birds_to_their_own_sides_of_the_obstacle():
+    # 16 units before the obstacle's face, either side of its axis, all heading north
+    birds = np.array([[OX - R - 16.0, OY + dy] for dy in (-27.0, -8.0, 8.0, 27.0)])
+    leader = np.array([OX + 1150.0, OY])
+    headings = np.zeros(4)  # north: flock-sight-v8 sends every one the same way
+    v8 = way_to_leader(MAZE, birds, leader, headings, Look(WIDE_FAN, WIDE_CLEARANCE_SHARE))
+    v9 = way_to_leader(MAZE, birds, leader, headings, V9)
+    assert v8.hidden.all() and v9.hidden.all()
+    assert (np.abs(signed_turn(v8.bearing, 0.0)) < 5.0).all()  # all north: two cross the axis
+    south = v9.point[:, 1] > OY  # y grows downwards: south of the axis is y > OY
+    assert np.array_equal(south, birds[:, 1] > OY)  # each round its own side
+    centroid, seen = MAZE.wall_centroid(birds, SIGHT)
+    assert seen.all() and np.allclose(centroid[:, 0], OX, atol=10.0)
+
+
+def test_flock_sight_v9_never_sees_through_the_wall_it_touches_nor_past_a_corner_ahead():
+    touching = np.array([[OX - R + 1e-9, OY]])  # on the face, the leader straight beyond it
+    leader = np.array([OX + R + 200.0, OY])
+    heading = np.array([90.0])
+    assert MAZE.wall_distance(touching, 15.0)[0] < 1e-6
+    v8 = way_to_leader(MAZE, touching, leader, heading, Look(WIDE_FAN, WIDE_CLEARANCE_SHARE))
+    assert not v8.hidden.any()  # margin 0: the leader is seen through the obstacle
+    assert way_to_leader(MAZE, touching, leader, heading, V9).hidden.all()
+    # along the face, a line that dips towards a corner of its steps within 5 units
+    bird, bearing, length, margin = np.array([[938.0, 460.0]]), 137.0, np.full(1, 40.0), 1.6
+    dips = MAZE.wall_distance(bird + np.c_[[1.0, 5.0]] * heading_vectors(bearing), 15.0)
+    assert dips[0] < margin < dips[1]
+    lines = np.array([[bearing]])
+    assert not _blocked(MAZE, bird, lines, length, np.array([margin]), Look().looks()).any()
+    assert _blocked(MAZE, bird, lines, length, np.array([margin]), V9.looks()).all()
+
+
+def test_wall_centroid_is_the_mean_of_the_wall_cells_within_reach():
+    walls = np.zeros((5, 5), dtype=bool)
+    walls[1, 3] = walls[3, 3] = True
+    maze = Maze(walls, (2, 0), (2, 1), 10.0)
+    centroid, seen = maze.wall_centroid(np.array([[25.0, 25.0], [15.0, 25.0]]), 15.0)
+    assert seen[0] and np.allclose(centroid[0], [35.0, 25.0])  # (35, 15) and (35, 35)
+    assert not seen[1] and np.array_equal(centroid[1], [15.0, 25.0])  # none within 15
+    edge, seen = maze.wall_centroid(np.array([[5.0, 5.0]]), 10.0)
+    assert seen[0] and np.allclose(edge[0], [0.0, 0.0])  # (-5, 5) and (5, -5): outside is wall
 
 
 def test_the_training_leader_can_go_round_and_a_bad_choice_is_refused():
@@ -172,15 +230,20 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
         and eight.training_leader == "round"
     )
     assert get_feature_set("flock-sight-v8").feature_names == (*v7, "wall_close_inverse")
+    nine = SPEC.base_config("flock-sight-v9")  # flock-sight-v8's recipe, another look
+    assert nine.flock == replace(eight.flock, features="flock-sight-v9")
+    assert nine.training_leader == "round"
+    assert get_feature_set("flock-sight-v9").feature_names == (*v7, "wall_close_inverse")
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")
 
 
-def test_the_compiled_line_of_sight_is_the_references_look_for_look():
+@pytest.mark.parametrize("near", [False, True])
+def test_the_compiled_line_of_sight_is_the_references_look_for_look(near):
     """Lines from anywhere on the course (inside the walls' and the obstacle's margin too),
-    every bearing, short and long: each line left at its first blocked look gives the
-    answer of all its looks."""
+    every bearing, short and long, with and without the near looks: each line left at its
+    first blocked look gives the answer of all its looks."""
     from boidlab.core import walls
     from boidlab.features.sight import blocked_reference
 
@@ -194,14 +257,16 @@ def test_the_compiled_line_of_sight_is_the_references_look_for_look():
     bearings = rng.uniform(0, 360, (m, k))
     length = rng.uniform(0, 1.2 * SIGHT, m)
     margin = np.minimum(15.0, 0.5 * MAZE.wall_distance(starts, 15.0))
-    fast = _blocked(MAZE, starts, bearings, length, margin)
-    ref = blocked_reference(MAZE, starts, bearings, length, margin)
+    along = Look(near=near).looks()
+    fast = _blocked(MAZE, starts, bearings, length, margin, along)
+    ref = blocked_reference(MAZE, starts, bearings, length, margin, along)
     assert fast.dtype == bool and fast.shape == (m, k)
     assert 0.1 < fast.mean() < 0.9  # some lines blocked, some clear
     np.testing.assert_array_equal(fast, ref)
 
 
-def test_the_compiled_way_round_is_the_references_bit_for_bit():
+@pytest.mark.parametrize("look", [Look(), V9], ids=["flock-sight-v4", "flock-sight-v9"])
+def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
     """Birds anywhere before, beside and past the obstacle, their leader beyond it: the
     compiled search of the fan (each bird's first clear bearing, no line walked after
     it) finds the way the NumPy reference's chunks find, to the bit."""
@@ -215,16 +280,17 @@ def test_the_compiled_way_round_is_the_references_bit_for_bit():
     birds = np.column_stack([OX + rng.uniform(-3 * R, R, n), OY + rng.uniform(-2 * R, 2 * R, n)])
     leader = np.array([OX + R + 100.0, OY])
     headings = rng.uniform(0, 360, n)
-    fast = way_to_leader(MAZE, birds, leader, headings)
+    fast = way_to_leader(MAZE, birds, leader, headings, look)
     with backend.use_reference():
-        ref = way_to_leader(MAZE, birds, leader, headings)
+        ref = way_to_leader(MAZE, birds, leader, headings, look)
     assert 0.2 < fast.hidden.mean() < 0.9
     for a, b in zip(fast, ref, strict=True):
         np.testing.assert_array_equal(a, b)
     bearings = rng.uniform(0, 360, (n, 30))
     length, margin = np.full(n, SIGHT), np.full(n, 15.0)
-    first = _first_clear(MAZE, birds, bearings, length, margin)
+    along = look.looks()
+    first = _first_clear(MAZE, birds, bearings, length, margin, along)
     np.testing.assert_array_equal(
-        first, first_clear_reference(MAZE, birds, bearings, length, margin)
+        first, first_clear_reference(MAZE, birds, bearings, length, margin, along)
     )
     assert (first == -1).any() and (first > 0).any()

@@ -106,6 +106,33 @@ class Maze:
             return walls.nearest_wall(self.walls, self.cell_size, points, reach)
         return self.nearest_wall_reference(points, reach)
 
+    def wall_centroid(
+        self, points: NDArray[np.float64], reach: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The centroid (..., 2) of the wall cells whose centres lie within ``reach`` of
+        each point (cells outside the grid count as wall), and whether any does (...);
+        where none does the centroid is the point itself. Local sensing: where the mass
+        of the walls nearby lies, not the map."""
+        p = np.asarray(points, dtype=np.float64)
+        s = self.cell_size
+        k = int(np.ceil(reach / s))
+        offsets = np.arange(-k, k + 1)
+        rows, cols = self.cells_of(p)
+        rr, cc = np.broadcast_arrays(
+            rows[..., None, None] + offsets[:, None], cols[..., None, None] + offsets[None, :]
+        )
+        h, w = self.shape
+        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+        wall = np.ones(rr.shape, dtype=bool)
+        wall[inside] = self.walls[rr[inside], cc[inside]]
+        cx, cy = (cc + 0.5) * s, (rr + 0.5) * s
+        wall &= np.hypot(cx - p[..., 0, None, None], cy - p[..., 1, None, None]) <= reach
+        count = wall.sum(axis=(-2, -1))
+        seen = count > 0
+        mean = np.stack([np.where(wall, c, 0.0).sum(axis=(-2, -1)) for c in (cx, cy)], axis=-1)
+        centroid = np.where(seen[..., None], mean / np.maximum(count, 1)[..., None], p)
+        return centroid, seen
+
     def nearest_wall_reference(
         self, points: NDArray[np.float64], reach: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

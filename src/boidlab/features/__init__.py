@@ -21,7 +21,12 @@ from boidlab.features.maze import (
     FLOCK_WALLS_V7,
     MAZE_V1,
 )
-from boidlab.features.sight import FLOCK_SIGHT_V4, FLOCK_SIGHT_V7, FLOCK_SIGHT_V8
+from boidlab.features.sight import (
+    FLOCK_SIGHT_V4,
+    FLOCK_SIGHT_V7,
+    FLOCK_SIGHT_V8,
+    FLOCK_SIGHT_V9,
+)
 
 FEATURE_SETS: dict[str, FeatureSet] = {
     fs.name: fs
@@ -42,6 +47,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_SIGHT_V4,
         FLOCK_SIGHT_V7,
         FLOCK_SIGHT_V8,
+        FLOCK_SIGHT_V9,
         MAZE_V1,
     )
 }

@@ -73,10 +73,43 @@ WIDE_CLEARANCE_SHARE = 0.75
 wall than :data:`MARGIN` (:data:`CLEARANCE_SHARE`: half): a bird close to a wall sees
 less room along it."""
 
+NEAR_LOOKS = (1.0, 2.0, 3.0, 4.0)
+"""The looks a :class:`Look` with ``near`` adds before the first :data:`SIGHT_STEP`, world
+units: a line that dips towards a wall in the bird's next steps (a corner of an
+obstacle's rasterised face) is blocked."""
+
+TOUCH_FLOOR = 0.5
+"""``flock-sight-v9``'s least margin, world units: a line passing within this of a wall is
+blocked even for a bird touching the wall (whose share of its clearance is 0), so that it
+does not see its leader through the wall it is pressed on."""
+
 FAN_CHUNK = 12
 """Bearings the NumPy reference looks along at once (6 turns either side); the next
 only for birds that saw no clear one in these (compiled, each bird stops at its first
 clear one)."""
+
+
+@dataclass(frozen=True)
+class Look:
+    """How a bird looks for its way round (``flock-sight-v4``'s look by default): up to
+    ``fan`` degrees either side of its leader's bearing; nearer a wall than
+    :data:`MARGIN` a line is blocked where it passes within ``share`` of the bird's
+    clearance, and never less than ``floor`` (so that a bird touching a wall does not
+    see through it); ``near`` looks also at :data:`NEAR_LOOKS`; ``by_side`` turns first
+    away from the walls the bird sees (:func:`obstacle_lean`), else the way its heading
+    leans."""
+
+    fan: float = FAN
+    share: float = CLEARANCE_SHARE
+    floor: float = 0.0
+    near: bool = False
+    by_side: bool = False
+
+    def looks(self) -> NDArray[np.float64]:
+        """How far along a line each look is: every :data:`SIGHT_STEP` up to
+        :data:`SIGHT`, after :data:`NEAR_LOOKS` where ``near``."""
+        along = np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
+        return np.concatenate([NEAR_LOOKS, along]) if self.near else along
 
 
 class Way(NamedTuple):
@@ -88,11 +121,6 @@ class Way(NamedTuple):
     point: NDArray[np.float64]
 
 
-def _looks() -> NDArray[np.float64]:
-    """How far along a line each look is: every :data:`SIGHT_STEP` up to :data:`SIGHT`."""
-    return np.arange(SIGHT_STEP, SIGHT + SIGHT_STEP, SIGHT_STEP)
-
-
 def _walked(
     kernel: str,
     reference: Callable[..., NDArray[Any]],
@@ -101,18 +129,19 @@ def _walked(
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
+    along: NDArray[np.float64],
 ) -> NDArray[Any]:
-    """The lines from ``positions`` along ``bearings`` walked by the line walk
-    ``kernel`` of :mod:`boidlab.core.walls` (their looks and unit vectors computed in
-    NumPy), or by its NumPy ``reference`` where the compiled path is off or numba does
+    """The lines from ``positions`` along ``bearings``, looked along at ``along``, walked
+    by the line walk ``kernel`` of :mod:`boidlab.core.walls` (their unit vectors computed
+    in NumPy), or by its NumPy ``reference`` where the compiled path is off or numba does
     not work here."""
     from boidlab.core import backend, walls
 
     if not (backend.fast_path() and walls.usable()):
-        return reference(maze, positions, bearings, length, margin)
+        return reference(maze, positions, bearings, length, margin, along)
     units = heading_vectors(bearings)
     walk = getattr(walls, kernel)
-    return walk(maze.walls, maze.cell_size, positions, units, _looks(), length, margin, MARGIN)
+    return walk(maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN)
 
 
 def _blocked(
@@ -121,12 +150,17 @@ def _blocked(
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
+    along: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """(M, K): whether the line from each of ``positions`` (M, 2) along each of its
     ``bearings`` (M, K) passes within ``margin`` (M,) of a wall in its first ``length``
-    (M,). Compiled where it can be (:func:`boidlab.core.walls.lines_blocked`, each line
-    left at its first blocked look; the same answers), else :func:`blocked_reference`."""
-    return _walked("lines_blocked", blocked_reference, maze, positions, bearings, length, margin)
+    (M,), looked along at ``along`` (the default :meth:`Look.looks` if None). Compiled
+    where it can be (:func:`boidlab.core.walls.lines_blocked`, each line left at its first
+    blocked look; the same answers), else :func:`blocked_reference`."""
+    looks = Look().looks() if along is None else along
+    return _walked(
+        "lines_blocked", blocked_reference, maze, positions, bearings, length, margin, looks
+    )
 
 
 def _first_clear(
@@ -135,12 +169,16 @@ def _first_clear(
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
+    along: NDArray[np.float64] | None = None,
 ) -> NDArray[np.intp]:
     """(M,): the first of each bird's ``bearings`` (M, K), in order, whose line
     :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
     (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
     else :func:`first_clear_reference`."""
-    return _walked("first_clear", first_clear_reference, maze, positions, bearings, length, margin)
+    looks = Look().looks() if along is None else along
+    return _walked(
+        "first_clear", first_clear_reference, maze, positions, bearings, length, margin, looks
+    )
 
 
 def first_clear_reference(
@@ -149,6 +187,7 @@ def first_clear_reference(
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
+    along: NDArray[np.float64] | None = None,
 ) -> NDArray[np.intp]:
     """:func:`_first_clear` in NumPy: :data:`FAN_CHUNK` bearings at a time, the next
     chunk only for birds that found none clear in this one (most stop in the first)."""
@@ -158,7 +197,7 @@ def first_clear_reference(
         if not left.size:
             break
         chunk = bearings[left, start : start + FAN_CHUNK]
-        clear = ~blocked_reference(maze, positions[left], chunk, length[left], margin[left])
+        clear = ~blocked_reference(maze, positions[left], chunk, length[left], margin[left], along)
         seen = clear.any(axis=1)
         first[left[seen]] = start + np.argmax(clear[seen], axis=1)
         left = left[~seen]
@@ -171,9 +210,10 @@ def blocked_reference(
     bearings: NDArray[np.float64],
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
+    along: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """:func:`_blocked` in NumPy: every look along every line at once."""
-    along = _looks()  # (S,)
+    along = Look().looks() if along is None else along  # (S,)
     points = (
         positions[:, None, None, :]
         + along[:, None] * heading_vectors(bearings)[:, :, None, :]  # (M, K, S, 2)
@@ -187,13 +227,11 @@ def way_to_leader(
     positions: NDArray[np.float64],
     leader: NDArray[np.float64],
     headings: NDArray[np.float64],
-    fan: float = FAN,
-    share: float = CLEARANCE_SHARE,
+    look: Look = Look(),
 ) -> Way:
     """The :class:`Way` of birds at ``positions`` (..., 2), heading ``headings`` (...),
-    to a leader at ``leader`` (broadcast to positions), looking round up to ``fan``
-    degrees either side of the leader's bearing, a line blocked nearer a wall than
-    :data:`MARGIN` where it passes within ``share`` of the bird's clearance."""
+    to a leader at ``leader`` (broadcast to positions), looking as ``look`` says: the
+    nearest clear bearing, the side it turns to first tried first at equal turns."""
     shape = np.shape(headings)
     p = np.broadcast_to(positions, (*shape, 2)).reshape(-1, 2)
     lead = np.broadcast_to(leader, (*shape, 2)).reshape(-1, 2)
@@ -201,22 +239,44 @@ def way_to_leader(
     away = distances(p, lead)
     bearing = vector_headings(lead - p)
     length = np.minimum(away, SIGHT)
-    margin = np.minimum(MARGIN, share * maze.wall_distance(p, MARGIN))
-    hidden = _blocked(maze, p, bearing[:, None], length, margin)[:, 0]
+    margin = np.minimum(MARGIN, look.share * maze.wall_distance(p, MARGIN))
+    margin = np.maximum(margin, look.floor)
+    along = look.looks()
+    hidden = _blocked(maze, p, bearing[:, None], length, margin, along)[:, 0]
     way = bearing.copy()
     h = np.flatnonzero(hidden)
     hidden[h] = False  # until a clear bearing is seen
     lean = np.where(signed_turn(bearing[h], heading[h]) < 0, -1.0, 1.0)
-    turns = np.arange(FAN_STEP, fan + FAN_STEP / 2, FAN_STEP)
+    if look.by_side and h.size:
+        lean = obstacle_lean(maze, p[h], bearing[h], lean)
+    turns = np.arange(FAN_STEP, look.fan + FAN_STEP / 2, FAN_STEP)
     order = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
     if h.size:
         tried = wrap_degrees(bearing[h, None] + lean[:, None] * order)  # (H, turns), in order
-        first = _first_clear(maze, p[h], tried, length[h], margin[h])
+        first = _first_clear(maze, p[h], tried, length[h], margin[h], along)
         seen = first >= 0
         way[h[seen]] = tried[seen, first[seen]]
         hidden[h[seen]] = True
     point = p + away[:, None] * heading_vectors(way)
     return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
+
+
+def obstacle_lean(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearings: NDArray[np.float64],
+    lean: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Which way (+1 clockwise, -1 anticlockwise) each bird at ``positions`` (M, 2)
+    turns first from its leader's ``bearings`` (M,): away from the side of that line
+    where the walls within :data:`SIGHT` lie (their centroid,
+    :meth:`boidlab.core.maze.Maze.wall_centroid`), so that it goes round an obstacle on
+    the side its line of sight already passes it; ``lean`` (M,) where it sees no wall
+    or the centroid lies on the line. Birds either side of an obstacle's axis thus part
+    to their own sides rather than cross in front of it."""
+    centroid, seen = maze.wall_centroid(positions, SIGHT)
+    side = signed_turn(bearings, vector_headings(centroid - positions))
+    return np.where(seen & (side != 0), -np.sign(side), lean)
 
 
 LEADER_COLUMNS = ("leader_delta", "leader_heading_delta")
@@ -251,11 +311,10 @@ def by_sight(
 @dataclass(frozen=True)
 class _Sighted:
     """A set's features with its leader seen by sight (a class, so it pickles), looking
-    round up to ``fan`` degrees, lines blocked within ``share`` of the clearance."""
+    as ``look`` says."""
 
     base: FeatureSet
-    fan: float = FAN
-    share: float = CLEARANCE_SHARE
+    look: Look = Look()
 
     def __call__(self, snapshot: Snapshot, birds: NDArray[np.intp], cand: Candidates) -> np.ndarray:
         phi = self.base(snapshot, birds)  # its fastest form (the same arithmetic)
@@ -264,7 +323,7 @@ class _Sighted:
         s = snapshot.state
         at, facing = s.positions[birds], s.headings[birds]
         lead = s.positions[snapshot.leader][None]
-        way = way_to_leader(snapshot.maze, at, lead, facing, self.fan, self.share)
+        way = way_to_leader(snapshot.maze, at, lead, facing, self.look)
         if not way.hidden.any():
             return phi
         return by_sight(phi, self.base.feature_names, way, at, facing, lead, cand)
@@ -275,8 +334,7 @@ class _SightedBatch:
     """The batched form of :class:`_Sighted`: every world at once."""
 
     base: FeatureSet
-    fan: float = FAN
-    share: float = CLEARANCE_SHARE
+    look: Look = Look()
 
     def __call__(
         self,
@@ -292,7 +350,7 @@ class _SightedBatch:
             return phi
         at, facing = batch.positions[:, birds], batch.headings[:, birds]
         lead = batch.positions[:, batch.leader][:, None]
-        way = way_to_leader(maze, at, lead, facing, self.fan, self.share)
+        way = way_to_leader(maze, at, lead, facing, self.look)
         if not way.hidden.any():
             return phi
         cand = batch.candidates(birds, world.max_speed)  # only where some bird needs them
@@ -303,19 +361,17 @@ def with_sight(
     base: FeatureSet,
     name: str,
     description: str,
-    fan: float = FAN,
-    share: float = CLEARANCE_SHARE,
+    look: Look = Look(),
 ) -> FeatureSet:
     """``base`` with its leader features taken from the way round where the leader is
-    hidden (:func:`by_sight`), on both its paths, looking round up to ``fan`` degrees
-    with lines blocked within ``share`` of the bird's clearance."""
+    hidden (:func:`by_sight`), on both its paths, looking as ``look`` says."""
     return FeatureSet(
         name=name,
         task=base.task,
         feature_names=base.feature_names,
-        compute=_Sighted(base, fan, share),
+        compute=_Sighted(base, look),
         description=description,
-        batched=_SightedBatch(base, fan, share),
+        batched=_SightedBatch(base, look),
     )
 
 
@@ -340,6 +396,14 @@ FLOCK_SIGHT_V8 = with_sight(
     "flock-walls-v7 with its leader seen by line of sight, looking all the way round "
     "(flock-sight-v7: up to 90 degrees either side of the leader's bearing) and seeing "
     "less room beside a wall; beyond the paper (docs/flock-v3.md)",
-    fan=WIDE_FAN,
-    share=WIDE_CLEARANCE_SHARE,
+    Look(fan=WIDE_FAN, share=WIDE_CLEARANCE_SHARE),
+)
+
+FLOCK_SIGHT_V9 = with_sight(
+    FLOCK_WALLS_V7,
+    "flock-sight-v9",
+    "flock-sight-v8 turning first away from the walls it sees (so that birds either side "
+    "of an obstacle part to their own sides), looking also a few units ahead and never "
+    "seeing through a wall it touches; beyond the paper (docs/flock-v3.md)",
+    Look(fan=WIDE_FAN, share=WIDE_CLEARANCE_SHARE, floor=TOUCH_FLOOR, near=True, by_side=True),
 )

@@ -30,19 +30,27 @@ from boidlab.training.parallel import run_jobs, seed_shares
 from boidlab.viz.plots import animate_flock, plot_groups_over_time
 
 SIZES = (16, 64)
-POLICIES = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "q_flock-sight-v8", "rules")
+LEARNED = (
+    "q",
+    "q_flock-v4",
+    "q_flock-sight-v4",
+    "q_flock-sight-v7",
+    "q_flock-sight-v8",
+    "q_flock-sight-v9",
+)
+"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
+flock-sight-v4, flock-sight-v7, flock-sight-v8 and flock-sight-v9 trained behind a leader
+that goes round the obstacles)."""
+POLICIES = (*LEARNED, "rules")
 LABELS = {
     "q": "learned",
     "q_flock-v4": "learned flock-v4",
     "q_flock-sight-v4": "learned flock-sight-v4",
     "q_flock-sight-v7": "learned flock-sight-v7",
     "q_flock-sight-v8": "learned flock-sight-v8",
+    "q_flock-sight-v9": "learned flock-sight-v9",
     "rules": "rules",
 }
-LEARNED = ("q", "q_flock-v4", "q_flock-sight-v4", "q_flock-sight-v7", "q_flock-sight-v8")
-"""The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4, flock-sight-v7 and flock-sight-v8 trained behind a leader that goes round
-the obstacles)."""
 GIF_EVERY = 5
 
 
@@ -55,6 +63,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q_flock-sight-v4": with_learner(config, "flock-sight-v4"),
         "q_flock-sight-v7": with_learner(config, "flock-sight-v7"),
         "q_flock-sight-v8": with_learner(config, "flock-sight-v8"),
+        "q_flock-sight-v9": with_learner(config, "flock-sight-v9"),
     }
 
 
@@ -174,6 +183,7 @@ def reproduce_split(
             "flock-sight-v4 training_leader": configs["q_flock-sight-v4"].training_leader,
             "flock-sight-v7": to_dict(configs["q_flock-sight-v7"].flock),
             "flock-sight-v8": to_dict(configs["q_flock-sight-v8"].flock),
+            "flock-sight-v9": to_dict(configs["q_flock-sight-v9"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -234,6 +244,10 @@ DESCRIBED = {
     "q_flock-sight-v8": "flock-sight-v8, flock-sight-v7 looking all the way round (not only "
     "90 degrees either side of the leader's bearing), seeing less room beside a wall, its "
     "crash penalty at 1.1 crash radii (its crash features still at 1.25); ",
+    "q_flock-sight-v9": "flock-sight-v9, flock-sight-v8 turning first away from the walls "
+    "it sees (birds either side of the obstacle's axis part to their own sides rather than "
+    "cross in front of it), looking also 1 to 4 units ahead (a corner of the obstacle's "
+    "rasterised face blocks the line) and never seeing through a wall it touches; ",
 }
 """How the report describes each learned flock (only those the results have: older runs
 lack some)."""

@@ -14,7 +14,8 @@ obstacles (:func:`with_learner`) are flock-v4's recipe with the wall feature
 (``flock-sight-v4``, :mod:`boidlab.features.sight`), which trains behind a leader
 that goes round the obstacles, flock-v7's recipe seeing the same way
 (``flock-sight-v7``), and that looking all the way round, its crash penalty narrower
-(``flock-sight-v8``).
+(``flock-sight-v8``), and that parting to each bird's own side of an obstacle
+(``flock-sight-v9``).
 """
 
 from __future__ import annotations
@@ -148,24 +149,31 @@ class SplitConfig:
             raise ConfigError(f"split.settle must be a whole number >= 1, got {self.settle}")
 
 
-BOIDLAB_LEARNERS = ("flock-walls-v4", "flock-sight-v4", "flock-sight-v7", "flock-sight-v8")
+BOIDLAB_LEARNERS = (
+    "flock-walls-v4",
+    "flock-sight-v4",
+    "flock-sight-v7",
+    "flock-sight-v8",
+    "flock-sight-v9",
+)
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
 SIGHT_V8_PENALTY = 1.1
-"""flock-sight-v8's crash penalty radius, in crash radii (``world.penalty_factor``; its
-Crash-bird features keep flock-v7's too-close radius of 1.25)."""
+"""flock-sight-v8's and flock-sight-v9's crash penalty radius, in crash radii
+(``world.penalty_factor``; their crash-bird features keep flock-v7's too-close radius of
+1.25)."""
 
 
 def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     """``config`` with boidlab's learner ``features`` (one of :data:`BOIDLAB_LEARNERS`):
     flock-v4's recipe at ``config``'s lengths (flock-v7's, its weights averaged, for
     flock-sight-v7, and that with the crash penalty at :data:`SIGHT_V8_PENALTY` crash
-    radii for flock-sight-v8); the sight learners train behind a leader that plans its
-    way round the obstacles (``training_leader = "round"``)."""
+    radii for flock-sight-v8 and flock-sight-v9); the sight learners train behind a leader
+    that plans its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    like = flock_v7_like if features.endswith(("-v7", "-v8")) else flock_v4_like
+    like = flock_v7_like if features.endswith(("-v7", "-v8", "-v9")) else flock_v4_like
     flock = like(config.flock, features=features)
-    if features == "flock-sight-v8":
+    if features in ("flock-sight-v8", "flock-sight-v9"):
         flock = replace(flock, world=replace(flock.world, penalty_factor=SIGHT_V8_PENALTY))
     if features.startswith("flock-sight-"):
         return replace(config, flock=flock, training_leader="round")

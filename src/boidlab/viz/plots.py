@@ -59,6 +59,7 @@ POLICY_COLOURS = {
     "flock-v7 tracking under noise": "darkslategray",
     "learned flock-sight-v7": "crimson",
     "learned flock-sight-v8": "darkgreen",
+    "learned flock-sight-v9": "darkviolet",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
     "rules tracking": "gold",
