@@ -170,14 +170,17 @@ def test_flock_sight_v9_parts_birds_to_their_own_sides_of_the_obstacle():
     assert seen.all() and np.allclose(centroid[:, 0], OX, atol=10.0)
 
 
-def test_flock_sight_v9_never_sees_through_the_wall_it_touches_nor_past_a_corner_ahead():
-    touching = np.array([[OX - R + 1e-9, OY]])  # on the face, the leader straight beyond it
-    leader = np.array([OX + R + 200.0, OY])
-    heading = np.array([90.0])
-    assert MAZE.wall_distance(touching, 15.0)[0] < 1e-6
-    v8 = way_to_leader(MAZE, touching, leader, heading, Look(WIDE_FAN, WIDE_CLEARANCE_SHARE))
-    assert not v8.hidden.any()  # margin 0: the leader is seen through the obstacle
-    assert way_to_leader(MAZE, touching, leader, heading, V9).hidden.all()
+def test_flock_sight_v9_takes_a_way_off_the_face_it_is_stopped_on_and_not_past_a_corner():
+    # 0.2 off the face, as the walls leave a bird they stop; the leader beyond the disc
+    stopped, leader, north = np.array([[OX - R - 0.2, OY + 5.0]]), np.array([1300.0, OY]), 0.0
+    wide = Look(WIDE_FAN, WIDE_CLEARANCE_SHARE)
+    floored = Look(WIDE_FAN, WIDE_CLEARANCE_SHARE, TOUCH_FLOOR)
+    ahead = np.c_[[5.0, 10.0, 15.0]]
+    for look, leaves in ((wide, False), (floored, True)):
+        way = way_to_leader(MAZE, stopped, leader, np.array([north]), look)
+        assert way.hidden.all()
+        along = MAZE.wall_distance(stopped + ahead * heading_vectors(way.bearing), 15.0)
+        assert (along.min() > TOUCH_FLOOR) == leaves  # flock-sight-v8's grazes the face
     # along the face, a line that dips towards a corner of its steps within 5 units
     bird, bearing, length, margin = np.array([[938.0, 460.0]]), 137.0, np.full(1, 40.0), 1.6
     dips = MAZE.wall_distance(bird + np.c_[[1.0, 5.0]] * heading_vectors(bearing), 15.0)

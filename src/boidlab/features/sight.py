@@ -18,6 +18,11 @@ close to a wall can still see along it). Looking is sampled every
 :data:`SIGHT_STEP` along each line, through :meth:`boidlab.core.maze.Maze.wall_distance`:
 local sensing, never the map. Everything is NumPy over any leading axes, so one
 world and a batch of worlds run the same code.
+
+How a bird looks is a :class:`Look`: how far round (``flock-sight-v8``: all the way),
+how much room it sees beside a wall, whether it looks a few units ahead too and which
+side it tries first (``flock-sight-v9``: away from the walls it sees, so that birds
+either side of an obstacle part to their own sides).
 """
 
 from __future__ import annotations
@@ -80,8 +85,9 @@ obstacle's rasterised face) is blocked."""
 
 TOUCH_FLOOR = 0.5
 """``flock-sight-v9``'s least margin, world units: a line passing within this of a wall is
-blocked even for a bird touching the wall (whose share of its clearance is 0), so that it
-does not see its leader through the wall it is pressed on."""
+blocked however close to a wall the bird is, so that a bird stopped on a wall's face (a
+fraction of a unit off it, whose share of that clearance is less) takes a way that leaves
+the face rather than one grazing along it."""
 
 FAN_CHUNK = 12
 """Bearings the NumPy reference looks along at once (6 turns either side); the next
@@ -94,8 +100,8 @@ class Look:
     """How a bird looks for its way round (``flock-sight-v4``'s look by default): up to
     ``fan`` degrees either side of its leader's bearing; nearer a wall than
     :data:`MARGIN` a line is blocked where it passes within ``share`` of the bird's
-    clearance, and never less than ``floor`` (so that a bird touching a wall does not
-    see through it); ``near`` looks also at :data:`NEAR_LOOKS`; ``by_side`` turns first
+    clearance, and never less than ``floor`` (so that a bird stopped on a wall's face
+    takes a way off it); ``near`` looks also at :data:`NEAR_LOOKS`; ``by_side`` turns first
     away from the walls the bird sees (:func:`obstacle_lean`), else the way its heading
     leans."""
 
@@ -119,6 +125,11 @@ class Way(NamedTuple):
     hidden: NDArray[np.bool_]
     bearing: NDArray[np.float64]
     point: NDArray[np.float64]
+
+
+def _looks_of(along: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``along``, or the default :meth:`Look.looks` where it is None."""
+    return Look().looks() if along is None else along
 
 
 def _walked(
@@ -157,7 +168,7 @@ def _blocked(
     (M,), looked along at ``along`` (the default :meth:`Look.looks` if None). Compiled
     where it can be (:func:`boidlab.core.walls.lines_blocked`, each line left at its first
     blocked look; the same answers), else :func:`blocked_reference`."""
-    looks = Look().looks() if along is None else along
+    looks = _looks_of(along)
     return _walked(
         "lines_blocked", blocked_reference, maze, positions, bearings, length, margin, looks
     )
@@ -175,7 +186,7 @@ def _first_clear(
     :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
     (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
     else :func:`first_clear_reference`."""
-    looks = Look().looks() if along is None else along
+    looks = _looks_of(along)
     return _walked(
         "first_clear", first_clear_reference, maze, positions, bearings, length, margin, looks
     )
@@ -213,7 +224,7 @@ def blocked_reference(
     along: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """:func:`_blocked` in NumPy: every look along every line at once."""
-    along = Look().looks() if along is None else along  # (S,)
+    along = _looks_of(along)  # (S,)
     points = (
         positions[:, None, None, :]
         + along[:, None] * heading_vectors(bearings)[:, :, None, :]  # (M, K, S, 2)
@@ -403,7 +414,7 @@ FLOCK_SIGHT_V9 = with_sight(
     FLOCK_WALLS_V7,
     "flock-sight-v9",
     "flock-sight-v8 turning first away from the walls it sees (so that birds either side "
-    "of an obstacle part to their own sides), looking also a few units ahead and never "
-    "seeing through a wall it touches; beyond the paper (docs/flock-v3.md)",
+    "of an obstacle part to their own sides), looking also a few units ahead and taking "
+    "a way off a wall's face it is stopped on; beyond the paper (docs/flock-v3.md)",
     Look(fan=WIDE_FAN, share=WIDE_CLEARANCE_SHARE, floor=TOUCH_FLOOR, near=True, by_side=True),
 )

@@ -247,7 +247,8 @@ DESCRIBED = {
     "q_flock-sight-v9": "flock-sight-v9, flock-sight-v8 turning first away from the walls "
     "it sees (birds either side of the obstacle's axis part to their own sides rather than "
     "cross in front of it), looking also 1 to 4 units ahead (a corner of the obstacle's "
-    "rasterised face blocks the line) and never seeing through a wall it touches; ",
+    "rasterised face blocks the line) and taking a way off the face where it is stopped on "
+    "it; ",
 }
 """How the report describes each learned flock (only those the results have: older runs
 lack some)."""
