@@ -106,6 +106,23 @@ class Maze:
             return walls.nearest_wall(self.walls, self.cell_size, points, reach)
         return self.nearest_wall_reference(points, reach)
 
+    def _cells_around(
+        self, p: NDArray[np.float64], reach: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+        """The rows, columns (..., K, K) of the cells within ``reach`` cells' worth of each
+        point's own cell, and whether each is wall (cells outside the grid are)."""
+        k = int(np.ceil(reach / self.cell_size))
+        offsets = np.arange(-k, k + 1)
+        rows, cols = self.cells_of(p)
+        rr = rows[..., None, None] + offsets[:, None]  # (..., K, 1)
+        cc = cols[..., None, None] + offsets[None, :]  # (..., 1, K)
+        rr, cc = np.broadcast_arrays(rr, cc)
+        h, w = self.shape
+        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+        wall = np.ones(rr.shape, dtype=bool)
+        wall[inside] = self.walls[rr[inside], cc[inside]]
+        return rr, cc, wall
+
     def wall_centroid(
         self, points: NDArray[np.float64], reach: float
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -115,16 +132,7 @@ class Maze:
         of the walls nearby lies, not the map."""
         p = np.asarray(points, dtype=np.float64)
         s = self.cell_size
-        k = int(np.ceil(reach / s))
-        offsets = np.arange(-k, k + 1)
-        rows, cols = self.cells_of(p)
-        rr, cc = np.broadcast_arrays(
-            rows[..., None, None] + offsets[:, None], cols[..., None, None] + offsets[None, :]
-        )
-        h, w = self.shape
-        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-        wall = np.ones(rr.shape, dtype=bool)
-        wall[inside] = self.walls[rr[inside], cc[inside]]
+        rr, cc, wall = self._cells_around(p, reach)
         cx, cy = (cc + 0.5) * s, (rr + 0.5) * s
         wall &= np.hypot(cx - p[..., 0, None, None], cy - p[..., 1, None, None]) <= reach
         count = wall.sum(axis=(-2, -1))
@@ -139,16 +147,7 @@ class Maze:
         """:meth:`nearest_wall` in NumPy: every cell within reach of every point at once."""
         p = np.asarray(points, dtype=np.float64)
         s = self.cell_size
-        k = int(np.ceil(reach / s))
-        offsets = np.arange(-k, k + 1)
-        rows, cols = self.cells_of(p)
-        rr = rows[..., None, None] + offsets[:, None]  # (..., K, 1)
-        cc = cols[..., None, None] + offsets[None, :]  # (..., 1, K)
-        rr, cc = np.broadcast_arrays(rr, cc)
-        h, w = self.shape
-        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-        wall = np.ones(rr.shape, dtype=bool)
-        wall[inside] = self.walls[rr[inside], cc[inside]]
+        rr, cc, wall = self._cells_around(p, reach)
         px = p[..., 0][..., None, None]
         py = p[..., 1][..., None, None]
         nx = np.clip(px, cc * s, (cc + 1) * s)  # nearest point of each cell's square
