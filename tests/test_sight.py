@@ -14,12 +14,17 @@ from boidlab.features import get_feature_set
 from boidlab.features.base import Snapshot
 from boidlab.features.sight import (
     FAN,
+    NEAR_LOOKS,
+    SIDE_SLACK,
     SIGHT,
+    STEEPEST,
     TOUCH_FLOOR,
     WIDE_CLEARANCE_SHARE,
     WIDE_FAN,
     Look,
     _blocked,
+    _way_by_side,
+    closing,
     way_to_leader,
 )
 from boidlab.tasks.split import SplitConfig, obstacle_course, split_training_course
@@ -95,7 +100,8 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
 
 
 @pytest.mark.parametrize(
-    "name", ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8", "flock-sight-v9"]
+    "name",
+    ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8", "flock-sight-v9", "flock-sight-v10"],
 )
 def test_the_batched_form_is_each_worlds_own(name):
     sighted = get_feature_set(name)
@@ -153,6 +159,7 @@ def test_flock_sight_v8_looks_all_the_way_round_off_an_obstacles_face():
 
 
 V9 = Look(WIDE_FAN, WIDE_CLEARANCE_SHARE, TOUCH_FLOOR, near=True, by_side=True)
+V10 = replace(V9, side_slack=SIDE_SLACK, steepest=STEEPEST)
 
 
 def test_flock_sight_v9_parts_birds_to_their_own_sides_of_the_obstacle():
@@ -188,6 +195,70 @@ def test_flock_sight_v9_takes_a_way_off_the_face_it_is_stopped_on_and_not_past_a
     lines = np.array([[bearing]])
     assert not _blocked(MAZE, bird, lines, length, np.array([margin]), Look().looks()).any()
     assert _blocked(MAZE, bird, lines, length, np.array([margin]), V9.looks()).all()
+
+
+def test_flock_sight_v10_keeps_to_its_own_side_when_the_line_along_the_face_tilts_into_it():
+    # just south of the axis, just outside the wall radius of the face; the leader far
+    # east and a little north, so the line along the face southwards (90 degrees from the
+    # leader's bearing) tilts towards the face and is blocked, the northern one is clear
+    bird, leader = np.array([[OX - R - 15.02, OY + 26.8]]), np.array([2150.0, 410.0])
+    assert MAZE.wall_distance(bird, 20.0)[0] > 15.0
+    for heading in (0.0, 180.0):  # whichever way it faces
+        v9 = way_to_leader(MAZE, bird, leader, np.array([heading]), V9)
+        v10 = way_to_leader(MAZE, bird, leader, np.array([heading]), V10)
+        assert v9.hidden.all() and v10.hidden.all()
+        assert v9.point[0, 1] < OY < v10.point[0, 1]  # flock-sight-v9 crosses the axis
+        turn9, turn10 = (abs(float(signed_turn(90.0, w.bearing[0]))) for w in (v9, v10))
+        assert turn10 - turn9 <= SIDE_SLACK  # the other side turns less, by no more than that
+
+
+def test_flock_sight_v10_never_takes_a_way_that_closes_on_the_wall_it_is_near():
+    # stopped 3.7 units before a step of the face, the leader beyond the disc: flock-sight-v9's
+    # way runs into the step's corner, every move along it nearer the wall
+    bird, leader, heading = np.array([[936.26, 341.46]]), np.array([[2150.0, 410.0]]), 24.0
+    clearance = MAZE.wall_distance(bird, 15.0)[0]
+    looks = np.array(NEAR_LOOKS)[:, None]
+    for look, closes in ((V9, True), (V10, False)):
+        way = way_to_leader(MAZE, bird, leader, np.array([heading]), look)
+        assert way.hidden.all()
+        along = MAZE.wall_distance(bird + looks * heading_vectors(way.bearing), 15.0)
+        steep = along < clearance - looks[:, 0] * np.tan(np.deg2rad(STEEPEST))
+        assert steep.any() == closes
+    # the lines it refuses are those, and only for a bird within the wall radius
+    lines = np.array([[0.0, 24.0, 90.0, 270.0]])
+    length = np.full(1, SIGHT)
+    assert np.array_equal(
+        closing(MAZE, bird, lines, length, STEEPEST), [[False, True, True, False]]
+    )
+    free = np.array([[OX - R - 40.0, OY]])
+    assert not closing(MAZE, free, lines, length, STEEPEST).any()
+
+
+def test_the_search_by_side_at_no_slack_is_the_interleaved_search():
+    """With no slack and no limit on closing, searching each side on its own finds the
+    bearing the interleaved search (+5, -5, +10, ...) finds, for every hidden bird."""
+    rng = np.random.default_rng(11)
+    n = 400
+    birds = np.column_stack([OX + rng.uniform(-2 * R, 0, n), OY + rng.uniform(-R, R, n)])
+    birds = birds[~MAZE.is_wall(birds)]
+    leader = np.array([OX + 3 * R, OY])
+    headings = rng.uniform(0, 360, len(birds))
+    way = way_to_leader(MAZE, birds, leader, headings, V9)
+    h = np.flatnonzero(way.hidden)
+    assert h.size > 50
+    bearing = vector_headings(leader - birds[h])
+    lean = np.where(signed_turn(bearing, headings[h]) < 0, -1.0, 1.0)
+    from boidlab.features.sight import FAN_STEP, MARGIN, obstacle_lean
+
+    lean = obstacle_lean(MAZE, birds[h], bearing, lean)
+    turns = np.arange(FAN_STEP, WIDE_FAN + FAN_STEP / 2, FAN_STEP)
+    length = np.minimum(np.hypot(*(leader - birds[h]).T), SIGHT)
+    margin = np.maximum(
+        np.minimum(MARGIN, V9.share * MAZE.wall_distance(birds[h], MARGIN)), V9.floor
+    )
+    found, seen = _way_by_side(MAZE, birds[h], bearing, lean, turns, length, margin, V9)
+    assert seen.all()
+    np.testing.assert_array_equal(found, way.bearing[h])
 
 
 def test_wall_centroid_is_the_mean_of_the_wall_cells_within_reach():
@@ -237,6 +308,10 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
     assert nine.flock == replace(eight.flock, features="flock-sight-v9")
     assert nine.training_leader == "round"
     assert get_feature_set("flock-sight-v9").feature_names == (*v7, "wall_close_inverse")
+    ten = SPEC.base_config("flock-sight-v10")  # and again
+    assert ten.flock == replace(eight.flock, features="flock-sight-v10")
+    assert ten.training_leader == "round"
+    assert get_feature_set("flock-sight-v10").feature_names == (*v7, "wall_close_inverse")
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")
@@ -268,7 +343,9 @@ def test_the_compiled_line_of_sight_is_the_references_look_for_look(near):
     np.testing.assert_array_equal(fast, ref)
 
 
-@pytest.mark.parametrize("look", [Look(), V9], ids=["flock-sight-v4", "flock-sight-v9"])
+@pytest.mark.parametrize(
+    "look", [Look(), V9, V10], ids=["flock-sight-v4", "flock-sight-v9", "flock-sight-v10"]
+)
 def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
     """Birds anywhere before, beside and past the obstacle, their leader beyond it: the
     compiled search of the fan (each bird's first clear bearing, no line walked after

@@ -141,7 +141,7 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     results, section = split_reproduce.reproduce_split(tmp_path / "split", [0, 1], progress=False)
     by = results["sizes"]["16"]
     assert set(by) == {*split_reproduce.LEARNED, "rules"}
-    assert "q_flock-sight-v9" in split_reproduce.LEARNED
+    assert {"q_flock-sight-v9", "q_flock-sight-v10"} <= set(split_reproduce.LEARNED)
     assert len(by["q"]["cohesion"]["per_seed"]) == 2
     assert "merged" in by["rules"] and "### Flock of 16" in section
     assert "learned flock-v4" in section and "learned flock-sight-v4" in section
@@ -153,6 +153,8 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     assert results["settings"]["flock-sight-v7"]["average_last"] == 0.5
     assert results["settings"]["flock-sight-v8"]["world"]["penalty_factor"] == 1.1
     assert results["settings"]["flock-sight-v9"]["features"] == "flock-sight-v9"
+    assert results["settings"]["flock-sight-v10"]["world"]["penalty_factor"] == 1.1
+    assert split_reproduce.DESCRIBED["q_flock-sight-v10"] in section
     written = ("groups.png", "split16_q.gif", "split16_q_flock-v4.gif", "split16_rules.gif")
     weights = ("split_seed1.json", "split_flock-v4_seed1.json", "split_flock-sight-v7_seed1.json")
     for name in (*written, "split16_q_flock-sight-v4.gif", *(f"weights/{w}" for w in weights)):

@@ -26,6 +26,7 @@ from boidlab.features.sight import (
     FLOCK_SIGHT_V7,
     FLOCK_SIGHT_V8,
     FLOCK_SIGHT_V9,
+    FLOCK_SIGHT_V10,
 )
 
 FEATURE_SETS: dict[str, FeatureSet] = {
@@ -48,6 +49,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_SIGHT_V7,
         FLOCK_SIGHT_V8,
         FLOCK_SIGHT_V9,
+        FLOCK_SIGHT_V10,
         MAZE_V1,
     )
 }

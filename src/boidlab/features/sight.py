@@ -22,7 +22,8 @@ world and a batch of worlds run the same code.
 How a bird looks is a :class:`Look`: how far round (``flock-sight-v8``: all the way),
 how much room it sees beside a wall, whether it looks a few units ahead too and which
 side it tries first (``flock-sight-v9``: away from the walls it sees, so that birds
-either side of an obstacle part to their own sides).
+either side of an obstacle part to their own sides), how firmly it keeps to that side and
+how steeply its way may close on a wall it is near (``flock-sight-v10``).
 """
 
 from __future__ import annotations
@@ -89,6 +90,20 @@ blocked however close to a wall the bird is, so that a bird stopped on a wall's 
 fraction of a unit off it, whose share of that clearance is less) takes a way that leaves
 the face rather than one grazing along it."""
 
+SIDE_SLACK = 10.0
+"""``flock-sight-v10``'s slack, degrees (two fan steps): a bird goes round its own side of
+an obstacle unless the way round the other side turns more than this less from its
+leader's bearing. A line along the face, tilted a degree towards it by where the leader
+is, then no longer sends a bird beside the face across the axis into the birds coming
+the other way."""
+
+STEEPEST = 10.0
+"""``flock-sight-v10``'s steepest closing on a wall, degrees: a bird within the wall
+radius blocks every line that, at one of the :data:`NEAR_LOOKS`, is nearer a wall than
+its own clearance less tan(10 degrees) a unit along. Its way then leaves the wall or
+runs along it, never into a corner of the face's steps, where each step it took would
+bring it nearer the wall."""
+
 FAN_CHUNK = 12
 """Bearings the NumPy reference looks along at once (6 turns either side); the next
 only for birds that saw no clear one in these (compiled, each bird stops at its first
@@ -103,13 +118,18 @@ class Look:
     clearance, and never less than ``floor`` (so that a bird stopped on a wall's face
     takes a way off it); ``near`` looks also at :data:`NEAR_LOOKS`; ``by_side`` turns first
     away from the walls the bird sees (:func:`obstacle_lean`), else the way its heading
-    leans."""
+    leans; ``side_slack`` keeps to that first side unless the other's way turns more than
+    that many degrees less; ``steepest`` (degrees, None: no such limit) blocks the lines
+    that close on a wall the bird is within the wall radius of faster than that
+    (:func:`closing`)."""
 
     fan: float = FAN
     share: float = CLEARANCE_SHARE
     floor: float = 0.0
     near: bool = False
     by_side: bool = False
+    side_slack: float = 0.0
+    steepest: float | None = None
 
     def looks(self) -> NDArray[np.float64]:
         """How far along a line each look is: every :data:`SIGHT_STEP` up to
@@ -262,7 +282,11 @@ def way_to_leader(
         lean = obstacle_lean(maze, p[h], bearing[h], lean)
     turns = np.arange(FAN_STEP, look.fan + FAN_STEP / 2, FAN_STEP)
     order = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
-    if h.size:
+    if h.size and (look.side_slack or look.steepest is not None):
+        found, seen = _way_by_side(maze, p[h], bearing[h], lean, turns, length[h], margin[h], look)
+        way[h[seen]] = found[seen]
+        hidden[h[seen]] = True
+    elif h.size:
         tried = wrap_degrees(bearing[h, None] + lean[:, None] * order)  # (H, turns), in order
         first = _first_clear(maze, p[h], tried, length[h], margin[h], along)
         seen = first >= 0
@@ -270,6 +294,83 @@ def way_to_leader(
         hidden[h[seen]] = True
     point = p + away[:, None] * heading_vectors(way)
     return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
+
+
+def _way_by_side(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    bearing: NDArray[np.float64],
+    lean: NDArray[np.float64],
+    turns: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+    look: Look,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """(H,) the way's bearing and whether one is clear, for hidden birds at ``positions``
+    (H, 2) whose leader bears ``bearing`` (H,): the least clear turn on the side ``lean``
+    (H,) says, unless the other side's is more than ``look.side_slack`` degrees less (at
+    0, :func:`way_to_leader`'s interleaved search, the same bearing); lines that
+    :func:`closing` finds too steep are not clear. Each side is one compiled search."""
+    along = look.looks()
+    rows = np.arange(bearing.shape[0])
+    sides = []
+    for side in (lean, -lean):
+        tried = wrap_degrees(bearing[:, None] + side[:, None] * turns)  # (H, turns)
+        steep = None
+        if look.steepest is not None:
+            steep = closing(maze, positions, tried, length, look.steepest)
+        first = _first_clear_of(maze, positions, tried, length, margin, along, steep)
+        seen = first >= 0
+        turned = np.where(seen, turns[first], np.inf)
+        sides.append((tried[rows, np.maximum(first, 0)], seen, turned))
+    (own, own_seen, own_turn), (other, other_seen, other_turn) = sides
+    keep = own_seen & (own_turn <= other_turn + look.side_slack)
+    return np.where(keep, own, other), keep | other_seen
+
+
+def _first_clear_of(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    tried: NDArray[np.float64],
+    length: NDArray[np.float64],
+    margin: NDArray[np.float64],
+    along: NDArray[np.float64],
+    refused: NDArray[np.bool_] | None,
+) -> NDArray[np.intp]:
+    """:func:`_first_clear` of ``tried`` (M, K), skipping the lines ``refused`` (M, K) marks
+    (None: none): the others searched first, in order, so one compiled search serves."""
+    if refused is None or not refused.any():
+        return _first_clear(maze, positions, tried, length, margin, along)
+    order = np.argsort(refused, axis=1, kind="stable")  # the lines not refused first
+    first = _first_clear(
+        maze, positions, np.take_along_axis(tried, order, 1), length, margin, along
+    )
+    usable = (first >= 0) & (first < (~refused).sum(axis=1))
+    return np.where(usable, order[np.arange(order.shape[0]), np.maximum(first, 0)], -1)
+
+
+def closing(
+    maze: Maze,
+    positions: NDArray[np.float64],
+    tried: NDArray[np.float64],
+    length: NDArray[np.float64],
+    steepest: float,
+) -> NDArray[np.bool_]:
+    """(M, K): which of the lines from ``positions`` (M, 2) along ``tried`` (M, K) close on a
+    wall faster than ``steepest`` degrees: for a bird within :data:`MARGIN` of a wall (its
+    clearance c), a line with a look k of :data:`NEAR_LOOKS` (within its ``length`` (M,))
+    nearer a wall than c - k tan(steepest). Birds farther off refuse none."""
+    own = maze.wall_distance(positions, MARGIN)
+    inside = np.flatnonzero(np.isfinite(own))
+    out = np.zeros(tried.shape, dtype=bool)
+    if not inside.size:
+        return out
+    slope = np.tan(np.deg2rad(steepest))
+    at, lines, reach = positions[inside], tried[inside], length[inside]
+    for k in NEAR_LOOKS:
+        limit = own[inside] - k * slope
+        out[inside] |= _blocked(maze, at, lines, np.minimum(reach, k), limit, np.array([k]))
+    return out
 
 
 def obstacle_lean(
@@ -417,4 +518,21 @@ FLOCK_SIGHT_V9 = with_sight(
     "of an obstacle part to their own sides), looking also a few units ahead and taking "
     "a way off a wall's face it is stopped on; beyond the paper (docs/flock-v3.md)",
     Look(fan=WIDE_FAN, share=WIDE_CLEARANCE_SHARE, floor=TOUCH_FLOOR, near=True, by_side=True),
+)
+
+FLOCK_SIGHT_V10 = with_sight(
+    FLOCK_WALLS_V7,
+    "flock-sight-v10",
+    "flock-sight-v9 keeping to its own side of an obstacle unless the other side's way "
+    "turns much less, and, within the wall radius, never taking a way that closes on the "
+    "wall; beyond the paper (docs/flock-v3.md)",
+    Look(
+        fan=WIDE_FAN,
+        share=WIDE_CLEARANCE_SHARE,
+        floor=TOUCH_FLOOR,
+        near=True,
+        by_side=True,
+        side_slack=SIDE_SLACK,
+        steepest=STEEPEST,
+    ),
 )

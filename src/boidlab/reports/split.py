@@ -37,10 +37,11 @@ LEARNED = (
     "q_flock-sight-v7",
     "q_flock-sight-v8",
     "q_flock-sight-v9",
+    "q_flock-sight-v10",
 )
 """The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4, flock-sight-v7, flock-sight-v8 and flock-sight-v9 trained behind a leader
-that goes round the obstacles)."""
+flock-sight-v4, flock-sight-v7, flock-sight-v8, flock-sight-v9 and flock-sight-v10
+trained behind a leader that goes round the obstacles)."""
 POLICIES = (*LEARNED, "rules")
 LABELS = {
     "q": "learned",
@@ -49,6 +50,7 @@ LABELS = {
     "q_flock-sight-v7": "learned flock-sight-v7",
     "q_flock-sight-v8": "learned flock-sight-v8",
     "q_flock-sight-v9": "learned flock-sight-v9",
+    "q_flock-sight-v10": "learned flock-sight-v10",
     "rules": "rules",
 }
 GIF_EVERY = 5
@@ -64,6 +66,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q_flock-sight-v7": with_learner(config, "flock-sight-v7"),
         "q_flock-sight-v8": with_learner(config, "flock-sight-v8"),
         "q_flock-sight-v9": with_learner(config, "flock-sight-v9"),
+        "q_flock-sight-v10": with_learner(config, "flock-sight-v10"),
     }
 
 
@@ -184,6 +187,7 @@ def reproduce_split(
             "flock-sight-v7": to_dict(configs["q_flock-sight-v7"].flock),
             "flock-sight-v8": to_dict(configs["q_flock-sight-v8"].flock),
             "flock-sight-v9": to_dict(configs["q_flock-sight-v9"].flock),
+            "flock-sight-v10": to_dict(configs["q_flock-sight-v10"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -249,6 +253,9 @@ DESCRIBED = {
     "cross in front of it), looking also 1 to 4 units ahead (a corner of the obstacle's "
     "rasterised face blocks the line) and taking a way off the face where it is stopped on "
     "it; ",
+    "q_flock-sight-v10": "flock-sight-v10, flock-sight-v9 keeping to its own side unless "
+    "the other side's way turns more than 10 degrees less, and, within the wall radius, "
+    "refusing a way that closes on the wall at more than 10 degrees in its first 4 units; ",
 }
 """How the report describes each learned flock (only those the results have: older runs
 lack some)."""

@@ -15,7 +15,8 @@ obstacles (:func:`with_learner`) are flock-v4's recipe with the wall feature
 that goes round the obstacles, flock-v7's recipe seeing the same way
 (``flock-sight-v7``), and that looking all the way round, its crash penalty narrower
 (``flock-sight-v8``), and that parting to each bird's own side of an obstacle
-(``flock-sight-v9``).
+(``flock-sight-v9``) and keeping to it, never closing on a wall it is near
+(``flock-sight-v10``).
 """
 
 from __future__ import annotations
@@ -155,11 +156,12 @@ BOIDLAB_LEARNERS = (
     "flock-sight-v7",
     "flock-sight-v8",
     "flock-sight-v9",
+    "flock-sight-v10",
 )
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
 SIGHT_V8_PENALTY = 1.1
-"""flock-sight-v8's and flock-sight-v9's crash penalty radius, in crash radii
+"""flock-sight-v8's, flock-sight-v9's and flock-sight-v10's crash penalty radius, in crash radii
 (``world.penalty_factor``; their crash-bird features keep flock-v7's too-close radius of
 1.25)."""
 
@@ -168,12 +170,12 @@ def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     """``config`` with boidlab's learner ``features`` (one of :data:`BOIDLAB_LEARNERS`):
     flock-v4's recipe at ``config``'s lengths (flock-v7's, its weights averaged, for
     flock-sight-v7, and that with the crash penalty at :data:`SIGHT_V8_PENALTY` crash
-    radii for flock-sight-v8 and flock-sight-v9); the sight learners train behind a leader
+    radii for flock-sight-v8 to flock-sight-v10); the sight learners train behind a leader
     that plans its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    like = flock_v7_like if features.endswith(("-v7", "-v8", "-v9")) else flock_v4_like
+    like = flock_v7_like if features.endswith(("-v7", "-v8", "-v9", "-v10")) else flock_v4_like
     flock = like(config.flock, features=features)
-    if features in ("flock-sight-v8", "flock-sight-v9"):
+    if features in ("flock-sight-v8", "flock-sight-v9", "flock-sight-v10"):
         flock = replace(flock, world=replace(flock.world, penalty_factor=SIGHT_V8_PENALTY))
     if features.startswith("flock-sight-"):
         return replace(config, flock=flock, training_leader="round")

@@ -60,6 +60,7 @@ POLICY_COLOURS = {
     "learned flock-sight-v7": "crimson",
     "learned flock-sight-v8": "darkgreen",
     "learned flock-sight-v9": "darkviolet",
+    "learned flock-sight-v10": "deeppink",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
     "rules tracking": "gold",
