@@ -1,8 +1,10 @@
 """Greedy decisions per second of the obstacle course's learners' features: flock-walls-v4
-(flock-v4 and the wall feature) and flock-sight-v4 (its leader seen by line of sight and
-the way round), one world of N birds strung out behind the obstacle of the split course.
+(flock-v4 and the wall feature), flock-sight-v4 (its leader seen by line of sight and
+the way round), flock-sight-v9 and flock-sight-v10 (their looks), one world of N birds
+strung out behind the obstacle of the split course.
 
-    python benchmarks/bench_split_features.py [--sizes 16 64 256] [--seconds 1] [--json FILE]
+    python benchmarks/bench_split_features.py [--sizes 16 64 256] [--features NAME ...]
+        [--seconds 1] [--json FILE]
 
 One decision is one bird's features for all 91 actions and its greedy choice. The flock
 stands before the obstacle, its leader beyond it, so most birds have the leader hidden
@@ -29,7 +31,7 @@ from boidlab.features.base import Snapshot
 from boidlab.io.atomic import write_text
 from boidlab.tasks.split import SplitConfig, obstacle_course
 
-FEATURE_SETS = ("flock-walls-v4", "flock-sight-v4")
+FEATURE_SETS = ("flock-walls-v4", "flock-sight-v4", "flock-sight-v9", "flock-sight-v10")
 
 
 def course_snapshot(n: int) -> Snapshot:
@@ -61,6 +63,7 @@ def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 64, 256])
+    parser.add_argument("--features", nargs="+", default=list(FEATURE_SETS), choices=FEATURE_SETS)
     parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     args = parser.parse_args()
@@ -70,7 +73,7 @@ def main() -> None:
         f"Python {platform.python_version()}, NumPy {np.__version__}"
     )
     print(f"{'features':<16} {'N':>5} {'path':>9} {'decisions/s':>13}")
-    for name in FEATURE_SETS:
+    for name in args.features:
         for n in args.sizes:
             for path in ("fast", "reference"):
                 on_path = backend.use_reference() if path == "reference" else nullcontext()
