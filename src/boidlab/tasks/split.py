@@ -161,9 +161,13 @@ BOIDLAB_LEARNERS = (
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
 SIGHT_V8_PENALTY = 1.1
-"""flock-sight-v8's, flock-sight-v9's and flock-sight-v10's crash penalty radius, in crash radii
+"""The crash penalty radius of the learners in :data:`NARROW_PENALTY`, in crash radii
 (``world.penalty_factor``; their crash-bird features keep flock-v7's too-close radius of
 1.25)."""
+
+NARROW_PENALTY = ("flock-sight-v8", "flock-sight-v9", "flock-sight-v10")
+"""The learners among obstacles whose crash penalty is narrower than their crash features
+(:data:`SIGHT_V8_PENALTY`)."""
 
 
 def with_learner(config: SplitConfig, features: str) -> SplitConfig:
@@ -173,9 +177,10 @@ def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     radii for flock-sight-v8 to flock-sight-v10); the sight learners train behind a leader
     that plans its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    like = flock_v7_like if features.endswith(("-v7", "-v8", "-v9", "-v10")) else flock_v4_like
+    v7_recipe = features == "flock-sight-v7" or features in NARROW_PENALTY
+    like = flock_v7_like if v7_recipe else flock_v4_like
     flock = like(config.flock, features=features)
-    if features in ("flock-sight-v8", "flock-sight-v9", "flock-sight-v10"):
+    if features in NARROW_PENALTY:
         flock = replace(flock, world=replace(flock.world, penalty_factor=SIGHT_V8_PENALTY))
     if features.startswith("flock-sight-"):
         return replace(config, flock=flock, training_leader="round")
