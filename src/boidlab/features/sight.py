@@ -270,8 +270,8 @@ def way_to_leader(
     away = distances(p, lead)
     bearing = vector_headings(lead - p)
     length = np.minimum(away, SIGHT)
-    margin = np.minimum(MARGIN, look.share * maze.wall_distance(p, MARGIN))
-    margin = np.maximum(margin, look.floor)
+    clearance = maze.wall_distance(p, MARGIN)  # inf beyond the margin
+    margin = np.maximum(np.minimum(MARGIN, look.share * clearance), look.floor)
     along = look.looks()
     hidden = _blocked(maze, p, bearing[:, None], length, margin, along)[:, 0]
     way = bearing.copy()
@@ -282,15 +282,16 @@ def way_to_leader(
         lean = obstacle_lean(maze, p[h], bearing[h], lean)
     turns = np.arange(FAN_STEP, look.fan + FAN_STEP / 2, FAN_STEP)
     order = np.stack([turns, -turns], axis=-1).reshape(-1)  # +5, -5, +10, -10, ...
-    if h.size and (look.side_slack or look.steepest is not None):
-        found, seen = _way_by_side(maze, p[h], bearing[h], lean, turns, length[h], margin[h], look)
+    if h.size:
+        if look.side_slack or look.steepest is not None:
+            lines = (p[h], bearing[h], lean, turns, length[h], margin[h])
+            found, seen = _way_by_side(maze, *lines, look, clearance[h])
+        else:
+            tried = wrap_degrees(bearing[h, None] + lean[:, None] * order)  # (H, turns), in order
+            first = _first_clear(maze, p[h], tried, length[h], margin[h], along)
+            seen = first >= 0
+            found = tried[np.arange(h.size), np.maximum(first, 0)]
         way[h[seen]] = found[seen]
-        hidden[h[seen]] = True
-    elif h.size:
-        tried = wrap_degrees(bearing[h, None] + lean[:, None] * order)  # (H, turns), in order
-        first = _first_clear(maze, p[h], tried, length[h], margin[h], along)
-        seen = first >= 0
-        way[h[seen]] = tried[seen, first[seen]]
         hidden[h[seen]] = True
     point = p + away[:, None] * heading_vectors(way)
     return Way(hidden.reshape(shape), way.reshape(shape), point.reshape(*shape, 2))
@@ -305,21 +306,24 @@ def _way_by_side(
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
     look: Look,
+    clearance: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """(H,) the way's bearing and whether one is clear, for hidden birds at ``positions``
-    (H, 2) whose leader bears ``bearing`` (H,): the least clear turn on the side ``lean``
-    (H,) says, unless the other side's is more than ``look.side_slack`` degrees less (at
-    0, :func:`way_to_leader`'s interleaved search, the same bearing); lines that
-    :func:`closing` finds too steep are not clear. Each side is one compiled search."""
+    (H, 2) whose leader bears ``bearing`` (H,), ``clearance`` (H,) off the walls: the
+    least clear turn on the side ``lean`` (H,) says, unless the other side's is more than
+    ``look.side_slack`` degrees less (at 0, :func:`way_to_leader`'s interleaved search, the
+    same bearing); lines that :func:`closing` finds too steep (measuring the clearance if
+    None) are not clear. Each side is one compiled search."""
     along = look.looks()
     rows = np.arange(bearing.shape[0])
+    both = [wrap_degrees(bearing[:, None] + side[:, None] * turns) for side in (lean, -lean)]
+    steep: list[NDArray[np.bool_] | None] = [None, None]
+    if look.steepest is not None:  # both sides' lines at once
+        refused = closing(maze, positions, np.hstack(both), length, look.steepest, clearance)
+        steep = np.hsplit(refused, 2)
     sides = []
-    for side in (lean, -lean):
-        tried = wrap_degrees(bearing[:, None] + side[:, None] * turns)  # (H, turns)
-        steep = None
-        if look.steepest is not None:
-            steep = closing(maze, positions, tried, length, look.steepest)
-        first = _first_clear_of(maze, positions, tried, length, margin, along, steep)
+    for tried, refused_side in zip(both, steep, strict=True):
+        first = _first_clear_of(maze, positions, tried, length, margin, along, refused_side)
         seen = first >= 0
         turned = np.where(seen, turns[first], np.inf)
         sides.append((tried[rows, np.maximum(first, 0)], seen, turned))
@@ -355,12 +359,14 @@ def closing(
     tried: NDArray[np.float64],
     length: NDArray[np.float64],
     steepest: float,
+    clearance: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """(M, K): which of the lines from ``positions`` (M, 2) along ``tried`` (M, K) close on a
     wall faster than ``steepest`` degrees: for a bird within :data:`MARGIN` of a wall (its
-    clearance c), a line with a look k of :data:`NEAR_LOOKS` (within its ``length`` (M,))
-    nearer a wall than c - k tan(steepest). Birds farther off refuse none."""
-    own = maze.wall_distance(positions, MARGIN)
+    ``clearance`` c (M,), measured here if None), a line with a look k of
+    :data:`NEAR_LOOKS` (within its ``length`` (M,)) nearer a wall than c - k tan(steepest).
+    Birds farther off refuse none."""
+    own = maze.wall_distance(positions, MARGIN) if clearance is None else clearance
     inside = np.flatnonzero(np.isfinite(own))
     out = np.zeros(tried.shape, dtype=bool)
     if not inside.size:
