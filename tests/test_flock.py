@@ -251,6 +251,7 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     )
     monkeypatch.setattr(fr, "SNAPSHOT_STEP", 50)
     monkeypatch.setattr(fr, "GIF_EVERY", 20)  # three frames in the GIF
+    monkeypatch.setattr(fr, "SETTLE_STEP", 20)
     small = AuthorsProtocol.small()
     reproduce(["flock"], tmp_path, seeds=2, progress=False, authors=small)
     results = json.loads((tmp_path / "results.json").read_text())
@@ -274,9 +275,15 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
     assert results["paper"]["16"]["q"]["separation"] == 0.164
     rules = results["sizes"]["16"]["rules"]["cohesion"]["per_seed"]  # flown as one batch
     assert len(rules) == 2 and rules[0] != rules[1]
+    settled = results["settled"]
+    assert settled["from_step"] == 20 and set(settled["sizes"]) == {"3", "16"}
+    assert set(settled["sizes"]["16"]) == set(results["sizes"]["16"])
+    later = settled["sizes"]["16"]["rules"]["cohesion"]["per_seed"]
+    assert len(later) == 2 and later != rules
     report = (tmp_path / "report.md").read_text()
     assert "| separation ↓ | 0.164 | 0.258 |" in report
     assert "| separation ↓ | learned | 0.164 |" in report  # the three-way table
+    assert "#### After the start: steps 20 on" in report and "| 16: polarization" in report
     authors = results["authors"]
     assert set(authors["sizes"]) == {"3", "16"} and authors["birds"]["16"]["flock"] == 15
     for size in ("3", "16"):
@@ -288,14 +295,15 @@ def test_reproduce_flock_writes_report_figures_and_results(tmp_path, monkeypatch
         "snapshots.png",
         "metrics_3.png",
         "metrics_16.png",
+        "start.png",
         "flock16.gif",
     ):
         assert (tmp_path / "flock" / fig).stat().st_size > 1000
         assert f"flock/{fig}" in report
     page = (tmp_path / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 4 and "data:image/gif;base64," in page
+    assert page.count("data:image/png;base64,") == 5 and "data:image/gif;base64," in page
     assert "<table>" in page and "missing figure" not in page
-    assert {"learning_curves.png", "snapshots.png", "metrics_16.png"} <= set(figures)
+    assert {"learning_curves.png", "snapshots.png", "metrics_16.png", "start.png"} <= set(figures)
     for name, fig in figures.items():
         assert_readable(name, fig)
     panels = figures["metrics_16.png"].axes
@@ -357,3 +365,19 @@ def test_train_flock_for_a_size_with_a_learners_recipe(tmp_path, capsys, feature
     assert not (tmp_path / "bad" / "weights.json").exists()
     assert main(["eval", "flock", "--weights", str(out / "weights.json"), "--steps", "20",
                  "--size", "8", "--quiet"]) == 0  # fmt: skip
+
+
+def test_flock_report_means_from_the_settle_step_are_the_series_tail(monkeypatch):
+    from boidlab.reports import flock as fr
+
+    monkeypatch.setattr(fr, "SETTLE_STEP", 12)
+    config = fr.FlockConfig()
+    (long,) = fr._batch_job(config, "rules", None, [], 16, [3], 40)
+    totals, _, per_step, _, _, settled = long
+    for m, series in per_step.items():
+        assert series.shape == (40,)
+        assert totals[m] == float(series.mean())
+        assert settled[m] == float(series[12:].mean())
+    assert settled["cohesion"] != totals["cohesion"]
+    (short,) = fr._batch_job(config, "rules", None, [], 16, [3], 12)
+    assert short[5] == {}

@@ -57,6 +57,13 @@ SNAPSHOT_STEP = 500
 GIF_SIZE = 16
 GIF_STEPS = 600
 GIF_EVERY = 5
+SETTLE_STEP = 100
+"""The step from which the report's second set of means starts: the start packs the
+flock close, and the first steps are its opening out."""
+SETTLED_METRICS = ("cohesion", "separation", "polarization", "alignment_circular")
+START_STEPS = 200
+START_VARIANTS = ("q", "q_flock-v6", "q_flock-v7", "rules")
+"""Drawn in the figure of the first steps (``start.png``)."""
 
 PAPER: dict[str, dict[str, dict[str, float]]] = catalog.PAPER["flock"]
 """Figures 6 (flock of 3) and 7 (flock of 16) of the paper."""
@@ -165,13 +172,15 @@ def _batch_job(
         dict[str, np.ndarray],
         list[np.ndarray],
         np.ndarray | None,
+        dict[str, float],
     ]
 ]:
     """``variant`` at ``size`` for each seed (weights: each seed's; in the trio the
     follower inside each seed's ``trio_weights`` beside it), all seeds as one batch of
     worlds, each as :func:`evaluate_flock` flies it alone: per seed the mean of each
-    metric, the same run measured by the authors' definitions, the series, and for the
-    first seed its snapshots (and with ``keep_track``, its animation)."""
+    metric, the same run measured by the authors' definitions, the series, for the
+    first seed its snapshots (and with ``keep_track``, its animation), and the mean of
+    each metric from :data:`SETTLE_STEP` on (empty for a run no longer than that)."""
     name, _, epsilon = VARIANTS[variant]
     if weights is None:
         policies = [make_flock_policy(name, config)] * len(seeds)
@@ -219,6 +228,11 @@ def _batch_job(
     for k in range(len(seeds)):
         per_step = {m: metrics[m][k] for m in FLOCK_METRICS}
         totals = {m: float(v.mean()) for m, v in per_step.items()}
+        settled = (
+            {m: float(v[SETTLE_STEP:].mean()) for m, v in per_step.items()}
+            if steps > SETTLE_STEP
+            else {}
+        )
         theirs = flock_metrics_over(picked[0][:, k], picked[1][:, k], roles, every_sample)
         snaps = [first[0][0], first[1][0], first[0][1], first[1][1]] if k == 0 else []
         track = None
@@ -227,7 +241,14 @@ def _batch_job(
                 [np.concatenate([track_of[t][0], track_of[t][1][:, None]], axis=-1) for t in frames]
             )
         out.append(
-            (totals, {m: float(v.mean()) for m, v in theirs.items()}, per_step, snaps, track)
+            (
+                totals,
+                {m: float(v.mean()) for m, v in theirs.items()},
+                per_step,
+                snaps,
+                track,
+                settled,
+            )
         )
     return out
 
@@ -320,6 +341,9 @@ def _boidlab_flock(
     measured: dict[int, dict[str, list[dict[str, float]]]] = {
         size: {v: [] for v in VARIANTS} for size in scale.sizes
     }
+    settled: dict[int, dict[str, list[dict[str, float]]]] = {
+        size: {v: [] for v in VARIANTS} for size in scale.sizes if steps_of[size] > SETTLE_STEP
+    }
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
@@ -333,9 +357,11 @@ def _boidlab_flock(
         )
     }
     done.sort(key=lambda item: order[item[0]])  # sizes, variants and seeds in their order
-    for (size, variant, s), (totals, theirs, per_step, snaps, kept) in done:
+    for (size, variant, s), (totals, theirs, per_step, snaps, kept, later) in done:
         runs[size][variant].append(totals)
         measured[size][variant].append(theirs)
+        if size in settled:
+            settled[size][variant].append(later)
         if kept is not None:
             track = kept
         if s == seeds[0]:
@@ -365,6 +391,7 @@ def _boidlab_flock(
         "steps_by_size": {str(k): v for k, v in scale.eval_steps},
         "sizes": summaries(runs),
         "authors_definitions": {"sizes": summaries(measured)},
+        "settled": {"from_step": SETTLE_STEP, "sizes": summaries(settled)},
         "settings": {
             "full": full,
             "learned_features": LEARNED,
@@ -420,6 +447,19 @@ def _figures(
                 m: {LABELS[p]: PAPER[str(size)][p][m] for p in ("q", "rules")}
                 for m in ("cohesion", "separation", "alignment")
             },
+        )
+    opened = sorted({size for size, _ in series if size > 3})
+    if opened:
+        plot_metric_panels(
+            out / "start.png",
+            {
+                f"polarization, {size} birds": {
+                    LABELS[v]: series[(size, v)]["polarization"][:START_STEPS]
+                    for v in START_VARIANTS
+                }
+                for size in opened
+            },
+            title=f"The first {START_STEPS} steps of each flock (seed {seed})",
         )
     is_leader = {}
     panels = []
@@ -586,6 +626,7 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
                     row += f" {pw} | {'yes' if pw == ours_name else 'no'} |"
             lines.append(row)
         lines.append("")
+    lines += _settled_section(results, folder)
     lines += [
         "`separation` counts pairs closer than 30 units per step (the paper's crashes per "
         "step); `alignment` is equation (2) with the fold of equation (3), which treats "
@@ -611,3 +652,34 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "",
     ]
     return lines
+
+
+def _settled_section(results: dict[str, Any], folder: str) -> list[str]:
+    """The same runs from :data:`SETTLE_STEP` on (older results lack them: nothing)."""
+    settled = results.get("settled")
+    if not settled or not settled["sizes"]:
+        return []
+    start = settled["from_step"]
+    by_size = settled["sizes"]
+    first = next(iter(by_size.values()))
+    shown = [v for v in VARIANTS if v in first and v not in ("q_eps0.2", "random")]
+    head = "| flock: metric | " + " | ".join(LABELS[v] for v in shown) + " |"
+    lines = [
+        f"#### After the start: steps {start} on",
+        "",
+        "Each flock starts packed close (many pairs closer than the crash radius at the "
+        "first step), and its first steps are its opening out; the means above take "
+        f"them in. Here are the same runs from step {start} on, mean [95% interval] over "
+        f"{len(results['seeds'])} seeds. The figure shows polarization over the first "
+        f"{START_STEPS} steps. boidlab's targets for its own learners (docs/flock-v3.md) "
+        "are judged on the whole runs above.",
+        "",
+        head,
+        "|" + "---|" * (head.count("|") - 1),
+    ]
+    for size, by_variant in by_size.items():
+        for metric in SETTLED_METRICS:
+            digits = ".4g" if metric == "polarization" else ".3g"  # judged against 0.99
+            cells = " | ".join(format_summary(by_variant[v][metric], digits) for v in shown)
+            lines.append(f"| {size}: {catalog.label(metric, catalog.FLOCK)} | {cells} |")
+    return [*lines, "", f"![the first steps]({folder}/start.png)", ""]
