@@ -1,5 +1,6 @@
 """flock-sight-v4: the leader seen by line of sight, the way round where an obstacle hides it."""
 
+import contextlib
 from dataclasses import replace
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from boidlab.core.batch import FlockBatch
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings
+from boidlab.core.geometry import heading_vectors, signed_turn, vector_headings, wrap_degrees
 from boidlab.core.maze import Maze
 from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
@@ -261,6 +262,49 @@ def test_the_search_by_side_at_no_slack_is_the_interleaved_search():
     np.testing.assert_array_equal(found, way.bearing[h])
 
 
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_flock_sight_v10s_search_by_side_is_every_line_walked_and_the_rule_applied(compiled):
+    """The second side is searched only over the turns by which it could still win, and
+    the steep lines are passed over: the same way as walking every line of both sides
+    and applying the rule (the first side's least clear turn, unless the other's is more
+    than the slack less), for birds near the face and farther off."""
+    from boidlab.core import backend
+    from boidlab.features.sight import FAN_STEP, MARGIN, blocked_reference
+
+    rng = np.random.default_rng(5)
+    n = 500
+    angle = rng.uniform(100, 260, n)  # round the west face, some within the wall radius
+    reach = R + rng.uniform(2, 40, n)
+    birds = np.column_stack([OX, OY]) + reach[:, None] * heading_vectors(angle)
+    leader = np.array([OX + 3 * R, OY + 20.0])
+    bearing = vector_headings(leader - birds)
+    lean = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+    turns = np.arange(FAN_STEP, WIDE_FAN + FAN_STEP / 2, FAN_STEP)
+    length = np.minimum(np.hypot(*(leader - birds).T), SIGHT)
+    clearance = MAZE.wall_distance(birds, MARGIN)
+    margin = np.maximum(np.minimum(MARGIN, V10.share * clearance), V10.floor)
+    with backend.use_reference() if not compiled else contextlib.nullcontext():
+        found, seen = _way_by_side(
+            MAZE, birds, bearing, lean, turns, length, margin, V10, clearance
+        )
+    firsts, tried = [], []
+    for side in (lean, -lean):
+        lines = wrap_degrees(bearing[:, None] + side[:, None] * turns)
+        clear = ~blocked_reference(MAZE, birds, lines, length, margin, V10.looks())
+        clear &= ~closing(MAZE, birds, lines, length, STEEPEST, clearance)
+        firsts.append(np.where(clear.any(1), np.argmax(clear, 1), -1))
+        tried.append(lines)
+    (own, other), rows = firsts, np.arange(n)
+    own_turn = np.where(own >= 0, turns[own], np.inf)
+    other_turn = np.where(other >= 0, turns[other], np.inf)
+    keep = (own >= 0) & (own_turn <= other_turn + SIDE_SLACK)
+    expected = np.where(keep, tried[0][rows, own], tried[1][rows, other])
+    np.testing.assert_array_equal(seen, (own >= 0) | (other >= 0))
+    np.testing.assert_array_equal(found[seen], expected[seen])
+    assert (keep & (other >= 0) & (other_turn < own_turn)).any()  # the slack kept a side
+    assert (~keep & seen).any() and np.isfinite(clearance).any()
+
+
 def test_wall_centroid_is_the_mean_of_the_wall_cells_within_reach():
     walls = np.zeros((5, 5), dtype=bool)
     walls[1, 3] = walls[3, 3] = True
@@ -351,7 +395,7 @@ def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
     compiled search of the fan (each bird's first clear bearing, no line walked after
     it) finds the way the NumPy reference's chunks find, to the bit."""
     from boidlab.core import backend, walls
-    from boidlab.features.sight import _first_clear, first_clear_reference
+    from boidlab.features.sight import _first_clear, blocked_reference, first_clear_reference
 
     if not walls.usable():
         pytest.skip("numba does not compile here")
@@ -374,3 +418,11 @@ def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
         first, first_clear_reference(MAZE, birds, bearings, length, margin, along)
     )
     assert (first == -1).any() and (first > 0).any()
+    walked = rng.random((n, 30)) < 0.6  # the lines passed over are never the answer
+    some = _first_clear(MAZE, birds, bearings, length, margin, along, walked)
+    np.testing.assert_array_equal(
+        some, first_clear_reference(MAZE, birds, bearings, length, margin, along, walked)
+    )
+    clear = ~blocked_reference(MAZE, birds, bearings, length, margin, along) & walked
+    np.testing.assert_array_equal(some, np.where(clear.any(1), np.argmax(clear, 1), -1))
+    assert (some != first).any()

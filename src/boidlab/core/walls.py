@@ -120,14 +120,14 @@ def _lines_blocked(walls, cell_size, reach, starts, units, along, lengths, margi
 
 
 @njit(cache=True)
-def _first_clear(walls, cell_size, reach, starts, units, along, lengths, margins, out):
+def _first_clear(walls, cell_size, reach, starts, units, along, lengths, margins, walked, out):
     k = int(np.ceil(reach / cell_size))
     order = _offsets(k)
     for m in range(units.shape[0]):
         x, y = starts[m, 0], starts[m, 1]
         out[m] = -1
         for j in range(units.shape[1]):
-            if not _line_blocked(
+            if walked[m, j] and not _line_blocked(
                 walls, cell_size, reach, k, order, x, y, units[m, j, 0], units[m, j, 1],
                 along, lengths[m], margins[m],
             ):  # fmt: skip
@@ -177,12 +177,20 @@ def first_clear(
     lengths: NDArray[np.float64],
     margins: NDArray[np.float64],
     reach: float,
+    walked: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.int64]:
     """(M,): the first of each start's lines (its units (M, K, 2), in order) that
     :func:`lines_blocked` finds clear, -1 where none is; the lines after it are not
-    walked."""
+    walked, nor those ``walked`` (M, K) marks False (None: every line is a candidate),
+    which are never the answer."""
     out = np.empty(units.shape[0], dtype=np.int64)
-    _walk(_first_clear, walls, cell_size, reach, (starts, units, along, lengths, margins), out)
+    if walked is None:
+        walked = np.ones(units.shape[:2], dtype=np.bool_)
+    floats = [compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)]
+    candidates = np.ascontiguousarray(walked, dtype=np.bool_)
+    _first_clear(
+        np.ascontiguousarray(walls), float(cell_size), float(reach), *floats, candidates, out
+    )
     return out
 
 

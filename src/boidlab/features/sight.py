@@ -161,18 +161,21 @@ def _walked(
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
     along: NDArray[np.float64],
+    **options: Any,
 ) -> NDArray[Any]:
     """The lines from ``positions`` along ``bearings``, looked along at ``along``, walked
     by the line walk ``kernel`` of :mod:`boidlab.core.walls` (their unit vectors computed
     in NumPy), or by its NumPy ``reference`` where the compiled path is off or numba does
-    not work here."""
+    not work here; ``options`` go to either as they are."""
     from boidlab.core import backend, walls
 
     if not (backend.fast_path() and walls.usable()):
-        return reference(maze, positions, bearings, length, margin, along)
+        return reference(maze, positions, bearings, length, margin, along, **options)
     units = heading_vectors(bearings)
     walk = getattr(walls, kernel)
-    return walk(maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN)
+    return walk(
+        maze.walls, maze.cell_size, positions, units, along, length, margin, MARGIN, **options
+    )
 
 
 def _blocked(
@@ -201,14 +204,24 @@ def _first_clear(
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
     along: NDArray[np.float64] | None = None,
+    walked: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.intp]:
     """(M,): the first of each bird's ``bearings`` (M, K), in order, whose line
-    :func:`_blocked` finds clear, -1 where none is. Compiled where it can be
-    (:func:`boidlab.core.walls.first_clear`: no line walked after the first clear one),
-    else :func:`first_clear_reference`."""
+    :func:`_blocked` finds clear, -1 where none is; the lines ``walked`` (M, K) marks
+    False (None: none) are passed over, never walked and never the answer. Compiled
+    where it can be (:func:`boidlab.core.walls.first_clear`: no line walked after the
+    first clear one), else :func:`first_clear_reference`."""
     looks = _looks_of(along)
     return _walked(
-        "first_clear", first_clear_reference, maze, positions, bearings, length, margin, looks
+        "first_clear",
+        first_clear_reference,
+        maze,
+        positions,
+        bearings,
+        length,
+        margin,
+        looks,
+        walked=walked,
     )
 
 
@@ -219,6 +232,7 @@ def first_clear_reference(
     length: NDArray[np.float64],
     margin: NDArray[np.float64],
     along: NDArray[np.float64] | None = None,
+    walked: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.intp]:
     """:func:`_first_clear` in NumPy: :data:`FAN_CHUNK` bearings at a time, the next
     chunk only for birds that found none clear in this one (most stop in the first)."""
@@ -229,6 +243,8 @@ def first_clear_reference(
             break
         chunk = bearings[left, start : start + FAN_CHUNK]
         clear = ~blocked_reference(maze, positions[left], chunk, length[left], margin[left], along)
+        if walked is not None:
+            clear &= walked[left, start : start + FAN_CHUNK]
         seen = clear.any(axis=1)
         first[left[seen]] = start + np.argmax(clear[seen], axis=1)
         left = left[~seen]
@@ -313,7 +329,8 @@ def _way_by_side(
     least clear turn on the side ``lean`` (H,) says, unless the other side's is more than
     ``look.side_slack`` degrees less (at 0, :func:`way_to_leader`'s interleaved search, the
     same bearing); lines that :func:`closing` finds too steep (measuring the clearance if
-    None) are not clear. Each side is one compiled search."""
+    None) are not clear. Each side is one compiled search, the other side's only over
+    the turns by which it could still win."""
     along = look.looks()
     rows = np.arange(bearing.shape[0])
     both = [wrap_degrees(bearing[:, None] + side[:, None] * turns) for side in (lean, -lean)]
@@ -321,36 +338,21 @@ def _way_by_side(
     if look.steepest is not None:  # both sides' lines at once
         refused = closing(maze, positions, np.hstack(both), length, look.steepest, clearance)
         steep = np.hsplit(refused, 2)
-    sides = []
-    for tried, refused_side in zip(both, steep, strict=True):
-        first = _first_clear_of(maze, positions, tried, length, margin, along, refused_side)
-        seen = first >= 0
-        turned = np.where(seen, turns[first], np.inf)
-        sides.append((tried[rows, np.maximum(first, 0)], seen, turned))
-    (own, own_seen, own_turn), (other, other_seen, other_turn) = sides
-    keep = own_seen & (own_turn <= other_turn + look.side_slack)
-    return np.where(keep, own, other), keep | other_seen
-
-
-def _first_clear_of(
-    maze: Maze,
-    positions: NDArray[np.float64],
-    tried: NDArray[np.float64],
-    length: NDArray[np.float64],
-    margin: NDArray[np.float64],
-    along: NDArray[np.float64],
-    refused: NDArray[np.bool_] | None,
-) -> NDArray[np.intp]:
-    """:func:`_first_clear` of ``tried`` (M, K), skipping the lines ``refused`` (M, K) marks
-    (None: none): the others searched first, in order, so one compiled search serves."""
-    if refused is None or not refused.any():
-        return _first_clear(maze, positions, tried, length, margin, along)
-    order = np.argsort(refused, axis=1, kind="stable")  # the lines not refused first
-    first = _first_clear(
-        maze, positions, np.take_along_axis(tried, order, 1), length, margin, along
+    # The first side, then the other only over the turns by which it could still win:
+    # more than side_slack less than the first side's (all of them where it found none).
+    own_first = _first_clear(
+        maze, positions, both[0], length, margin, along, None if steep[0] is None else ~steep[0]
     )
-    usable = (first >= 0) & (first < (~refused).sum(axis=1))
-    return np.where(usable, order[np.arange(order.shape[0]), np.maximum(first, 0)], -1)
+    own_seen = own_first >= 0
+    own_turn = np.where(own_seen, turns[own_first], np.inf)
+    winning = turns + look.side_slack < own_turn[:, None]  # the comparison that picks
+    if steep[1] is not None:
+        winning &= ~steep[1]
+    other_first = _first_clear(maze, positions, both[1], length, margin, along, winning)
+    other_seen = other_first >= 0
+    own = both[0][rows, np.maximum(own_first, 0)]
+    other = both[1][rows, np.maximum(other_first, 0)]
+    return np.where(own_seen & ~other_seen, own, other), own_seen | other_seen
 
 
 def closing(
