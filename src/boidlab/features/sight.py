@@ -235,10 +235,13 @@ def first_clear_reference(
     walked: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.intp]:
     """:func:`_first_clear` in NumPy: :data:`FAN_CHUNK` bearings at a time, the next
-    chunk only for birds that found none clear in this one (most stop in the first)."""
+    chunk only for birds that found none clear in this one (most stop in the first)
+    and have a line ``walked`` in it or after it."""
     first = np.full(bearings.shape[0], -1, dtype=np.intp)
     left = np.arange(bearings.shape[0])
     for start in range(0, bearings.shape[1], FAN_CHUNK):
+        if walked is not None:
+            left = left[walked[left, start:].any(axis=1)]
         if not left.size:
             break
         chunk = bearings[left, start : start + FAN_CHUNK]
