@@ -184,20 +184,19 @@ def first_clear(
     walked, nor those ``walked`` (M, K) marks False (None: every line is a candidate),
     which are never the answer."""
     out = np.empty(units.shape[0], dtype=np.int64)
-    if walked is None:
-        walked = np.ones(units.shape[:2], dtype=np.bool_)
-    floats = [compiled.kernel_floats(a) for a in (starts, units, along, lengths, margins)]
-    candidates = np.ascontiguousarray(walked, dtype=np.bool_)
-    _first_clear(
-        np.ascontiguousarray(walls), float(cell_size), float(reach), *floats, candidates, out
-    )
+    candidates = np.ones(units.shape[:2], dtype=np.bool_) if walked is None else walked
+    lines = (starts, units, along, lengths, margins)
+    _walk(_first_clear, walls, cell_size, reach, lines, out, np.ascontiguousarray(candidates))
     return out
 
 
-def _walk(kernel: Any, walls: Any, cell_size: float, reach: float, lines: Any, out: Any) -> None:
-    """Run a line-walking kernel on one form of its arrays (one signature each)."""
+def _walk(
+    kernel: Any, walls: Any, cell_size: float, reach: float, lines: Any, out: Any, *extra: Any
+) -> None:
+    """Run a line-walking kernel on one form of its arrays (one signature each), the
+    ``extra`` arrays passed as they are after the lines'."""
     floats = (compiled.kernel_floats(a) for a in lines)
-    kernel(np.ascontiguousarray(walls), float(cell_size), float(reach), *floats, out)
+    kernel(np.ascontiguousarray(walls), float(cell_size), float(reach), *floats, *extra, out)
 
 
 def usable() -> bool:

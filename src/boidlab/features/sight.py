@@ -337,20 +337,16 @@ def _way_by_side(
     along = look.looks()
     rows = np.arange(bearing.shape[0])
     both = [wrap_degrees(bearing[:, None] + side[:, None] * turns) for side in (lean, -lean)]
-    steep: list[NDArray[np.bool_] | None] = [None, None]
+    steep = np.zeros((bearing.shape[0], 2 * turns.size), dtype=bool)
     if look.steepest is not None:  # both sides' lines at once
-        refused = closing(maze, positions, np.hstack(both), length, look.steepest, clearance)
-        steep = np.hsplit(refused, 2)
+        steep = closing(maze, positions, np.hstack(both), length, look.steepest, clearance)
+    own_steep, other_steep = np.hsplit(steep, 2)
     # The first side, then the other only over the turns by which it could still win:
     # more than side_slack less than the first side's (all of them where it found none).
-    own_first = _first_clear(
-        maze, positions, both[0], length, margin, along, None if steep[0] is None else ~steep[0]
-    )
+    own_first = _first_clear(maze, positions, both[0], length, margin, along, ~own_steep)
     own_seen = own_first >= 0
     own_turn = np.where(own_seen, turns[own_first], np.inf)
-    winning = turns + look.side_slack < own_turn[:, None]  # the comparison that picks
-    if steep[1] is not None:
-        winning &= ~steep[1]
+    winning = (turns + look.side_slack < own_turn[:, None]) & ~other_steep
     other_first = _first_clear(maze, positions, both[1], length, margin, along, winning)
     other_seen = other_first >= 0
     own = both[0][rows, np.maximum(own_first, 0)]

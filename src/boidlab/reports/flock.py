@@ -341,9 +341,7 @@ def _boidlab_flock(
     measured: dict[int, dict[str, list[dict[str, float]]]] = {
         size: {v: [] for v in VARIANTS} for size in scale.sizes
     }
-    settled: dict[int, dict[str, list[dict[str, float]]]] = {
-        size: {v: [] for v in VARIANTS} for size in scale.sizes if steps_of[size] > SETTLE_STEP
-    }
+    settled: dict[int, dict[str, list[dict[str, float]]]] = {}  # sizes flown past it
     series: dict[tuple[int, str], dict[str, np.ndarray]] = {}
     snapshots: dict[tuple[int, str], list[np.ndarray]] = {}
     track = None
@@ -360,8 +358,8 @@ def _boidlab_flock(
     for (size, variant, s), (totals, theirs, per_step, snaps, kept, later) in done:
         runs[size][variant].append(totals)
         measured[size][variant].append(theirs)
-        if size in settled:
-            settled[size][variant].append(later)
+        if later:
+            settled.setdefault(size, {v: [] for v in VARIANTS})[variant].append(later)
         if kept is not None:
             track = kept
         if s == seeds[0]:
