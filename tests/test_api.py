@@ -68,6 +68,21 @@ def test_trained_weights_fly_and_save(tmp_path):
     }
 
 
+def test_configure_with_features_starts_from_that_learners_recipe_as_the_cli_does():
+    from dataclasses import replace
+
+    from boidlab.tasks.flock import FlockConfig, flock_v7_config
+
+    v7 = boidlab.configure("flock", features="flock-v7", crowd_size=64)
+    assert v7 == replace(flock_v7_config(), crowd_size=64)
+    assert boidlab.configure("flock", features="flock-v2") == FlockConfig(features="flock-v2")
+    # A configuration given is the base, whatever the features.
+    given = FlockConfig(episodes=2)
+    assert boidlab.configure("flock", given, features="flock-v7") == replace(
+        given, features="flock-v7"
+    )
+
+
 def test_bad_names_are_one_clear_error():
     with pytest.raises(BoidlabError, match="unknown task 'flok'"):
         boidlab.make("flok")

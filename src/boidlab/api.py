@@ -50,15 +50,20 @@ __all__ = [
 
 
 def configure(task: str, config: Any = None, **fields: Any) -> Any:
-    """The configuration of ``task`` (its defaults, or ``config``) with ``fields`` set;
-    a dotted field is written with ``__``. A bad name or value is a ConfigError that
-    names it. ``boidlab config TASK`` lists every field.
+    """The configuration of ``task`` with ``fields`` set: ``config``, or the task's
+    defaults, or where ``features`` names a learner with a recipe of its own (its
+    reward, its curriculum: flock-v3 to flock-v7) that recipe, as ``boidlab train
+    --features`` picks it; the other fields apply on top. A dotted field is written
+    with ``__``. A bad name or value is a ConfigError that names it. ``boidlab config
+    TASK`` lists every field.
 
     >>> configure("follow", episodes=3, q__gamma=0.5).q.gamma
     0.5
+    >>> configure("flock", features="flock-v7", crowd_size=64).crowd_size
+    64
     """
     spec = get_task(task)
-    base = spec.config() if config is None else config
+    base = spec.base_config(fields.get("features")) if config is None else config
     assignments = [f"{k.replace('__', '.')}={json.dumps(v)}" for k, v in fields.items()]
     return apply_overrides(base, assignments, where=f"{task}:")
 

@@ -26,10 +26,14 @@ def _split(experiment: str, settings: dict[str, Any]) -> tuple[dict[str, Any], l
 
 
 def build(experiment: str, settings: dict[str, Any], where: str = "sweep") -> tuple[Any, dict]:
-    """The configuration and the trial keys of one setting."""
+    """The configuration and the trial keys of one setting: a ``features`` setting
+    starts from that learner's recipe, as ``boidlab train --features`` does, and the
+    other settings apply on top."""
     spec = get_task(experiment)
     own, assignments = _split(experiment, settings)
-    config = apply_overrides(spec.config(), assignments, where)
+    features = settings.get("features")
+    base = spec.base_config(features if isinstance(features, str) else None)
+    config = apply_overrides(base, assignments, where)
     if not 0.0 <= float(own["epsilon"]) <= 1.0:
         raise BoidlabError(f"{where}: epsilon must be between 0 and 1, got {own['epsilon']!r}")
     if own["policy"] not in spec.policies:
