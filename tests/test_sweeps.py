@@ -157,7 +157,21 @@ def test_a_killed_worker_stops_the_sweep_with_a_message_and_keeps_what_finished(
     assert len(table(tmp_path / "out")) == 4
 
 
-@pytest.mark.parametrize("name", ["flock-size", "too-close-factor", "eval-exploration"])
+def test_a_features_setting_starts_from_that_learners_recipe_as_the_cli_does():
+    from dataclasses import replace
+
+    from boidlab.tasks.flock import FlockConfig, flock_v7_config
+
+    config, _ = trials.build("flock", {"features": "flock-v7", "crowd_size": 64})
+    assert config == replace(flock_v7_config(), crowd_size=64)
+    # A feature set without a recipe of its own, and no features, start from the defaults.
+    assert trials.build("flock", {"features": "flock-v2"})[0] == FlockConfig(features="flock-v2")
+    assert trials.build("flock", {"episodes": 3})[0] == FlockConfig(episodes=3)
+
+
+@pytest.mark.parametrize(
+    "name", ["flock-size", "too-close-factor", "eval-exploration", "flock-v7-spacing"]
+)
 def test_every_example_sweep_parses(name):
     from pathlib import Path
 
