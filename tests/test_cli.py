@@ -191,6 +191,30 @@ def test_bad_input_gets_one_sentence_and_exit_2(capsys, argv, message):
     assert message in bad(capsys, *argv)
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--features", "flock-v7"],
+        ["--set", "features=flock-v7"],
+        ["--features", "flock-v2", "--set", "features=flock-v7"],  # --set comes last
+    ],
+)
+def test_a_learners_recipe_whether_features_is_a_flag_or_a_set(argv):
+    """``--features`` and ``--set features=`` both start from the learner's recipe
+    (as sweeps and boidlab.configure do); the other --set fields apply on top."""
+    from dataclasses import replace
+
+    from boidlab.cli.main import _task_config, build_parser
+    from boidlab.tasks.flock import flock_v7_config
+    from boidlab.tasks.registry import get_task
+
+    args = build_parser().parse_args(["train", "flock", *argv, "--set", "crowd_size=64"])
+    config = _task_config(
+        args, get_task("flock"), features=args.features, episodes=args.episodes, steps=None
+    )
+    assert config == replace(flock_v7_config(), crowd_size=64)
+
+
 def test_weights_that_are_not_json(tmp_path, capsys):
     w = tmp_path / "w.json"
     w.write_text("{not json")

@@ -289,10 +289,14 @@ def _configure(config: Any, args: argparse.Namespace, spec: TaskSpec) -> Any:
 
 
 def _task_config(args: argparse.Namespace, spec: TaskSpec, **train: object) -> Any:
-    """The task's configuration: its defaults, ``train``'s values where given (features,
+    """The task's configuration: its defaults (or the recipe of the learner that
+    --features, or a --set features=, names), ``train``'s values where given (features,
     episodes, steps of its learner), the common options and --set."""
+    from boidlab.core.overrides import assigned
+
     given = {k: v for k, v in train.items() if v is not None}
-    config = spec.base_config(given.get("features"))  # type: ignore[arg-type]
+    features = assigned(args.overrides, "features", given.get("features"))
+    config = spec.base_config(features if isinstance(features, str) else None)
     if given:
         config = _with_section(config, spec, replace(_section(config, spec), **given))
     return _configure(config, args, spec)

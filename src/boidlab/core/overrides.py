@@ -21,6 +21,17 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def assigned(assignments: Sequence[str], name: str, default: Any = None) -> Any:
+    """The value the last ``name=value`` of ``assignments`` gives ``name`` (parsed as
+    :func:`parse_value` parses it), or ``default`` where none does."""
+    value = default
+    for item in assignments:
+        key, sep, raw = item.partition("=")
+        if sep and key == name:
+            value = parse_value(raw)
+    return value
+
+
 def apply_overrides(config: T, assignments: Sequence[str], where: str = "--set") -> T:
     """A copy of ``config`` with each ``dotted.name=value`` applied; bad names are errors."""
     data = to_dict(config)
