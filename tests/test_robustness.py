@@ -367,6 +367,40 @@ def test_a_full_disk_is_one_sentence_and_no_partial_file(
     assert not list(tiny_disk.rglob(".boidlab.lock"))
 
 
+def test_a_failed_train_removes_the_files_it_wrote_whatever_their_time_stamps(
+    capsys, tmp_path, monkeypatch
+):
+    """The files a failed training wrote go even where the file system stamped them
+    before the run began (tmpfs keeps a coarse clock), and an older run's file that it
+    did not touch stays even where its stamp is later than the run's start."""
+    import errno
+    import os
+    import time
+
+    import boidlab.cli.main as cli
+
+    out = tmp_path / "run"
+    out.mkdir()
+    older = out / "model.json"
+    older.write_text("an older run's")
+    os.utime(older, (time.time() + 3600,) * 2)
+    write_curve = cli._write_curve
+
+    def curve_then_a_full_disk(folder, rewards, td):
+        write_curve(folder, rewards, td)
+        for name in ("learning_curve.csv", "learning_curve.png"):
+            os.utime(folder / name, (time.time() - 3600,) * 2)
+        raise OSError(errno.ENOSPC, "No space left on device", str(folder))
+
+    monkeypatch.setattr(cli, "_write_curve", curve_then_a_full_disk)
+    argv = ["train", "follow", "--episodes", "1", "--steps", "20", "--out", str(out)]
+    err = one_sentence(capsys, *argv, "--quiet")
+    assert "No space left on device" in err
+    assert not (out / "learning_curve.csv").exists()
+    assert not (out / "learning_curve.png").exists()
+    assert older.read_text() == "an older run's"
+
+
 def test_a_read_only_disk_and_a_file_in_the_way_are_one_sentence(capsys, tmp_path, tiny_disk):
     sweep = tmp_path / "s.toml"
     sweep.write_text(SWEEP)

@@ -417,6 +417,15 @@ LAST_WEIGHTS = "weights_last.json"
 its training ended with: the unaveraged learner (flock-v6's: flock-v5's)."""
 
 
+def _stamp(path: Path) -> tuple[int, int, int] | None:
+    """The file at ``path`` as (inode, modification time, size), or None where there is none."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
 def _train_into(
     out: Path, args: argparse.Namespace, spec: TaskSpec, config: Any, options: Any, learner: Any
 ) -> int:
@@ -442,7 +451,9 @@ def _train_into(
         result = spec.train(config, args.seed, options, progress, learner)
     written = [out / n for n in ("follower.json", "learning_curve.csv", "learning_curve.png")]
     written += [out / "model.json", out / "weights.json", out / LAST_WEIGHTS]
-    started = time.time_ns()
+    # What each file was before: a file this run writes (atomically, a new inode) is no
+    # longer what it was. Not a clock: a file system's timestamps can lag time.time_ns().
+    before = {path: _stamp(path) for path in written}
     try:
         follower = getattr(result, "follower", None)
         if isinstance(follower, WeightsFile):
@@ -460,7 +471,7 @@ def _train_into(
             save_weights(out / LAST_WEIGHTS, last)
     except BaseException:  # a full disk: none of this run's files, rather than some of them
         for path in written:
-            if path.exists() and path.stat().st_mtime_ns >= started:
+            if path.exists() and _stamp(path) != before[path]:
                 path.unlink()
         raise
     _print_weights(result.policy, f"{section.features} over {total} {spec.train_unit}s")
