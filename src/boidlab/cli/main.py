@@ -296,7 +296,7 @@ def _task_config(args: argparse.Namespace, spec: TaskSpec, **train: object) -> A
 
     given = {k: v for k, v in train.items() if v is not None}
     features = assigned(args.overrides, "features", given.get("features"))
-    config = spec.base_config(features if isinstance(features, str) else None)
+    config = spec.base_config(features)
     if given:
         config = _with_section(config, spec, replace(_section(config, spec), **given))
     return _configure(config, args, spec)

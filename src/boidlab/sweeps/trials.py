@@ -31,9 +31,7 @@ def build(experiment: str, settings: dict[str, Any], where: str = "sweep") -> tu
     other settings apply on top."""
     spec = get_task(experiment)
     own, assignments = _split(experiment, settings)
-    features = settings.get("features")
-    base = spec.base_config(features if isinstance(features, str) else None)
-    config = apply_overrides(base, assignments, where)
+    config = apply_overrides(spec.base_config(settings.get("features")), assignments, where)
     if not 0.0 <= float(own["epsilon"]) <= 1.0:
         raise BoidlabError(f"{where}: epsilon must be between 0 and 1, got {own['epsilon']!r}")
     if own["policy"] not in spec.policies:

@@ -114,11 +114,13 @@ class TaskSpec:
     recipes: Mapping[str, Callable[[], Any]] = field(default_factory=dict)
     sensing: Callable[[Policy, int, Options], Policy] | None = None
 
-    def base_config(self, features: str | None = None) -> Any:
+    def base_config(self, features: object = None) -> Any:
         """The configuration a run starts from: the defaults, or where the learner of
         ``features`` is more than its feature set (its reward, its curriculum) the
-        configuration it trains with (``recipes``)."""
-        recipe = self.recipes.get(features or "")
+        configuration it trains with (``recipes``). Anything but a recipe's name (None,
+        another feature set, a value of the wrong type that the configuration will
+        refuse) starts from the defaults."""
+        recipe = self.recipes.get(features) if isinstance(features, str) else None
         return recipe() if recipe is not None else self.config()
 
     @property
