@@ -215,6 +215,17 @@ def test_a_learners_recipe_whether_features_is_a_flag_or_a_set(argv):
     assert config == replace(flock_v7_config(), crowd_size=64)
 
 
+def test_train_flock_help_names_every_learner_that_trains_under_noise(capsys, monkeypatch):
+    """``train flock --help`` lists, under --noise, the feature sets noisy sensing
+    computes (the list once went stale when flock-v7 learned to sense through noise)."""
+    from boidlab.policies.noisy import PERCEIVED
+
+    monkeypatch.setenv("COLUMNS", "10000")  # one line an option: argparse wraps at hyphens
+    assert main(["train", "flock", "--help"]) == 0
+    (noise,) = [line for line in capsys.readouterr().out.splitlines() if "  --noise" in line]
+    assert all(name in noise for name in PERCEIVED)
+
+
 def test_weights_that_are_not_json(tmp_path, capsys):
     w = tmp_path / "w.json"
     w.write_text("{not json")

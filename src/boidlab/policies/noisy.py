@@ -614,6 +614,9 @@ PERCEIVED = {
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
+PERCEIVED_NAMES = f"{', '.join(list(PERCEIVED)[:-1])} or {list(PERCEIVED)[-1]}"
+"""The names of :data:`PERCEIVED`, for messages: 'flock-v1, ... or flock-v7'."""
+
 
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
@@ -627,9 +630,8 @@ class NoisyPolicy(Policy):
     def __init__(self, base: Policy, noise: NoiseConfig, seed: int = 0) -> None:
         if isinstance(base, LinearQPolicy):
             if base.feature_set.name not in PERCEIVED:
-                *some, last = PERCEIVED
                 raise ConfigError(
-                    f"noisy sensing computes {', '.join(some)} or {last} features, not "
+                    f"noisy sensing computes {PERCEIVED_NAMES} features, not "
                     f"{base.feature_set.name}"
                 )
         elif not isinstance(base, FlockRulesPolicy):

@@ -46,7 +46,7 @@ from boidlab.policies import (
     QConfig,
 )
 from boidlab.policies.flock_rules import FlockRulesConfig, FlockRulesPolicy
-from boidlab.policies.noisy import NoisyPolicy, learner_of, parse_noise
+from boidlab.policies.noisy import PERCEIVED_NAMES, NoisyPolicy, learner_of, parse_noise
 from boidlab.policies.qlearning import TailAverage
 from boidlab.rewards import kernels as reward_kernels
 from boidlab.rewards.flock import FlockReward
@@ -983,8 +983,7 @@ SPEC = TaskSpec(
             check=parse_noise,
             train_help="the learner learns sensing through this noise model, "
             "KIND:STRENGTH[:track] (gaussian, dropout, delay or fov, e.g. gaussian:0.25; "
-            ":track: tracking what it senses over time; default none): flock-v1, flock-v3, "
-            "flock-v4, flock-v5 or flock-v6",
+            f":track: tracking what it senses over time; default none): {PERCEIVED_NAMES}",
         ),
     ),
     adapt=trained_too_close,
