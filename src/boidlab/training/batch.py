@@ -20,9 +20,9 @@ costs mostly calls, and here B worlds share them.
 through :func:`fly_evaluation`): batched linear learners, rule-based followers in
 one array call, random birds, any other policy world by world.
 
-Training batches the linear learners on the compiled path (follow-v1, follow-v2,
-flock-v1 to flock-v4, maze-v1, flock-walls-v1, -v3 and -v4); anything
-else (the DQN, numba missing) is trained seed by seed.
+Training batches the linear learners on the compiled path (every feature set with a
+batched form, ``FeatureSet.batched``: all that boidlab ships); anything else (the DQN,
+numba missing) is trained seed by seed.
 """
 
 from __future__ import annotations
