@@ -68,7 +68,7 @@ class FlockConfig:
     features: str = doc(
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
         "flock-v3 to flock-v7 (`boidlab train flock --features flock-v7` trains its whole "
-        "recipe, flock_v7_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 or "
+        "recipe, flock_v7_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
         "-v7 to -v10 among obstacles.",
         "flock-v1",
     )
