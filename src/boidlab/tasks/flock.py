@@ -31,6 +31,7 @@ from boidlab.core.geometry import distances, heading_vectors, signed_turn, vecto
 from boidlab.core.leaders import LeaderConfig, LeaderPath, make_leader_path
 from boidlab.core.maze import Maze
 from boidlab.core.neighbours import count_within
+from boidlab.core.overrides import assigned
 from boidlab.core.world import FlockState, Role, WorldConfig, make_state, policy_role
 from boidlab.features import feature_set_names, get_feature_set
 from boidlab.features.flock import centroids_of_others, leader_heading_change
@@ -726,7 +727,7 @@ def trained_too_close(
     """
     if not isinstance(weights, WeightsFile):
         return config
-    if any(o.partition("=")[0] == "world.too_close_factor" for o in overrides):
+    if assigned(overrides, "world.too_close_factor") is not None:
         return config
     world = weights.config.get("world")
     stored = world.get("too_close_factor", 1.0) if isinstance(world, dict) else 1.0
