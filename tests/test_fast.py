@@ -530,6 +530,37 @@ def test_flock_v7_is_flock_v5_with_crash_features_to_the_others_moved_by_the_loc
     assert (got[..., :2] != own).any() == (n > 2)
 
 
+@pytest.mark.parametrize("n", [2, 9, 40])
+def test_flock_v8_is_flock_v7_with_its_closeness_features_soft(n):
+    """flock-v8 is flock-v7 with crash-bird 1 and 2 and the leader's closeness each less
+    1 inside its radius, 0 outside (R / d - 1: 0 at the radius, no jump); its other
+    features are flock-v7's; compiled, batched and the reference agree."""
+    from boidlab.core.batch import FlockBatch
+
+    rng = np.random.default_rng(n)
+    v7, v8 = get_feature_set("flock-v7"), get_feature_set("flock-v8")
+    assert v8.feature_names == v7.feature_names
+    world = WorldConfig(too_close_factor=1.1)
+    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = v8.batch(batch, pos + batch.velocities, birds, world, None)
+    hard = v7.batch(batch, pos + batch.velocities, birds, world, None)
+    close = hard[..., [0, 1, 6]]
+    assert ((close > 0) == (close >= 1)).all()  # R / d inside R: the jump from 0 to 1
+    np.testing.assert_array_equal(got[..., [0, 1, 6]], np.where(close > 0, close - 1, 0))
+    np.testing.assert_array_equal(got[..., 2:6], hard[..., 2:6])
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        np.testing.assert_array_equal(got[w], v8(snap, birds))
+        np.testing.assert_allclose(
+            got[w], reference(lambda snap=snap: v8(snap, birds)), rtol=1e-9, atol=1e-9
+        )
+    if n > 2:
+        assert (close > 0).any() and (close == 0).any()
+
+
 @pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):

@@ -12,6 +12,7 @@ from boidlab.features.flock import (
     FLOCK_V5,
     FLOCK_V6,
     FLOCK_V7,
+    FLOCK_V8,
 )
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
 from boidlab.features.maze import (
@@ -27,6 +28,7 @@ from boidlab.features.sight import (
     FLOCK_SIGHT_V8,
     FLOCK_SIGHT_V9,
     FLOCK_SIGHT_V10,
+    FLOCK_SIGHT_V11,
 )
 
 FEATURE_SETS: dict[str, FeatureSet] = {
@@ -41,6 +43,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_V5,
         FLOCK_V6,
         FLOCK_V7,
+        FLOCK_V8,
         FLOCK_WALLS_V1,
         FLOCK_WALLS_V3,
         FLOCK_WALLS_V4,
@@ -50,6 +53,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_SIGHT_V8,
         FLOCK_SIGHT_V9,
         FLOCK_SIGHT_V10,
+        FLOCK_SIGHT_V11,
         MAZE_V1,
     )
 }

@@ -16,12 +16,15 @@ distance to their centroid (in place of the others' centroid) and of the angle t
 their mean heading (in place of the neighbours within the neighbour radius).
 flock-v5 adds the leader's closeness; flock-v7 measures flock-v5's crash features to the
 others moved by the local flow (:func:`local_flow`) rather than each by its own velocity.
+flock-v8 is flock-v7 with its three closeness features soft at their radius
+(:func:`soften`).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import NamedTuple
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -590,4 +593,70 @@ FLOCK_V7 = FeatureSet(
         "step) rather than each by its own velocity, for flock-v6's recipe; beyond the "
         "paper (docs/flock-v3.md)"
     ),
+)
+
+
+SOFT_FEATURES = ("crash_bird1", "crash_bird2", "leader_close")
+"""The closeness features :func:`soften` makes soft: each the inverse distance R / d to
+a bird inside a radius R, else 0."""
+
+
+def soften(phi: NDArray[np.float64], columns: tuple[int, ...]) -> NDArray[np.float64]:
+    """``phi`` (..., F) with each of ``columns`` (inverse distances R / d inside R, else 0)
+    less 1 inside its radius: (R - d) / d, 0 at the radius and outside it.
+
+    An inverse distance inside R is at least 1, so it jumps from 0 to 1 as a bird
+    crosses R: a bird pressed between its leader (who does not give way) and a neighbour
+    at R will not move off the leader, because a step towards the neighbour costs the
+    whole jump. Made soft, a step either way costs what it closes, and the press is
+    shared (docs/flock-v3.md, flock-v8).
+    """
+    out = np.array(phi, dtype=np.float64, copy=True)
+    out[..., list(columns)] = np.maximum(out[..., list(columns)] - 1.0, 0.0)
+    return out
+
+
+@dataclass(frozen=True)
+class _Softened:
+    """A feature function, reference, compiled or batched, followed by :func:`soften`
+    (a class, so that it pickles)."""
+
+    inner: Callable[..., NDArray[np.float64]]
+    columns: tuple[int, ...]
+
+    def __call__(self, *args: Any) -> NDArray[np.float64]:
+        return soften(self.inner(*args), self.columns)
+
+
+def soft_columns(feature_names: tuple[str, ...]) -> tuple[int, ...]:
+    """Where the :data:`SOFT_FEATURES` are among ``feature_names``."""
+    return tuple(feature_names.index(name) for name in SOFT_FEATURES)
+
+
+def softened(feature_set: FeatureSet, name: str, description: str) -> FeatureSet:
+    """``feature_set`` (one with the :data:`SOFT_FEATURES`) with those features soft
+    (:func:`soften`): every form of it, the reference, compiled and batched, the same
+    form of ``feature_set`` followed by the same :func:`soften`."""
+    columns = soft_columns(feature_set.feature_names)
+
+    def then(inner: Callable[..., NDArray[np.float64]] | None) -> Any:
+        return None if inner is None else _Softened(inner, columns)
+
+    return FeatureSet(
+        name=name,
+        task=feature_set.task,
+        feature_names=feature_set.feature_names,
+        compute=_Softened(feature_set.compute, columns),
+        description=description,
+        compiled=then(feature_set.compiled),
+        batched=then(feature_set.batched),
+    )
+
+
+FLOCK_V8 = softened(
+    FLOCK_V7,
+    "flock-v8",
+    "flock-v7's features with its two crash features and its leader's closeness soft at "
+    "their radius (R / d - 1 inside it, else 0), for flock-v7's recipe at a too-close "
+    "radius of 1.1 crash radii; beyond the paper (docs/flock-v3.md)",
 )
