@@ -101,10 +101,16 @@ def test_averaged_weights_are_the_mean_of_the_last_episodes_weights():
 def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
     from dataclasses import replace
 
+    from boidlab.core.world import WorldConfig
     from boidlab.features import get_feature_set
     from boidlab.policies.flock_rules import FlockRulesPolicy
     from boidlab.policies.qlearning import TailAverage
-    from boidlab.tasks.flock import flock_v5_config, flock_v6_config, flock_v7_config
+    from boidlab.tasks.flock import (
+        flock_v5_config,
+        flock_v6_config,
+        flock_v7_config,
+        flock_v8_config,
+    )
 
     v6 = flock_v6_config()
     assert v6.average_last == 0.5
@@ -114,6 +120,12 @@ def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
     # flock-v7: flock-v6's recipe over flock-v5's features, its crash features its own
     assert replace(flock_v7_config(), features="flock-v6") == v6
     assert get_feature_set("flock-v7").feature_names == five.feature_names
+    # flock-v8: flock-v7's recipe over its softened features, at a too-close factor of 1.1
+    v8 = flock_v8_config()
+    assert v8.world.too_close_factor == 1.1 and v8.world == replace(
+        WorldConfig(), too_close_factor=1.1
+    )
+    assert replace(v8, features="flock-v7", world=WorldConfig()) == flock_v7_config()
     with pytest.raises(ConfigError, match="crowd_episodes is 0"):
         replace(v6, crowd_episodes=0)
     with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):

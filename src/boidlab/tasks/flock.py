@@ -68,8 +68,8 @@ class FlockConfig:
 
     features: str = doc(
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
-        "flock-v3 to flock-v7 (`boidlab train flock --features flock-v7` trains its whole "
-        "recipe, flock_v7_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
+        "flock-v3 to flock-v8 (`boidlab train flock --features flock-v8` trains its whole "
+        "recipe, flock_v8_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
         "-v7 to -v10 among obstacles.",
         "flock-v1",
     )
@@ -845,6 +845,24 @@ def flock_v7_config(**fields: Any) -> FlockConfig:
     return flock_v3_config(**{**_FLOCK_V7, **fields})
 
 
+FLOCK_V8_TOO_CLOSE = 1.1
+"""flock-v8's too-close factor (world.too_close_factor): the smallest of those measured
+(1.25, 1.15, 1.1, 1.05, 1.0) at which every one of 10 training seeds crashes no more
+than the rules in the flock of 16 (docs/flock-v3.md)."""
+_FLOCK_V8: dict[str, Any] = {
+    **_FLOCK_V7,
+    "features": "flock-v8",
+    "world": WorldConfig(too_close_factor=FLOCK_V8_TOO_CLOSE),
+}
+
+
+def flock_v8_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v8 trains with (docs/flock-v3.md): flock-v7's recipe over
+    the flock-v8 features (flock-v7's, the closeness features soft at their radius), at a
+    too-close radius of :data:`FLOCK_V8_TOO_CLOSE` crash radii; ``fields`` override it."""
+    return flock_v3_config(**{**_FLOCK_V8, **fields})
+
+
 UNAVERAGED_FEATURES = {"flock-v6": "flock-v5"}
 """A recipe named for its averaging and the one it averages (the same features)."""
 
@@ -896,6 +914,11 @@ def flock_v6_like(base: FlockConfig, **fields: Any) -> FlockConfig:
 def flock_v7_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     """flock-v7's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
     return flock_v3_like(base, **{**_FLOCK_V7, **fields})
+
+
+def flock_v8_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v8's recipe trained as long as ``base`` is, as :func:`flock_v3_like`."""
+    return flock_v3_like(base, **{**_FLOCK_V8, **fields})
 
 
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
@@ -995,6 +1018,7 @@ SPEC = TaskSpec(
         "flock-v5": flock_v5_config,
         "flock-v6": flock_v6_config,
         "flock-v7": flock_v7_config,
+        "flock-v8": flock_v8_config,
     },
     weights=_weights_run,
 )
