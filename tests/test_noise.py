@@ -66,7 +66,7 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological, tr
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
-@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5", "flock-v7"])
+@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5", "flock-v7", "flock-v8"])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
 def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, features):
     from boidlab.core import backend
@@ -212,6 +212,38 @@ def test_the_sensed_flock_v7_is_flock_v5_with_its_crash_features_from_the_sensed
     )
     batch = FlockBatch(*now, 0)
     together = SensedFeatures.of(policies())(batch, batch.positions, BIRDS, CONFIG.world, None)
+    np.testing.assert_array_equal(together, np.stack(alone))
+
+
+@pytest.mark.parametrize("kind, strength", [("gaussian", 0.5), ("dropout", 0.75)])
+def test_the_sensed_flock_v8_is_the_sensed_flock_v7_softened(kind, strength):
+    """flock-v8 from a view: flock-v7's from the same view, each closeness feature less
+    1 inside its radius (0 outside it); alone and batched, to the bit."""
+    from boidlab.policies.noisy import SensedFeatures, perceived_flock_v7, perceived_flock_v8
+
+    snaps = [snapshot(3), snapshot(4)]
+
+    def views() -> list:
+        sensors = [Sensor(NoiseConfig(kind, strength), seed) for seed in (1, 2)]
+        return [s.view(sn, BIRDS) for s, sn in zip(sensors, snaps, strict=True)]
+
+    v7 = perceived_flock_v7(snaps[0], BIRDS, views()[0])
+    v8 = perceived_flock_v8(snaps[0], BIRDS, views()[0])
+    close = v7[..., [0, 1, 6]]
+    assert (close > 1).any() and (close == 0).any()
+    np.testing.assert_array_equal(v8[..., [0, 1, 6]], np.where(close > 0, close - 1.0, 0.0))
+    np.testing.assert_array_equal(v8[..., 2:6], v7[..., 2:6])
+    fresh = [
+        NoisyPolicy(LinearQPolicy(get_feature_set("flock-v8")), NoiseConfig(kind, strength), s)
+        for s in (1, 2)
+    ]
+    now = (
+        np.stack([getattr(sn.state, a) for sn in snaps])
+        for a in ("positions", "headings", "speeds")
+    )
+    batch = FlockBatch(*now, 0)
+    together = SensedFeatures.of(fresh)(batch, batch.positions, BIRDS, CONFIG.world, None)
+    alone = [perceived_flock_v8(sn, BIRDS, v) for sn, v in zip(snaps, views(), strict=True)]
     np.testing.assert_array_equal(together, np.stack(alone))
 
 

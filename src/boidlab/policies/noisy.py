@@ -55,6 +55,7 @@ from boidlab.core.world import WorldConfig, candidate_moves, moves_of
 from boidlab.features import get_feature_set
 from boidlab.features.base import MIN_DISTANCE, Snapshot, inverse_distance
 from boidlab.features.flock import (
+    FLOCK_V8,
     FLOW_NEAREST,
     NEAREST,
     Neighbourhood,
@@ -63,6 +64,8 @@ from boidlab.features.flock import (
     local_flow,
     local_terms,
     neighbourhood,
+    soft_columns,
+    soften,
     turn_towards,
     with_leader_closeness,
 )
@@ -423,6 +426,18 @@ def perceived_flock_v7(
     return np.concatenate([crash, v5[..., 2:]], axis=-1)
 
 
+V8_SOFT = soft_columns(FLOCK_V8.feature_names)
+"""Where flock-v8's soft features are among its (and flock-v7's) columns."""
+
+
+def perceived_flock_v8(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v8`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v7`,
+    softened (:func:`boidlab.features.flock.soften`)."""
+    return soften(perceived_flock_v7(snapshot, birds, view), V8_SOFT)
+
+
 def perceived_flock_v4(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
@@ -611,17 +626,18 @@ PERCEIVED = {
     "flock-v5": perceived_flock_v5,
     "flock-v6": perceived_flock_v5,
     "flock-v7": perceived_flock_v7,
+    "flock-v8": perceived_flock_v8,
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
 PERCEIVED_NAMES = f"{', '.join(list(PERCEIVED)[:-1])} or {list(PERCEIVED)[-1]}"
-"""The names of :data:`PERCEIVED`, for messages: 'flock-v1, ... or flock-v7'."""
+"""The names of :data:`PERCEIVED`, for messages: 'flock-v1, ... or flock-v8'."""
 
 
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` to ``flock-v7``
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` to ``flock-v8``
     (it may be learning: it learns from what it senses) or a
     :class:`FlockRulesPolicy`. The learner's attributes (learning, epsilon, weights_, the
     TD statistics) are the base's.
@@ -711,7 +727,7 @@ class NoisyPolicy(Policy):
 @dataclass(frozen=True)
 class SensedFeatures:
     """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 to
-    flock-v7 (7), of every world of a batch as its birds sense it, world ``w`` through
+    flock-v8 (7), of every world of a batch as its birds sense it, world ``w`` through
     its own sensor: the worlds grouped by noise model (``groups``: each model's worlds,
     in batch order, and their sensors), each group sensed at once by :func:`sense`; the
     batched form :class:`LinearQTeam` decides on."""
@@ -740,6 +756,9 @@ class SensedFeatures:
     ) -> NDArray[np.float64]:
         from boidlab.features import fast
 
+        if self.feature_set == "flock-v8":  # flock-v7's, softened
+            v7 = replace(self, feature_set="flock-v7")(batch, predicted, birds, world, maze)
+            return soften(v7, V8_SOFT)
         (b, n), m = batch.shape, birds.shape[0]
         now = batch.positions, batch.headings, batch.speeds
         if len(self.groups) == 1:
