@@ -102,7 +102,14 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
 
 @pytest.mark.parametrize(
     "name",
-    ["flock-sight-v4", "flock-sight-v7", "flock-sight-v8", "flock-sight-v9", "flock-sight-v10"],
+    [
+        "flock-sight-v4",
+        "flock-sight-v7",
+        "flock-sight-v8",
+        "flock-sight-v9",
+        "flock-sight-v10",
+        "flock-sight-v11",
+    ],
 )
 def test_the_batched_form_is_each_worlds_own(name):
     sighted = get_feature_set(name)
@@ -356,6 +363,15 @@ def test_train_split_takes_boidlabs_learners_with_their_recipes():
     assert ten.flock == replace(eight.flock, features="flock-sight-v10")
     assert ten.training_leader == "round"
     assert get_feature_set("flock-sight-v10").feature_names == (*v7, "wall_close_inverse")
+    eleven = SPEC.base_config("flock-sight-v11")  # flock-v8's recipe: one radius, 1.1
+    assert eleven.flock.world.too_close_factor == 1.1 and eleven.flock.world.penalty_factor == 0
+    assert eleven.flock == replace(
+        SPEC.base_config("flock-sight-v7").flock,
+        features="flock-sight-v11",
+        world=eleven.flock.world,
+    )
+    assert eleven.training_leader == "round"
+    assert get_feature_set("flock-sight-v11").feature_names == (*v7, "wall_close_inverse")
     assert SPEC.base_config("flock-walls-v1") == SplitConfig()  # the paper's: the defaults
     with pytest.raises(ConfigError, match=r"split\.learner must be one of"):
         with_learner(CONFIG, "flock-v4")
@@ -426,3 +442,22 @@ def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
     clear = ~blocked_reference(MAZE, birds, bearings, length, margin, along) & walked
     np.testing.assert_array_equal(some, np.where(clear.any(1), np.argmax(clear, 1), -1))
     assert (some != first).any()
+
+
+def test_flock_sight_v11_is_flock_sight_v10_with_its_closeness_features_soft():
+    """flock-sight-v11 is flock-sight-v10, crash-bird 1 and 2 and the leader's closeness
+    each less 1 inside its radius (0 outside), its other features (the wall's among them)
+    flock-sight-v10's; the same in a batch."""
+    rng = np.random.default_rng(11)
+    n = 20
+    positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
+    positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0]], positions)
+    positions[0] = [OX + R + 150.0, OY]
+    snap = _snapshot(positions, rng.uniform(-180, 180, n))
+    birds = np.arange(1, n)
+    ten, eleven = get_feature_set("flock-sight-v10"), get_feature_set("flock-sight-v11")
+    hard, soft = ten(snap, birds), eleven(snap, birds)
+    close = hard[..., [0, 1, 6]]
+    assert (close > 1).any() and (close == 0).any()
+    np.testing.assert_array_equal(soft[..., [0, 1, 6]], np.where(close > 0, close - 1, 0))
+    np.testing.assert_array_equal(soft[..., [2, 3, 4, 5, 7]], hard[..., [2, 3, 4, 5, 7]])

@@ -155,6 +155,8 @@ def test_reproduce_split_writes_tables_figures_and_a_recording(tmp_path, monkeyp
     assert results["settings"]["flock-sight-v9"]["features"] == "flock-sight-v9"
     assert results["settings"]["flock-sight-v10"]["world"]["penalty_factor"] == 1.1
     assert split_reproduce.DESCRIBED["q_flock-sight-v10"] in section
+    assert results["settings"]["flock-sight-v11"]["world"]["too_close_factor"] == 1.1
+    assert split_reproduce.DESCRIBED["q_flock-sight-v11"] in section
     written = ("groups.png", "split16_q.gif", "split16_q_flock-v4.gif", "split16_rules.gif")
     weights = ("split_seed1.json", "split_flock-v4_seed1.json", "split_flock-sight-v7_seed1.json")
     for name in (*written, "split16_q_flock-sight-v4.gif", *(f"weights/{w}" for w in weights)):

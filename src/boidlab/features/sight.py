@@ -46,7 +46,7 @@ from boidlab.core.geometry import (
 from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot
-from boidlab.features.flock import turn_towards
+from boidlab.features.flock import softened, turn_towards
 from boidlab.features.maze import FLOCK_WALLS_V4, FLOCK_WALLS_V7, WALL_RADIUS
 
 SIGHT = 160.0
@@ -542,4 +542,11 @@ FLOCK_SIGHT_V10 = with_sight(
         side_slack=SIDE_SLACK,
         steepest=STEEPEST,
     ),
+)
+
+FLOCK_SIGHT_V11 = softened(
+    FLOCK_SIGHT_V10,
+    "flock-sight-v11",
+    "flock-sight-v10 with its closeness features soft at their radius, as flock-v8's, for "
+    "flock-v8's recipe; beyond the paper (docs/flock-v3.md)",
 )

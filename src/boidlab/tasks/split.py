@@ -49,6 +49,7 @@ from boidlab.tasks.flock import (
     flock_setup,
     flock_v4_like,
     flock_v7_like,
+    flock_v8_like,
     train_flock,
 )
 from boidlab.tasks.spec import Option, TaskSpec
@@ -157,6 +158,7 @@ BOIDLAB_LEARNERS = (
     "flock-sight-v8",
     "flock-sight-v9",
     "flock-sight-v10",
+    "flock-sight-v11",
 )
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
@@ -174,11 +176,14 @@ def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     """``config`` with boidlab's learner ``features`` (one of :data:`BOIDLAB_LEARNERS`):
     flock-v4's recipe at ``config``'s lengths (flock-v7's, its weights averaged, for
     flock-sight-v7, and that with the crash penalty at :data:`SIGHT_V8_PENALTY` crash
-    radii for flock-sight-v8 to flock-sight-v10); the sight learners train behind a leader
-    that plans its way round the obstacles (``training_leader = "round"``)."""
+    radii for flock-sight-v8 to flock-sight-v10; flock-v8's, one radius of 1.1 crash radii
+    for both, for flock-sight-v11); the sight learners train behind a leader that plans
+    its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
     v7_recipe = features == "flock-sight-v7" or features in NARROW_PENALTY
     like = flock_v7_like if v7_recipe else flock_v4_like
+    if features == "flock-sight-v11":
+        like = flock_v8_like
     flock = like(config.flock, features=features)
     if features in NARROW_PENALTY:
         flock = replace(flock, world=replace(flock.world, penalty_factor=SIGHT_V8_PENALTY))
