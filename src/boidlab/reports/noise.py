@@ -1,9 +1,9 @@
 """``boidlab reproduce noise``: the flock of 16 under sensor noise (the paper's Section 6.2).
 
 For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
-increasing strengths: each learner (the paper's, flock-v4 to flock-v7)
+increasing strengths: each learner (the paper's, flock-v4 to flock-v8)
 trained without noise and trained under that noise (at its middle strength),
-flock-v5, flock-v6 and flock-v7 tracking what they sense
+flock-v5 to flock-v8 tracking what they sense
 (:func:`boidlab.policies.noisy.track`) with their clean weights, flock-v5 and
 flock-v6 also trained under the noise tracking it, and the Reynolds flock. Each
 flock metric is plotted against the strength, mean and 95% interval over seeds.
@@ -31,6 +31,7 @@ from boidlab.tasks.flock import (
     flock_v5_like,
     flock_v6_like,
     flock_v7_like,
+    flock_v8_like,
     unaveraged,
 )
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
@@ -72,6 +73,9 @@ FLOCKS = (
     "q_flock-v7",
     "q_flock-v7_noisy",
     "q_flock-v7_tracking",
+    "q_flock-v8",
+    "q_flock-v8_noisy",
+    "q_flock-v8_tracking",
     "rules",
     "rules_tracking",
 )
@@ -91,6 +95,9 @@ LABELS = {
     "q_flock-v7": "flock-v7",
     "q_flock-v7_noisy": "flock-v7 under noise",
     "q_flock-v7_tracking": "flock-v7 tracking",
+    "q_flock-v8": "flock-v8",
+    "q_flock-v8_noisy": "flock-v8 under noise",
+    "q_flock-v8_tracking": "flock-v8 tracking",
     "rules": "rules",
     "rules_tracking": "rules tracking",
 }
@@ -103,26 +110,29 @@ LEARNERS = {
     "q_flock-v6_tracking": "flock-v6",
     "q_flock-v7": "flock-v7",
     "q_flock-v7_tracking": "flock-v7",
+    "q_flock-v8": "flock-v8",
+    "q_flock-v8_tracking": "flock-v8",
 }
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
 it senses); ``_noisy``, where :data:`FLOCKS` has it, is the same trained under the noise
 (tracking it, for ``_tracking``)."""
 TRACKED = ("flock-v5", "flock-v6")
 """The learners also trained under each noise model tracking what they sense (flock-v7
-is flown tracking with its clean weights only: trained under the noise while tracking,
-its 20 trainings cost about as much as its other 20, and it met the target under no
+and flock-v8 are flown tracking with their clean weights only: flock-v7 trained under the
+noise while tracking cost as much as its other 20 trainings, and met the target under no
 model; docs/flock-v3.md)."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     """The learners' configurations: ``config`` (the paper's learner, flock-v1), and
-    flock-v4's to flock-v7's recipes at ``config``'s lengths."""
+    flock-v4's to flock-v8's recipes at ``config``'s lengths."""
     return {
         "flock-v1": config,
         "flock-v4": flock_v4_like(config),
         "flock-v5": flock_v5_like(config),
         "flock-v6": flock_v6_like(config),
         "flock-v7": flock_v7_like(config),
+        "flock-v8": flock_v8_like(config),
     }
 
 
@@ -360,7 +370,8 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "ways; `flock-v7` is flock-v6 placing the others, in its crash features, where the "
         "local flow it senses (the step of the centroid of the 15 birds it sees nearest) "
         "takes them, flown three ways (trained clean, trained under the noise, and its "
-        "clean weights tracking); `rules` is the Reynolds flock sensing "
+        "clean weights tracking), and `flock-v8` is flock-v7 with its closeness features "
+        "soft at their radius, flown the same three ways; `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "

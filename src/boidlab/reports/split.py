@@ -38,10 +38,11 @@ LEARNED = (
     "q_flock-sight-v8",
     "q_flock-sight-v9",
     "q_flock-sight-v10",
+    "q_flock-sight-v11",
 )
 """The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4, flock-sight-v7, flock-sight-v8, flock-sight-v9 and flock-sight-v10
-trained behind a leader that goes round the obstacles)."""
+flock-sight-v4 and flock-sight-v7 to flock-sight-v11 trained behind a leader that goes
+round the obstacles)."""
 POLICIES = (*LEARNED, "rules")
 LABELS = {
     "q": "learned",
@@ -51,6 +52,7 @@ LABELS = {
     "q_flock-sight-v8": "learned flock-sight-v8",
     "q_flock-sight-v9": "learned flock-sight-v9",
     "q_flock-sight-v10": "learned flock-sight-v10",
+    "q_flock-sight-v11": "learned flock-sight-v11",
     "rules": "rules",
 }
 GIF_EVERY = 5
@@ -67,6 +69,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q_flock-sight-v8": with_learner(config, "flock-sight-v8"),
         "q_flock-sight-v9": with_learner(config, "flock-sight-v9"),
         "q_flock-sight-v10": with_learner(config, "flock-sight-v10"),
+        "q_flock-sight-v11": with_learner(config, "flock-sight-v11"),
     }
 
 
@@ -188,6 +191,7 @@ def reproduce_split(
             "flock-sight-v8": to_dict(configs["q_flock-sight-v8"].flock),
             "flock-sight-v9": to_dict(configs["q_flock-sight-v9"].flock),
             "flock-sight-v10": to_dict(configs["q_flock-sight-v10"].flock),
+            "flock-sight-v11": to_dict(configs["q_flock-sight-v11"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -256,6 +260,9 @@ DESCRIBED = {
     "q_flock-sight-v10": "flock-sight-v10, flock-sight-v9 keeping to its own side unless "
     "the other side's way turns more than 10 degrees less, and, within the wall radius, "
     "refusing a way that closes on the wall at more than 10 degrees in its first 4 units; ",
+    "q_flock-sight-v11": "flock-sight-v11, flock-sight-v10 with its closeness features "
+    "soft at their radius, for flock-v8's recipe (one radius of 1.1 crash radii for its "
+    "crash features and penalty); ",
 }
 """How the report describes each learned flock (only those the results have: older runs
 lack some)."""
