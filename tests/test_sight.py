@@ -28,7 +28,12 @@ from boidlab.features.sight import (
     closing,
     way_to_leader,
 )
-from boidlab.tasks.split import SplitConfig, obstacle_course, split_training_course
+from boidlab.tasks.split import (
+    BOIDLAB_LEARNERS,
+    SplitConfig,
+    obstacle_course,
+    split_training_course,
+)
 
 CONFIG = SplitConfig()
 OX, OY, R = CONFIG.course.obstacles[0]
@@ -100,17 +105,7 @@ def test_a_hidden_birds_leader_features_follow_the_way_and_nothing_else_changes(
     assert way.hidden and 0 < float(signed_turn(90.0, way.bearing)) <= FAN
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "flock-sight-v4",
-        "flock-sight-v7",
-        "flock-sight-v8",
-        "flock-sight-v9",
-        "flock-sight-v10",
-        "flock-sight-v11",
-    ],
-)
+@pytest.mark.parametrize("name", [n for n in BOIDLAB_LEARNERS if n.startswith("flock-sight-")])
 def test_the_batched_form_is_each_worlds_own(name):
     sighted = get_feature_set(name)
     rng = np.random.default_rng(5)

@@ -70,7 +70,7 @@ class FlockConfig:
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
         "flock-v3 to flock-v8 (`boidlab train flock --features flock-v8` trains its whole "
         "recipe, flock_v8_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
-        "-v7 to -v10 among obstacles.",
+        "-v7 to -v11 among obstacles.",
         "flock-v1",
     )
     episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)

@@ -16,7 +16,8 @@ that goes round the obstacles, flock-v7's recipe seeing the same way
 (``flock-sight-v7``), and that looking all the way round, its crash penalty narrower
 (``flock-sight-v8``), and that parting to each bird's own side of an obstacle
 (``flock-sight-v9``) and keeping to it, never closing on a wall it is near
-(``flock-sight-v10``).
+(``flock-sight-v10``), and that with flock-v8's soft closeness and recipe
+(``flock-sight-v11``).
 """
 
 from __future__ import annotations
@@ -180,10 +181,12 @@ def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     for both, for flock-sight-v11); the sight learners train behind a leader that plans
     its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    v7_recipe = features == "flock-sight-v7" or features in NARROW_PENALTY
-    like = flock_v7_like if v7_recipe else flock_v4_like
     if features == "flock-sight-v11":
         like = flock_v8_like
+    elif features == "flock-sight-v7" or features in NARROW_PENALTY:
+        like = flock_v7_like
+    else:
+        like = flock_v4_like
     flock = like(config.flock, features=features)
     if features in NARROW_PENALTY:
         flock = replace(flock, world=replace(flock.world, penalty_factor=SIGHT_V8_PENALTY))
