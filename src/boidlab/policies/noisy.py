@@ -756,7 +756,7 @@ class SensedFeatures:
     ) -> NDArray[np.float64]:
         from boidlab.features import fast
 
-        if self.feature_set == "flock-v8":  # flock-v7's, softened
+        if PERCEIVED[self.feature_set] is perceived_flock_v8:  # flock-v7's, softened
             v7 = replace(self, feature_set="flock-v7")(batch, predicted, birds, world, maze)
             return soften(v7, V8_SOFT)
         (b, n), m = batch.shape, birds.shape[0]
