@@ -561,6 +561,37 @@ def test_flock_v8_is_flock_v7_with_its_closeness_features_soft(n):
         assert (close > 0).any() and (close == 0).any()
 
 
+@pytest.mark.parametrize("n", [2, 9, 40])
+def test_flock_v9_is_flock_v8_with_its_pull_to_the_leader_grown(n):
+    """flock-v9 is flock-v8 with the change in distance to the leader times the square
+    root of each bird's distance to the leader now, in too-close radii; its other
+    features are flock-v8's; compiled, batched and the reference agree."""
+    from boidlab.core.batch import FlockBatch
+
+    rng = np.random.default_rng(n)
+    v8, v9 = get_feature_set("flock-v8"), get_feature_set("flock-v9")
+    assert v9.feature_names == v8.feature_names
+    assert v9.feature_names[2] == "leader_delta"
+    world = WorldConfig(too_close_factor=1.05)
+    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    birds = np.arange(1, n)
+    batch = FlockBatch(pos, head, speed)
+    got = v9.batch(batch, pos + batch.velocities, birds, world, None)
+    base = v8.batch(batch, pos + batch.velocities, birds, world, None)
+    ahead = np.linalg.norm(pos[:, 1:] - pos[:, :1], axis=-1)  # each bird to the leader
+    grown = base[..., 2] * np.sqrt(ahead / world.too_close_radius)[..., None]
+    np.testing.assert_allclose(got[..., 2], grown, rtol=1e-12, atol=1e-12)
+    assert (np.abs(got[..., 2]) > np.abs(base[..., 2]))[ahead > world.too_close_radius].all()
+    np.testing.assert_array_equal(np.delete(got, 2, -1), np.delete(base, 2, -1))
+    for w in range(3):
+        snap = Snapshot.of(batch.world(w), world)
+        np.testing.assert_array_equal(got[w], v9(snap, birds))
+        np.testing.assert_allclose(
+            got[w], reference(lambda snap=snap: v9(snap, birds)), rtol=1e-9, atol=1e-9
+        )
+
+
 @pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_the_compiled_neighbourhood_is_the_reference_bit_for_bit(n, lattice):

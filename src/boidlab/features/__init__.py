@@ -13,6 +13,7 @@ from boidlab.features.flock import (
     FLOCK_V6,
     FLOCK_V7,
     FLOCK_V8,
+    FLOCK_V9,
 )
 from boidlab.features.follow import FOLLOW_V1, FOLLOW_V2
 from boidlab.features.maze import (
@@ -44,6 +45,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_V6,
         FLOCK_V7,
         FLOCK_V8,
+        FLOCK_V9,
         FLOCK_WALLS_V1,
         FLOCK_WALLS_V3,
         FLOCK_WALLS_V4,

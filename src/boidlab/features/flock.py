@@ -660,3 +660,84 @@ FLOCK_V8 = softened(
     "their radius (R / d - 1 inside it, else 0), for flock-v7's recipe at a too-close "
     "radius of 1.1 crash radii; beyond the paper (docs/flock-v3.md)",
 )
+
+
+PULL_FEATURE = "leader_delta"
+"""The feature :func:`grow_pull` grows: the change, under each action, of the bird's
+distance to its leader."""
+
+
+def leader_distance_now(
+    positions: NDArray[np.float64], birds: NDArray[np.intp], leader: int
+) -> NDArray[np.float64]:
+    """Each of ``birds``' distance (..., M) to bird ``leader``, from ``positions`` (...,
+    N, 2)."""
+    own = positions[..., birds, :]
+    lead = positions[..., leader, :][..., None, :]
+    return np.sqrt(((own - lead) ** 2).sum(-1))
+
+
+def grow_pull(
+    phi: NDArray[np.float64],
+    leader_distance: NDArray[np.float64],
+    radius: float,
+    column: int,
+) -> NDArray[np.float64]:
+    """``phi`` (..., M, 91, F) with its change in distance to the leader (``column``)
+    times the square root of each bird's distance to the leader now (``leader_distance``,
+    (..., M)) in ``radius``s: a bird far back closes on its leader harder than one beside
+    it, so a large flock presses in on itself, and the feature stays linear in its
+    weight (docs/flock-v3.md, flock-v9)."""
+    out = np.array(phi, dtype=np.float64, copy=True)
+    out[..., column] = out[..., column] * np.sqrt(leader_distance / radius)[..., None]
+    return out
+
+
+@dataclass(frozen=True)
+class _Pulled:
+    """A feature function followed by :func:`grow_pull`, the leader's distance from the
+    true positions: ``batched`` for the batched form's arguments, else a snapshot's (a
+    class, so that it pickles)."""
+
+    inner: Callable[..., NDArray[np.float64]]
+    column: int
+    batched: bool = False
+
+    def __call__(self, *args: Any) -> NDArray[np.float64]:
+        phi = self.inner(*args)
+        if self.batched:
+            batch, _, birds, world, _ = args
+            positions, leader = batch.positions, batch.leader
+        else:
+            snapshot, birds = args[0], args[1]
+            positions, leader, world = snapshot.state.positions, snapshot.leader, snapshot.world
+        d = leader_distance_now(positions, birds, leader)
+        return grow_pull(phi, d, world.too_close_radius, self.column)
+
+
+def pulled(feature_set: FeatureSet, name: str, description: str) -> FeatureSet:
+    """``feature_set`` (one with :data:`PULL_FEATURE`) with that feature grown by
+    :func:`grow_pull`: every form of it, the reference, compiled and batched, the same
+    form of ``feature_set`` followed by the same :func:`grow_pull`."""
+    column = feature_set.feature_names.index(PULL_FEATURE)
+    compiled, batched = feature_set.compiled, feature_set.batched
+    return FeatureSet(
+        name=name,
+        task=feature_set.task,
+        feature_names=feature_set.feature_names,
+        compute=_Pulled(feature_set.compute, column),
+        description=description,
+        compiled=None if compiled is None else _Pulled(compiled, column),
+        batched=None if batched is None else _Pulled(batched, column, batched=True),
+    )
+
+
+FLOCK_V9 = pulled(
+    FLOCK_V8,
+    "flock-v9",
+    "flock-v8's features with the change in distance to the leader times the square root "
+    "of that distance in too-close radii (a bird far back closes harder), for flock-v8's "
+    "recipe trained in a flock of 64 with more pay for alignment and for closing on the "
+    "leader, at a too-close radius of 1.05 crash radii; beyond the paper "
+    "(docs/flock-v3.md)",
+)
