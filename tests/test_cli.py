@@ -146,8 +146,8 @@ def bad(capsys, *argv):
             "follow.features must be one of follow-v1",
         ),
         (
-            ["eval", "follow", "--policy", "rules", "--features", "flock-v9"],
-            "unknown feature set 'flock-v9'",
+            ["eval", "follow", "--policy", "rules", "--features", "flock-v99"],
+            "unknown feature set 'flock-v99'",
         ),
         (
             ["eval", "follow", "--policy", "rules", "--leader", "zigzag"],
