@@ -110,6 +110,7 @@ def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
         flock_v6_config,
         flock_v7_config,
         flock_v8_config,
+        flock_v9_config,
     )
 
     v6 = flock_v6_config()
@@ -126,6 +127,13 @@ def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
         WorldConfig(), too_close_factor=1.1
     )
     assert replace(v8, features="flock-v7", world=WorldConfig()) == flock_v7_config()
+    # flock-v9: flock-v8's recipe over its grown pull, in a flock of 64, paid 8 a radian
+    # for turning to the leader's heading and 5 for closing on it, too close at 1.05
+    v9 = flock_v9_config()
+    assert (v9.crowd_size, v9.world.too_close_factor) == (64, 1.05)
+    assert (v9.reward.alignment, v9.reward.closer) == (8.0, 5.0)
+    assert replace(v9.reward, alignment=5.0, closer=3.0) == v8.reward
+    assert replace(v9, features="flock-v8", world=v8.world, crowd_size=32, reward=v8.reward) == v8
     with pytest.raises(ConfigError, match="crowd_episodes is 0"):
         replace(v6, crowd_episodes=0)
     with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):

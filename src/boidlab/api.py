@@ -52,7 +52,7 @@ __all__ = [
 def configure(task: str, config: Any = None, **fields: Any) -> Any:
     """The configuration of ``task`` with ``fields`` set: ``config``, or the task's
     defaults, or where ``features`` names a learner with a recipe of its own (its
-    reward, its curriculum: flock-v3 to flock-v8) that recipe, as ``boidlab train
+    reward, its curriculum: flock-v3 to flock-v9) that recipe, as ``boidlab train
     --features`` picks it; the other fields apply on top. A dotted field is written
     with ``__``. A bad name or value is a ConfigError that names it. ``boidlab config
     TASK`` lists every field.

@@ -68,8 +68,8 @@ class FlockConfig:
 
     features: str = doc(
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
-        "flock-v3 to flock-v8 (`boidlab train flock --features flock-v8` trains its whole "
-        "recipe, flock_v8_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
+        "flock-v3 to flock-v9 (`boidlab train flock --features flock-v9` trains its whole "
+        "recipe, flock_v9_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
         "-v7 to -v11 among obstacles.",
         "flock-v1",
     )
@@ -863,6 +863,28 @@ def flock_v8_config(**fields: Any) -> FlockConfig:
     return flock_v3_config(**{**_FLOCK_V8, **fields})
 
 
+FLOCK_V9_TOO_CLOSE = 1.05
+"""flock-v9's too-close factor (world.too_close_factor)."""
+FLOCK_V9_SIZE = 64
+"""The flock flock-v9's crowd stage flies (crowd_size, the leader included)."""
+_FLOCK_V9: dict[str, Any] = {
+    **_FLOCK_V8,
+    "features": "flock-v9",
+    "world": WorldConfig(too_close_factor=FLOCK_V9_TOO_CLOSE),
+    "crowd_size": FLOCK_V9_SIZE,
+    "reward": replace(FLOCK_V3_REWARD, alignment=8.0, closer=5.0),
+}
+
+
+def flock_v9_config(**fields: Any) -> FlockConfig:
+    """The configuration flock-v9 trains with (docs/flock-v3.md): flock-v8's recipe over
+    the flock-v9 features (flock-v8's, the pull to the leader grown with the square root
+    of its distance), its crowd stage a flock of :data:`FLOCK_V9_SIZE`, 8 a radian for
+    turning to the leader's heading and +5 for a step closer to it, at a too-close
+    radius of :data:`FLOCK_V9_TOO_CLOSE` crash radii; ``fields`` override it."""
+    return flock_v3_config(**{**_FLOCK_V9, **fields})
+
+
 UNAVERAGED_FEATURES = {"flock-v6": "flock-v5"}
 """A recipe named for its averaging and the one it averages (the same features)."""
 
@@ -1019,6 +1041,7 @@ SPEC = TaskSpec(
         "flock-v6": flock_v6_config,
         "flock-v7": flock_v7_config,
         "flock-v8": flock_v8_config,
+        "flock-v9": flock_v9_config,
     },
     weights=_weights_run,
 )
