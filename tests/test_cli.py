@@ -174,8 +174,8 @@ def bad(capsys, *argv):
         (["train", "flock", "--noise", "gaussian"], "noise must be none or KIND:STRENGTH"),
         (
             ["train", "flock", "--features", "flock-v2", "--noise", "delay:2", "--steps", "5"],
-            "noisy sensing computes flock-v1, flock-v3, flock-v4, flock-v5, flock-v6, flock-v7 "
-            "or flock-v8 features, not flock-v2",
+            "noisy sensing computes flock-v1, flock-v3, flock-v4, flock-v5, flock-v6, flock-v7, "
+            "flock-v8 or flock-v9 features, not flock-v2",
         ),
         (["eval", "flock", "--policy", "rules", "--noise", "fov:400"], "blind angle"),
         (

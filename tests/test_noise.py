@@ -66,7 +66,9 @@ def test_with_zero_strength_the_observations_are_unchanged(kind, topological, tr
     np.testing.assert_allclose(ours.speed_changes, ref.speed_changes, atol=1e-9)
 
 
-@pytest.mark.parametrize("features", ["flock-v3", "flock-v4", "flock-v5", "flock-v7", "flock-v8"])
+@pytest.mark.parametrize(
+    "features", ["flock-v3", "flock-v4", "flock-v5", "flock-v7", "flock-v8", "flock-v9"]
+)
 @pytest.mark.parametrize("kind", NOISE_KINDS)
 def test_with_zero_strength_the_heading_learners_sense_what_they_compute(kind, features):
     from boidlab.core import backend
@@ -244,6 +246,51 @@ def test_the_sensed_flock_v8_is_the_sensed_flock_v7_softened(kind, strength):
     batch = FlockBatch(*now, 0)
     together = SensedFeatures.of(fresh)(batch, batch.positions, BIRDS, CONFIG.world, None)
     alone = [perceived_flock_v8(sn, BIRDS, v) for sn, v in zip(snaps, views(), strict=True)]
+    np.testing.assert_array_equal(together, np.stack(alone))
+
+
+@pytest.mark.parametrize("kind, strength", [("gaussian", 0.5), ("delay", 3.0)])
+def test_the_sensed_flock_v9_is_the_sensed_flock_v8_pulled_to_the_sensed_leader(kind, strength):
+    """flock-v9 from a view: flock-v8's from the same view, its change in distance to the
+    leader times the square root of the distance to where the bird senses its leader, in
+    too-close radii; alone and batched, to the bit."""
+    from boidlab.policies.noisy import SensedFeatures, perceived_flock_v8, perceived_flock_v9
+
+    snaps = [snapshot(3), snapshot(4)]
+
+    def views() -> list:
+        sensors = [Sensor(NoiseConfig(kind, strength), seed) for seed in (1, 2)]
+        for s, sn in zip(sensors, snaps, strict=True):
+            for _ in range(4):  # a delay needs a past
+                s.view(sn, BIRDS)
+        return [s.view(sn, BIRDS) for s, sn in zip(sensors, snaps, strict=True)]
+
+    view = views()[0]
+    v8 = perceived_flock_v8(snaps[0], BIRDS, view)
+    v9 = perceived_flock_v9(snaps[0], BIRDS, view)
+    own = snaps[0].state.positions[BIRDS]
+    sensed = np.linalg.norm(own - view.positions[np.arange(BIRDS.size), snaps[0].leader], axis=-1)
+    true = np.linalg.norm(own - snaps[0].state.positions[snaps[0].leader], axis=-1)
+    if kind == "gaussian":
+        assert not np.allclose(sensed, true)  # the pull grows by what the bird senses
+    radius = snaps[0].world.too_close_radius
+    grown = v8[..., 2] * np.sqrt(sensed / radius)[:, None]
+    np.testing.assert_allclose(v9[..., 2], grown, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(np.delete(v9, 2, -1), np.delete(v8, 2, -1))
+    fresh = [
+        NoisyPolicy(LinearQPolicy(get_feature_set("flock-v9")), NoiseConfig(kind, strength), s)
+        for s in (1, 2)
+    ]
+    now = (
+        np.stack([getattr(sn.state, a) for sn in snaps])
+        for a in ("positions", "headings", "speeds")
+    )
+    batch = FlockBatch(*now, 0)
+    features = SensedFeatures.of(fresh)
+    for _ in range(4):
+        features(batch, batch.positions, BIRDS, CONFIG.world, None)
+    together = features(batch, batch.positions, BIRDS, CONFIG.world, None)
+    alone = [perceived_flock_v9(sn, BIRDS, v) for sn, v in zip(snaps, views(), strict=True)]
     np.testing.assert_array_equal(together, np.stack(alone))
 
 

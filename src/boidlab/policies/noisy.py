@@ -58,7 +58,9 @@ from boidlab.features.flock import (
     FLOCK_V8,
     FLOW_NEAREST,
     NEAREST,
+    PULL_FEATURE,
     Neighbourhood,
+    grow_pull,
     headings_after,
     leader_margin,
     local_flow,
@@ -438,6 +440,30 @@ def perceived_flock_v8(
     return soften(perceived_flock_v7(snapshot, birds, view), V8_SOFT)
 
 
+V9_PULL = FLOCK_V8.feature_names.index(PULL_FEATURE)
+"""Where flock-v9's grown pull is among its (and flock-v8's) columns."""
+
+
+def sensed_leader_distance(
+    own: NDArray[np.float64], view: View, leader: int
+) -> NDArray[np.float64]:
+    """Each bird's distance (..., M) from where it is (``own``, (..., M, 2)) to where it
+    senses its leader (bird ``leader`` of its own ``view``)."""
+    lead = view.positions[..., np.arange(own.shape[-2]), leader, :]
+    return np.sqrt(((own - lead) ** 2).sum(-1))
+
+
+def perceived_flock_v9(
+    snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """``flock-v9`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v8`, its
+    pull to the leader grown (:func:`boidlab.features.flock.grow_pull`) by the distance to
+    where the bird senses its leader."""
+    d = sensed_leader_distance(snapshot.state.positions[birds], view, snapshot.leader)
+    v8 = perceived_flock_v8(snapshot, birds, view)
+    return grow_pull(v8, d, snapshot.world.too_close_radius, V9_PULL)
+
+
 def perceived_flock_v4(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
@@ -627,17 +653,18 @@ PERCEIVED = {
     "flock-v6": perceived_flock_v5,
     "flock-v7": perceived_flock_v7,
     "flock-v8": perceived_flock_v8,
+    "flock-v9": perceived_flock_v9,
 }
 """The feature sets a learner can sense through noise, and how each is computed."""
 
 PERCEIVED_NAMES = f"{', '.join(list(PERCEIVED)[:-1])} or {list(PERCEIVED)[-1]}"
-"""The names of :data:`PERCEIVED`, for messages: 'flock-v1, ... or flock-v8'."""
+"""The names of :data:`PERCEIVED`, for messages: 'flock-v1, ... or flock-v9'."""
 
 
 class NoisyPolicy(Policy):
     """A flock policy that senses through a noise model.
 
-    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` to ``flock-v8``
+    ``base``: a :class:`LinearQPolicy` over ``flock-v1`` or ``flock-v3`` to ``flock-v9``
     (it may be learning: it learns from what it senses) or a
     :class:`FlockRulesPolicy`. The learner's attributes (learning, epsilon, weights_, the
     TD statistics) are the base's.
@@ -704,7 +731,7 @@ class NoisyPolicy(Policy):
         """Linear Q-learners sensing through noise models (any mix, each world its own
         sensor) as one :class:`LinearQTeam` on the compiled sensed features
         (:func:`boidlab.features.fast.batch_perceived_flock_v1`, and flock-v3's to
-        flock-v7's features for all worlds at once); else world by world."""
+        flock-v9's features for all worlds at once); else world by world."""
         if get_feature_set("flock-v1").batch is not None and all(
             isinstance(p, NoisyPolicy)
             and isinstance(p.base, LinearQPolicy)
@@ -727,7 +754,7 @@ class NoisyPolicy(Policy):
 @dataclass(frozen=True)
 class SensedFeatures:
     """flock-v1 (B, M, 91, 4), or flock-v3 or flock-v4 (B, M, 91, 6) or flock-v5 to
-    flock-v8 (7), of every world of a batch as its birds sense it, world ``w`` through
+    flock-v9 (7), of every world of a batch as its birds sense it, world ``w`` through
     its own sensor: the worlds grouped by noise model (``groups``: each model's worlds,
     in batch order, and their sensors), each group sensed at once by :func:`sense`; the
     batched form :class:`LinearQTeam` decides on."""
@@ -754,11 +781,10 @@ class SensedFeatures:
         world: WorldConfig,
         maze: Maze | None,
     ) -> NDArray[np.float64]:
-        from boidlab.features import fast
+        return self.from_view(self.view(batch, birds, world), batch, birds, world)
 
-        if PERCEIVED[self.feature_set] is perceived_flock_v8:  # flock-v7's, softened
-            v7 = replace(self, feature_set="flock-v7")(batch, predicted, birds, world, maze)
-            return soften(v7, V8_SOFT)
+    def view(self, batch: FlockBatch, birds: NDArray[np.intp], world: WorldConfig) -> View:
+        """What the birds of every world sense (each world through its own sensor)."""
         (b, n), m = batch.shape, birds.shape[0]
         now = batch.positions, batch.headings, batch.speeds
         if len(self.groups) == 1:
@@ -776,6 +802,22 @@ class SensedFeatures:
                 v = sense(sensors, *group, birds, batch.leader, world)
                 for name in ("positions", "predicted", "velocities", "seen", "headings"):
                     getattr(view, name)[worlds] = getattr(v, name)
+        return view
+
+    def from_view(
+        self, view: View, batch: FlockBatch, birds: NDArray[np.intp], world: WorldConfig
+    ) -> NDArray[np.float64]:
+        """The features of every world from what its birds sense (:meth:`view`)."""
+        from boidlab.features import fast
+
+        if PERCEIVED[self.feature_set] is perceived_flock_v9:  # flock-v8's, pulled
+            v8 = replace(self, feature_set="flock-v8").from_view(view, batch, birds, world)
+            d = sensed_leader_distance(batch.positions[:, birds], view, batch.leader)
+            return grow_pull(v8, d, world.too_close_radius, V9_PULL)
+        if PERCEIVED[self.feature_set] is perceived_flock_v8:  # flock-v7's, softened
+            v7 = replace(self, feature_set="flock-v7").from_view(view, batch, birds, world)
+            return soften(v7, V8_SOFT)
+        now = batch.positions, batch.headings, batch.speeds
         phi = fast.batch_perceived_flock_v1(
             *now, birds, view.positions, view.predicted, view.seen, batch.leader, world
         )
