@@ -1,7 +1,8 @@
 """Greedy decisions per second of the flock learners' features: flock-v1 (the paper's),
 flock-v3, flock-v4 (its neighbourhood the 7 nearest birds), flock-v5 (flock-v4 and its
 leader's closeness), flock-v7 (flock-v5, its crash features to the others moved by the
-local flow) and flock-v8 (flock-v7's, its closeness features soft), one world of N birds.
+local flow), flock-v8 (flock-v7's, its closeness features soft) and flock-v9 (flock-v8's,
+its pull to the leader grown with the distance), one world of N birds.
 
     python benchmarks/bench_flock_features.py [--sizes 16 256 4096] [--seconds 1] [--json FILE]
 
@@ -26,7 +27,15 @@ from boidlab.core.world import Role, WorldConfig, make_state
 from boidlab.features import get_feature_set
 from boidlab.features.base import FeatureSet, Snapshot
 
-FEATURE_SETS = ("flock-v1", "flock-v3", "flock-v4", "flock-v5", "flock-v7", "flock-v8")
+FEATURE_SETS = (
+    "flock-v1",
+    "flock-v3",
+    "flock-v4",
+    "flock-v5",
+    "flock-v7",
+    "flock-v8",
+    "flock-v9",
+)
 
 
 def bench_features(name: str, n: int, seconds: float) -> dict[str, float]:
