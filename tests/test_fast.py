@@ -530,33 +530,45 @@ def test_flock_v7_is_flock_v5_with_crash_features_to_the_others_moved_by_the_loc
     assert (got[..., :2] != own).any() == (n > 2)
 
 
+def _three_worlds(n):
+    """Three worlds of ``n`` random birds (bird 0 the leader) as one batch, the birds
+    that decide, and each world's positions after its birds' own velocities."""
+    from boidlab.core.batch import FlockBatch
+
+    rng = np.random.default_rng(n)
+    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
+    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
+    batch = FlockBatch(pos, head, speed)
+    return batch, np.arange(1, n), pos + batch.velocities
+
+
+def _each_world_agrees(feature_set, batch, birds, world, got):
+    """``got`` (the batched form of ``feature_set``) is, world by world, the compiled
+    form to the bit and the reference to 1e-9."""
+    for w in range(batch.shape[0]):
+        snap = Snapshot.of(batch.world(w), world)
+        np.testing.assert_array_equal(got[w], feature_set(snap, birds))
+        np.testing.assert_allclose(
+            got[w], reference(lambda snap=snap: feature_set(snap, birds)), rtol=1e-9, atol=1e-9
+        )
+
+
 @pytest.mark.parametrize("n", [2, 9, 40])
 def test_flock_v8_is_flock_v7_with_its_closeness_features_soft(n):
     """flock-v8 is flock-v7 with crash-bird 1 and 2 and the leader's closeness each less
     1 inside its radius, 0 outside (R / d - 1: 0 at the radius, no jump); its other
     features are flock-v7's; compiled, batched and the reference agree."""
-    from boidlab.core.batch import FlockBatch
-
-    rng = np.random.default_rng(n)
     v7, v8 = get_feature_set("flock-v7"), get_feature_set("flock-v8")
     assert v8.feature_names == v7.feature_names
     world = WorldConfig(too_close_factor=1.1)
-    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
-    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
-    birds = np.arange(1, n)
-    batch = FlockBatch(pos, head, speed)
-    got = v8.batch(batch, pos + batch.velocities, birds, world, None)
-    hard = v7.batch(batch, pos + batch.velocities, birds, world, None)
+    batch, birds, predicted = _three_worlds(n)
+    got = v8.batch(batch, predicted, birds, world, None)
+    hard = v7.batch(batch, predicted, birds, world, None)
     close = hard[..., [0, 1, 6]]
     assert ((close > 0) == (close >= 1)).all()  # R / d inside R: the jump from 0 to 1
     np.testing.assert_array_equal(got[..., [0, 1, 6]], np.where(close > 0, close - 1, 0))
     np.testing.assert_array_equal(got[..., 2:6], hard[..., 2:6])
-    for w in range(3):
-        snap = Snapshot.of(batch.world(w), world)
-        np.testing.assert_array_equal(got[w], v8(snap, birds))
-        np.testing.assert_allclose(
-            got[w], reference(lambda snap=snap: v8(snap, birds)), rtol=1e-9, atol=1e-9
-        )
+    _each_world_agrees(v8, batch, birds, world, got)
     if n > 2:
         assert (close > 0).any() and (close == 0).any()
 
@@ -566,30 +578,20 @@ def test_flock_v9_is_flock_v8_with_its_pull_to_the_leader_grown(n):
     """flock-v9 is flock-v8 with the change in distance to the leader times the square
     root of each bird's distance to the leader now, in too-close radii; its other
     features are flock-v8's; compiled, batched and the reference agree."""
-    from boidlab.core.batch import FlockBatch
-
-    rng = np.random.default_rng(n)
     v8, v9 = get_feature_set("flock-v8"), get_feature_set("flock-v9")
     assert v9.feature_names == v8.feature_names
     assert v9.feature_names[2] == "leader_delta"
     world = WorldConfig(too_close_factor=1.05)
-    pos = rng.uniform(0, 4.0 * n + 60.0, (3, n, 2))
-    head, speed = rng.uniform(0, 360, (3, n)), rng.uniform(0, 3, (3, n))
-    birds = np.arange(1, n)
-    batch = FlockBatch(pos, head, speed)
-    got = v9.batch(batch, pos + batch.velocities, birds, world, None)
-    base = v8.batch(batch, pos + batch.velocities, birds, world, None)
+    batch, birds, predicted = _three_worlds(n)
+    got = v9.batch(batch, predicted, birds, world, None)
+    base = v8.batch(batch, predicted, birds, world, None)
+    pos = batch.positions
     ahead = np.linalg.norm(pos[:, 1:] - pos[:, :1], axis=-1)  # each bird to the leader
     grown = base[..., 2] * np.sqrt(ahead / world.too_close_radius)[..., None]
     np.testing.assert_allclose(got[..., 2], grown, rtol=1e-12, atol=1e-12)
     assert (np.abs(got[..., 2]) > np.abs(base[..., 2]))[ahead > world.too_close_radius].all()
     np.testing.assert_array_equal(np.delete(got, 2, -1), np.delete(base, 2, -1))
-    for w in range(3):
-        snap = Snapshot.of(batch.world(w), world)
-        np.testing.assert_array_equal(got[w], v9(snap, birds))
-        np.testing.assert_allclose(
-            got[w], reference(lambda snap=snap: v9(snap, birds)), rtol=1e-9, atol=1e-9
-        )
+    _each_world_agrees(v9, batch, birds, world, got)
 
 
 @pytest.mark.parametrize("n", [1, 2, 5, 8, 9, 40, 300, 700])

@@ -49,6 +49,22 @@ def snapshot(seed: int = 3) -> Snapshot:
     return Snapshot.of(state, CONFIG.world)
 
 
+def batch_of(snaps: list[Snapshot]) -> FlockBatch:
+    """The worlds of ``snaps`` as one batch."""
+    now = (
+        np.stack([getattr(sn.state, a) for sn in snaps])
+        for a in ("positions", "headings", "speeds")
+    )
+    return FlockBatch(*now, 0)
+
+
+def noisy_learners(features: str, kind: str, strength: float) -> list[NoisyPolicy]:
+    """Two fresh learners over ``features`` sensing through one noise model, seeds 1
+    and 2."""
+    noise = NoiseConfig(kind, strength)
+    return [NoisyPolicy(LinearQPolicy(get_feature_set(features)), noise, s) for s in (1, 2)]
+
+
 @pytest.mark.parametrize("track", [False, True])
 @pytest.mark.parametrize("topological", [0, 7])
 @pytest.mark.parametrize("kind", NOISE_KINDS)
@@ -208,11 +224,7 @@ def test_the_sensed_flock_v7_is_flock_v5_with_its_crash_features_from_the_sensed
         perceived_flock_v7(sn, BIRDS, p.sensor.view(sn, BIRDS))
         for sn, p in zip(snaps, policies(), strict=True)
     ]
-    now = (
-        np.stack([getattr(sn.state, a) for sn in snaps])
-        for a in ("positions", "headings", "speeds")
-    )
-    batch = FlockBatch(*now, 0)
+    batch = batch_of(snaps)
     together = SensedFeatures.of(policies())(batch, batch.positions, BIRDS, CONFIG.world, None)
     np.testing.assert_array_equal(together, np.stack(alone))
 
@@ -235,15 +247,8 @@ def test_the_sensed_flock_v8_is_the_sensed_flock_v7_softened(kind, strength):
     assert (close > 1).any() and (close == 0).any()
     np.testing.assert_array_equal(v8[..., [0, 1, 6]], np.where(close > 0, close - 1.0, 0.0))
     np.testing.assert_array_equal(v8[..., 2:6], v7[..., 2:6])
-    fresh = [
-        NoisyPolicy(LinearQPolicy(get_feature_set("flock-v8")), NoiseConfig(kind, strength), s)
-        for s in (1, 2)
-    ]
-    now = (
-        np.stack([getattr(sn.state, a) for sn in snaps])
-        for a in ("positions", "headings", "speeds")
-    )
-    batch = FlockBatch(*now, 0)
+    fresh = noisy_learners("flock-v8", kind, strength)
+    batch = batch_of(snaps)
     together = SensedFeatures.of(fresh)(batch, batch.positions, BIRDS, CONFIG.world, None)
     alone = [perceived_flock_v8(sn, BIRDS, v) for sn, v in zip(snaps, views(), strict=True)]
     np.testing.assert_array_equal(together, np.stack(alone))
@@ -277,15 +282,8 @@ def test_the_sensed_flock_v9_is_the_sensed_flock_v8_pulled_to_the_sensed_leader(
     grown = v8[..., 2] * np.sqrt(sensed / radius)[:, None]
     np.testing.assert_allclose(v9[..., 2], grown, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(np.delete(v9, 2, -1), np.delete(v8, 2, -1))
-    fresh = [
-        NoisyPolicy(LinearQPolicy(get_feature_set("flock-v9")), NoiseConfig(kind, strength), s)
-        for s in (1, 2)
-    ]
-    now = (
-        np.stack([getattr(sn.state, a) for sn in snaps])
-        for a in ("positions", "headings", "speeds")
-    )
-    batch = FlockBatch(*now, 0)
+    fresh = noisy_learners("flock-v9", kind, strength)
+    batch = batch_of(snaps)
     features = SensedFeatures.of(fresh)
     for _ in range(4):
         features(batch, batch.positions, BIRDS, CONFIG.world, None)

@@ -633,24 +633,37 @@ def soft_columns(feature_names: tuple[str, ...]) -> tuple[int, ...]:
     return tuple(feature_names.index(name) for name in SOFT_FEATURES)
 
 
-def softened(feature_set: FeatureSet, name: str, description: str) -> FeatureSet:
-    """``feature_set`` (one with the :data:`SOFT_FEATURES`) with those features soft
-    (:func:`soften`): every form of it, the reference, compiled and batched, the same
-    form of ``feature_set`` followed by the same :func:`soften`."""
-    columns = soft_columns(feature_set.feature_names)
+def derived(
+    feature_set: FeatureSet,
+    name: str,
+    description: str,
+    then: Callable[[Callable[..., NDArray[np.float64]], bool], Any],
+) -> FeatureSet:
+    """A feature set named ``name`` whose every form (the reference, compiled and
+    batched) is the same form of ``feature_set`` followed by one step: ``then(form,
+    batched)`` wraps each (``batched``: whether it takes the batched form's arguments),
+    so that the forms stay one another's equals."""
 
-    def then(inner: Callable[..., NDArray[np.float64]] | None) -> Any:
-        return None if inner is None else _Softened(inner, columns)
+    def wrap(inner: Callable[..., NDArray[np.float64]] | None, batched: bool) -> Any:
+        return None if inner is None else then(inner, batched)
 
     return FeatureSet(
         name=name,
         task=feature_set.task,
         feature_names=feature_set.feature_names,
-        compute=_Softened(feature_set.compute, columns),
+        compute=then(feature_set.compute, False),
         description=description,
-        compiled=then(feature_set.compiled),
-        batched=then(feature_set.batched),
+        compiled=wrap(feature_set.compiled, False),
+        batched=wrap(feature_set.batched, True),
     )
+
+
+def softened(feature_set: FeatureSet, name: str, description: str) -> FeatureSet:
+    """``feature_set`` (one with the :data:`SOFT_FEATURES`) with those features soft
+    (:func:`soften`): every form of it, the reference, compiled and batched, the same
+    form of ``feature_set`` followed by the same :func:`soften`."""
+    columns = soft_columns(feature_set.feature_names)
+    return derived(feature_set, name, description, lambda inner, _: _Softened(inner, columns))
 
 
 FLOCK_V8 = softened(
@@ -720,15 +733,8 @@ def pulled(feature_set: FeatureSet, name: str, description: str) -> FeatureSet:
     :func:`grow_pull`: every form of it, the reference, compiled and batched, the same
     form of ``feature_set`` followed by the same :func:`grow_pull`."""
     column = feature_set.feature_names.index(PULL_FEATURE)
-    compiled, batched = feature_set.compiled, feature_set.batched
-    return FeatureSet(
-        name=name,
-        task=feature_set.task,
-        feature_names=feature_set.feature_names,
-        compute=_Pulled(feature_set.compute, column),
-        description=description,
-        compiled=None if compiled is None else _Pulled(compiled, column),
-        batched=None if batched is None else _Pulled(batched, column, batched=True),
+    return derived(
+        feature_set, name, description, lambda inner, batched: _Pulled(inner, column, batched)
     )
 
 
