@@ -412,6 +412,23 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
         assert_readable(name, fig)
 
 
+def test_the_noise_report_flies_each_learner_in_the_world_it_was_trained_in():
+    """flock-v8's too-close radius is 1.1 crash radii, not the base's 1.25: its flocks
+    (clean, trained under the noise, tracking) fly its own configuration, the rules the
+    base's, and every learned flock its learner's."""
+    base = noise_reproduce.FlockConfig()
+    configs = noise_reproduce.noise_configs(base)
+    for flock in ("q_flock-v8", "q_flock-v8_noisy", "q_flock-v8_tracking"):
+        flown = noise_reproduce.flown_in(configs, base, flock)
+        assert flown.world.too_close_factor == 1.1 and flown.features == "flock-v8"
+    assert noise_reproduce.flown_in(configs, base, "rules") is base
+    assert base.world.too_close_factor == 1.25
+    for flock in noise_reproduce.FLOCKS:
+        learner = noise_reproduce.LEARNERS.get(flock.removesuffix("_noisy"))
+        flown = noise_reproduce.flown_in(configs, base, flock)
+        assert flown is (base if learner is None else configs[learner])
+
+
 @pytest.mark.parametrize(
     "kind, strength", [("gaussian", 0.2), ("dropout", 0.4), ("fov", 120.0), ("delay", 2)]
 )

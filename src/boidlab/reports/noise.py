@@ -136,6 +136,14 @@ def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     }
 
 
+def flown_in(configs: dict[str, FlockConfig], base: FlockConfig, flock: str) -> FlockConfig:
+    """The configuration flock ``flock`` of :data:`FLOCKS` flies in: its learner's as it
+    was trained (its world, flock-v8's too-close radius with it), the ``base``
+    configuration for the rules."""
+    learner = LEARNERS.get(flock.removesuffix("_noisy"))
+    return base if learner is None else configs[learner]
+
+
 def _train_share(
     config: FlockConfig, kinds: tuple[str | None, ...], seeds: list[int], track: bool = False
 ) -> list[tuple[WeightsFile, WeightsFile | None]]:
@@ -184,9 +192,9 @@ def _eval_share(
     strength: float,
     seeds: list[int],
 ) -> list[dict[str, float]]:
-    """Each seed's flock (``weights``: each seed's learner, None for the rules) under
-    the noise (tracking it, for a ``_tracking`` flock), all seeds as one batch of
-    worlds; the mean of every metric per seed."""
+    """Each seed's flock (``weights``: each seed's learner, None for the rules), flown in
+    ``config`` (:func:`flown_in`), under the noise (tracking it, for a ``_tracking``
+    flock), all seeds as one batch of worlds; the mean of every metric per seed."""
     noise = NoiseConfig(kind, strength, "_tracking" in flock)
     policies = [
         NoisyPolicy(
@@ -255,7 +263,14 @@ def reproduce_noise(
     evaluated = run_jobs(
         _eval_share,
         [
-            (config, f, [trained_for(k, f, s) for s in seeds], k, st, list(seeds))
+            (
+                flown_in(configs, config, f),
+                f,
+                [trained_for(k, f, s) for s in seeds],
+                k,
+                st,
+                list(seeds),
+            )
             for k, st, f in keys
         ],
         workers=workers,
