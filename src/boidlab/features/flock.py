@@ -680,16 +680,6 @@ PULL_FEATURE = "leader_delta"
 distance to its leader."""
 
 
-def leader_distance_now(
-    positions: NDArray[np.float64], birds: NDArray[np.intp], leader: int
-) -> NDArray[np.float64]:
-    """Each of ``birds``' distance (..., M) to bird ``leader``, from ``positions`` (...,
-    N, 2)."""
-    own = positions[..., birds, :]
-    lead = positions[..., leader, :][..., None, :]
-    return np.sqrt(((own - lead) ** 2).sum(-1))
-
-
 def grow_pull(
     phi: NDArray[np.float64],
     leader_distance: NDArray[np.float64],
@@ -724,7 +714,7 @@ class _Pulled:
         else:
             snapshot, birds = args[0], args[1]
             positions, leader, world = snapshot.state.positions, snapshot.leader, snapshot.world
-        d = leader_distance_now(positions, birds, leader)
+        d = distances(positions[..., birds, :], positions[..., leader, :][..., None, :])
         return grow_pull(phi, d, world.too_close_radius, self.column)
 
 

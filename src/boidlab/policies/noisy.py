@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from boidlab.core.batch import FlockBatch
 from boidlab.core.config import check_fields, doc, require_choice
 from boidlab.core.errors import ConfigError
-from boidlab.core.geometry import heading_vectors, vector_headings
+from boidlab.core.geometry import distances, heading_vectors, vector_headings
 from boidlab.core.maze import Maze
 from boidlab.core.world import WorldConfig, candidate_moves, moves_of
 from boidlab.features import get_feature_set
@@ -444,24 +444,25 @@ V9_PULL = FLOCK_V8.feature_names.index(PULL_FEATURE)
 """Where flock-v9's grown pull is among its (and flock-v8's) columns."""
 
 
-def sensed_leader_distance(
-    own: NDArray[np.float64], view: View, leader: int
+def pulled_to_sensed_leader(
+    v8: NDArray[np.float64], own: NDArray[np.float64], view: View, leader: int, radius: float
 ) -> NDArray[np.float64]:
-    """Each bird's distance (..., M) from where it is (``own``, (..., M, 2)) to where it
-    senses its leader (bird ``leader`` of its own ``view``)."""
+    """flock-v9 from flock-v8's sensed features ``v8`` (..., M, 91, 7): its pull to the
+    leader grown (:func:`boidlab.features.flock.grow_pull`) by each bird's distance from
+    where it is (``own``, (..., M, 2)) to where it senses its leader (bird ``leader`` of
+    its own ``view``); alone and batched."""
     lead = view.positions[..., np.arange(own.shape[-2]), leader, :]
-    return np.sqrt(((own - lead) ** 2).sum(-1))
+    return grow_pull(v8, distances(own, lead), radius, V9_PULL)
 
 
 def perceived_flock_v9(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
-    """``flock-v9`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v8`, its
-    pull to the leader grown (:func:`boidlab.features.flock.grow_pull`) by the distance to
-    where the bird senses its leader."""
-    d = sensed_leader_distance(snapshot.state.positions[birds], view, snapshot.leader)
+    """``flock-v9`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v8`,
+    pulled to where the bird senses its leader (:func:`pulled_to_sensed_leader`)."""
     v8 = perceived_flock_v8(snapshot, birds, view)
-    return grow_pull(v8, d, snapshot.world.too_close_radius, V9_PULL)
+    own = snapshot.state.positions[birds]
+    return pulled_to_sensed_leader(v8, own, view, snapshot.leader, snapshot.world.too_close_radius)
 
 
 def perceived_flock_v4(
@@ -812,8 +813,8 @@ class SensedFeatures:
 
         if PERCEIVED[self.feature_set] is perceived_flock_v9:  # flock-v8's, pulled
             v8 = replace(self, feature_set="flock-v8").from_view(view, batch, birds, world)
-            d = sensed_leader_distance(batch.positions[:, birds], view, batch.leader)
-            return grow_pull(v8, d, world.too_close_radius, V9_PULL)
+            own = batch.positions[:, birds]
+            return pulled_to_sensed_leader(v8, own, view, batch.leader, world.too_close_radius)
         if PERCEIVED[self.feature_set] is perceived_flock_v8:  # flock-v7's, softened
             v7 = replace(self, feature_set="flock-v7").from_view(view, batch, birds, world)
             return soften(v7, V8_SOFT)

@@ -136,11 +136,17 @@ def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
     }
 
 
+def flock_learner(flock: str) -> str | None:
+    """The feature set of flock ``flock`` of :data:`FLOCKS` (trained clean or under the
+    noise), None for the rules."""
+    return LEARNERS.get(flock.removesuffix("_noisy"))
+
+
 def flown_in(configs: dict[str, FlockConfig], base: FlockConfig, flock: str) -> FlockConfig:
     """The configuration flock ``flock`` of :data:`FLOCKS` flies in: its learner's as it
     was trained (its world, flock-v8's too-close radius with it), the ``base``
     configuration for the rules."""
-    learner = LEARNERS.get(flock.removesuffix("_noisy"))
+    learner = flock_learner(flock)
     return base if learner is None else configs[learner]
 
 
@@ -253,7 +259,7 @@ def reproduce_noise(
 
     def trained_for(kind: str, flock: str, s: int) -> WeightsFile | None:
         """The weights flock ``flock`` flies in seed ``s`` under ``kind`` (None: rules)."""
-        learner = LEARNERS.get(flock.removesuffix("_noisy"))
+        learner = flock_learner(flock)
         if learner is None:
             return None
         if not flock.endswith("_noisy"):
