@@ -111,6 +111,7 @@ def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
         flock_v7_config,
         flock_v8_config,
         flock_v9_config,
+        flock_v9_like,
     )
 
     v6 = flock_v6_config()
@@ -134,6 +135,9 @@ def test_flock_v6_is_flock_v5_averaged_and_flock_v7_trains_as_flock_v6():
     assert (v9.reward.alignment, v9.reward.closer) == (8.0, 5.0)
     assert replace(v9.reward, alignment=5.0, closer=3.0) == v8.reward
     assert replace(v9, features="flock-v8", world=v8.world, crowd_size=32, reward=v8.reward) == v8
+    # as a reproduction trains it: the base's lengths, its own crowd of 64
+    short = FlockConfig(episodes=7, steps=50, crowd_episodes=3, crowd_size=6)
+    assert flock_v9_like(short) == flock_v9_config(episodes=7, steps=50, crowd_episodes=3)
     with pytest.raises(ConfigError, match="crowd_episodes is 0"):
         replace(v6, crowd_episodes=0)
     with pytest.raises(ConfigError, match="needs the linear Q-learner, not rules"):

@@ -399,6 +399,10 @@ def test_reproduce_noise_writes_the_curves_against_strength(tmp_path, monkeypatc
     assert set(results["models"]) == {"dropout", "delay"}
     assert set(results["models"]["dropout"]["flocks"]) == set(noise_reproduce.FLOCKS)
     assert (tmp_path / "noise" / "weights" / "flock-v4_dropout_seed1.json").exists()
+    # flock-v9 is trained clean only, and flown clean and tracking
+    assert (tmp_path / "noise" / "weights" / "flock-v9_clean_seed1.json").exists()
+    assert not list((tmp_path / "noise" / "weights").glob("flock-v9_d*"))
+    assert "flock-v9 tracking" in section and "flock-v9 trained under it" not in section
     # flock-v5 comes from flock-v6's training, unaveraged: what training it gives
     derived = load_weights(tmp_path / "noise" / "weights" / "flock-v5_dropout_track_seed1.json")
     dropout = NoiseConfig("dropout", noise_reproduce.TRAIN_STRENGTH["dropout"], True)

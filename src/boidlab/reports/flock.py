@@ -36,6 +36,7 @@ from boidlab.tasks.flock import (
     flock_v6_like,
     flock_v7_like,
     flock_v8_like,
+    flock_v9_like,
     follower_from_weights,
     make_flock_policy,
     train_flock,
@@ -63,7 +64,7 @@ SETTLE_STEP = 100
 flock close, and the first steps are its opening out."""
 SETTLED_METRICS = ("cohesion", "separation", "polarization", "alignment_circular")
 START_STEPS = 200
-START_VARIANTS = ("q", "q_flock-v6", "q_flock-v7", "q_flock-v8", "rules")
+START_VARIANTS = ("q", "q_flock-v6", "q_flock-v7", "q_flock-v8", "q_flock-v9", "rules")
 """Drawn in the figure of the first steps (``start.png``)."""
 
 PAPER: dict[str, dict[str, dict[str, float]]] = catalog.PAPER["flock"]
@@ -79,6 +80,7 @@ VARIANTS: dict[str, tuple[str, str | None, float]] = {
     "q_flock-v6": ("q", "flock-v6", 0.0),
     "q_flock-v7": ("q", "flock-v7", 0.0),
     "q_flock-v8": ("q", "flock-v8", 0.0),
+    "q_flock-v9": ("q", "flock-v9", 0.0),
     "q_paper": ("q", PAPER_LITERAL, 0.0),
     "rules": ("rules", None, 0.0),
     "random": ("random", None, 0.0),
@@ -95,6 +97,7 @@ LABELS = {
     "q_flock-v6": "learned flock-v6",
     "q_flock-v7": "learned flock-v7",
     "q_flock-v8": "learned flock-v8",
+    "q_flock-v9": "learned flock-v9",
     "q_paper": "learned, the text read literally",
     "rules": "rules",
     "random": "random",
@@ -115,7 +118,7 @@ def paper_literal(config: FlockConfig) -> FlockConfig:
 
 def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
     """What the reproduction trains: flock-v1 and flock-v2 with boidlab's defaults,
-    flock-v3 to flock-v8 with their own recipe (at the base's lengths), and flock-v1 exactly
+    flock-v3 to flock-v9 with their own recipe (at the base's lengths), and flock-v1 exactly
     as the paper writes it."""
     return {
         LEARNED: replace(base, features=LEARNED),
@@ -126,6 +129,7 @@ def trained_configs(base: FlockConfig) -> dict[str, FlockConfig]:
         "flock-v6": flock_v6_like(base),
         "flock-v7": flock_v7_like(base),
         "flock-v8": flock_v8_like(base),
+        "flock-v9": flock_v9_like(base),
         PAPER_LITERAL: paper_literal(replace(base, features=LEARNED)),
     }
 
@@ -413,6 +417,7 @@ CURVE_LABELS = {
     "flock-v6": "learned flock-v6",
     "flock-v7": "learned flock-v7",
     "flock-v8": "learned flock-v8",
+    "flock-v9": "learned flock-v9",
     PAPER_LITERAL: "learned, the text read literally",
 }
 """The learning curves' names: the trained configurations as the tables call them."""
@@ -575,7 +580,9 @@ def _boidlab_section(results: dict[str, Any], folder: str) -> list[str]:
         "last half of the crowd stage, `flock-v7` flock-v6 measuring its crash "
         "features to the others moved by the local flow, and `flock-v8` flock-v7 with "
         "its closeness features soft at their radius and a too-close radius of 1.1 "
-        "crash radii (docs/flock-v3.md). The "
+        "crash radii, and `flock-v9` flock-v8 with its pull to the leader grown with the "
+        "square root of its distance, more reward for alignment and for closing on the "
+        "leader, a too-close radius of 1.05 and a crowd stage of 64 (docs/flock-v3.md). The "
         "winner columns compare directions only (the paper's single runs have no "
         "interval); where the paper's two figures are equal there is no direction to "
         "compare.",

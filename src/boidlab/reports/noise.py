@@ -3,7 +3,7 @@
 For each noise model (:mod:`boidlab.policies.noisy`) the flocks fly at
 increasing strengths: each learner (the paper's, flock-v4 to flock-v8)
 trained without noise and trained under that noise (at its middle strength),
-flock-v5 to flock-v8 tracking what they sense
+flock-v9 trained without noise, flock-v5 to flock-v9 tracking what they sense
 (:func:`boidlab.policies.noisy.track`) with their clean weights, flock-v5 and
 flock-v6 also trained under the noise tracking it, and the Reynolds flock. Each
 flock metric is plotted against the strength, mean and 95% interval over seeds.
@@ -32,6 +32,7 @@ from boidlab.tasks.flock import (
     flock_v6_like,
     flock_v7_like,
     flock_v8_like,
+    flock_v9_like,
     unaveraged,
 )
 from boidlab.training.batch import train_flock_seeds, train_noisy_runs
@@ -76,6 +77,8 @@ FLOCKS = (
     "q_flock-v8",
     "q_flock-v8_noisy",
     "q_flock-v8_tracking",
+    "q_flock-v9",
+    "q_flock-v9_tracking",
     "rules",
     "rules_tracking",
 )
@@ -98,6 +101,8 @@ LABELS = {
     "q_flock-v8": "flock-v8",
     "q_flock-v8_noisy": "flock-v8 under noise",
     "q_flock-v8_tracking": "flock-v8 tracking",
+    "q_flock-v9": "flock-v9",
+    "q_flock-v9_tracking": "flock-v9 tracking",
     "rules": "rules",
     "rules_tracking": "rules tracking",
 }
@@ -112,6 +117,8 @@ LEARNERS = {
     "q_flock-v7_tracking": "flock-v7",
     "q_flock-v8": "flock-v8",
     "q_flock-v8_tracking": "flock-v8",
+    "q_flock-v9": "flock-v9",
+    "q_flock-v9_tracking": "flock-v9",
 }
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
 it senses); ``_noisy``, where :data:`FLOCKS` has it, is the same trained under the noise
@@ -121,6 +128,11 @@ TRACKED = ("flock-v5", "flock-v6")
 and flock-v8 are flown tracking with their clean weights only: flock-v7 trained under the
 noise while tracking cost as much as its other 20 trainings, and met the target under no
 model; docs/flock-v3.md)."""
+CLEAN_ONLY = ("flock-v9",)
+"""The learners trained clean only: flock-v9's crowd stage flies 64 birds, and trained
+under two of the models it cost 1,541 and 1,751 s for 5 seeds (one thread each), about
+as long as this whole experiment's other trainings; docs/flock-v3.md gives what it does
+trained under each model."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
@@ -133,6 +145,7 @@ def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
         "flock-v6": flock_v6_like(config),
         "flock-v7": flock_v7_like(config),
         "flock-v8": flock_v8_like(config),
+        "flock-v9": flock_v9_like(config),
     }
 
 
@@ -180,7 +193,10 @@ def _training_jobs(
     trained) as one job, and the noise models spread over the workers: a batch of
     several models' seeds costs less a world than one model's alone (2 cores, 10
     seeds: 27 against 34 to 42 microseconds a world-step); for :data:`TRACKED`
-    learners, the noise models again, tracking."""
+    learners, the noise models again, tracking; for :data:`CLEAN_ONLY` learners, the
+    clean learners alone."""
+    if config.features in CLEAN_ONLY:
+        return [(config, (None,), share, False) for share in batch_shares(seeds, workers, 1)]
     groups = max(1, min(workers, len(NOISE_KINDS)))
     kinds: list[tuple[str | None, ...]] = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
     tracks = (False, True) if config.features in TRACKED else (False,)
@@ -392,7 +408,11 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "local flow it senses (the step of the centroid of the 15 birds it sees nearest) "
         "takes them, flown three ways (trained clean, trained under the noise, and its "
         "clean weights tracking), and `flock-v8` is flock-v7 with its closeness features "
-        "soft at their radius, flown the same three ways; `rules` is the Reynolds flock sensing "
+        "soft at their radius, flown the same three ways; `flock-v9` is flock-v8 with its "
+        "pull to the leader grown with the square root of its distance, more reward for "
+        "alignment, and a crowd stage of 64, flown trained clean and with its clean "
+        "weights tracking (trained under each model it costs as much as all the others' "
+        "trainings; docs/flock-v3.md); `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "

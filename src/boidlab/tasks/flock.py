@@ -943,6 +943,12 @@ def flock_v8_like(base: FlockConfig, **fields: Any) -> FlockConfig:
     return flock_v3_like(base, **{**_FLOCK_V8, **fields})
 
 
+def flock_v9_like(base: FlockConfig, **fields: Any) -> FlockConfig:
+    """flock-v9's recipe trained as long as ``base`` is, as :func:`flock_v3_like` (its
+    crowd stage still the flock of :data:`FLOCK_V9_SIZE`)."""
+    return flock_v3_like(base, **{**_FLOCK_V9, **fields})
+
+
 def for_size(config: FlockConfig, size: int) -> FlockConfig:
     """``config`` trained for a flock of ``size`` (its crowd stage flies that many, the
     leader included); 0 leaves it as it is."""
