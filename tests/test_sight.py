@@ -456,3 +456,31 @@ def test_flock_sight_v11_is_flock_sight_v10_with_its_closeness_features_soft():
     assert (close > 1).any() and (close == 0).any()
     np.testing.assert_array_equal(soft[..., [0, 1, 6]], np.where(close > 0, close - 1, 0))
     np.testing.assert_array_equal(soft[..., [2, 3, 4, 5, 7]], hard[..., [2, 3, 4, 5, 7]])
+
+
+def test_flock_sight_v12_is_flock_sight_v11_with_its_pull_grown_and_flock_v9s_recipe():
+    """flock-sight-v12 is flock-sight-v11, its change in distance to the leader times the
+    square root of the leader's distance in too-close radii (its way round where the
+    leader is hidden is flock-sight-v11's), the other features flock-sight-v11's to the
+    bit; it trains with flock-v9's recipe (a crowd of 64) behind a leader going round."""
+    from boidlab.tasks.flock import flock_v9_like
+    from boidlab.tasks.split import SPEC
+
+    rng = np.random.default_rng(12)
+    n = 20
+    positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
+    positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0]], positions)
+    positions[0] = [OX + R + 150.0, OY]
+    snap = _snapshot(positions, rng.uniform(-180, 180, n))
+    birds = np.arange(1, n)
+    eleven, twelve = get_feature_set("flock-sight-v11"), get_feature_set("flock-sight-v12")
+    plain, grown = eleven(snap, birds), twelve(snap, birds)
+    far = np.hypot(*(positions[birds] - positions[0]).T) / WORLD.too_close_radius
+    np.testing.assert_allclose(grown[..., 2], plain[..., 2] * np.sqrt(far)[:, None], rtol=1e-12)
+    others = [k for k in range(plain.shape[-1]) if k != 2]
+    np.testing.assert_array_equal(grown[..., others], plain[..., others])
+    assert twelve.feature_names == eleven.feature_names
+    config = SPEC.base_config("flock-sight-v12")
+    assert config.training_leader == "round"
+    assert config.flock == flock_v9_like(SplitConfig().flock, features="flock-sight-v12")
+    assert (config.flock.crowd_size, config.flock.world.too_close_factor) == (64, 1.05)

@@ -30,6 +30,7 @@ from boidlab.features.sight import (
     FLOCK_SIGHT_V9,
     FLOCK_SIGHT_V10,
     FLOCK_SIGHT_V11,
+    FLOCK_SIGHT_V12,
 )
 
 FEATURE_SETS: dict[str, FeatureSet] = {
@@ -56,6 +57,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         FLOCK_SIGHT_V9,
         FLOCK_SIGHT_V10,
         FLOCK_SIGHT_V11,
+        FLOCK_SIGHT_V12,
         MAZE_V1,
     )
 }

@@ -46,7 +46,7 @@ from boidlab.core.geometry import (
 from boidlab.core.maze import Maze
 from boidlab.core.world import Candidates, WorldConfig
 from boidlab.features.base import FeatureSet, Snapshot
-from boidlab.features.flock import softened, turn_towards
+from boidlab.features.flock import pulled, softened, turn_towards
 from boidlab.features.maze import FLOCK_WALLS_V4, FLOCK_WALLS_V7, WALL_RADIUS
 
 SIGHT = 160.0
@@ -549,4 +549,12 @@ FLOCK_SIGHT_V11 = softened(
     "flock-sight-v11",
     "flock-sight-v10 with its closeness features soft at their radius, as flock-v8's, for "
     "flock-v8's recipe; beyond the paper (docs/flock-v3.md)",
+)
+
+FLOCK_SIGHT_V12 = pulled(
+    FLOCK_SIGHT_V11,
+    "flock-sight-v12",
+    "flock-sight-v11 with its pull to the leader grown with the square root of the "
+    "leader's distance, as flock-v9's, for flock-v9's recipe; beyond the paper "
+    "(docs/flock-v3.md)",
 )

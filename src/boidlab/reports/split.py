@@ -39,9 +39,10 @@ LEARNED = (
     "q_flock-sight-v9",
     "q_flock-sight-v10",
     "q_flock-sight-v11",
+    "q_flock-sight-v12",
 )
 """The learned flocks: the paper's (flock-walls-v1) and boidlab's (flock-walls-v4, and
-flock-sight-v4 and flock-sight-v7 to flock-sight-v11 trained behind a leader that goes
+flock-sight-v4 and flock-sight-v7 to flock-sight-v12 trained behind a leader that goes
 round the obstacles)."""
 POLICIES = (*LEARNED, "rules")
 LABELS = {
@@ -53,6 +54,7 @@ LABELS = {
     "q_flock-sight-v9": "learned flock-sight-v9",
     "q_flock-sight-v10": "learned flock-sight-v10",
     "q_flock-sight-v11": "learned flock-sight-v11",
+    "q_flock-sight-v12": "learned flock-sight-v12",
     "rules": "rules",
 }
 GIF_EVERY = 5
@@ -70,6 +72,7 @@ def split_configs(config: SplitConfig) -> dict[str, SplitConfig]:
         "q_flock-sight-v9": with_learner(config, "flock-sight-v9"),
         "q_flock-sight-v10": with_learner(config, "flock-sight-v10"),
         "q_flock-sight-v11": with_learner(config, "flock-sight-v11"),
+        "q_flock-sight-v12": with_learner(config, "flock-sight-v12"),
     }
 
 
@@ -192,6 +195,7 @@ def reproduce_split(
             "flock-sight-v9": to_dict(configs["q_flock-sight-v9"].flock),
             "flock-sight-v10": to_dict(configs["q_flock-sight-v10"].flock),
             "flock-sight-v11": to_dict(configs["q_flock-sight-v11"].flock),
+            "flock-sight-v12": to_dict(configs["q_flock-sight-v12"].flock),
         },
         "groups_over_time": {
             str(size): {p: np.mean(groups[size][p], axis=0).tolist() for p in POLICIES}
@@ -263,6 +267,10 @@ DESCRIBED = {
     "q_flock-sight-v11": "flock-sight-v11, flock-sight-v10 with its closeness features "
     "soft at their radius, for flock-v8's recipe (one radius of 1.1 crash radii for its "
     "crash features and penalty); ",
+    "q_flock-sight-v12": "flock-sight-v12, flock-sight-v11 with its pull to the leader grown "
+    "with the square root of the leader's distance, for flock-v9's recipe (more reward for "
+    "alignment and for closing on the leader, a too-close radius of 1.05, a crowd stage of "
+    "64); ",
 }
 """How the report describes each learned flock (only those the results have: older runs
 lack some)."""

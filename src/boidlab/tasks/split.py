@@ -51,6 +51,7 @@ from boidlab.tasks.flock import (
     flock_v4_like,
     flock_v7_like,
     flock_v8_like,
+    flock_v9_like,
     train_flock,
 )
 from boidlab.tasks.spec import Option, TaskSpec
@@ -160,6 +161,7 @@ BOIDLAB_LEARNERS = (
     "flock-sight-v9",
     "flock-sight-v10",
     "flock-sight-v11",
+    "flock-sight-v12",
 )
 """boidlab's own learners among obstacles (docs/flock-v3.md)."""
 
@@ -178,10 +180,13 @@ def with_learner(config: SplitConfig, features: str) -> SplitConfig:
     flock-v4's recipe at ``config``'s lengths (flock-v7's, its weights averaged, for
     flock-sight-v7, and that with the crash penalty at :data:`SIGHT_V8_PENALTY` crash
     radii for flock-sight-v8 to flock-sight-v10; flock-v8's, one radius of 1.1 crash radii
-    for both, for flock-sight-v11); the sight learners train behind a leader that plans
+    for both, for flock-sight-v11; flock-v9's, its crowd stage 64 birds, for
+    flock-sight-v12); the sight learners train behind a leader that plans
     its way round the obstacles (``training_leader = "round"``)."""
     require_choice("split", "learner", features, BOIDLAB_LEARNERS)
-    if features == "flock-sight-v11":
+    if features == "flock-sight-v12":
+        like = flock_v9_like
+    elif features == "flock-sight-v11":
         like = flock_v8_like
     elif features == "flock-sight-v7" or features in NARROW_PENALTY:
         like = flock_v7_like

@@ -69,6 +69,7 @@ POLICY_COLOURS = {
     "learned flock-sight-v9": "darkviolet",
     "learned flock-sight-v10": "deeppink",
     "learned flock-sight-v11": "darkcyan",
+    "learned flock-sight-v12": "darkorange",
     "learned, the text read literally": "tab:brown",
     "rules": "tab:orange",
     "rules tracking": "gold",
