@@ -36,3 +36,18 @@ def test_lines_that_only_look_like_headings_or_figures_are_paragraphs(tmp_path):
     assert "<p>#nospace</p>" in page
     assert "![not closed](x.png" in page and "and then words" in page
     assert "plain" in page
+
+
+def test_every_flock_a_report_draws_has_a_colour_of_its_own():
+    """Each report's figures name their flocks by its labels: every label has a fixed
+    colour, and no two of one report's labels share one."""
+    import boidlab.reports.flock as flock
+    import boidlab.reports.noise as noise
+    import boidlab.reports.split as split
+    from boidlab.viz.plots import POLICY_COLOURS
+
+    for labels in (flock.LABELS, flock.CURVE_LABELS, noise.LABELS, split.LABELS):
+        names = list(labels.values())
+        assert all(name in POLICY_COLOURS for name in names), names
+        colours = [POLICY_COLOURS[name] for name in names]
+        assert len(set(colours)) == len(colours), names
