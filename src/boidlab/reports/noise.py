@@ -130,9 +130,9 @@ noise while tracking cost as much as its other 20 trainings, and met the target 
 model; docs/flock-v3.md)."""
 CLEAN_ONLY = ("flock-v9",)
 """The learners trained clean only: flock-v9's crowd stage flies 64 birds, and trained
-under two of the models it cost 1,541 and 1,751 s for 5 seeds (one thread each), about
-as long as this whole experiment's other trainings; docs/flock-v3.md gives what it does
-trained under each model."""
+under two of the models it took 1,541 and 1,751 s for 5 seeds (one thread each), so its
+four would take about twice as long as this experiment's other trainings together (25
+minutes on 2 cores); docs/flock-v3.md gives what it does trained under each model."""
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
@@ -411,8 +411,8 @@ def noise_report(results: dict[str, Any], folder: str) -> str:
         "soft at their radius, flown the same three ways; `flock-v9` is flock-v8 with its "
         "pull to the leader grown with the square root of its distance, more reward for "
         "alignment, and a crowd stage of 64, flown trained clean and with its clean "
-        "weights tracking (trained under each model it costs as much as all the others' "
-        "trainings; docs/flock-v3.md); `rules` is the Reynolds flock sensing "
+        "weights tracking (trained under each model it would cost about twice what the "
+        "others' trainings cost together; docs/flock-v3.md); `rules` is the Reynolds flock sensing "
         "through the same model, and `rules tracking` the same tracking what it senses. "
         "Models: "
         "`gaussian` (relative distance error and bearing error in radians, standard "
