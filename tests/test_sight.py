@@ -439,17 +439,21 @@ def test_the_compiled_way_round_is_the_references_bit_for_bit(look):
     assert (some != first).any()
 
 
+def _birds_round_the_obstacle(seed, n=20):
+    """``n`` birds scattered round the obstacle (none in a wall), the leader beyond it:
+    their positions, the snapshot and the learning birds (all but the leader)."""
+    rng = np.random.default_rng(seed)
+    positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
+    positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0]], positions)
+    positions[0] = [OX + R + 150.0, OY]
+    return positions, _snapshot(positions, rng.uniform(-180, 180, n)), np.arange(1, n)
+
+
 def test_flock_sight_v11_is_flock_sight_v10_with_its_closeness_features_soft():
     """flock-sight-v11 is flock-sight-v10, crash-bird 1 and 2 and the leader's closeness
     each less 1 inside its radius (0 outside), its other features (the wall's among them)
     flock-sight-v10's; the same in a batch."""
-    rng = np.random.default_rng(11)
-    n = 20
-    positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
-    positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0]], positions)
-    positions[0] = [OX + R + 150.0, OY]
-    snap = _snapshot(positions, rng.uniform(-180, 180, n))
-    birds = np.arange(1, n)
+    _, snap, birds = _birds_round_the_obstacle(11)
     ten, eleven = get_feature_set("flock-sight-v10"), get_feature_set("flock-sight-v11")
     hard, soft = ten(snap, birds), eleven(snap, birds)
     close = hard[..., [0, 1, 6]]
@@ -466,13 +470,7 @@ def test_flock_sight_v12_is_flock_sight_v11_with_its_pull_grown_and_flock_v9s_re
     from boidlab.tasks.flock import flock_v9_like
     from boidlab.tasks.split import SPEC
 
-    rng = np.random.default_rng(12)
-    n = 20
-    positions = np.c_[rng.uniform(820, 1180, n), rng.uniform(290, 510, n)]
-    positions = np.where(MAZE.is_wall(positions)[:, None], [[800.0, 250.0]], positions)
-    positions[0] = [OX + R + 150.0, OY]
-    snap = _snapshot(positions, rng.uniform(-180, 180, n))
-    birds = np.arange(1, n)
+    positions, snap, birds = _birds_round_the_obstacle(12)
     eleven, twelve = get_feature_set("flock-sight-v11"), get_feature_set("flock-sight-v12")
     plain, grown = eleven(snap, birds), twelve(snap, birds)
     far = np.hypot(*(positions[birds] - positions[0]).T) / WORLD.too_close_radius
