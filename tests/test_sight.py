@@ -482,3 +482,29 @@ def test_flock_sight_v12_is_flock_sight_v11_with_its_pull_grown_and_flock_v9s_re
     assert config.training_leader == "round"
     assert config.flock == flock_v9_like(SplitConfig().flock, features="flock-sight-v12")
     assert (config.flock.crowd_size, config.flock.world.too_close_factor) == (64, 1.05)
+
+
+def test_train_split_with_an_averaging_learner_writes_its_last_weights_too(tmp_path):
+    """``train split`` with a learner that averages its weights (flock-sight-v11) writes
+    the averaged weights and the same training's last ones, each with the course's flock
+    configuration it was trained in (averaged or not); both fly with ``eval split``."""
+    import json
+
+    from boidlab.cli.main import main
+
+    out = tmp_path / "s11"
+    small = ["--episodes", "1", "--steps", "30", "--set", "flock.crowd_episodes=3"]
+    small += ["--set", "flock.crowd_size=5", "--set", "flock.follow.episodes=1", "--quiet"]
+    assert main(["train", "split", "--features", "flock-sight-v11", *small, "--out", str(out)]) == 0
+    data = json.loads((out / "weights.json").read_text())
+    last = json.loads((out / "weights_last.json").read_text())
+    assert data["features"] == last["features"] == "flock-sight-v11"
+    assert (data["config"]["average_last"], last["config"]["average_last"]) == (0.5, 0.0)
+    assert (
+        last["config"]["world"] == data["config"]["world"]
+        and last["n_updates"] == data["n_updates"]
+    )
+    assert last["weights"] != data["weights"]
+    for name in ("weights.json", "weights_last.json"):
+        assert main(["eval", "split", "--weights", str(out / name), "--steps", "20",
+                     "--size", "6", "--quiet"]) == 0  # fmt: skip

@@ -467,7 +467,8 @@ def _train_into(
         if averaged:  # the same training's last weights: the learner it averages
             from boidlab.tasks.flock import unaveraged
 
-            last = spec.weights(result.unaveraged(), unaveraged(config), args.seed, options)
+            twin = _with_section(config, spec, unaveraged(section))  # the course's flock
+            last = spec.weights(result.unaveraged(), twin, args.seed, options)
             save_weights(out / LAST_WEIGHTS, last)
     except BaseException:  # a full disk: none of this run's files, rather than some of them
         for path in written:
