@@ -39,7 +39,7 @@ flock (its urges use the noisy view).
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -432,12 +432,21 @@ V8_SOFT = soft_columns(FLOCK_V8.feature_names)
 """Where flock-v8's soft features are among its (and flock-v7's) columns."""
 
 
+def softened_view(
+    v7: NDArray[np.float64], own: NDArray[np.float64], view: View, leader: int, world: WorldConfig
+) -> NDArray[np.float64]:
+    """flock-v8 from flock-v7's sensed features ``v7`` (..., M, 91, 7): its closeness
+    features soft (:func:`boidlab.features.flock.soften`); alone and batched (the step
+    of :data:`DERIVED_SENSED`)."""
+    return soften(v7, V8_SOFT)
+
+
 def perceived_flock_v8(
     snapshot: Snapshot, birds: NDArray[np.intp], view: View
 ) -> NDArray[np.float64]:
     """``flock-v8`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v7`,
-    softened (:func:`boidlab.features.flock.soften`)."""
-    return soften(perceived_flock_v7(snapshot, birds, view), V8_SOFT)
+    softened (:func:`softened_view`)."""
+    return _derived_perceived("flock-v8", snapshot, birds, view)
 
 
 V9_PULL = FLOCK_V8.feature_names.index(PULL_FEATURE)
@@ -445,14 +454,15 @@ V9_PULL = FLOCK_V8.feature_names.index(PULL_FEATURE)
 
 
 def pulled_to_sensed_leader(
-    v8: NDArray[np.float64], own: NDArray[np.float64], view: View, leader: int, radius: float
+    v8: NDArray[np.float64], own: NDArray[np.float64], view: View, leader: int, world: WorldConfig
 ) -> NDArray[np.float64]:
     """flock-v9 from flock-v8's sensed features ``v8`` (..., M, 91, 7): its pull to the
     leader grown (:func:`boidlab.features.flock.grow_pull`) by each bird's distance from
     where it is (``own``, (..., M, 2)) to where it senses its leader (bird ``leader`` of
-    its own ``view``); alone and batched."""
+    its own ``view``), in too-close radii; alone and batched (the step of
+    :data:`DERIVED_SENSED`)."""
     lead = view.positions[..., np.arange(own.shape[-2]), leader, :]
-    return grow_pull(v8, distances(own, lead), radius, V9_PULL)
+    return grow_pull(v8, distances(own, lead), world.too_close_radius, V9_PULL)
 
 
 def perceived_flock_v9(
@@ -460,9 +470,26 @@ def perceived_flock_v9(
 ) -> NDArray[np.float64]:
     """``flock-v9`` (M, 91, 7) from each bird's own view: :func:`perceived_flock_v8`,
     pulled to where the bird senses its leader (:func:`pulled_to_sensed_leader`)."""
-    v8 = perceived_flock_v8(snapshot, birds, view)
-    own = snapshot.state.positions[birds]
-    return pulled_to_sensed_leader(v8, own, view, snapshot.leader, snapshot.world.too_close_radius)
+    return _derived_perceived("flock-v9", snapshot, birds, view)
+
+
+DERIVED_SENSED: dict[str, tuple[str, Callable[..., NDArray[np.float64]]]] = {
+    "flock-v8": ("flock-v7", softened_view),
+    "flock-v9": ("flock-v8", pulled_to_sensed_leader),
+}
+"""The sensed feature sets that are another's followed by one step: name -> (the set it
+is derived from, the step, called with that set's features, the birds' own positions,
+their view, the leader and the world). One world's form and the batched one both go
+through it."""
+
+
+def _derived_perceived(
+    name: str, snapshot: Snapshot, birds: NDArray[np.intp], view: View
+) -> NDArray[np.float64]:
+    """One world's sensed features of the :data:`DERIVED_SENSED` set ``name``."""
+    base, step = DERIVED_SENSED[name]
+    phi = PERCEIVED[base](snapshot, birds, view)
+    return step(phi, snapshot.state.positions[birds], view, snapshot.leader, snapshot.world)
 
 
 def perceived_flock_v4(
@@ -811,13 +838,10 @@ class SensedFeatures:
         """The features of every world from what its birds sense (:meth:`view`)."""
         from boidlab.features import fast
 
-        if PERCEIVED[self.feature_set] is perceived_flock_v9:  # flock-v8's, pulled
-            v8 = replace(self, feature_set="flock-v8").from_view(view, batch, birds, world)
-            own = batch.positions[:, birds]
-            return pulled_to_sensed_leader(v8, own, view, batch.leader, world.too_close_radius)
-        if PERCEIVED[self.feature_set] is perceived_flock_v8:  # flock-v7's, softened
-            v7 = replace(self, feature_set="flock-v7").from_view(view, batch, birds, world)
-            return soften(v7, V8_SOFT)
+        if self.feature_set in DERIVED_SENSED:  # another set's, then one step
+            base, step = DERIVED_SENSED[self.feature_set]
+            phi = replace(self, feature_set=base).from_view(view, batch, birds, world)
+            return step(phi, batch.positions[:, birds], view, batch.leader, world)
         now = batch.positions, batch.headings, batch.speeds
         phi = fast.batch_perceived_flock_v1(
             *now, birds, view.positions, view.predicted, view.seen, batch.leader, world

@@ -123,16 +123,20 @@ LEARNERS = {
 """Each learned flock trained clean, by feature set (``_tracking``: flying it tracking what
 it senses); ``_noisy``, where :data:`FLOCKS` has it, is the same trained under the noise
 (tracking it, for ``_tracking``)."""
-TRACKED = ("flock-v5", "flock-v6")
-"""The learners also trained under each noise model tracking what they sense (flock-v7
-and flock-v8 are flown tracking with their clean weights only: flock-v7 trained under the
-noise while tracking cost as much as its other 20 trainings, and met the target under no
-model; docs/flock-v3.md)."""
-CLEAN_ONLY = ("flock-v9",)
-"""The learners trained clean only: flock-v9's crowd stage flies 64 birds, and trained
-under two of the models it took 1,541 and 1,751 s for 5 seeds (one thread each), so its
-four would take about twice as long as this experiment's other trainings together (25
-minutes on 2 cores); docs/flock-v3.md gives what it does trained under each model."""
+
+
+def noisy_trainings(features: str) -> tuple[bool, ...]:
+    """How the learner ``features`` is trained under each noise model, as :data:`FLOCKS`
+    flies it: (False,) not tracking, (False, True) also tracking (flock-v5 and flock-v6),
+    () not at all. flock-v7 and flock-v8 fly tracking with their clean weights only:
+    flock-v7 trained under the noise while tracking cost as much as its other 20
+    trainings, and met the target under no model. flock-v9 is trained clean only: its
+    crowd stage flies 64 birds, and trained under two of the models it took 1,541 and
+    1,751 s for 5 seeds (one thread each), so its four would take about twice as long as
+    this experiment's other trainings together (25 minutes on 2 cores). docs/flock-v3.md
+    gives what each does trained under every model."""
+    noisy = [f for f in FLOCKS if f.endswith("_noisy") and flock_learner(f) == features]
+    return tuple(t for t in (False, True) if any(("_tracking" in f) == t for f in noisy))
 
 
 def noise_configs(config: FlockConfig) -> dict[str, FlockConfig]:
@@ -157,7 +161,7 @@ def flock_learner(flock: str) -> str | None:
 
 def flown_in(configs: dict[str, FlockConfig], base: FlockConfig, flock: str) -> FlockConfig:
     """The configuration flock ``flock`` of :data:`FLOCKS` flies in: its learner's as it
-    was trained (its world, flock-v8's too-close radius with it), the ``base``
+    was trained (its world, flock-v8's and flock-v9's too-close radii with it), the ``base``
     configuration for the rules."""
     learner = flock_learner(flock)
     return base if learner is None else configs[learner]
@@ -192,14 +196,11 @@ def _training_jobs(
     """The clean learners (shared with the flock experiment's, so often already
     trained) as one job, and the noise models spread over the workers: a batch of
     several models' seeds costs less a world than one model's alone (2 cores, 10
-    seeds: 27 against 34 to 42 microseconds a world-step); for :data:`TRACKED`
-    learners, the noise models again, tracking; for :data:`CLEAN_ONLY` learners, the
-    clean learners alone."""
-    if config.features in CLEAN_ONLY:
-        return [(config, (None,), share, False) for share in batch_shares(seeds, workers, 1)]
+    seeds: 27 against 34 to 42 microseconds a world-step), once for each way
+    :func:`noisy_trainings` gives (none: the clean learners alone)."""
     groups = max(1, min(workers, len(NOISE_KINDS)))
     kinds: list[tuple[str | None, ...]] = [tuple(NOISE_KINDS[g::groups]) for g in range(groups)]
-    tracks = (False, True) if config.features in TRACKED else (False,)
+    tracks = noisy_trainings(config.features)
     shares = batch_shares(seeds, workers, len(kinds) * len(tracks) + 1)
     return [(config, (None,), share, False) for share in shares] + [
         (config, k, list(seeds), t) for t in tracks for k in kinds

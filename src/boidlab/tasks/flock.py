@@ -70,7 +70,7 @@ class FlockConfig:
         "Feature set of the flocking learner: flock-v1 (the paper's), flock-v2, or boidlab's "
         "flock-v3 to flock-v9 (`boidlab train flock --features flock-v9` trains its whole "
         "recipe, flock_v9_config); flock-walls-v1, -v3, -v4 or -v7 and flock-sight-v4 and "
-        "-v7 to -v11 among obstacles.",
+        "-v7 to -v12 among obstacles.",
         "flock-v1",
     )
     episodes: int = doc("Training episodes of the flocking learner in the trio.", 40)
@@ -864,7 +864,8 @@ def flock_v8_config(**fields: Any) -> FlockConfig:
 
 
 FLOCK_V9_TOO_CLOSE = 1.05
-"""flock-v9's too-close factor (world.too_close_factor)."""
+"""flock-v9's too-close factor (world.too_close_factor): tighter than flock-v8's, for the
+spacing of a flock of 64 (docs/flock-v3.md, what was tried on flock-v8's recipe)."""
 FLOCK_V9_SIZE = 64
 """The flock flock-v9's crowd stage flies (crowd_size, the leader included)."""
 _FLOCK_V9: dict[str, Any] = {

@@ -17,7 +17,8 @@ that goes round the obstacles, flock-v7's recipe seeing the same way
 (``flock-sight-v8``), and that parting to each bird's own side of an obstacle
 (``flock-sight-v9``) and keeping to it, never closing on a wall it is near
 (``flock-sight-v10``), and that with flock-v8's soft closeness and recipe
-(``flock-sight-v11``).
+(``flock-sight-v11``), and that pulled as flock-v9 is, for flock-v9's recipe
+(``flock-sight-v12``).
 """
 
 from __future__ import annotations
